@@ -1,0 +1,239 @@
+//! The solid shapes a mission is built from (axis-aligned boxes, spheres, vertical cylinders), with exact
+//! point queries delegated to parry.
+
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use parry3d_f64::query::PointQuery;
+use parry3d_f64::shape::{Ball, Cuboid, Cylinder};
+
+/// An axis-aligned box `[min, max]` in world coordinates (metres).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Aabb {
+    pub min: Vector3<f64>,
+    pub max: Vector3<f64>,
+}
+
+impl Aabb {
+    pub fn new(min: Vector3<f64>, max: Vector3<f64>) -> Self {
+        Self { min, max }
+    }
+
+    /// Edge lengths along x, y, z.
+    pub fn extents(&self) -> Vector3<f64> {
+        self.max - self.min
+    }
+
+    pub fn center(&self) -> Vector3<f64> {
+        (self.min + self.max) / 2.0
+    }
+
+    /// True when every edge has positive length.
+    pub fn is_proper(&self) -> bool {
+        (0..3).all(|i| self.max[i] > self.min[i])
+    }
+
+    pub fn contains_point(&self, p: &Vector3<f64>) -> bool {
+        (0..3).all(|i| p[i] >= self.min[i] && p[i] <= self.max[i])
+    }
+
+    /// True when `other` lies inside `self` (boundaries may touch).
+    pub fn contains_aabb(&self, other: &Aabb) -> bool {
+        (0..3).all(|i| other.min[i] >= self.min[i] && other.max[i] <= self.max[i])
+    }
+
+    /// True when the closed boxes share at least one point.
+    pub fn intersects(&self, other: &Aabb) -> bool {
+        (0..3).all(|i| other.min[i] <= self.max[i] && other.max[i] >= self.min[i])
+    }
+
+    /// The eight corners, in binary order of (x, y, z) = (min|max).
+    pub fn corners(&self) -> [Vector3<f64>; 8] {
+        std::array::from_fn(|i| {
+            Vector3::new(
+                if i & 1 == 0 { self.min.x } else { self.max.x },
+                if i & 2 == 0 { self.min.y } else { self.max.y },
+                if i & 4 == 0 { self.min.z } else { self.max.z },
+            )
+        })
+    }
+}
+
+/// A solid shape in world coordinates (metres, z up).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Shape {
+    /// Axis-aligned box.
+    Box {
+        min: Vector3<f64>,
+        max: Vector3<f64>,
+    },
+    /// Ball of `radius` around `center`.
+    Sphere { center: Vector3<f64>, radius: f64 },
+    /// Cylinder with its axis along world z, `center` at the middle of the axis, total `height`.
+    Cylinder {
+        center: Vector3<f64>,
+        radius: f64,
+        height: f64,
+    },
+}
+
+impl Shape {
+    /// The tightest axis-aligned box around the shape.
+    pub fn aabb(&self) -> Aabb {
+        match *self {
+            Shape::Box { min, max } => Aabb::new(min, max),
+            Shape::Sphere { center, radius } => {
+                let r = Vector3::repeat(radius);
+                Aabb::new(center - r, center + r)
+            }
+            Shape::Cylinder {
+                center,
+                radius,
+                height,
+            } => {
+                let half = Vector3::new(radius, radius, height / 2.0);
+                Aabb::new(center - half, center + half)
+            }
+        }
+    }
+
+    /// Name of the shape kind as written in mission files.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Shape::Box { .. } => "box",
+            Shape::Sphere { .. } => "sphere",
+            Shape::Cylinder { .. } => "cylinder",
+        }
+    }
+
+    /// The point halfway through the shape (centroid).
+    pub fn center(&self) -> Vector3<f64> {
+        match *self {
+            Shape::Box { min, max } => (min + max) / 2.0,
+            Shape::Sphere { center, .. } | Shape::Cylinder { center, .. } => center,
+        }
+    }
+
+    /// Signed distance from `p` to the shape's surface: negative inside, positive outside (exact, parry).
+    pub fn signed_distance(&self, p: &Vector3<f64>) -> f64 {
+        let point = Point3::from(*p);
+        let projection = match *self {
+            Shape::Box { min, max } => {
+                let iso = Isometry3::translation(
+                    (min.x + max.x) / 2.0,
+                    (min.y + max.y) / 2.0,
+                    (min.z + max.z) / 2.0,
+                );
+                Cuboid::new((max - min) / 2.0).project_point(&iso, &point, false)
+            }
+            Shape::Sphere { center, radius } => Ball::new(radius).project_point(
+                &Isometry3::translation(center.x, center.y, center.z),
+                &point,
+                false,
+            ),
+            Shape::Cylinder {
+                center,
+                radius,
+                height,
+            } => Cylinder::new(height / 2.0, radius).project_point(
+                &z_axis_pose(center),
+                &point,
+                false,
+            ),
+        };
+        let distance = (projection.point - point).norm();
+        if projection.is_inside {
+            -distance
+        } else {
+            distance
+        }
+    }
+
+    /// True when `p` is inside or on the shape.
+    pub fn contains_point(&self, p: &Vector3<f64>) -> bool {
+        self.signed_distance(p) <= 0.0
+    }
+
+    /// True when the whole of `inner` lies inside `self` (exact for the convex shapes used here: a box is
+    /// inside a convex set iff its corners are; a ball iff its centre is at least its radius deep).
+    pub fn contains_shape(&self, inner: &Shape) -> bool {
+        match *inner {
+            Shape::Box { min, max } => Aabb::new(min, max)
+                .corners()
+                .iter()
+                .all(|c| self.contains_point(c)),
+            Shape::Sphere { center, radius } => self.signed_distance(&center) <= -radius,
+            Shape::Cylinder {
+                center,
+                radius,
+                height,
+            } => {
+                // A vertical cylinder is inside a convex set iff both of its end discs are; the discs are
+                // checked on their rims at 64 points plus the centres (exact for boxes and spheres
+                // containing them up to the polygon's sagitta).
+                let half = height / 2.0;
+                (0..64).all(|i| {
+                    let a = i as f64 * std::f64::consts::TAU / 64.0;
+                    let rim = Vector3::new(radius * a.cos(), radius * a.sin(), 0.0);
+                    [half, -half].iter().all(|dz| {
+                        self.contains_point(&(center + rim + Vector3::new(0.0, 0.0, *dz)))
+                    })
+                })
+            }
+        }
+    }
+}
+
+/// Pose of a parry cylinder (axis along its local y) whose axis is world z, centred at `center`.
+fn z_axis_pose(center: Vector3<f64>) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::from(center),
+        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn signed_distance_of_a_box_is_exact() {
+        let b = Shape::Box {
+            min: Vector3::new(0.0, 0.0, 0.0),
+            max: Vector3::new(2.0, 2.0, 2.0),
+        };
+        assert!((b.signed_distance(&Vector3::new(1.0, 1.0, 1.0)) + 1.0).abs() < 1e-12);
+        assert!((b.signed_distance(&Vector3::new(3.0, 1.0, 1.0)) - 1.0).abs() < 1e-12);
+        assert!((b.signed_distance(&Vector3::new(3.0, 3.0, 1.0)) - 2f64.sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn cylinder_axis_is_world_z() {
+        let c = Shape::Cylinder {
+            center: Vector3::new(1.0, 1.0, 1.0),
+            radius: 0.5,
+            height: 2.0,
+        };
+        assert!(c.contains_point(&Vector3::new(1.0, 1.0, 1.9)));
+        assert!(!c.contains_point(&Vector3::new(1.0, 1.9, 1.0)));
+        assert!((c.signed_distance(&Vector3::new(2.0, 1.0, 1.0)) - 0.5).abs() < 1e-12);
+        assert!((c.signed_distance(&Vector3::new(1.0, 1.0, 2.5)) - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn containment_of_shapes() {
+        let big = Shape::Sphere {
+            center: Vector3::zeros(),
+            radius: 2.0,
+        };
+        let small_box = Shape::Box {
+            min: Vector3::repeat(-0.5),
+            max: Vector3::repeat(0.5),
+        };
+        let far_ball = Shape::Sphere {
+            center: Vector3::new(1.5, 0.0, 0.0),
+            radius: 1.0,
+        };
+        assert!(big.contains_shape(&small_box));
+        assert!(!big.contains_shape(&far_ball));
+        assert!(!small_box.contains_shape(&big));
+    }
+}

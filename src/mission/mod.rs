@@ -1,0 +1,163 @@
+//! Mission files: the TOML format (`schema_version = 1`), validation that reports every problem at once
+//! with its exact location, and the validated [`Mission`].
+
+pub mod diagnostic;
+pub mod schema;
+pub mod settings;
+mod spans;
+mod validate;
+
+use std::io;
+use std::path::{Path, PathBuf};
+
+use nalgebra::Vector3;
+
+use crate::dynamics::QuadrotorParams;
+use crate::ltl::Formula;
+use crate::world::World;
+
+pub use diagnostic::{Diagnostic, DiagnosticKind, SourceFile};
+pub use settings::PlannerSettings;
+pub use validate::check_source;
+
+/// A validated mission.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mission {
+    pub name: String,
+    pub description: Option<String>,
+    pub world: World,
+    pub agents: Vec<Agent>,
+    pub planner: PlannerSettings,
+}
+
+/// One quadrotor and its task.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Agent {
+    pub name: String,
+    /// Start position, m.
+    pub start: Vector3<f64>,
+    /// Start heading about world z, rad.
+    pub yaw: f64,
+    /// The preset the vehicle was built from, if any.
+    pub vehicle_preset: Option<String>,
+    pub vehicle: QuadrotorParams,
+    pub task: Task,
+    pub actions: Vec<Action>,
+    /// Radius kept free of obstacles and other agents, m.
+    pub safety_radius: f64,
+}
+
+/// An agent's LTL task.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Task {
+    /// The formula as written (comments of spec files blanked out).
+    pub text: String,
+    pub formula: Formula,
+    /// `None` for an inline task, else the spec file it was read from.
+    pub file: Option<PathBuf>,
+}
+
+/// Something an agent can do in some regions, which becomes an atomic proposition of its task.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Action {
+    pub name: String,
+    pub regions: Vec<String>,
+    /// s.
+    pub duration: f64,
+}
+
+/// The outcome of checking a mission: the mission when there is no error, and every diagnostic
+/// (errors and warnings) in file order.
+#[derive(Debug, Clone)]
+pub struct Checked {
+    pub mission: Option<Mission>,
+    pub diagnostics: Vec<Diagnostic>,
+}
+
+/// Failure to load a mission file.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    #[error("cannot read {path}: {source}")]
+    Io { path: PathBuf, source: io::Error },
+    #[error("{path} is not valid: {count} problem(s)", count = diagnostics.len())]
+    Invalid {
+        path: PathBuf,
+        diagnostics: Vec<Diagnostic>,
+    },
+}
+
+/// Largest mission file accepted, bytes (a mission is a page of TOML; this bounds memory on bad input).
+pub const MAX_FILE_BYTES: u64 = 16 * 1024 * 1024;
+
+/// Reads a file as UTF-8 text, refusing anything larger than [`MAX_FILE_BYTES`].
+pub fn read_text(path: &Path) -> io::Result<String> {
+    let meta = std::fs::metadata(path)?;
+    if meta.is_dir() {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            "is a directory",
+        ));
+    }
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!(
+                "file is {} bytes, more than the {} accepted",
+                meta.len(),
+                MAX_FILE_BYTES
+            ),
+        ));
+    }
+    let bytes = std::fs::read(path)?;
+    String::from_utf8(bytes).map_err(|e| {
+        io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!(
+                "not UTF-8 text (invalid byte at offset {})",
+                e.utf8_error().valid_up_to()
+            ),
+        )
+    })
+}
+
+/// Checks the mission file at `path`; spec files named by `task_file` are read relative to its folder.
+pub fn check_file(path: &Path) -> Result<Checked, LoadError> {
+    let text = read_text(path).map_err(|source| LoadError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let source = SourceFile::new(path.display().to_string(), text);
+    let base = path.parent().unwrap_or(Path::new("."));
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    Ok(check_source(&source, &stem, base, &mut |p: &Path| {
+        read_text(p)
+    }))
+}
+
+/// Loads and validates the mission at `path`.
+pub fn load(path: &Path) -> Result<Mission, LoadError> {
+    let checked = check_file(path)?;
+    match checked.mission {
+        Some(m) => Ok(m),
+        None => Err(LoadError::Invalid {
+            path: path.to_path_buf(),
+            diagnostics: checked
+                .diagnostics
+                .into_iter()
+                .filter(Diagnostic::is_error)
+                .collect(),
+        }),
+    }
+}
+
+impl Mission {
+    /// Parses a mission from text (for embedded missions; `task_file`s are resolved against `base`).
+    pub fn from_text(name: &str, text: &str, base: &Path) -> Result<Mission, Vec<Diagnostic>> {
+        let source = SourceFile::new(name, text);
+        let checked = check_source(&source, name, base, &mut |p: &Path| read_text(p));
+        checked.mission.ok_or(checked.diagnostics)
+    }
+}

@@ -1,0 +1,13 @@
+//! Rerun recordings: a deterministic `.rrd` writer, the blueprint, and the world scene.
+
+pub mod blueprint;
+pub mod rrd;
+pub mod scene;
+
+pub use rrd::{RecordError, RrdWriter};
+
+/// Application id of every kestrel recording (the viewer groups recordings by it).
+pub const APP_ID: &str = "kestrel";
+
+/// Simulated time, seconds.
+pub const SIM_TIME: &str = "sim_time";

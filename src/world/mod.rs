@@ -1,0 +1,55 @@
+//! The mission's world: bounds, obstacles and labelled regions of interest.
+
+use crate::geometry::{Aabb, Shape};
+
+/// A named solid obstacle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Obstacle {
+    pub name: String,
+    pub shape: Shape,
+}
+
+/// A named region of interest; inside it the atomic propositions `props` hold (the region's own name
+/// always is the first of them).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Region {
+    pub name: String,
+    pub shape: Shape,
+    pub props: Vec<String>,
+}
+
+/// The static world of a mission, metres, z up.
+#[derive(Debug, Clone, PartialEq)]
+pub struct World {
+    pub bounds: Aabb,
+    /// Finest octree cell edge, m.
+    pub resolution: f64,
+    pub obstacles: Vec<Obstacle>,
+    pub regions: Vec<Region>,
+}
+
+impl World {
+    /// Every atomic proposition some region makes true, sorted and without repeats.
+    pub fn propositions(&self) -> Vec<&str> {
+        let mut props: Vec<&str> = self
+            .regions
+            .iter()
+            .flat_map(|r| r.props.iter().map(String::as_str))
+            .collect();
+        props.sort_unstable();
+        props.dedup();
+        props
+    }
+
+    /// Distance from `p` to the nearest obstacle surface (negative inside one); +∞ with no obstacles.
+    pub fn clearance(&self, p: &nalgebra::Vector3<f64>) -> f64 {
+        self.obstacles
+            .iter()
+            .map(|o| o.shape.signed_distance(p))
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    pub fn region(&self, name: &str) -> Option<&Region> {
+        self.regions.iter().find(|r| r.name == name)
+    }
+}

@@ -1,0 +1,159 @@
+//! `kestrel check`: every shipped mission is clean, and every broken mission of the corpus yields the
+//! expected diagnostic at the exact line and column.
+
+use std::collections::BTreeMap;
+
+use kestrel::mission;
+
+use crate::support::{repo, run, tomls};
+
+#[test]
+fn every_shipped_mission_checks_clean() {
+    let missions = tomls(&repo().join("missions"));
+    assert!(missions.len() >= 5, "missions/ holds the shipped missions");
+    for path in &missions {
+        let checked = mission::check_file(path).expect("readable");
+        assert!(
+            checked.diagnostics.is_empty(),
+            "{}: {:#?}",
+            path.display(),
+            checked
+                .diagnostics
+                .iter()
+                .map(|d| d.summary())
+                .collect::<Vec<_>>()
+        );
+        assert!(checked.mission.is_some());
+    }
+    let mut args = vec!["check".to_string()];
+    args.extend(missions.iter().map(|p| p.display().to_string()));
+    let out = run(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// `tests/data/invalid/expected.txt`: `file code line:column`, one line per broken mission.
+fn expectations() -> BTreeMap<String, (String, usize, usize)> {
+    let text = std::fs::read_to_string(repo().join("tests/data/invalid/expected.txt"))
+        .expect("expected.txt");
+    text.lines()
+        .filter(|l| !l.trim().is_empty() && !l.starts_with('#'))
+        .map(|l| {
+            let parts: Vec<&str> = l.split_whitespace().collect();
+            let (line, col) = parts[2].split_once(':').expect("line:col");
+            (
+                parts[0].to_string(),
+                (
+                    parts[1].to_string(),
+                    line.parse().expect("line"),
+                    col.parse().expect("col"),
+                ),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn every_broken_mission_reports_the_expected_error_at_its_exact_place() {
+    let expected = expectations();
+    let files = tomls(&repo().join("tests/data/invalid"));
+    assert!(
+        files.len() >= 25,
+        "the corpus holds at least 25 broken missions"
+    );
+    for path in &files {
+        let name = path
+            .file_name()
+            .expect("name")
+            .to_string_lossy()
+            .into_owned();
+        let (code, line, col) = expected
+            .get(&name)
+            .unwrap_or_else(|| panic!("{name} has no line in expected.txt"));
+        let checked = mission::check_file(path).expect("readable");
+        assert!(checked.mission.is_none(), "{name} must be invalid");
+        let errors: Vec<_> = checked
+            .diagnostics
+            .iter()
+            .filter(|d| d.is_error())
+            .collect();
+        let first = errors.first().unwrap_or_else(|| panic!("{name}: no error"));
+        assert_eq!(
+            (first.kind.code(), first.line_col()),
+            (code.as_str(), (*line, *col)),
+            "{name}: got {}",
+            first.summary()
+        );
+    }
+    assert_eq!(
+        expected.len(),
+        files.len(),
+        "expected.txt names exactly the corpus files"
+    );
+}
+
+#[test]
+fn the_cli_prints_file_line_column_caret_and_hint_and_exits_1() {
+    let path = repo().join("tests/data/invalid/task_unknown_proposition.toml");
+    let out = run(&["check", path.to_str().expect("utf-8 path")]);
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("task_unknown_proposition.toml:39:22]"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("mission::unknown_proposition"), "{stderr}");
+    assert!(stderr.contains("did you mean `pick`?"), "{stderr}");
+    assert!(
+        stderr.contains("task = 'F goal & G F pikc'"),
+        "the source line is shown: {stderr}"
+    );
+    assert!(
+        stderr.contains('┬') || stderr.contains('^'),
+        "a caret marks the span: {stderr}"
+    );
+}
+
+#[test]
+fn several_problems_are_reported_at_once() {
+    let text = std::fs::read_to_string(repo().join("tests/data/invalid/duplicate_agent.toml"))
+        .expect("read");
+    let text = text
+        .replace("start = [3.0, 1.0, 0.5]", "start = [30.0, 1.0, 0.5]")
+        .replace("regions = [\"goal\"]", "regions = [\"nowhere\"]");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("many.toml");
+    std::fs::write(&path, text).expect("write");
+    let checked = mission::check_file(&path).expect("readable");
+    let kinds: Vec<&str> = checked.diagnostics.iter().map(|d| d.kind.code()).collect();
+    for expected in [
+        "mission::duplicate_name",
+        "mission::start_outside_bounds",
+        "mission::unknown_region",
+    ] {
+        assert!(
+            kinds.contains(&expected),
+            "{expected} missing from {kinds:?}"
+        );
+    }
+}
+
+#[test]
+fn usage_and_io_errors_exit_2() {
+    assert_eq!(
+        run(&["check", "/no/such/mission.toml"]).status.code(),
+        Some(2)
+    );
+    assert_eq!(run(&["check"]).status.code(), Some(2));
+    assert_eq!(run(&["frobnicate"]).status.code(), Some(2));
+    let dir = tempfile::tempdir().expect("tempdir");
+    assert_eq!(
+        run(&["check", dir.path().to_str().expect("utf-8")])
+            .status
+            .code(),
+        Some(2)
+    );
+}

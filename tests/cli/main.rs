@@ -1,0 +1,7 @@
+//! Integration tests of the `kestrel` command line and the mission format, one binary with a module per
+//! scenario (each test binary links Rerun: link time matters).
+
+mod check_corpus;
+mod fuzz_inputs;
+mod show_world;
+mod support;

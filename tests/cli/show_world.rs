@@ -1,0 +1,145 @@
+//! `kestrel show`: a deterministic world recording with the expected entities and a blueprint.
+
+use std::collections::BTreeSet;
+
+use re_log_encoding::DecoderApp;
+use rerun::external::re_log_types::{LogMsg, StoreKind};
+use rerun::log::Chunk;
+
+use crate::support::{repo, run};
+
+/// Entity paths per store kind, timelines seen, and application ids, from an `.rrd` file.
+struct Contents {
+    recording_entities: BTreeSet<String>,
+    blueprint_entities: BTreeSet<String>,
+    timelines: BTreeSet<String>,
+    app_ids: BTreeSet<String>,
+    activations: usize,
+}
+
+fn read(path: &std::path::Path) -> Contents {
+    let file = std::fs::File::open(path).expect("open rrd");
+    let decoder = DecoderApp::decode_eager(std::io::BufReader::new(file)).expect("an rrd stream");
+    let mut c = Contents {
+        recording_entities: BTreeSet::new(),
+        blueprint_entities: BTreeSet::new(),
+        timelines: BTreeSet::new(),
+        app_ids: BTreeSet::new(),
+        activations: 0,
+    };
+    for msg in decoder {
+        let msg = msg.expect("every message decodes");
+        c.app_ids
+            .insert(msg.store_id().application_id().to_string());
+        match &msg {
+            LogMsg::ArrowMsg(store, arrow) => {
+                let chunk = Chunk::from_arrow_msg(arrow).expect("a chunk");
+                let entity = chunk.entity_path().to_string();
+                for t in chunk.timelines().keys() {
+                    c.timelines.insert(t.to_string());
+                }
+                match store.kind() {
+                    StoreKind::Recording => c.recording_entities.insert(entity),
+                    StoreKind::Blueprint => c.blueprint_entities.insert(entity),
+                };
+            }
+            LogMsg::BlueprintActivationCommand(_) => c.activations += 1,
+            LogMsg::SetStoreInfo(_) => {}
+        }
+    }
+    c
+}
+
+/// The stream up to Rerun's footer. The footer is an index of the frames before it that rerun 0.36.3
+/// encodes in `HashMap` order, so its bytes vary from run to run while what it indexes does not.
+/// Frames: a 12-byte stream header, then (kind: u64 LE, length: u64 LE, payload); kind 0 is the end.
+fn before_footer(bytes: &[u8]) -> &[u8] {
+    let mut pos = 12;
+    while pos + 16 <= bytes.len() {
+        let kind = u64::from_le_bytes(bytes[pos..pos + 8].try_into().expect("8 bytes"));
+        let len =
+            u64::from_le_bytes(bytes[pos + 8..pos + 16].try_into().expect("8 bytes")) as usize;
+        if kind == 0 {
+            return &bytes[..pos];
+        }
+        pos += 16 + len;
+    }
+    panic!("no end-of-stream frame: the recording was not finalized");
+}
+
+#[test]
+fn show_writes_the_world_deterministically_with_a_blueprint() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mission = repo().join("missions/thesis_two_agents.toml");
+    let a = dir.path().join("a.rrd");
+    let b = dir.path().join("b.rrd");
+    for out in [&a, &b] {
+        let res = run(&[
+            "show",
+            mission.to_str().expect("utf-8"),
+            "-o",
+            out.to_str().expect("utf-8"),
+        ]);
+        assert!(
+            res.status.success(),
+            "{}",
+            String::from_utf8_lossy(&res.stderr)
+        );
+    }
+    let (bytes_a, bytes_b) = (std::fs::read(&a).expect("a"), std::fs::read(&b).expect("b"));
+    assert!(
+        before_footer(&bytes_a) == before_footer(&bytes_b),
+        "the same mission gives the same header and data frames"
+    );
+
+    let c = read(&a);
+    assert_eq!(c.app_ids, BTreeSet::from(["kestrel".to_string()]));
+    assert!(
+        !c.timelines.contains("log_time") && !c.timelines.contains("log_tick"),
+        "{:?}",
+        c.timelines
+    );
+    for entity in [
+        "/world/bounds",
+        "/world/obstacles/table",
+        "/world/obstacles/pillar",
+        "/world/obstacles/lamp",
+        "/world/regions/r0",
+        "/world/regions/r4",
+        "/agents/uav1/body",
+        "/agents/uav1/body/marker",
+        "/agents/uav2/body",
+        "/mission",
+    ] {
+        assert!(
+            c.recording_entities.contains(entity),
+            "{entity} missing from {:?}",
+            c.recording_entities
+        );
+    }
+    assert!(
+        c.blueprint_entities.contains("/viewport"),
+        "{:?}",
+        c.blueprint_entities
+    );
+    assert!(
+        c.blueprint_entities.iter().any(|e| e.starts_with("/view/")),
+        "a view is laid out"
+    );
+    assert_eq!(c.activations, 1, "the blueprint is activated");
+}
+
+#[test]
+fn show_refuses_an_invalid_mission() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("x.rrd");
+    let broken = repo().join("tests/data/invalid/duplicate_region.toml");
+    let res = run(&[
+        "show",
+        broken.to_str().expect("utf-8"),
+        "-o",
+        out.to_str().expect("utf-8"),
+    ]);
+    assert_eq!(res.status.code(), Some(1));
+    assert!(!out.exists(), "no recording for an invalid mission");
+}
