@@ -141,6 +141,7 @@ fn show(path: &Path, output: Option<&Path>) -> ExitCode {
     );
     let result = (|| -> Result<(), record::RecordError> {
         let mut rec = RrdWriter::create(&out, &format!("world-{}", mission.name), "show")?;
+        rec.set_recording_name(&format!("{} — world", mission.name))?;
         record::scene::log_world(&mut rec, &mission)?;
         rec.send_blueprint(&record::scene::world_blueprint())?;
         rec.finish()?;

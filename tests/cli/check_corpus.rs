@@ -157,3 +157,21 @@ fn usage_and_io_errors_exit_2() {
         Some(2)
     );
 }
+
+#[test]
+fn the_readme_example_is_a_valid_mission() {
+    let readme = std::fs::read_to_string(repo().join("README.md")).expect("README");
+    let start = readme.find("```toml\n").expect("a toml block") + "```toml\n".len();
+    let text = &readme[start..start + readme[start..].find("```").expect("closed block")];
+    let source = mission::SourceFile::new("README.md", text);
+    let checked = mission::check_source(&source, "example", &repo(), &mut |p| mission::read_text(p));
+    assert!(
+        checked.diagnostics.is_empty(),
+        "{:?}",
+        checked.diagnostics.iter().map(|d| d.summary()).collect::<Vec<_>>()
+    );
+    let m = checked.mission.expect("valid");
+    assert_eq!(m.agents.len(), 2);
+    assert_eq!(m.agents[1].vehicle.mass, 0.5);
+    assert_eq!(m.planner, mission::PlannerSettings::default(), "the README shows the defaults");
+}
