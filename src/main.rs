@@ -29,6 +29,27 @@ enum Command {
         #[arg(required = true)]
         missions: Vec<PathBuf>,
     },
+    /// Translate an LTL formula into a state-based Büchi automaton.
+    /// `-` reads one formula per line from standard input.
+    Ltl {
+        /// The formula (Spot / LTL2BA or Unicode syntax), or `-`.
+        formula: String,
+        /// Print the automaton in HOA v1 (exactly one automaton on standard output).
+        #[arg(long, conflicts_with_all = ["dot", "stats"])]
+        hoa: bool,
+        /// Print the automaton as Graphviz DOT.
+        #[arg(long, conflicts_with = "stats")]
+        dot: bool,
+        /// Print states, edges, accepting states and translation time.
+        #[arg(long)]
+        stats: bool,
+        /// Machine-readable output (with --stats, or a JSON description of the automaton).
+        #[arg(long)]
+        json: bool,
+        /// Skip the post-translation reductions.
+        #[arg(long)]
+        no_reduce: bool,
+    },
     /// Write a Rerun recording of a mission's world (open it with `rerun FILE.rrd`).
     Show {
         /// Mission file (TOML).
@@ -44,6 +65,14 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Check { missions } => check(&missions),
         Command::Show { mission, output } => show(&mission, output.as_deref()),
+        Command::Ltl {
+            formula,
+            hoa,
+            dot,
+            stats,
+            json,
+            no_reduce,
+        } => ltl(&formula, LtlOutput::new(hoa, dot, stats, json), !no_reduce),
     }
 }
 
@@ -161,4 +190,120 @@ fn show(path: &Path, output: Option<&Path>) -> ExitCode {
             ExitCode::from(2)
         }
     }
+}
+
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum LtlOutput {
+    Hoa,
+    Dot,
+    Stats { json: bool },
+    Json,
+}
+
+impl LtlOutput {
+    fn new(hoa: bool, dot: bool, stats: bool, json: bool) -> Self {
+        match (hoa, dot, stats, json) {
+            (true, ..) => LtlOutput::Hoa,
+            (_, true, ..) => LtlOutput::Dot,
+            (_, _, true, json) => LtlOutput::Stats { json },
+            (_, _, false, true) => LtlOutput::Json,
+            _ => LtlOutput::Hoa,
+        }
+    }
+}
+
+fn ltl(formula: &str, output: LtlOutput, reduce: bool) -> ExitCode {
+    use std::io::BufRead;
+    let formulas: Vec<String> = if formula == "-" {
+        match std::io::stdin()
+            .lock()
+            .lines()
+            .collect::<Result<Vec<_>, _>>()
+        {
+            Ok(lines) => lines
+                .into_iter()
+                .filter(|l| !l.trim().is_empty() && !l.trim().starts_with('#'))
+                .collect(),
+            Err(e) => {
+                eprintln!("error: cannot read standard input: {e}");
+                return ExitCode::from(2);
+            }
+        }
+    } else {
+        vec![formula.to_string()]
+    };
+    if output == LtlOutput::Hoa && formulas.len() > 1 {
+        eprintln!("error: --hoa prints exactly one automaton; give one formula");
+        return ExitCode::from(2);
+    }
+    let mut status = ExitCode::SUCCESS;
+    for text in &formulas {
+        let parsed = match kestrel::ltl::parse(text) {
+            Ok(p) => p,
+            Err(e) => {
+                let d = mission::Diagnostic::error(
+                    mission::DiagnosticKind::TaskSyntax,
+                    &mission::SourceFile::new("formula", text.as_str()),
+                    e.span.clone(),
+                    e.message.clone(),
+                )
+                .with_label(e.message.clone())
+                .with_help(e.hint.clone());
+                print_diagnostics(&[d]);
+                status = ExitCode::from(1);
+                continue;
+            }
+        };
+        let started = std::time::Instant::now();
+        let automaton = match kestrel::ltl::translate(
+            &parsed.formula,
+            kestrel::ltl::TranslateOptions { reduce },
+        ) {
+            Ok(a) => a,
+            Err(e) => {
+                eprintln!("error: {text}: {e}");
+                status = ExitCode::from(1);
+                continue;
+            }
+        };
+        let seconds = started.elapsed().as_secs_f64();
+        match output {
+            LtlOutput::Hoa => print!("{}", kestrel::ltl::hoa::write(&automaton, text)),
+            LtlOutput::Dot => print!("{}", automaton.to_dot()),
+            LtlOutput::Stats { json: false } => println!(
+                "{text}: {} states, {} edges, {} accepting, {:.3} ms",
+                automaton.states.len(),
+                automaton.edge_count(),
+                automaton.accepting_count(),
+                seconds * 1e3
+            ),
+            LtlOutput::Stats { json: true } => println!(
+                "{}",
+                serde_json::json!({
+                    "formula": text,
+                    "states": automaton.states.len(),
+                    "edges": automaton.edge_count(),
+                    "accepting": automaton.accepting_count(),
+                    "time_s": seconds,
+                })
+            ),
+            LtlOutput::Json => println!(
+                "{}",
+                serde_json::json!({
+                    "formula": text,
+                    "atoms": automaton.atoms,
+                    "initial": automaton.initial,
+                    "states": automaton.states.iter().map(|s| serde_json::json!({
+                        "accepting": s.accepting,
+                        "edges": s.edges.iter().map(|e| serde_json::json!({
+                            "label": automaton.label_text(&e.label),
+                            "target": e.target,
+                        })).collect::<Vec<_>>(),
+                    })).collect::<Vec<_>>(),
+                    "time_s": seconds,
+                })
+            ),
+        }
+    }
+    status
 }

@@ -1,7 +1,16 @@
-//! Linear Temporal Logic: syntax tree and parser (Spot / LTL2BA and Unicode syntaxes).
+//! Linear Temporal Logic: syntax and parser (Spot / LTL2BA and Unicode syntaxes), negation normal form
+//! with rewriting, translation to state-based Büchi automata (Gastin–Oddoux), HOA input and output, and
+//! the lasso semantics used as the translator's independent test oracle.
 
+pub mod automaton;
+pub mod hoa;
+pub mod lasso;
+pub mod nnf;
 pub mod parser;
 pub mod syntax;
+pub mod translate;
 
+pub use automaton::BuchiAutomaton;
 pub use parser::{ParseError, ParsedFormula, parse};
 pub use syntax::Formula;
+pub use translate::{TranslateError, TranslateOptions, translate};

@@ -869,7 +869,39 @@ impl Validator<'_> {
                 }
             }
         }
-        ok.then_some(Task {
+        if !ok {
+            return None;
+        }
+        let whole = to_file(0)..to_file(text.trim_end().len()).max(to_file(0) + 1);
+        match ltl::translate(&parsed.formula, ltl::TranslateOptions::default()) {
+            Ok(automaton) if automaton.is_empty() => {
+                self.out.push(
+                    Diagnostic::error(
+                        Kind::UnsatisfiableTask,
+                        &source,
+                        whole,
+                        format!("the task of `{name}` is unsatisfiable"),
+                    )
+                    .with_label("no behaviour at all satisfies this formula")
+                    .with_help("look for contradictory conjuncts, such as `G a & F !a`"),
+                );
+                return None;
+            }
+            Ok(_) => {}
+            Err(e) => {
+                self.out.push(
+                    Diagnostic::error(
+                        Kind::TaskSyntax,
+                        &source,
+                        whole,
+                        format!("the task of `{name}` cannot be translated: {e}"),
+                    )
+                    .with_help("simplify the task"),
+                );
+                return None;
+            }
+        }
+        Some(Task {
             text,
             formula: parsed.formula,
             file,

@@ -165,7 +165,10 @@ impl<W: Write> RrdWriter<W> {
 
     /// Names the recording in the viewer's source list (no start time: it would break reproducibility).
     pub fn set_recording_name(&mut self, name: &str) -> Result<(), RecordError> {
-        self.log_static(EntityPath::properties(), &rerun::RecordingInfo::new().with_name(name))
+        self.log_static(
+            EntityPath::properties(),
+            &rerun::RecordingInfo::new().with_name(name),
+        )
     }
 
     /// Writes `blueprint` as this recording's default and active blueprint.

@@ -164,14 +164,38 @@ fn the_readme_example_is_a_valid_mission() {
     let start = readme.find("```toml\n").expect("a toml block") + "```toml\n".len();
     let text = &readme[start..start + readme[start..].find("```").expect("closed block")];
     let source = mission::SourceFile::new("README.md", text);
-    let checked = mission::check_source(&source, "example", &repo(), &mut |p| mission::read_text(p));
+    let checked =
+        mission::check_source(&source, "example", &repo(), &mut |p| mission::read_text(p));
     assert!(
         checked.diagnostics.is_empty(),
         "{:?}",
-        checked.diagnostics.iter().map(|d| d.summary()).collect::<Vec<_>>()
+        checked
+            .diagnostics
+            .iter()
+            .map(|d| d.summary())
+            .collect::<Vec<_>>()
     );
     let m = checked.mission.expect("valid");
     assert_eq!(m.agents.len(), 2);
     assert_eq!(m.agents[1].vehicle.mass, 0.5);
-    assert_eq!(m.planner, mission::PlannerSettings::default(), "the README shows the defaults");
+    assert_eq!(
+        m.planner,
+        mission::PlannerSettings::default(),
+        "the README shows the defaults"
+    );
+}
+
+#[test]
+fn ltl_cli_prints_one_hoa_automaton_that_reads_back() {
+    let out = run(&["ltl", "F r4 & G F grasp & F r0", "--hoa"]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).expect("utf-8");
+    assert!(text.starts_with("HOA: v1\n") && text.ends_with("--END--\n"));
+    assert_eq!(text.matches("HOA: v1").count(), 1);
+    let a = kestrel::ltl::hoa::read(&text).expect("reads back");
+    assert_eq!(a.atoms, ["r4", "grasp", "r0"]);
+    let stats = run(&["ltl", "G F a & G F b", "--stats", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&stats.stdout).expect("json");
+    assert_eq!(v["states"], 3);
+    assert_eq!(run(&["ltl", "F (a &"]).status.code(), Some(1));
 }

@@ -3,5 +3,6 @@
 
 mod check_corpus;
 mod fuzz_inputs;
+mod ltl_semantics;
 mod show_world;
 mod support;

@@ -1,0 +1,375 @@
+//! State-based Büchi automata with edges labelled by Boolean conditions (disjunctions of cubes) over the
+//! propositions; acceptance of ultimately periodic words, emptiness, and the reductions applied after
+//! translation.
+
+use std::collections::{BTreeMap, HashMap};
+
+/// A conjunction of literals: the atoms in `pos` true, those in `neg` false (bit i = atom i).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Default)]
+pub struct Cube {
+    pub pos: u64,
+    pub neg: u64,
+}
+
+impl Cube {
+    pub const TRUE: Cube = Cube { pos: 0, neg: 0 };
+
+    pub fn literal(atom: usize, positive: bool) -> Cube {
+        if positive {
+            Cube {
+                pos: 1 << atom,
+                neg: 0,
+            }
+        } else {
+            Cube {
+                pos: 0,
+                neg: 1 << atom,
+            }
+        }
+    }
+
+    /// The conjunction, or `None` when it is unsatisfiable.
+    pub fn and(self, other: Cube) -> Option<Cube> {
+        let c = Cube {
+            pos: self.pos | other.pos,
+            neg: self.neg | other.neg,
+        };
+        (c.pos & c.neg == 0).then_some(c)
+    }
+
+    /// True when every valuation satisfying `self` satisfies `other`.
+    pub fn implies(self, other: Cube) -> bool {
+        other.pos & !self.pos == 0 && other.neg & !self.neg == 0
+    }
+
+    /// True when the valuation `v` (bit i = atom i true) satisfies the cube.
+    pub fn holds(self, v: u64) -> bool {
+        v & self.pos == self.pos && v & self.neg == 0
+    }
+
+    pub fn literal_count(self) -> u32 {
+        self.pos.count_ones() + self.neg.count_ones()
+    }
+}
+
+/// A disjunction of cubes; empty means false.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord, Default)]
+pub struct Label(pub Vec<Cube>);
+
+impl Label {
+    pub fn holds(&self, v: u64) -> bool {
+        self.0.iter().any(|c| c.holds(v))
+    }
+
+    /// Removes cubes implied by (absorbed into) another cube, and sorts.
+    pub fn absorb(&mut self) {
+        let cubes = &mut self.0;
+        cubes.sort_by_key(|c| (c.literal_count(), *c));
+        cubes.dedup();
+        let mut kept: Vec<Cube> = Vec::with_capacity(cubes.len());
+        for c in cubes.iter() {
+            if !kept.iter().any(|k| c.implies(*k)) {
+                kept.push(*c);
+            }
+        }
+        kept.sort();
+        *cubes = kept;
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct Edge {
+    pub label: Label,
+    pub target: usize,
+}
+
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct State {
+    pub accepting: bool,
+    pub edges: Vec<Edge>,
+}
+
+/// A state-based Büchi automaton over the atoms `atoms`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BuchiAutomaton {
+    pub atoms: Vec<String>,
+    pub states: Vec<State>,
+    pub initial: usize,
+}
+
+impl BuchiAutomaton {
+    pub fn edge_count(&self) -> usize {
+        self.states.iter().map(|s| s.edges.len()).sum()
+    }
+
+    pub fn accepting_count(&self) -> usize {
+        self.states.iter().filter(|s| s.accepting).count()
+    }
+
+    /// The valuation of a set of true atoms given by name (unknown names ignored).
+    pub fn valuation<'a>(&self, true_atoms: impl IntoIterator<Item = &'a str>) -> u64 {
+        let mut v = 0;
+        for a in true_atoms {
+            if let Some(i) = self.atoms.iter().position(|x| x == a) {
+                v |= 1 << i;
+            }
+        }
+        v
+    }
+
+    /// Whether the automaton accepts the lasso word `prefix · cycle^ω` (letters are valuations).
+    pub fn accepts_lasso(&self, prefix: &[u64], cycle: &[u64]) -> bool {
+        assert!(!cycle.is_empty(), "a lasso needs a non-empty cycle");
+        let n = prefix.len() + cycle.len();
+        let letter = |i: usize| {
+            if i < prefix.len() {
+                prefix[i]
+            } else {
+                cycle[i - prefix.len()]
+            }
+        };
+        let succ = |i: usize| if i + 1 < n { i + 1 } else { prefix.len() };
+        // Product nodes (state, position), explored from (initial, 0).
+        let index = |q: usize, i: usize| q * n + i;
+        let mut reached = vec![false; self.states.len() * n];
+        let mut stack = vec![(self.initial, 0usize)];
+        let mut nodes = Vec::new();
+        while let Some((q, i)) = stack.pop() {
+            if std::mem::replace(&mut reached[index(q, i)], true) {
+                continue;
+            }
+            nodes.push((q, i));
+            for e in &self.states[q].edges {
+                if e.label.holds(letter(i)) {
+                    stack.push((e.target, succ(i)));
+                }
+            }
+        }
+        // Accepting iff some reachable accepting node lies on a cycle of the product.
+        nodes.iter().any(|&(q, i)| {
+            self.states[q].accepting && i >= prefix.len() && {
+                let mut seen = vec![false; self.states.len() * n];
+                let mut stack: Vec<(usize, usize)> = self.states[q]
+                    .edges
+                    .iter()
+                    .filter(|e| e.label.holds(letter(i)))
+                    .map(|e| (e.target, succ(i)))
+                    .collect();
+                let mut found = false;
+                while let Some((r, j)) = stack.pop() {
+                    if (r, j) == (q, i) {
+                        found = true;
+                        break;
+                    }
+                    if std::mem::replace(&mut seen[index(r, j)], true) {
+                        continue;
+                    }
+                    for e in &self.states[r].edges {
+                        if e.label.holds(letter(j)) {
+                            stack.push((e.target, succ(j)));
+                        }
+                    }
+                }
+                found
+            }
+        })
+    }
+
+    /// True when the automaton accepts no word at all.
+    pub fn is_empty(&self) -> bool {
+        !self.useful_states()[self.initial]
+    }
+
+    /// States from which some accepting cycle is reachable (Tarjan's SCCs, via petgraph).
+    fn useful_states(&self) -> Vec<bool> {
+        let mut g =
+            petgraph::graph::DiGraph::<(), ()>::with_capacity(self.states.len(), self.edge_count());
+        let nodes: Vec<_> = (0..self.states.len()).map(|_| g.add_node(())).collect();
+        for (q, s) in self.states.iter().enumerate() {
+            for e in &s.edges {
+                if !e.label.0.is_empty() {
+                    g.add_edge(nodes[q], nodes[e.target], ());
+                }
+            }
+        }
+        let mut useful = vec![false; self.states.len()];
+        // Tarjan returns SCCs in reverse topological order: successors before predecessors.
+        for scc in petgraph::algo::tarjan_scc(&g) {
+            let members: Vec<usize> = scc.iter().map(|n| n.index()).collect();
+            let cyclic = members.len() > 1
+                || self.states[members[0]]
+                    .edges
+                    .iter()
+                    .any(|e| e.target == members[0] && !e.label.0.is_empty());
+            let accepting_cycle = cyclic && members.iter().any(|&q| self.states[q].accepting);
+            let reaches_useful = members.iter().any(|&q| {
+                self.states[q]
+                    .edges
+                    .iter()
+                    .any(|e| !e.label.0.is_empty() && useful[e.target])
+            });
+            if accepting_cycle || reaches_useful {
+                for &q in &members {
+                    useful[q] = true;
+                }
+            }
+        }
+        useful
+    }
+
+    /// Removes states that cannot reach an accepting cycle (and the edges into them), then merges states
+    /// with the same acceptance and the same outgoing edges until nothing changes. Language-preserving.
+    pub fn reduce(&mut self) {
+        self.prune_useless();
+        loop {
+            let mut signature: HashMap<(bool, Vec<(usize, Label)>), usize> = HashMap::new();
+            let mut rename: Vec<usize> = (0..self.states.len()).collect();
+            let mut merged = false;
+            for (q, s) in self.states.iter().enumerate() {
+                let mut edges: Vec<(usize, Label)> = s
+                    .edges
+                    .iter()
+                    .map(|e| (e.target, e.label.clone()))
+                    .collect();
+                edges.sort();
+                match signature.get(&(s.accepting, edges.clone())) {
+                    Some(&r) => {
+                        rename[q] = r;
+                        merged = true;
+                    }
+                    None => {
+                        signature.insert((s.accepting, edges), q);
+                    }
+                }
+            }
+            if !merged {
+                break;
+            }
+            self.rename(&rename);
+        }
+    }
+
+    fn prune_useless(&mut self) {
+        let useful = self.useful_states();
+        if !useful[self.initial] {
+            *self = BuchiAutomaton::empty(self.atoms.clone());
+            return;
+        }
+        let rename: Vec<usize> = (0..self.states.len())
+            .map(|q| if useful[q] { q } else { usize::MAX })
+            .collect();
+        self.rename(&rename);
+    }
+
+    /// Keeps the states mapped to themselves, redirects edges through `rename` (`usize::MAX` drops),
+    /// merges parallel edges and renumbers states in order of discovery from the initial state.
+    fn rename(&mut self, rename: &[usize]) {
+        let mut order: Vec<usize> = Vec::new();
+        let mut new_index = vec![usize::MAX; self.states.len()];
+        let root = rename[self.initial];
+        let mut stack = vec![root];
+        new_index[root] = 0;
+        order.push(root);
+        while let Some(q) = stack.pop() {
+            for e in &self.states[q].edges {
+                let t = rename[e.target];
+                if t != usize::MAX && new_index[t] == usize::MAX {
+                    new_index[t] = order.len();
+                    order.push(t);
+                    stack.push(t);
+                }
+            }
+        }
+        let states = order
+            .iter()
+            .map(|&q| {
+                let mut by_target: BTreeMap<usize, Label> = BTreeMap::new();
+                for e in &self.states[q].edges {
+                    let t = rename[e.target];
+                    if t != usize::MAX {
+                        by_target
+                            .entry(new_index[t])
+                            .or_default()
+                            .0
+                            .extend(e.label.0.iter().copied());
+                    }
+                }
+                State {
+                    accepting: self.states[q].accepting,
+                    edges: by_target
+                        .into_iter()
+                        .map(|(target, mut label)| {
+                            label.absorb();
+                            Edge { label, target }
+                        })
+                        .collect(),
+                }
+            })
+            .collect();
+        self.states = states;
+        self.initial = 0;
+    }
+
+    /// The automaton of the empty language: one rejecting state without edges.
+    pub fn empty(atoms: Vec<String>) -> Self {
+        Self {
+            atoms,
+            states: vec![State::default()],
+            initial: 0,
+        }
+    }
+
+    /// Graphviz DOT, for people.
+    pub fn to_dot(&self) -> String {
+        let mut s = String::from(
+            "digraph buchi {\n  rankdir=LR;\n  node [shape=circle];\n  init [shape=point];\n",
+        );
+        s.push_str(&format!("  init -> {};\n", self.initial));
+        for (q, st) in self.states.iter().enumerate() {
+            let shape = if st.accepting {
+                "doublecircle"
+            } else {
+                "circle"
+            };
+            s.push_str(&format!("  {q} [shape={shape}];\n"));
+            for e in &st.edges {
+                s.push_str(&format!(
+                    "  {q} -> {} [label=\"{}\"];\n",
+                    e.target,
+                    self.label_text(&e.label)
+                ));
+            }
+        }
+        s.push_str("}\n");
+        s
+    }
+
+    /// A label with proposition names, e.g. `r4 & !grasp | r0`.
+    pub fn label_text(&self, label: &Label) -> String {
+        if label.0.is_empty() {
+            return "false".into();
+        }
+        label
+            .0
+            .iter()
+            .map(|c| {
+                if *c == Cube::TRUE {
+                    return "true".to_string();
+                }
+                (0..self.atoms.len())
+                    .filter_map(|i| {
+                        if c.pos >> i & 1 == 1 {
+                            Some(self.atoms[i].clone())
+                        } else if c.neg >> i & 1 == 1 {
+                            Some(format!("!{}", self.atoms[i]))
+                        } else {
+                            None
+                        }
+                    })
+                    .collect::<Vec<_>>()
+                    .join(" & ")
+            })
+            .collect::<Vec<_>>()
+            .join(" | ")
+    }
+}

@@ -1,0 +1,518 @@
+//! LTL → Büchi automaton by the method of Gastin and Oddoux ("Fast LTL to Büchi automata translation",
+//! CAV 2001), the algorithm behind LTL2BA and LTL3BA:
+//!
+//! 1. the formula in negation normal form ([`Nnf`], simplified by rewriting) becomes a very weak
+//!    alternating automaton whose states are its temporal subformulas;
+//! 2. the alternating automaton becomes a transition-based generalized Büchi automaton (TGBA) whose
+//!    states are conjunctions (sets) of alternating states, built on the fly from the initial formula,
+//!    with one acceptance set per "until" obligation and dominated transitions removed;
+//! 3. the TGBA is degeneralized with a level counter into a state-based Büchi automaton, and reduced
+//!    ([`BuchiAutomaton::reduce`]).
+//!
+//! Why this method: it is the fastest known explicit construction for the formulas robot tasks are made
+//! of (conjunctions of reachability, recurrence and safety), its intermediate automata are small because
+//! very weak alternation shares work between conjuncts, and its correctness argument is short. As in
+//! LTL3BA, a recurrence `G F ψ` with ψ propositional is one alternating state whose ψ-moves fulfil its
+//! obligation, so `G F p1 ∧ … ∧ G F pn` gives a one-state TGBA and n + 1 Büchi states.
+//! Acceptance is tracked on the moves chosen in each product transition: a transition fulfils the
+//! obligation u when u is not in its source, or the move taken for u is a fulfilling one.
+
+use std::collections::HashMap;
+
+use super::automaton::{BuchiAutomaton, Cube, Edge, Label, State};
+use super::nnf::Nnf;
+use super::syntax::Formula;
+
+/// Why a formula could not be translated.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum TranslateError {
+    #[error("the formula has {0} propositions; at most 64 are supported")]
+    TooManyAtoms(usize),
+    #[error("the formula has {0} until-obligations; at most 64 are supported")]
+    TooManyObligations(usize),
+}
+
+/// Options of the translation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TranslateOptions {
+    /// Apply the post-translation reductions (useless-state removal, merging of equivalent states).
+    pub reduce: bool,
+}
+
+impl Default for TranslateOptions {
+    fn default() -> Self {
+        Self { reduce: true }
+    }
+}
+
+/// Translates `f` into a state-based Büchi automaton accepting exactly the words satisfying `f`.
+pub fn translate(f: &Formula, options: TranslateOptions) -> Result<BuchiAutomaton, TranslateError> {
+    let atoms: Vec<String> = f.atoms().into_iter().map(str::to_string).collect();
+    if atoms.len() > 64 {
+        return Err(TranslateError::TooManyAtoms(atoms.len()));
+    }
+    let index = |a: &str| atoms.iter().position(|x| x == a).unwrap_or(0);
+    let nnf = Nnf::from_formula(f, false, &index);
+    let mut vwaa = Vwaa::default();
+    // Every obligation must be known before the TGBA is built, so intern all temporal subformulas now.
+    vwaa.intern_temporal(&nnf);
+    let init = vwaa.initial_sets(&nnf);
+    if vwaa.obligations.len() > 64 {
+        return Err(TranslateError::TooManyObligations(vwaa.obligations.len()));
+    }
+    let tgba = Tgba::build(&mut vwaa, init);
+    let mut ba = tgba.degeneralize(atoms);
+    if options.reduce {
+        ba.reduce();
+    }
+    Ok(ba)
+}
+
+/// A set of alternating states (sorted ids): a conjunction.
+type StateSet = Vec<usize>;
+
+/// One move of an alternating state: read a letter satisfying `cube`, then be in all of `next`.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+struct Move {
+    cube: Cube,
+    next: StateSet,
+    /// For an obligation state: whether this move discharges it.
+    fulfils: bool,
+}
+
+#[derive(Default)]
+struct Vwaa {
+    ids: HashMap<Nnf, usize>,
+    formulas: Vec<Nnf>,
+    /// Moves of each state, computed once.
+    moves: Vec<Option<Vec<Move>>>,
+    /// Obligation index of each state (until, or recurrence of a propositional formula).
+    obligation_of: Vec<Option<usize>>,
+    obligations: Vec<usize>,
+}
+
+fn union(a: &StateSet, b: &StateSet) -> StateSet {
+    let mut out = Vec::with_capacity(a.len() + b.len());
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() || j < b.len() {
+        let next = match (a.get(i), b.get(j)) {
+            (Some(x), Some(y)) if x == y => {
+                i += 1;
+                j += 1;
+                *x
+            }
+            (Some(x), Some(y)) if x < y => {
+                i += 1;
+                *x
+            }
+            (Some(_), Some(y)) | (None, Some(y)) => {
+                j += 1;
+                *y
+            }
+            (Some(x), None) => {
+                i += 1;
+                *x
+            }
+            (None, None) => break,
+        };
+        out.push(next);
+    }
+    out
+}
+
+fn is_subset(a: &StateSet, b: &StateSet) -> bool {
+    let mut j = 0;
+    for x in a {
+        while j < b.len() && b[j] < *x {
+            j += 1;
+        }
+        if j == b.len() || b[j] != *x {
+            return false;
+        }
+    }
+    true
+}
+
+/// Pairwise conjunction of two move lists (DNF product), keeping only non-dominated results.
+fn product(a: &[(Cube, StateSet)], b: &[(Cube, StateSet)]) -> Vec<(Cube, StateSet)> {
+    let mut out = Vec::new();
+    for (ca, sa) in a {
+        for (cb, sb) in b {
+            if let Some(c) = ca.and(*cb) {
+                out.push((c, union(sa, sb)));
+            }
+        }
+    }
+    prune(out)
+}
+
+/// Removes (cube, set) pairs dominated by another: weaker-or-equal condition and a subset of states.
+fn prune(mut v: Vec<(Cube, StateSet)>) -> Vec<(Cube, StateSet)> {
+    v.sort_by_key(|(c, s)| (s.len(), c.literal_count()));
+    v.dedup();
+    let mut kept: Vec<(Cube, StateSet)> = Vec::with_capacity(v.len());
+    for (c, s) in v {
+        if !kept
+            .iter()
+            .any(|(kc, ks)| c.implies(*kc) && is_subset(ks, &s))
+        {
+            kept.push((c, s));
+        }
+    }
+    kept
+}
+
+impl Vwaa {
+    fn state(&mut self, f: &Nnf) -> usize {
+        if let Some(&id) = self.ids.get(f) {
+            return id;
+        }
+        let id = self.formulas.len();
+        self.ids.insert(f.clone(), id);
+        self.formulas.push(f.clone());
+        self.moves.push(None);
+        let obligation = match f {
+            Nnf::Until(..) => true,
+            Nnf::Release(a, b) => {
+                **a == Nnf::False
+                    && matches!(&**b, Nnf::Until(t, psi) if **t == Nnf::True && psi.is_propositional())
+            }
+            _ => false,
+        };
+        self.obligation_of.push(obligation.then(|| {
+            self.obligations.push(id);
+            self.obligations.len() - 1
+        }));
+        id
+    }
+
+    fn intern_temporal(&mut self, f: &Nnf) {
+        match f {
+            Nnf::True | Nnf::False | Nnf::Lit { .. } => {}
+            Nnf::And(v) | Nnf::Or(v) => v.iter().for_each(|g| self.intern_temporal(g)),
+            Nnf::Next(a) => self.intern_temporal(a),
+            Nnf::Until(a, b) | Nnf::Release(a, b) => {
+                self.state(f);
+                self.intern_temporal(a);
+                self.intern_temporal(b);
+            }
+        }
+    }
+
+    /// The DNF of `f` as sets of alternating states (Gastin–Oddoux's overline operator).
+    fn initial_sets(&mut self, f: &Nnf) -> Vec<StateSet> {
+        match f {
+            Nnf::True => vec![vec![]],
+            Nnf::False => vec![],
+            Nnf::And(items) => {
+                let mut acc: Vec<StateSet> = vec![vec![]];
+                for g in items {
+                    let sets = self.initial_sets(g);
+                    let mut next = Vec::new();
+                    for a in &acc {
+                        for b in &sets {
+                            next.push(union(a, b));
+                        }
+                    }
+                    next.sort();
+                    next.dedup();
+                    acc = next;
+                }
+                acc
+            }
+            Nnf::Or(items) => {
+                let mut all: Vec<StateSet> =
+                    items.iter().flat_map(|g| self.initial_sets(g)).collect();
+                all.sort();
+                all.dedup();
+                all
+            }
+            _ => vec![vec![self.state(f)]],
+        }
+    }
+
+    /// δ of a formula, as (condition, successor set) pairs.
+    fn delta(&mut self, f: &Nnf) -> Vec<(Cube, StateSet)> {
+        match f {
+            Nnf::True => vec![(Cube::TRUE, vec![])],
+            Nnf::False => vec![],
+            Nnf::Lit { atom, positive } => vec![(Cube::literal(*atom, *positive), vec![])],
+            Nnf::And(items) => {
+                let mut acc = vec![(Cube::TRUE, vec![])];
+                for g in items {
+                    let d = self.delta(g);
+                    acc = product(&acc, &d);
+                }
+                acc
+            }
+            Nnf::Or(items) => {
+                let all: Vec<(Cube, StateSet)> = items.iter().flat_map(|g| self.delta(g)).collect();
+                prune(all)
+            }
+            Nnf::Next(a) => self
+                .initial_sets(a)
+                .into_iter()
+                .map(|s| (Cube::TRUE, s))
+                .collect(),
+            Nnf::Until(..) | Nnf::Release(..) => {
+                let id = self.state(f);
+                self.moves_of(id)
+                    .into_iter()
+                    .map(|m| (m.cube, m.next))
+                    .collect()
+            }
+        }
+    }
+
+    /// The moves of alternating state `id` (memoized).
+    fn moves_of(&mut self, id: usize) -> Vec<Move> {
+        if let Some(m) = &self.moves[id] {
+            return m.clone();
+        }
+        let f = self.formulas[id].clone();
+        let moves = match &f {
+            Nnf::Until(a, b) => {
+                // δ(a U b) = δ(b) ∪ (δ(a) ∧ {a U b}); the δ(b) moves fulfil the obligation.
+                let mut m: Vec<Move> = self
+                    .delta(b)
+                    .into_iter()
+                    .map(|(cube, next)| Move {
+                        cube,
+                        next,
+                        fulfils: true,
+                    })
+                    .collect();
+                let stay = self.delta(a);
+                m.extend(stay.into_iter().map(|(cube, next)| Move {
+                    cube,
+                    next: union(&next, &vec![id]),
+                    fulfils: false,
+                }));
+                m
+            }
+            Nnf::Release(a, b) if self.obligation_of[id].is_some() => {
+                // G F ψ, ψ propositional: stay forever; the ψ-moves fulfil the recurrence.
+                let Nnf::Until(_, psi) = &**b else {
+                    unreachable!("checked when the state was made")
+                };
+                let mut m: Vec<Move> = self
+                    .delta(psi)
+                    .into_iter()
+                    .map(|(cube, _)| Move {
+                        cube,
+                        next: vec![id],
+                        fulfils: true,
+                    })
+                    .collect();
+                let _ = a;
+                m.push(Move {
+                    cube: Cube::TRUE,
+                    next: vec![id],
+                    fulfils: false,
+                });
+                m
+            }
+            Nnf::Release(a, b) => {
+                // δ(a R b) = δ(b) ∧ (δ(a) ∪ {a R b}).
+                let db = self.delta(b);
+                let mut alt = self.delta(a);
+                alt.push((Cube::TRUE, vec![id]));
+                product(&db, &prune(alt))
+                    .into_iter()
+                    .map(|(cube, next)| Move {
+                        cube,
+                        next,
+                        fulfils: false,
+                    })
+                    .collect()
+            }
+            other => self
+                .delta(other)
+                .into_iter()
+                .map(|(cube, next)| Move {
+                    cube,
+                    next,
+                    fulfils: false,
+                })
+                .collect(),
+        };
+        self.moves[id] = Some(moves.clone());
+        moves
+    }
+}
+
+/// A TGBA transition: condition, target set, and the obligations it fulfils (bit i = obligation i).
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct TEdge {
+    cube: Cube,
+    target: usize,
+    marks: u64,
+}
+
+struct Tgba {
+    /// Transitions per state; index 0 is a virtual initial state used when there are several initial sets.
+    edges: Vec<Vec<TEdge>>,
+    initial: usize,
+    obligations: usize,
+}
+
+impl Tgba {
+    fn build(vwaa: &mut Vwaa, initial: Vec<StateSet>) -> Tgba {
+        let mut ids: HashMap<StateSet, usize> = HashMap::new();
+        let mut sets: Vec<StateSet> = Vec::new();
+        let mut edges: Vec<Vec<TEdge>> = vec![Vec::new()];
+        let mut queue: Vec<usize> = Vec::new();
+        let mut intern = |s: StateSet,
+                          sets: &mut Vec<StateSet>,
+                          edges: &mut Vec<Vec<TEdge>>,
+                          queue: &mut Vec<usize>| {
+            *ids.entry(s.clone()).or_insert_with(|| {
+                sets.push(s);
+                edges.push(Vec::new());
+                queue.push(sets.len());
+                sets.len()
+            })
+        };
+        let initial_ids: Vec<usize> = initial
+            .into_iter()
+            .map(|s| intern(s, &mut sets, &mut edges, &mut queue))
+            .collect();
+        let all = vwaa.obligations.len();
+        let full: u64 = if all == 64 {
+            u64::MAX
+        } else {
+            (1u64 << all) - 1
+        };
+        while let Some(q) = queue.pop() {
+            let set = sets[q - 1].clone();
+            // Obligations not in the source are fulfilled by every transition.
+            let mut absent = full;
+            for s in &set {
+                if let Some(o) = vwaa.obligation_of[*s] {
+                    absent &= !(1 << o);
+                }
+            }
+            let mut partial: Vec<(Cube, StateSet, u64)> = vec![(Cube::TRUE, vec![], absent)];
+            for s in &set {
+                let moves = vwaa.moves_of(*s);
+                let own = vwaa.obligation_of[*s];
+                let mut next = Vec::with_capacity(partial.len() * moves.len());
+                for (c, n, m) in &partial {
+                    for mv in &moves {
+                        if let Some(cube) = c.and(mv.cube) {
+                            let marks = match own {
+                                Some(o) if mv.fulfils => m | (1 << o),
+                                _ => *m,
+                            };
+                            next.push((cube, union(n, &mv.next), marks));
+                        }
+                    }
+                }
+                partial = prune_marked(next);
+            }
+            let out: Vec<TEdge> = partial
+                .into_iter()
+                .map(|(cube, target, marks)| TEdge {
+                    cube,
+                    target: intern(target, &mut sets, &mut edges, &mut queue),
+                    marks,
+                })
+                .collect();
+            edges[q] = out;
+        }
+        // With one initial set it is the initial state; otherwise a virtual state 0 (never re-entered)
+        // copies the transitions of every initial set.
+        let initial = match initial_ids.as_slice() {
+            [only] => *only,
+            _ => {
+                let mut init_edges = Vec::new();
+                for q in &initial_ids {
+                    init_edges.extend(edges[*q].iter().cloned());
+                }
+                edges[0] = init_edges;
+                0
+            }
+        };
+        Tgba {
+            edges,
+            obligations: all,
+            initial,
+        }
+    }
+
+    /// Level-counter degeneralization into a state-based Büchi automaton: state (q, i) waits for
+    /// obligation i; level k (all met) is accepting and restarts the count.
+    fn degeneralize(&self, atoms: Vec<String>) -> BuchiAutomaton {
+        let k = self.obligations;
+        let mut ids: HashMap<(usize, usize), usize> = HashMap::new();
+        let mut states: Vec<State> = Vec::new();
+        let mut queue = Vec::new();
+        let mut intern = |key: (usize, usize),
+                          states: &mut Vec<State>,
+                          queue: &mut Vec<((usize, usize), usize)>| {
+            *ids.entry(key).or_insert_with(|| {
+                states.push(State {
+                    accepting: key.1 == k,
+                    edges: Vec::new(),
+                });
+                queue.push((key, states.len() - 1));
+                states.len() - 1
+            })
+        };
+        let initial = intern((self.initial, 0), &mut states, &mut queue);
+        if self.initial == 0 && k > 0 {
+            // The virtual initial state is on no cycle: its acceptance is irrelevant.
+            states[initial].accepting = false;
+        }
+        while let Some(((q, level), from)) = queue.pop() {
+            let start = if level == k { 0 } else { level };
+            let mut by_target: HashMap<usize, Vec<Cube>> = HashMap::new();
+            for e in &self.edges[q] {
+                let mut j = start;
+                while j < k && e.marks >> j & 1 == 1 {
+                    j += 1;
+                }
+                let t = intern((e.target, j), &mut states, &mut queue);
+                by_target.entry(t).or_default().push(e.cube);
+            }
+            let mut edges: Vec<Edge> = by_target
+                .into_iter()
+                .map(|(target, cubes)| {
+                    let mut label = Label(cubes);
+                    label.absorb();
+                    Edge { label, target }
+                })
+                .collect();
+            edges.sort_by_key(|e| e.target);
+            states[from].edges = edges;
+        }
+        BuchiAutomaton {
+            atoms,
+            states,
+            initial,
+        }
+    }
+}
+
+/// Dominance pruning of partial product transitions: drop one whose condition implies another's, whose
+/// target set contains the other's, and whose fulfilled obligations are among the other's.
+fn prune_marked(mut v: Vec<(Cube, StateSet, u64)>) -> Vec<(Cube, StateSet, u64)> {
+    v.sort_by_key(|(c, s, m)| {
+        (
+            s.len(),
+            c.literal_count(),
+            std::cmp::Reverse(m.count_ones()),
+        )
+    });
+    v.dedup();
+    let mut kept: Vec<(Cube, StateSet, u64)> = Vec::with_capacity(v.len());
+    for (c, s, m) in v {
+        if !kept
+            .iter()
+            .any(|(kc, ks, km)| c.implies(*kc) && m & !km == 0 && is_subset(ks, &s))
+        {
+            kept.push((c, s, m));
+        }
+    }
+    kept
+}

@@ -1,0 +1,136 @@
+//! The translator against the independent lasso semantics: for random formulas over 3–4 propositions
+//! using every operator, and random ultimately periodic words, the automaton accepts exactly the words
+//! that satisfy the formula — raw and reduced — and HOA write → read preserves the automaton.
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use kestrel::ltl::lasso::Lasso;
+use kestrel::ltl::{Formula, TranslateOptions, hoa, translate};
+
+const ATOMS: [&str; 4] = ["a", "b", "c", "d"];
+
+fn random_formula(rng: &mut ChaCha8Rng, size: usize, atoms: usize) -> Formula {
+    let b = Box::new;
+    if size <= 1 {
+        return match rng.random_range(0..10) {
+            0 => Formula::Bool(true),
+            1 => Formula::Bool(false),
+            _ => Formula::Atom(ATOMS[rng.random_range(0..atoms)].to_string()),
+        };
+    }
+    if size == 2 || rng.random_bool(0.35) {
+        let a = b(random_formula(rng, size - 1, atoms));
+        return match rng.random_range(0..4) {
+            0 => Formula::Not(a),
+            1 => Formula::Next(a),
+            2 => Formula::Finally(a),
+            _ => Formula::Globally(a),
+        };
+    }
+    let left = rng.random_range(1..size - 1);
+    let (x, y) = (
+        b(random_formula(rng, left, atoms)),
+        b(random_formula(rng, size - 1 - left, atoms)),
+    );
+    match rng.random_range(0..9) {
+        0 => Formula::And(x, y),
+        1 => Formula::Or(x, y),
+        2 => Formula::Xor(x, y),
+        3 => Formula::Implies(x, y),
+        4 => Formula::Equiv(x, y),
+        5 => Formula::Until(x, y),
+        6 => Formula::Release(x, y),
+        7 => Formula::WeakUntil(x, y),
+        _ => Formula::StrongRelease(x, y),
+    }
+}
+
+fn random_letter(rng: &mut ChaCha8Rng, atoms: usize) -> Vec<&'static str> {
+    (0..atoms)
+        .filter(|_| rng.random_bool(0.5))
+        .map(|i| ATOMS[i])
+        .collect()
+}
+
+#[test]
+fn automata_accept_exactly_the_satisfying_lassos() {
+    let mut rng = ChaCha8Rng::seed_from_u64(0x4c544c);
+    let mut pairs = 0;
+    let mut satisfied = 0;
+    for round in 0..2000 {
+        let atoms = 3 + round % 2;
+        let size = rng.random_range(1..=15);
+        let f = random_formula(&mut rng, size, atoms);
+        let raw = translate(&f, TranslateOptions { reduce: false }).expect("translates");
+        let reduced = translate(&f, TranslateOptions::default()).expect("translates");
+        let text = hoa::write(&reduced, &f.to_string());
+        let reread = hoa::read(&text).unwrap_or_else(|e| panic!("{f}: {e}\n{text}"));
+        assert_eq!(reread, reduced, "HOA round trip of {f}");
+        for _ in 0..10 {
+            let prefix: Vec<Vec<&str>> = (0..rng.random_range(0..4))
+                .map(|_| random_letter(&mut rng, atoms))
+                .collect();
+            let cycle: Vec<Vec<&str>> = (0..rng.random_range(1..4))
+                .map(|_| random_letter(&mut rng, atoms))
+                .collect();
+            let truth = Lasso {
+                prefix: prefix.clone(),
+                cycle: cycle.clone(),
+            }
+            .satisfies(&f);
+            for (which, a) in [("raw", &raw), ("reduced", &reduced)] {
+                let p: Vec<u64> = prefix
+                    .iter()
+                    .map(|l| a.valuation(l.iter().copied()))
+                    .collect();
+                let c: Vec<u64> = cycle
+                    .iter()
+                    .map(|l| a.valuation(l.iter().copied()))
+                    .collect();
+                assert_eq!(
+                    a.accepts_lasso(&p, &c),
+                    truth,
+                    "{which} automaton of {f} on {prefix:?} ({cycle:?})^ω\n{}",
+                    hoa::write(a, "a")
+                );
+            }
+            pairs += 1;
+            satisfied += usize::from(truth);
+        }
+    }
+    assert_eq!(pairs, 20_000);
+    // Both outcomes are well represented, so the comparison is not vacuous.
+    assert!(
+        satisfied > 4000 && satisfied < 16_000,
+        "{satisfied} of {pairs} satisfied"
+    );
+}
+
+#[test]
+fn known_sizes() {
+    let states = |s: &str| {
+        translate(
+            &kestrel::ltl::parse(s).expect("parses").formula,
+            TranslateOptions::default(),
+        )
+        .expect("ok")
+        .states
+        .len()
+    };
+    for n in 1..=6 {
+        let gf: Vec<String> = (1..=n).map(|i| format!("G F p{i}")).collect();
+        assert_eq!(states(&gf.join(" & ")), n + 1, "GF-{n}");
+    }
+    assert_eq!(states("F a"), 2);
+    assert_eq!(states("G a"), 1);
+    assert_eq!(states("false"), 1);
+    assert!(
+        translate(
+            &kestrel::ltl::parse("G a & F !a").expect("ok").formula,
+            TranslateOptions::default()
+        )
+        .expect("ok")
+        .is_empty()
+    );
+}
