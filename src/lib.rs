@@ -5,6 +5,7 @@
 //! The algorithm modules (`ltl`, `world`, `dynamics`, `geometry`) are pure: no I/O, clock or global
 //! randomness. `mission` reads files at its edge; `record` writes recordings.
 
+pub mod bench;
 pub mod dynamics;
 pub mod geometry;
 pub mod ltl;

@@ -50,6 +50,17 @@ enum Command {
         #[arg(long)]
         no_reduce: bool,
     },
+    /// Run a benchmark suite (`ltl`) and print its table.
+    Bench {
+        /// Suite: `ltl`.
+        suite: String,
+        /// JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+        /// Repetitions per case (the median is reported).
+        #[arg(long, default_value_t = 5)]
+        reps: usize,
+    },
     /// Write a Rerun recording of a mission's world (open it with `rerun FILE.rrd`).
     Show {
         /// Mission file (TOML).
@@ -65,6 +76,7 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Check { missions } => check(&missions),
         Command::Show { mission, output } => show(&mission, output.as_deref()),
+        Command::Bench { suite, json, reps } => bench(&suite, json, reps),
         Command::Ltl {
             formula,
             hoa,
@@ -306,4 +318,42 @@ fn ltl(formula: &str, output: LtlOutput, reduce: bool) -> ExitCode {
         }
     }
     status
+}
+
+fn bench(suite: &str, json: bool, reps: usize) -> ExitCode {
+    match suite {
+        "ltl" => {
+            let rows = kestrel::bench::ltl::run(Path::new("specs"), reps);
+            if json {
+                match serde_json::to_string_pretty(&rows) {
+                    Ok(s) => println!("{s}"),
+                    Err(e) => {
+                        eprintln!("error: {e}");
+                        return ExitCode::from(2);
+                    }
+                }
+            } else {
+                println!(
+                    "{:<22} {:>4} {:>7} {:>8} {:>10}",
+                    "family", "n", "states", "edges", "median ms"
+                );
+                for r in &rows {
+                    let n = r.n.map_or_else(String::new, |n| n.to_string());
+                    println!(
+                        "{:<22} {:>4} {:>7} {:>8} {:>10.3}",
+                        r.family,
+                        n,
+                        r.states,
+                        r.edges,
+                        r.time_s * 1e3
+                    );
+                }
+            }
+            ExitCode::SUCCESS
+        }
+        other => {
+            eprintln!("error: unknown benchmark suite `{other}` (available: ltl)");
+            ExitCode::from(2)
+        }
+    }
 }

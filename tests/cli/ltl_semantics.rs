@@ -134,3 +134,20 @@ fn known_sizes() {
         .is_empty()
     );
 }
+
+#[test]
+fn benchmark_families_have_their_known_sizes() {
+    let rows = kestrel::bench::ltl::run(&crate::support::repo().join("specs"), 1);
+    for r in &rows {
+        match (r.family.as_str(), r.n) {
+            ("GF", Some(n)) => assert_eq!(r.states, n + 1, "GF-{n}"),
+            ("F", Some(n)) => assert_eq!(r.states, 1 << n, "F-{n}: 2^n states are inherent"),
+            _ => {}
+        }
+    }
+    assert!(
+        rows.iter()
+            .any(|r| r.family == "specs/phi1.ltl" && r.states == 5),
+        "φ1 in 5 states, as Spot"
+    );
+}

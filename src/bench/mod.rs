@@ -1,0 +1,4 @@
+//! Benchmarks behind `kestrel bench <suite> --json` (wall-clock measurements live here, at the edge,
+//! never in tests).
+
+pub mod ltl;
