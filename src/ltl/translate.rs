@@ -290,13 +290,14 @@ impl Vwaa {
                 }));
                 m
             }
-            Nnf::Release(a, b) if self.obligation_of[id].is_some() => {
+            Nnf::Release(_, b) if self.obligation_of[id].is_some() => {
                 // G F ψ, ψ propositional: stay forever; the ψ-moves fulfil the recurrence.
-                let Nnf::Until(_, psi) = &**b else {
-                    unreachable!("checked when the state was made")
+                let psi = match &**b {
+                    Nnf::Until(_, psi) => (**psi).clone(),
+                    other => other.clone(),
                 };
                 let mut m: Vec<Move> = self
-                    .delta(psi)
+                    .delta(&psi)
                     .into_iter()
                     .map(|(cube, _)| Move {
                         cube,
@@ -304,7 +305,6 @@ impl Vwaa {
                         fulfils: true,
                     })
                     .collect();
-                let _ = a;
                 m.push(Move {
                     cube: Cube::TRUE,
                     next: vec![id],
