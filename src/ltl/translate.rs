@@ -17,7 +17,7 @@
 //! Acceptance is tracked on the moves chosen in each product transition: a transition fulfils the
 //! obligation u when u is not in its source, or the move taken for u is a fulfilling one.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 use super::automaton::{BuchiAutomaton, Cube, Edge, Label, State};
 use super::nnf::Nnf;
@@ -358,7 +358,7 @@ struct Tgba {
 
 impl Tgba {
     fn build(vwaa: &mut Vwaa, initial: Vec<StateSet>) -> Tgba {
-        let mut ids: HashMap<StateSet, usize> = HashMap::new();
+        let mut ids: HashMap<StateSet, usize> = HashMap::default();
         let mut sets: Vec<StateSet> = Vec::new();
         let mut edges: Vec<Vec<TEdge>> = vec![Vec::new()];
         let mut queue: Vec<usize> = Vec::new();
@@ -444,20 +444,24 @@ impl Tgba {
     /// obligation i; level k (all met) is accepting and restarts the count.
     fn degeneralize(&self, atoms: Vec<String>) -> BuchiAutomaton {
         let k = self.obligations;
-        let mut ids: HashMap<(usize, usize), usize> = HashMap::new();
+        let levels = k + 1;
+        // Dense index of (TGBA state, level) → Büchi state.
+        let mut ids: Vec<usize> = vec![usize::MAX; self.edges.len() * levels];
         let mut states: Vec<State> = Vec::new();
         let mut queue = Vec::new();
         let mut intern = |key: (usize, usize),
                           states: &mut Vec<State>,
                           queue: &mut Vec<((usize, usize), usize)>| {
-            *ids.entry(key).or_insert_with(|| {
+            let slot = &mut ids[key.0 * levels + key.1];
+            if *slot == usize::MAX {
                 states.push(State {
                     accepting: key.1 == k,
                     edges: Vec::new(),
                 });
-                queue.push((key, states.len() - 1));
-                states.len() - 1
-            })
+                *slot = states.len() - 1;
+                queue.push((key, *slot));
+            }
+            *slot
         };
         let initial = intern((self.initial, 0), &mut states, &mut queue);
         if self.initial == 0 && k > 0 {
@@ -466,7 +470,8 @@ impl Tgba {
         }
         while let Some(((q, level), from)) = queue.pop() {
             let start = if level == k { 0 } else { level };
-            let mut by_target: HashMap<usize, Vec<Cube>> = HashMap::new();
+            let mut by_target: std::collections::BTreeMap<usize, Vec<Cube>> =
+                std::collections::BTreeMap::new();
             for e in &self.edges[q] {
                 let mut j = start;
                 while j < k && e.marks >> j & 1 == 1 {
@@ -494,9 +499,28 @@ impl Tgba {
     }
 }
 
+/// Above this many partial transitions, dominance is only checked between transitions with the same
+/// target set and marks (pruning is an optimization; the quadratic full check would dominate the time on
+/// products like G F p1 ∧ … ∧ G F p12, where nothing is dominated).
+const FULL_PRUNE_LIMIT: usize = 512;
+
 /// Dominance pruning of partial product transitions: drop one whose condition implies another's, whose
 /// target set contains the other's, and whose fulfilled obligations are among the other's.
 fn prune_marked(mut v: Vec<(Cube, StateSet, u64)>) -> Vec<(Cube, StateSet, u64)> {
+    if v.len() > FULL_PRUNE_LIMIT {
+        let mut groups: HashMap<(StateSet, u64), Vec<Cube>> = HashMap::default();
+        for (c, s, m) in v {
+            groups.entry((s, m)).or_default().push(c);
+        }
+        let mut out: Vec<(Cube, StateSet, u64)> = Vec::new();
+        for ((s, m), cubes) in groups {
+            let mut label = Label(cubes);
+            label.absorb();
+            out.extend(label.0.into_iter().map(|c| (c, s.clone(), m)));
+        }
+        out.sort_by(|a, b| (a.1.len(), &a.1, a.2, a.0).cmp(&(b.1.len(), &b.1, b.2, b.0)));
+        return out;
+    }
     v.sort_by_key(|(c, s, m)| {
         (
             s.len(),
