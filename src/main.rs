@@ -348,6 +348,13 @@ fn bench(suite: &str, json: bool, reps: usize) -> ExitCode {
                         r.time_s * 1e3
                     );
                 }
+                let dwyer: Vec<_> = rows.iter().filter(|r| r.family == "dwyer").collect();
+                println!(
+                    "dwyer patterns: {} formulas, {} states in total, {:.3} ms in total (medians)",
+                    dwyer.len(),
+                    dwyer.iter().map(|r| r.states).sum::<usize>(),
+                    dwyer.iter().map(|r| r.time_s).sum::<f64>() * 1e3
+                );
             }
             ExitCode::SUCCESS
         }

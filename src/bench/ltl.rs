@@ -26,7 +26,8 @@ fn conj(n: usize, f: impl Fn(usize) -> String) -> String {
     (1..=n).map(f).collect::<Vec<_>>().join(" & ")
 }
 
-/// The families of the LTL issue, plus every formula under `specs/` (comments removed).
+/// The families of the LTL issue, the 55 Dwyer et al. specification patterns, and every formula under
+/// `specs/` (comments removed).
 pub fn formulas(specs: &Path) -> Vec<(String, Option<usize>, String)> {
     let mut out = Vec::new();
     for n in 1..=12 {
@@ -41,6 +42,12 @@ pub fn formulas(specs: &Path) -> Vec<(String, Option<usize>, String)> {
             Some(n),
             conj(n, |i| format!("G (p{i} -> F q{i})")),
         ));
+    }
+    let dwyer = include_str!("dwyer_patterns.ltl")
+        .lines()
+        .filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
+    for (i, f) in dwyer.enumerate() {
+        out.push(("dwyer".into(), Some(i + 1), f.trim().to_string()));
     }
     let mut files: Vec<_> = std::fs::read_dir(specs)
         .map(|d| d.filter_map(Result::ok).map(|e| e.path()).collect())

@@ -4,6 +4,9 @@
 
 use std::collections::{BTreeMap, HashMap};
 
+/// Largest automaton the quadratic simulation reduction is applied to.
+const SIMULATION_LIMIT: usize = 150;
+
 /// A conjunction of literals: the atoms in `pos` true, those in `neg` false (bit i = atom i).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Default)]
 pub struct Cube {
@@ -221,6 +224,11 @@ impl BuchiAutomaton {
     /// with the same acceptance and the same outgoing edges until nothing changes. Language-preserving.
     pub fn reduce(&mut self) {
         self.prune_useless();
+        self.normalize_transient_acceptance();
+        if self.states.len() <= SIMULATION_LIMIT {
+            self.simulation_reduce();
+            self.prune_useless();
+        }
         loop {
             let mut signature: HashMap<(bool, Vec<(usize, Label)>), usize> = HashMap::new();
             let mut rename: Vec<usize> = (0..self.states.len()).collect();
@@ -247,6 +255,107 @@ impl BuchiAutomaton {
             }
             self.rename(&rename);
         }
+    }
+
+    /// Marks accepting every state on no cycle: a run visits it at most once, so its acceptance is
+    /// irrelevant, and uniform acceptance lets such states merge with others.
+    fn normalize_transient_acceptance(&mut self) {
+        let mut g = petgraph::graph::DiGraph::<(), ()>::new();
+        let nodes: Vec<_> = (0..self.states.len()).map(|_| g.add_node(())).collect();
+        for (q, s) in self.states.iter().enumerate() {
+            for e in &s.edges {
+                g.add_edge(nodes[q], nodes[e.target], ());
+            }
+        }
+        for comp in petgraph::algo::tarjan_scc(&g) {
+            if let [only] = comp.as_slice() {
+                let q = only.index();
+                if !self.states[q].edges.iter().any(|e| e.target == q) {
+                    self.states[q].accepting = true;
+                }
+            }
+        }
+    }
+
+    /// The direct simulation preorder: `sim[q][r]` when r simulates q — r is accepting if q is, and every
+    /// move of q on a cube is matched by one move of r on a weaker cube into a state simulating q's
+    /// target. (Matching a cube by a single weaker cube under-approximates letter-wise simulation, so the
+    /// relation is sound.) Greatest fixpoint by refinement.
+    pub fn direct_simulation(&self) -> Vec<Vec<bool>> {
+        let n = self.states.len();
+        let mut sim: Vec<Vec<bool>> = (0..n)
+            .map(|q| {
+                (0..n)
+                    .map(|r| !self.states[q].accepting || self.states[r].accepting)
+                    .collect()
+            })
+            .collect();
+        loop {
+            let mut changed = false;
+            for q in 0..n {
+                for r in 0..n {
+                    if q == r || !sim[q][r] {
+                        continue;
+                    }
+                    let matched = self.states[q].edges.iter().all(|e| {
+                        e.label.0.iter().all(|c| {
+                            self.states[r].edges.iter().any(|f| {
+                                sim[e.target][f.target] && f.label.0.iter().any(|d| c.implies(*d))
+                            })
+                        })
+                    });
+                    if !matched {
+                        sim[q][r] = false;
+                        changed = true;
+                    }
+                }
+            }
+            if !changed {
+                return sim;
+            }
+        }
+    }
+
+    /// Quotient by direct-simulation equivalence, then removal of "little brothers": a move into q is
+    /// dropped when the same source has a move on a weaker-or-equal condition into a state simulating q
+    /// (Somenzi and Bloem, CAV 2000). Both preserve the language.
+    fn simulation_reduce(&mut self) {
+        let sim = self.direct_simulation();
+        let n = self.states.len();
+        let mut class: Vec<usize> = (0..n).collect();
+        for q in 0..n {
+            if let Some(r) = (0..q).find(|&r| class[r] == r && sim[q][r] && sim[r][q]) {
+                class[q] = r;
+            }
+        }
+        for st in &mut self.states {
+            let edges = std::mem::take(&mut st.edges);
+            let mut kept: Vec<Edge> = Vec::with_capacity(edges.len());
+            for (i, e) in edges.iter().enumerate() {
+                let cubes: Vec<Cube> = e
+                    .label
+                    .0
+                    .iter()
+                    .copied()
+                    .filter(|c| {
+                        !edges.iter().enumerate().any(|(j, f)| {
+                            j != i
+                                && class[f.target] != class[e.target]
+                                && sim[e.target][f.target]
+                                && f.label.0.iter().any(|d| c.implies(*d))
+                        })
+                    })
+                    .collect();
+                if !cubes.is_empty() {
+                    kept.push(Edge {
+                        label: Label(cubes),
+                        target: e.target,
+                    });
+                }
+            }
+            st.edges = kept;
+        }
+        self.rename(&class);
     }
 
     fn prune_useless(&mut self) {

@@ -440,6 +440,24 @@ impl Tgba {
         }
     }
 
+    /// Strongly connected component of every TGBA state (Tarjan, via petgraph).
+    fn scc_index(&self) -> Vec<usize> {
+        let mut g = petgraph::graph::DiGraph::<(), ()>::new();
+        let nodes: Vec<_> = (0..self.edges.len()).map(|_| g.add_node(())).collect();
+        for (q, out) in self.edges.iter().enumerate() {
+            for e in out {
+                g.add_edge(nodes[q], nodes[e.target], ());
+            }
+        }
+        let mut index = vec![0; self.edges.len()];
+        for (i, comp) in petgraph::algo::tarjan_scc(&g).into_iter().enumerate() {
+            for n in comp {
+                index[n.index()] = i;
+            }
+        }
+        index
+    }
+
     /// Level-counter degeneralization into a state-based Büchi automaton: state (q, i) waits for
     /// obligation i; level k (all met) is accepting and restarts the count.
     fn degeneralize(&self, atoms: Vec<String>) -> BuchiAutomaton {
@@ -463,6 +481,12 @@ impl Tgba {
             }
             *slot
         };
+        // Levels only matter within a strongly connected component of the TGBA (an accepting run ends
+        // in one): an edge into another component may enter at any level, so it reuses the level its
+        // target was first created with instead of making a new copy.
+        let scc = self.scc_index();
+        let mut first_level: Vec<Option<usize>> = vec![None; self.edges.len()];
+        first_level[self.initial] = Some(0);
         let initial = intern((self.initial, 0), &mut states, &mut queue);
         if self.initial == 0 && k > 0 {
             // The virtual initial state is on no cycle: its acceptance is irrelevant.
@@ -476,6 +500,9 @@ impl Tgba {
                 let mut j = start;
                 while j < k && e.marks >> j & 1 == 1 {
                     j += 1;
+                }
+                if scc[e.target] != scc[q] {
+                    j = *first_level[e.target].get_or_insert(j);
                 }
                 let t = intern((e.target, j), &mut states, &mut queue);
                 by_target.entry(t).or_default().push(e.cube);
