@@ -50,9 +50,9 @@ enum Command {
         #[arg(long)]
         no_reduce: bool,
     },
-    /// Run a benchmark suite (`ltl`) and print its table.
+    /// Run a benchmark suite (`ltl`, `lgvi`) and print its table.
     Bench {
-        /// Suite: `ltl`.
+        /// Suite: `ltl` or `lgvi`.
         suite: String,
         /// JSON instead of a table.
         #[arg(long)]
@@ -358,8 +358,36 @@ fn bench(suite: &str, json: bool, reps: usize) -> ExitCode {
             }
             ExitCode::SUCCESS
         }
+        "lgvi" => {
+            let rows = kestrel::bench::lgvi::run(1_000_000, 0.05);
+            if json {
+                match serde_json::to_string_pretty(&rows) {
+                    Ok(s) => println!("{s}"),
+                    Err(e) => {
+                        eprintln!("error: {e}");
+                        return ExitCode::from(2);
+                    }
+                }
+            } else {
+                for r in &rows {
+                    println!(
+                        "{:<5} {} steps of {} s: energy error max {:.3e} final {:.3e}, momentum error {:.3e}, \
+                         orthogonality error {:.3e}, {:.0} steps/s",
+                        r.integrator,
+                        r.steps,
+                        r.step_s,
+                        r.max_rel_energy_error,
+                        r.final_rel_energy_error,
+                        r.max_momentum_error,
+                        r.max_orthogonality_error,
+                        r.steps_per_s
+                    );
+                }
+            }
+            ExitCode::SUCCESS
+        }
         other => {
-            eprintln!("error: unknown benchmark suite `{other}` (available: ltl)");
+            eprintln!("error: unknown benchmark suite `{other}` (available: ltl, lgvi)");
             ExitCode::from(2)
         }
     }

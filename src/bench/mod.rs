@@ -1,4 +1,5 @@
 //! Benchmarks behind `kestrel bench <suite> --json` (wall-clock measurements live here, at the edge,
 //! never in tests).
 
+pub mod lgvi;
 pub mod ltl;

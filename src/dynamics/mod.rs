@@ -1,5 +1,8 @@
-//! Vehicle dynamics: the quadrotor model (thesis §3.3) and its parameters.
+//! Vehicle dynamics: rigid bodies on SO(3) × R³, the Lie-group variational integrator (and RK4 for
+//! comparison), and the quadrotor model (thesis §3.3).
 
+pub mod lgvi;
 pub mod quadrotor;
+pub mod rigid_body;
 
 pub use quadrotor::QuadrotorParams;
