@@ -61,6 +61,26 @@ enum Command {
         #[arg(long, default_value_t = 5)]
         reps: usize,
     },
+    /// Fly one agent of a mission through a reference maneuver in the simulator and record it.
+    Sim {
+        /// Mission file (TOML).
+        mission: PathBuf,
+        /// The agent to fly (default: the first).
+        #[arg(long)]
+        agent: Option<String>,
+        /// The reference: `hover`, `step` (1 m along x) or `figure8` (1 m amplitude, 8 s period).
+        #[arg(long, default_value = "figure8")]
+        maneuver: String,
+        /// Controller: `geometric` (Lee et al. 2010) or `pid`.
+        #[arg(long, default_value = "geometric")]
+        controller: String,
+        /// Simulated duration, s.
+        #[arg(long, default_value_t = 20.0)]
+        duration: f64,
+        /// Output recording; default `<mission>-<agent>-<maneuver>.rrd`.
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
     /// Write a Rerun recording of a mission's world (open it with `rerun FILE.rrd`).
     Show {
         /// Mission file (TOML).
@@ -77,6 +97,21 @@ fn main() -> ExitCode {
         Command::Check { missions } => check(&missions),
         Command::Show { mission, output } => show(&mission, output.as_deref()),
         Command::Bench { suite, json, reps } => bench(&suite, json, reps),
+        Command::Sim {
+            mission,
+            agent,
+            maneuver,
+            controller,
+            duration,
+            output,
+        } => sim(
+            &mission,
+            agent.as_deref(),
+            &maneuver,
+            &controller,
+            duration,
+            output.as_deref(),
+        ),
         Command::Ltl {
             formula,
             hoa,
@@ -183,8 +218,8 @@ fn show(path: &Path, output: Option<&Path>) -> ExitCode {
     let result = (|| -> Result<(), record::RecordError> {
         let mut rec = RrdWriter::create(&out, &format!("world-{}", mission.name), "show")?;
         rec.set_recording_name(&format!("{} — world", mission.name))?;
-        record::scene::log_world(&mut rec, &mission)?;
         rec.send_blueprint(&record::scene::world_blueprint())?;
+        record::scene::log_world(&mut rec, &mission)?;
         rec.finish()?;
         Ok(())
     })();
@@ -388,6 +423,132 @@ fn bench(suite: &str, json: bool, reps: usize) -> ExitCode {
         }
         other => {
             eprintln!("error: unknown benchmark suite `{other}` (available: ltl, lgvi)");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn sim(
+    path: &Path,
+    agent: Option<&str>,
+    maneuver: &str,
+    controller: &str,
+    duration: f64,
+    output: Option<&Path>,
+) -> ExitCode {
+    use kestrel::dynamics::controller::{GeometricGains, PidGains};
+    use kestrel::dynamics::sim::{ControllerKind, Maneuver, SimSettings, Vehicle};
+    let maneuver = match maneuver {
+        "hover" => Maneuver::Hover,
+        "step" => Maneuver::Step,
+        "figure8" => Maneuver::Figure8,
+        other => {
+            eprintln!("error: unknown maneuver `{other}` (expected hover, step or figure8)");
+            return ExitCode::from(2);
+        }
+    };
+    let controller = match controller {
+        "geometric" => ControllerKind::Geometric(GeometricGains::default()),
+        "pid" => ControllerKind::Pid(PidGains::default()),
+        other => {
+            eprintln!("error: unknown controller `{other}` (expected geometric or pid)");
+            return ExitCode::from(2);
+        }
+    };
+    if !(duration.is_finite() && duration > 0.0 && duration <= 3600.0) {
+        eprintln!("error: --duration must be in (0, 3600] seconds");
+        return ExitCode::from(2);
+    }
+    let mission = match load_mission(path) {
+        Ok(m) => m,
+        Err(code) => return code,
+    };
+    let Some((index, agent)) = mission
+        .agents
+        .iter()
+        .enumerate()
+        .find(|(_, a)| agent.is_none_or(|n| a.name == n))
+    else {
+        let names: Vec<&str> = mission.agents.iter().map(|a| a.name.as_str()).collect();
+        eprintln!(
+            "error: no agent `{}` in {} (agents: {})",
+            agent.unwrap_or(""),
+            path.display(),
+            names.join(", ")
+        );
+        return ExitCode::from(2);
+    };
+    let name = match maneuver {
+        Maneuver::Hover => "hover",
+        Maneuver::Step => "step",
+        Maneuver::Figure8 => "figure8",
+    };
+    let out = output.map_or_else(
+        || PathBuf::from(format!("{}-{}-{name}.rrd", mission.name, agent.name)),
+        Path::to_path_buf,
+    );
+    let settings = SimSettings {
+        controller,
+        seed: mission.planner.seed,
+        ..SimSettings::default()
+    };
+    // Fly from a hover 1 m above the start (or at the start if it is already airborne).
+    let start =
+        agent.start + nalgebra::Vector3::new(0.0, 0.0, if agent.start.z < 0.5 { 1.0 } else { 0.0 });
+    let mut vehicle = Vehicle::hovering(agent.vehicle.clone(), settings, start, agent.yaw);
+    let result = (|| -> Result<(f64, f64), String> {
+        let mut rec = RrdWriter::create(
+            &out,
+            &format!("sim-{}-{}-{name}", mission.name, agent.name),
+            "sim",
+        )
+        .map_err(|e| e.to_string())?;
+        rec.set_recording_name(&format!("{} — {} {name}", mission.name, agent.name))
+            .map_err(|e| e.to_string())?;
+        // The blueprint goes first so the viewer lays the recording out while it is still loading.
+        rec.send_blueprint(&record::flight::flight_blueprint(&agent.name))
+            .map_err(|e| e.to_string())?;
+        record::scene::log_world(&mut rec, &mission).map_err(|e| e.to_string())?;
+        let path: Vec<_> = (0..=(duration * 20.0) as usize)
+            .map(|i| {
+                maneuver
+                    .reference(&start, agent.yaw, i as f64 / 20.0)
+                    .position
+            })
+            .collect();
+        let color = record::scene::AGENT_COLORS[index % record::scene::AGENT_COLORS.len()];
+        let mut flight = record::flight::FlightRecorder::new(&mut rec, &agent.name, &path, color)
+            .map_err(|e| e.to_string())?;
+        let steps_per_sample = (0.02 / settings.step).round().max(1.0) as u64;
+        let (mut max_error, mut last_error) = (0.0f64, 0.0);
+        let mut step = 0u64;
+        while vehicle.time() < duration {
+            let r = maneuver.reference(&start, agent.yaw, vehicle.time());
+            vehicle.step(&r).map_err(|e| e.to_string())?;
+            step += 1;
+            let now = maneuver.reference(&start, agent.yaw, vehicle.time());
+            last_error = (vehicle.state().position - now.position).norm();
+            max_error = max_error.max(last_error);
+            if step.is_multiple_of(steps_per_sample) {
+                flight
+                    .record(&mut rec, &vehicle.sample(), &now.position)
+                    .map_err(|e| e.to_string())?;
+            }
+        }
+        rec.finish().map_err(|e| e.to_string())?;
+        Ok((max_error, last_error))
+    })();
+    match result {
+        Ok((max_error, last_error)) => {
+            println!(
+                "{} flew {name} for {duration} s: tracking error max {max_error:.4} m, final {last_error:.4} m; wrote {}",
+                agent.name,
+                out.display()
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
             ExitCode::from(2)
         }
     }

@@ -1,6 +1,8 @@
 //! Physical parameters of a '+'-configuration quadrotor (thesis §3.3) and the shipped presets.
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
+
+use super::rigid_body::RigidBody;
 
 /// Standard gravity, m/s² (the world frame is z up: gravity is −G e3).
 pub const G: f64 = 9.81;
@@ -78,6 +80,85 @@ impl QuadrotorParams {
     /// Total thrust with every rotor at full speed, N.
     pub fn max_thrust(&self) -> f64 {
         4.0 * self.thrust_coefficient * self.rotor_speed_max * self.rotor_speed_max
+    }
+
+    /// The control matrix of eq 3.14 (mapped to z up, see [`QuadrotorParams::wrench_from_squared_speeds`]).
+    pub fn control_matrix(&self) -> Matrix4<f64> {
+        let (kt, km, l) = (
+            self.thrust_coefficient,
+            self.drag_coefficient,
+            self.arm_length,
+        );
+        Matrix4::new(
+            kt,
+            kt,
+            kt,
+            kt, //
+            0.0,
+            -l * kt,
+            0.0,
+            l * kt, //
+            -l * kt,
+            0.0,
+            l * kt,
+            0.0, //
+            km,
+            -km,
+            km,
+            -km,
+        )
+    }
+
+    /// (thrust F, body torques τx, τy, τz) from squared rotor speeds u (rpm²): F = kt Σu,
+    /// τx = l kt (u4 − u2), τy = l kt (u3 − u1), τz = km (u1 − u2 + u3 − u4).
+    ///
+    /// Frames: the thesis writes the quadrotor z down (NED, thrust along −b3). kestrel's body frame is
+    /// x forward, z up along the thrust, with rotor 1 on +x, 2 on −y, 3 on −x and 4 on +y, and the world
+    /// z up with gravity −9.81 e3. The thesis's equations map over by flipping the y and z body axes
+    /// (a rotation by π about x): thrust becomes +F b3, gravity −m g e3, and eq 3.14 becomes this matrix.
+    pub fn wrench_from_squared_speeds(&self, u: &Vector4<f64>) -> Vector4<f64> {
+        self.control_matrix() * u
+    }
+
+    /// The squared rotor speeds producing (F, τ), unsaturated (the control matrix is invertible for
+    /// positive coefficients).
+    pub fn squared_speeds_for(&self, wrench: &Vector4<f64>) -> Vector4<f64> {
+        let (kt, km, l) = (
+            self.thrust_coefficient,
+            self.drag_coefficient,
+            self.arm_length,
+        );
+        let (f, tx, ty, tz) = (wrench[0], wrench[1], wrench[2], wrench[3]);
+        // Closed-form inverse of the control matrix.
+        let a = f / (4.0 * kt);
+        let b = tz / (4.0 * km);
+        Vector4::new(
+            a - ty / (2.0 * l * kt) + b,
+            a - tx / (2.0 * l * kt) - b,
+            a + ty / (2.0 * l * kt) + b,
+            a + tx / (2.0 * l * kt) - b,
+        )
+    }
+
+    /// Squared speed limits (rpm²).
+    pub fn squared_speed_limits(&self) -> (f64, f64) {
+        (
+            self.rotor_speed_min * self.rotor_speed_min,
+            self.rotor_speed_max * self.rotor_speed_max,
+        )
+    }
+
+    /// Squared rotor speed at hover, rpm².
+    pub fn hover_squared_speed(&self) -> f64 {
+        self.weight() / (4.0 * self.thrust_coefficient)
+    }
+
+    /// The rigid body of the vehicle.
+    pub fn rigid_body(&self) -> RigidBody {
+        RigidBody {
+            mass: self.mass,
+            inertia: Matrix3::from_diagonal(&self.inertia),
+        }
     }
 
     /// Every physical inconsistency, as (parameter, problem) pairs; empty when the vehicle can fly.
@@ -181,6 +262,26 @@ mod tests {
         let p = QuadrotorParams::hummingbird();
         let hover_sq_speed = p.weight() / (4.0 * p.thrust_coefficient);
         assert!((hover_sq_speed * 1e-7 - 2.008).abs() < 1e-3);
+    }
+
+    #[test]
+    fn control_matrix_and_its_inverse_agree() {
+        for p in [QuadrotorParams::crazyflie(), QuadrotorParams::hummingbird()] {
+            let u = Vector4::new(1.1, 0.9, 1.05, 0.97) * p.hover_squared_speed();
+            let w = p.wrench_from_squared_speeds(&u);
+            let back = p.squared_speeds_for(&w);
+            assert!(((back - u).norm() / u.norm()) < 1e-12);
+            let inv = p.control_matrix().try_inverse().expect("invertible");
+            assert!(((inv * w - u).norm() / u.norm()) < 1e-9);
+        }
+        let p = QuadrotorParams::hummingbird();
+        let hover = Vector4::repeat(p.hover_squared_speed());
+        let w = p.wrench_from_squared_speeds(&hover);
+        assert!((w[0] - p.weight()).abs() < 1e-12 && w.fixed_rows::<3>(1).norm() < 1e-12);
+        // Speeding up rotor 4 (on +y) rolls the vehicle about +x, as the DMOC transcription says.
+        let mut u = hover;
+        u[3] *= 1.1;
+        assert!(p.wrench_from_squared_speeds(&u)[1] > 0.0);
     }
 
     #[test]

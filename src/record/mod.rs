@@ -1,6 +1,7 @@
 //! Rerun recordings: a deterministic `.rrd` writer, the blueprint, and the world scene.
 
 pub mod blueprint;
+pub mod flight;
 pub mod rrd;
 pub mod scene;
 

@@ -5,4 +5,5 @@ mod check_corpus;
 mod fuzz_inputs;
 mod ltl_semantics;
 mod show_world;
+mod sim_flight;
 mod support;

@@ -2,53 +2,7 @@
 
 use std::collections::BTreeSet;
 
-use re_log_encoding::DecoderApp;
-use rerun::external::re_log_types::{LogMsg, StoreKind};
-use rerun::log::Chunk;
-
-use crate::support::{repo, run};
-
-/// Entity paths per store kind, timelines seen, and application ids, from an `.rrd` file.
-struct Contents {
-    recording_entities: BTreeSet<String>,
-    blueprint_entities: BTreeSet<String>,
-    timelines: BTreeSet<String>,
-    app_ids: BTreeSet<String>,
-    activations: usize,
-}
-
-fn read(path: &std::path::Path) -> Contents {
-    let file = std::fs::File::open(path).expect("open rrd");
-    let decoder = DecoderApp::decode_eager(std::io::BufReader::new(file)).expect("an rrd stream");
-    let mut c = Contents {
-        recording_entities: BTreeSet::new(),
-        blueprint_entities: BTreeSet::new(),
-        timelines: BTreeSet::new(),
-        app_ids: BTreeSet::new(),
-        activations: 0,
-    };
-    for msg in decoder {
-        let msg = msg.expect("every message decodes");
-        c.app_ids
-            .insert(msg.store_id().application_id().to_string());
-        match &msg {
-            LogMsg::ArrowMsg(store, arrow) => {
-                let chunk = Chunk::from_arrow_msg(arrow).expect("a chunk");
-                let entity = chunk.entity_path().to_string();
-                for t in chunk.timelines().keys() {
-                    c.timelines.insert(t.to_string());
-                }
-                match store.kind() {
-                    StoreKind::Recording => c.recording_entities.insert(entity),
-                    StoreKind::Blueprint => c.blueprint_entities.insert(entity),
-                };
-            }
-            LogMsg::BlueprintActivationCommand(_) => c.activations += 1,
-            LogMsg::SetStoreInfo(_) => {}
-        }
-    }
-    c
-}
+use crate::support::{read_rrd as read, repo, run};
 
 /// The stream up to Rerun's footer. The footer is an index of the frames before it that rerun 0.36.3
 /// encodes in `HashMap` order, so its bytes vary from run to run while what it indexes does not.

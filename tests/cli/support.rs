@@ -1,7 +1,12 @@
 //! Shared helpers: paths and running the built binary.
 
+use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
+
+use re_log_encoding::DecoderApp;
+use rerun::external::re_log_types::{LogMsg, StoreKind};
+use rerun::log::Chunk;
 
 pub fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -30,4 +35,46 @@ pub fn tomls(dir: &Path) -> Vec<PathBuf> {
         .collect();
     files.sort();
     files
+}
+
+/// Entity paths per store kind, timelines seen, and application ids, from an `.rrd` file.
+pub struct Contents {
+    pub recording_entities: BTreeSet<String>,
+    pub blueprint_entities: BTreeSet<String>,
+    pub timelines: BTreeSet<String>,
+    pub app_ids: BTreeSet<String>,
+    pub activations: usize,
+}
+
+pub fn read_rrd(path: &std::path::Path) -> Contents {
+    let file = std::fs::File::open(path).expect("open rrd");
+    let decoder = DecoderApp::decode_eager(std::io::BufReader::new(file)).expect("an rrd stream");
+    let mut c = Contents {
+        recording_entities: BTreeSet::new(),
+        blueprint_entities: BTreeSet::new(),
+        timelines: BTreeSet::new(),
+        app_ids: BTreeSet::new(),
+        activations: 0,
+    };
+    for msg in decoder {
+        let msg = msg.expect("every message decodes");
+        c.app_ids
+            .insert(msg.store_id().application_id().to_string());
+        match &msg {
+            LogMsg::ArrowMsg(store, arrow) => {
+                let chunk = Chunk::from_arrow_msg(arrow).expect("a chunk");
+                let entity = chunk.entity_path().to_string();
+                for t in chunk.timelines().keys() {
+                    c.timelines.insert(t.to_string());
+                }
+                match store.kind() {
+                    StoreKind::Recording => c.recording_entities.insert(entity),
+                    StoreKind::Blueprint => c.blueprint_entities.insert(entity),
+                };
+            }
+            LogMsg::BlueprintActivationCommand(_) => c.activations += 1,
+            LogMsg::SetStoreInfo(_) => {}
+        }
+    }
+    c
 }
