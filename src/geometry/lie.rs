@@ -206,6 +206,40 @@ pub fn se3_cay_inv(g: &Se3) -> Vector6<f64> {
     Vector6::new(w.x, w.y, w.z, v.x, v.y, v.z)
 }
 
+/// Right-trivialized differential of the se(3) Cayley map (the Ξ matrix of eq 3.34):
+/// cay(ξ + δ) ≈ cay(dcay(ξ) δ)·cay(ξ). Block lower-triangular [[D, 0], [X, D]] with D = dcay(ω) and
+/// X = −4/(4 + |ω|²)² (2v + ω × v) ωᵀ − 2/(4 + |ω|²) v̂ + (D v)^ D.
+pub fn se3_dcay(xi: &Vector6<f64>) -> Matrix6<f64> {
+    let (w, v) = split(xi);
+    let n = 4.0 + w.norm_squared();
+    let d = dcay(&w);
+    let x = -(v * 2.0 + w.cross(&v)) * w.transpose() * (4.0 / (n * n)) - hat(&v) * (2.0 / n)
+        + hat(&(d * v)) * d;
+    let mut m = Matrix6::zeros();
+    m.fixed_view_mut::<3, 3>(0, 0).copy_from(&d);
+    m.fixed_view_mut::<3, 3>(3, 3).copy_from(&d);
+    m.fixed_view_mut::<3, 3>(3, 0).copy_from(&x);
+    m
+}
+
+/// Inverse of [`se3_dcay`], by the block formula [[D⁻¹, 0], [−D⁻¹ X D⁻¹, D⁻¹]] with D⁻¹ = I − ω̂/2 + ωωᵀ/4.
+pub fn se3_dcay_inv(xi: &Vector6<f64>) -> Matrix6<f64> {
+    let d = se3_dcay(xi);
+    let d_inv = dcay_inv(&xi.fixed_rows::<3>(0).into_owned());
+    let x = d.fixed_view::<3, 3>(3, 0).into_owned();
+    let mut m = Matrix6::zeros();
+    m.fixed_view_mut::<3, 3>(0, 0).copy_from(&d_inv);
+    m.fixed_view_mut::<3, 3>(3, 3).copy_from(&d_inv);
+    m.fixed_view_mut::<3, 3>(3, 0)
+        .copy_from(&(-(d_inv * x * d_inv)));
+    m
+}
+
+/// The linearization of [`se3_dcay_inv`] about ξ = 0 (eq 3.36): I − ½ ad_ξ.
+pub fn se3_dcay_inv_linearized(xi: &Vector6<f64>) -> Matrix6<f64> {
+    Matrix6::identity() - se3_ad(xi) * 0.5
+}
+
 /// ad_ξ for twists ξ = (ω, v): [[ω̂, 0], [v̂, ω̂]].
 pub fn se3_ad(xi: &Vector6<f64>) -> Matrix6<f64> {
     let (w, v) = split(xi);
@@ -326,6 +360,34 @@ mod tests {
             check_differential(cay, dcay, &x);
         }
         check_differential(so3_exp, dexp, &Vector3::new(1e-6, -2e-6, 0.5e-6));
+    }
+
+    #[test]
+    fn se3_cayley_differential_matches_finite_differences_and_inverts() {
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        for _ in 0..200 {
+            let (w, v) = (random_vector(&mut rng, 2.0), random_vector(&mut rng, 2.0));
+            let xi = Vector6::new(w.x, w.y, w.z, v.x, v.y, v.z);
+            let base_inv = se3_cay(&xi).inverse();
+            let h = 1e-6;
+            let d = se3_dcay(&xi);
+            for i in 0..6 {
+                let mut e = Vector6::zeros();
+                e[i] = h;
+                let plus = se3_log(&se3_cay(&(xi + e)).compose(&base_inv));
+                let minus = se3_log(&se3_cay(&(xi - e)).compose(&base_inv));
+                let column = (plus - minus) / (2.0 * h);
+                assert!(
+                    (column - d.column(i)).norm() < 1e-7,
+                    "column {i}: {column} vs {}",
+                    d.column(i)
+                );
+            }
+            assert!((d * se3_dcay_inv(&xi) - Matrix6::identity()).norm() < 1e-12);
+            // The linearization agrees to first order.
+            let small = xi * 1e-4;
+            assert!((se3_dcay_inv_linearized(&small) - se3_dcay_inv(&small)).norm() < 1e-7);
+        }
     }
 
     #[test]
