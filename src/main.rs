@@ -81,6 +81,18 @@ enum Command {
         #[arg(short, long)]
         output: Option<PathBuf>,
     },
+    /// Plan every agent (or one): the optimal prefix–suffix lasso of its task over the octree's
+    /// transition system.
+    Plan {
+        /// Mission file (TOML).
+        mission: PathBuf,
+        /// Plan only this agent.
+        #[arg(long)]
+        agent: Option<String>,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+    },
     /// Write a Rerun recording of a mission's world (open it with `rerun FILE.rrd`).
     Show {
         /// Mission file (TOML).
@@ -97,6 +109,11 @@ fn main() -> ExitCode {
         Command::Check { missions } => check(&missions),
         Command::Show { mission, output } => show(&mission, output.as_deref()),
         Command::Bench { suite, json, reps } => bench(&suite, json, reps),
+        Command::Plan {
+            mission,
+            agent,
+            json,
+        } => plan(&mission, agent.as_deref(), json),
         Command::Sim {
             mission,
             agent,
@@ -552,4 +569,133 @@ fn sim(
             ExitCode::from(2)
         }
     }
+}
+
+/// The visits of a step sequence, e.g. `r4 → grasp@r3 → r0`: each change of propositions, and actions.
+fn visits(steps: &[kestrel::plan::agent::PlanStep]) -> String {
+    let mut out: Vec<String> = Vec::new();
+    let mut last: Option<&Vec<String>> = None;
+    for s in steps {
+        let region_props: Vec<&String> = s
+            .props
+            .iter()
+            .filter(|p| Some(*p) != s.action.as_ref())
+            .collect();
+        let text = match &s.action {
+            Some(a) => format!(
+                "{a}@{}",
+                region_props
+                    .iter()
+                    .map(|p| p.as_str())
+                    .collect::<Vec<_>>()
+                    .join("+")
+            ),
+            None if s.props.is_empty() => String::new(),
+            None => s.props.join("+"),
+        };
+        if last != Some(&s.props) && !text.is_empty() && out.last() != Some(&text) {
+            out.push(text);
+        }
+        last = Some(&s.props);
+    }
+    out.join(" → ")
+}
+
+fn plan(path: &Path, agent: Option<&str>, json: bool) -> ExitCode {
+    use kestrel::plan::PlanOutcome;
+    let mission = match load_mission(path) {
+        Ok(m) => m,
+        Err(code) => return code,
+    };
+    let agents: Vec<_> = mission
+        .agents
+        .iter()
+        .filter(|a| agent.is_none_or(|n| a.name == n))
+        .collect();
+    if agents.is_empty() {
+        eprintln!(
+            "error: no agent `{}` in {}",
+            agent.unwrap_or(""),
+            path.display()
+        );
+        return ExitCode::from(2);
+    }
+    let mut status = ExitCode::SUCCESS;
+    let mut reports = Vec::new();
+    for a in agents {
+        let started = std::time::Instant::now();
+        let planned = match kestrel::plan::agent::plan_agent(&mission, a) {
+            Ok(p) => p,
+            Err(e) => {
+                eprintln!("error: {}: {e}", a.name);
+                status = ExitCode::from(1);
+                continue;
+            }
+        };
+        let seconds = started.elapsed().as_secs_f64();
+        match (&planned.outcome, planned.lasso()) {
+            (PlanOutcome::Found(p), Some((prefix, suffix))) => {
+                if json {
+                    reports.push(serde_json::json!({
+                        "name": a.name,
+                        "task": a.task.formula.to_string(),
+                        "prefix": prefix,
+                        "suffix": suffix,
+                        "prefix_waypoints": kestrel::plan::agent::waypoints(&prefix),
+                        "suffix_waypoints": kestrel::plan::agent::waypoints(&suffix),
+                        "prefix_cost": p.prefix_cost,
+                        "suffix_cost": p.suffix_cost,
+                        "cost": p.total_cost,
+                        "product_states": p.product_states,
+                        "octree_leaves": planned.tree.leaves.len(),
+                        "fts_nodes": planned.fts.len(),
+                        "buchi_states": planned.automaton.states.len(),
+                        "time_s": seconds,
+                    }));
+                } else {
+                    println!(
+                        "{}: {}\n  prefix: {}\n  suffix: ({})^ω\n  cost {:.3} = {:.3} + {} × {:.3}; {} product states; {} leaves, {} FTS nodes, {} Büchi states; {:.1} ms",
+                        a.name,
+                        a.task.formula,
+                        visits(&prefix),
+                        visits(&suffix),
+                        p.total_cost,
+                        p.prefix_cost,
+                        mission.planner.suffix_weight,
+                        p.suffix_cost,
+                        p.product_states,
+                        planned.tree.leaves.len(),
+                        planned.fts.len(),
+                        planned.automaton.states.len(),
+                        seconds * 1e3
+                    );
+                }
+            }
+            (outcome, _) => {
+                let reason = match outcome {
+                    PlanOutcome::Unsatisfiable => "the task is unsatisfiable".to_string(),
+                    PlanOutcome::Unreachable { region } => {
+                        format!(
+                            "region {region} is unreachable from {}'s start: enclosed by obstacles",
+                            a.name
+                        )
+                    }
+                    PlanOutcome::StartBlocked => format!("{}'s start is not in free space", a.name),
+                    _ => "no run in this world satisfies the task".to_string(),
+                };
+                eprintln!("error: {}: {reason}", a.name);
+                if json {
+                    reports.push(serde_json::json!({ "name": a.name, "error": reason }));
+                }
+                status = ExitCode::from(1);
+            }
+        }
+    }
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({ "mission": mission.name, "agents": reports })
+        );
+    }
+    status
 }

@@ -182,6 +182,47 @@ impl Shape {
     }
 }
 
+impl Shape {
+    /// The parry shape and its pose in the world.
+    fn parry(&self) -> (Isometry3<f64>, Box<dyn parry3d_f64::shape::Shape>) {
+        match *self {
+            Shape::Box { min, max } => {
+                let c = (min + max) / 2.0;
+                (
+                    Isometry3::translation(c.x, c.y, c.z),
+                    Box::new(Cuboid::new((max - min) / 2.0)),
+                )
+            }
+            Shape::Sphere { center, radius } => (
+                Isometry3::translation(center.x, center.y, center.z),
+                Box::new(Ball::new(radius)),
+            ),
+            Shape::Cylinder {
+                center,
+                radius,
+                height,
+            } => (
+                z_axis_pose(center),
+                Box::new(Cylinder::new(height / 2.0, radius)),
+            ),
+        }
+    }
+
+    /// Exact distance between the shape and the box `b` (0 when they overlap), by parry.
+    pub fn distance_to_box(&self, b: &Aabb) -> f64 {
+        let (pose, shape) = self.parry();
+        let c = b.center();
+        let cuboid = Cuboid::new(b.extents() / 2.0);
+        parry3d_f64::query::distance(
+            &pose,
+            shape.as_ref(),
+            &Isometry3::translation(c.x, c.y, c.z),
+            &cuboid,
+        )
+        .unwrap_or_else(|_| (self.signed_distance(&c) - b.extents().norm() / 2.0).max(0.0))
+    }
+}
+
 /// Pose of a parry cylinder (axis along its local y) whose axis is world z, centred at `center`.
 fn z_axis_pose(center: Vector3<f64>) -> Isometry3<f64> {
     Isometry3::from_parts(

@@ -1,4 +1,8 @@
-//! The mission's world: bounds, obstacles and labelled regions of interest.
+//! The mission's world: bounds, obstacles and labelled regions of interest; its octree partition and
+//! the finite transition system over the free leaves.
+
+pub mod fts;
+pub mod octree;
 
 use crate::geometry::{Aabb, Shape};
 

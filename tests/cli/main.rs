@@ -4,6 +4,7 @@
 mod check_corpus;
 mod fuzz_inputs;
 mod ltl_semantics;
+mod plan_product;
 mod show_world;
 mod sim_flight;
 mod support;

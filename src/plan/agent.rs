@@ -1,0 +1,125 @@
+//! Planning one agent of a mission: its configuration-space octree, transition system, automaton and
+//! optimal lasso, with the plan expressed as steps (leaf centre, propositions, action) and waypoints.
+
+use nalgebra::Vector3;
+
+use super::product::{PlanOutcome, Step, plan};
+use crate::ltl::{BuchiAutomaton, TranslateError, TranslateOptions, translate};
+use crate::mission::{Agent, Mission};
+use crate::world::fts::{ActionSpec, Fts};
+use crate::world::octree::Octree;
+
+/// One step of an agent's plan, as the executive and the user see it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PlanStep {
+    /// Centre of the octree leaf, m.
+    pub position: [f64; 3],
+    /// Propositions true there (regions, and the action while it is performed).
+    pub props: Vec<String>,
+    /// The action performed at this step, if any.
+    pub action: Option<String>,
+    /// Büchi state after the step.
+    pub buchi: usize,
+}
+
+/// Everything planning produced for one agent.
+#[derive(Debug, Clone)]
+pub struct AgentPlan {
+    pub agent: String,
+    pub tree: Octree,
+    pub fts: Fts,
+    pub automaton: BuchiAutomaton,
+    pub start_node: Option<usize>,
+    pub outcome: PlanOutcome,
+}
+
+impl AgentPlan {
+    fn steps(&self, steps: &[Step]) -> Vec<PlanStep> {
+        steps
+            .iter()
+            .map(|s| {
+                let node = self.fts.nodes[s.node];
+                let p = self.fts.positions[s.node];
+                PlanStep {
+                    position: [p.x, p.y, p.z],
+                    props: self
+                        .fts
+                        .label_names(s.node)
+                        .into_iter()
+                        .map(str::to_string)
+                        .collect(),
+                    action: node
+                        .action
+                        .map(|a| self.fts.actions[a as usize].name.clone()),
+                    buchi: s.buchi,
+                }
+            })
+            .collect()
+    }
+
+    /// (prefix, suffix) as plan steps, when a plan was found.
+    pub fn lasso(&self) -> Option<(Vec<PlanStep>, Vec<PlanStep>)> {
+        match &self.outcome {
+            PlanOutcome::Found(p) => Some((self.steps(&p.prefix), self.steps(&p.suffix))),
+            _ => None,
+        }
+    }
+}
+
+/// Waypoints of a step sequence: where the propositions change, an action happens, or the path turns.
+pub fn waypoints(steps: &[PlanStep]) -> Vec<PlanStep> {
+    let mut out: Vec<PlanStep> = Vec::new();
+    for (i, s) in steps.iter().enumerate() {
+        let keep = i == 0
+            || i + 1 == steps.len()
+            || s.props != steps[i - 1].props
+            || s.action.is_some()
+            || {
+                let (a, b, c) = (
+                    Vector3::from(steps[i - 1].position),
+                    Vector3::from(s.position),
+                    Vector3::from(steps[i + 1].position),
+                );
+                let (u, v) = (b - a, c - b);
+                u.norm() > 0.0 && v.norm() > 0.0 && u.normalize().dot(&v.normalize()) < 0.999
+            };
+        if keep && out.last().is_none_or(|l| l != s) {
+            out.push(s.clone());
+        }
+    }
+    out
+}
+
+/// Plans `agent` of `mission` (the octree is built for the agent's safety radius).
+pub fn plan_agent(mission: &Mission, agent: &Agent) -> Result<AgentPlan, TranslateError> {
+    let world = &mission.world;
+    let tree = Octree::build(world, agent.safety_radius);
+    let actions: Vec<ActionSpec> = agent
+        .actions
+        .iter()
+        .map(|a| ActionSpec {
+            name: a.name.clone(),
+            regions: a
+                .regions
+                .iter()
+                .filter_map(|r| world.regions.iter().position(|g| &g.name == r))
+                .collect(),
+            duration: a.duration,
+        })
+        .collect();
+    let fts = Fts::build(world, &tree, &actions, mission.planner.clearance_penalty);
+    let automaton = translate(&agent.task.formula, TranslateOptions::default())?;
+    let start_node = fts.node_at(&tree, &agent.start);
+    let outcome = match start_node {
+        Some(s) => plan(&fts, s, &automaton, mission.planner.suffix_weight),
+        None => PlanOutcome::StartBlocked,
+    };
+    Ok(AgentPlan {
+        agent: agent.name.clone(),
+        tree,
+        fts,
+        automaton,
+        start_node,
+        outcome,
+    })
+}

@@ -1,0 +1,321 @@
+//! The product planner: plans satisfy their tasks (checked by the independent lasso semantics), are
+//! optimal (against the naive method — a Dijkstra from every accepting product state — on small
+//! random worlds), report unreachable regions and unsatisfiable tasks, and are deterministic.
+
+use std::collections::{BTreeMap, BinaryHeap};
+
+use nalgebra::Vector3;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use kestrel::geometry::{Aabb, Shape};
+use kestrel::ltl::lasso::Lasso;
+use kestrel::ltl::{TranslateOptions, parse, translate};
+use kestrel::plan::{PlanOutcome, Product, plan};
+use kestrel::world::fts::{ActionSpec, Fts};
+use kestrel::world::octree::Octree;
+use kestrel::world::{Obstacle, Region, World};
+
+fn random_world(rng: &mut ChaCha8Rng) -> World {
+    let mut obstacles = Vec::new();
+    for i in 0..rng.random_range(0..4) {
+        let min = Vector3::new(rng.random_range(0.0..1.6), rng.random_range(0.0..1.6), 0.0);
+        let size = Vector3::new(
+            rng.random_range(0.2..0.6),
+            rng.random_range(0.2..0.6),
+            rng.random_range(0.3..1.0),
+        );
+        obstacles.push(Obstacle {
+            name: format!("o{i}"),
+            shape: Shape::Box {
+                min,
+                max: min + size,
+            },
+        });
+    }
+    let regions = ["a", "b", "c"]
+        .iter()
+        .map(|n| Region {
+            name: n.to_string(),
+            shape: Shape::Sphere {
+                center: Vector3::new(
+                    rng.random_range(0.2..1.8),
+                    rng.random_range(0.2..1.8),
+                    rng.random_range(0.2..0.8),
+                ),
+                radius: 0.3,
+            },
+            props: vec![n.to_string()],
+        })
+        .collect();
+    World {
+        bounds: Aabb::new(Vector3::zeros(), Vector3::new(2.0, 2.0, 1.0)),
+        resolution: 0.25,
+        obstacles,
+        regions,
+    }
+}
+
+const TASKS: [&str; 8] = [
+    "F a & F b",
+    "G F a & G F b",
+    "F (a & F (b & F c))",
+    "G F act & F c",
+    "!b U a & G F c",
+    "G (a -> F b) & G F a",
+    "F G c",
+    "G F (a | b) & G !c",
+];
+
+/// The optimum by the naive method: prefix Dijkstra, then an unbounded cycle Dijkstra from every
+/// reachable accepting state.
+fn naive_optimum(product: &Product, start: usize, beta: f64) -> Option<f64> {
+    let dijkstra = |sources: Vec<(u64, f64)>| -> BTreeMap<u64, f64> {
+        let mut dist: BTreeMap<u64, f64> = BTreeMap::new();
+        let mut heap = BinaryHeap::new();
+        for (s, c) in sources {
+            if dist.get(&s).is_none_or(|d| c < *d) {
+                dist.insert(s, c);
+                heap.push((std::cmp::Reverse(ordered(c)), s));
+            }
+        }
+        let mut out = Vec::new();
+        while let Some((std::cmp::Reverse(c), s)) = heap.pop() {
+            let c = c as f64 / 1e9;
+            if c > dist[&s] + 1e-9 {
+                continue;
+            }
+            product.successors(s, &mut out);
+            for &(t, w) in &out {
+                let nc = c + w;
+                if dist.get(&t).is_none_or(|d| nc < *d - 1e-12) {
+                    dist.insert(t, nc);
+                    heap.push((std::cmp::Reverse(ordered(nc)), t));
+                }
+            }
+        }
+        dist
+    };
+    let prefix = dijkstra(
+        product
+            .initial_states(start)
+            .into_iter()
+            .map(|s| (s, 0.0))
+            .collect(),
+    );
+    let mut best: Option<f64> = None;
+    let mut succ = Vec::new();
+    for (&p, &d0) in prefix.iter().filter(|(s, _)| product.is_accepting(**s)) {
+        product.successors(p, &mut succ);
+        let cycle = dijkstra(succ.clone());
+        if let Some(c) = cycle.get(&p) {
+            let total = d0 + beta * c;
+            best = Some(best.map_or(total, |b: f64| b.min(total)));
+        }
+    }
+    best
+}
+
+fn ordered(c: f64) -> u64 {
+    (c * 1e9).round() as u64
+}
+
+#[test]
+fn plans_satisfy_their_tasks_and_are_optimal_on_random_worlds() {
+    let mut rng = ChaCha8Rng::seed_from_u64(0x706c616e);
+    let mut found = 0;
+    for round in 0..60 {
+        let world = random_world(&mut rng);
+        let tree = Octree::build(&world, 0.0);
+        let actions = [ActionSpec {
+            name: "act".into(),
+            regions: vec![0],
+            duration: 0.7,
+        }];
+        let fts = Fts::build(&world, &tree, &actions, 0.0);
+        let Some(start) =
+            (0..fts.len()).find(|&n| fts.nodes[n].action.is_none() && fts.labels[n].is_empty())
+        else {
+            continue;
+        };
+        let text = TASKS[round % TASKS.len()];
+        let formula = parse(text).expect("parses").formula;
+        let automaton = translate(&formula, TranslateOptions::default()).expect("translates");
+        let beta = [10.0, 1.0, 0.5][round % 3];
+        let product = Product::new(&fts, &automaton);
+        let naive = naive_optimum(&product, start, beta);
+        match plan(&fts, start, &automaton, beta) {
+            PlanOutcome::Found(p) => {
+                found += 1;
+                let naive = naive.expect("the naive method finds a lasso too");
+                assert!(
+                    (p.total_cost - naive).abs() < 1e-6 * (1.0 + naive),
+                    "{text}: {} vs naive {naive}",
+                    p.total_cost
+                );
+                // The reported costs are those of the returned steps.
+                let cost = |steps: &[kestrel::plan::Step], from: usize| -> f64 {
+                    let mut prev = from;
+                    let mut total = 0.0;
+                    for s in steps {
+                        total += fts
+                            .successors(prev)
+                            .find(|(t, _)| *t == s.node)
+                            .map(|(_, w)| w)
+                            .expect("an edge");
+                        prev = s.node;
+                    }
+                    total
+                };
+                assert_eq!(p.prefix[0].node, start);
+                let last = p.prefix.last().expect("prefix").node;
+                assert!((cost(&p.prefix[1..], start) - p.prefix_cost).abs() < 1e-9);
+                assert!((cost(&p.suffix, last) - p.suffix_cost).abs() < 1e-9);
+                assert_eq!(
+                    p.suffix.last().map(|s| (s.node, s.buchi)),
+                    p.prefix.last().map(|s| (s.node, s.buchi))
+                );
+                // The word of the lasso satisfies the task (independent semantics).
+                let letter = |n: usize| fts.label_names(n);
+                let mut word_prefix: Vec<Vec<&str>> =
+                    p.prefix.iter().map(|s| letter(s.node)).collect();
+                let last_letter = word_prefix.pop().expect("non-empty");
+                let mut cycle = vec![last_letter];
+                cycle.extend(
+                    p.suffix[..p.suffix.len() - 1]
+                        .iter()
+                        .map(|s| letter(s.node)),
+                );
+                let lasso = Lasso {
+                    prefix: word_prefix,
+                    cycle,
+                };
+                assert!(
+                    lasso.satisfies(&formula),
+                    "{text}: the plan's word violates the task"
+                );
+            }
+            other => assert!(
+                naive.is_none(),
+                "{text}: planner says {other:?} but the naive method finds {naive:?}"
+            ),
+        }
+    }
+    assert!(
+        found >= 30,
+        "only {found} plans found: the test would be vacuous"
+    );
+}
+
+#[test]
+fn unreachable_regions_and_unsatisfiable_tasks_are_reported() {
+    let mut world = World {
+        bounds: Aabb::new(Vector3::zeros(), Vector3::new(4.0, 4.0, 2.0)),
+        resolution: 0.25,
+        obstacles: Vec::new(),
+        regions: vec![Region {
+            name: "vault".into(),
+            shape: Shape::Sphere {
+                center: Vector3::new(3.0, 3.0, 1.0),
+                radius: 0.3,
+            },
+            props: vec!["vault".into()],
+        }],
+    };
+    // Six walls around the vault.
+    let walls = [
+        ([2.25, 2.25, 0.25], [3.75, 3.75, 0.5]),
+        ([2.25, 2.25, 1.5], [3.75, 3.75, 1.75]),
+        ([2.25, 2.25, 0.25], [2.5, 3.75, 1.75]),
+        ([3.5, 2.25, 0.25], [3.75, 3.75, 1.75]),
+        ([2.25, 2.25, 0.25], [3.75, 2.5, 1.75]),
+        ([2.25, 3.5, 0.25], [3.75, 3.75, 1.75]),
+    ];
+    for (i, (a, b)) in walls.iter().enumerate() {
+        world.obstacles.push(Obstacle {
+            name: format!("w{i}"),
+            shape: Shape::Box {
+                min: Vector3::from(*a),
+                max: Vector3::from(*b),
+            },
+        });
+    }
+    let tree = Octree::build(&world, 0.0);
+    let fts = Fts::build(&world, &tree, &[], 0.0);
+    let start = fts
+        .node_at(&tree, &Vector3::new(0.5, 0.5, 1.0))
+        .expect("free start");
+    let a = translate(
+        &parse("F vault").expect("ok").formula,
+        TranslateOptions::default(),
+    )
+    .expect("ok");
+    assert_eq!(
+        plan(&fts, start, &a, 10.0),
+        PlanOutcome::Unreachable {
+            region: "vault".into()
+        }
+    );
+    let u = translate(
+        &parse("G vault & F !vault").expect("ok").formula,
+        TranslateOptions::default(),
+    )
+    .expect("ok");
+    assert_eq!(plan(&fts, start, &u, 10.0), PlanOutcome::Unsatisfiable);
+}
+
+#[test]
+fn the_thesis_mission_plans_deterministically_and_satisfies_both_tasks() {
+    let mission =
+        kestrel::mission::load(&crate::support::repo().join("missions/thesis_two_agents.toml"))
+            .expect("valid");
+    for agent in &mission.agents {
+        let a = kestrel::plan::agent::plan_agent(&mission, agent).expect("plans");
+        let b = kestrel::plan::agent::plan_agent(&mission, agent).expect("plans");
+        assert_eq!(a.outcome, b.outcome, "deterministic");
+        let (prefix, suffix) = a.lasso().expect("a plan");
+        fn props(s: &kestrel::plan::agent::PlanStep) -> Vec<&str> {
+            s.props.iter().map(String::as_str).collect()
+        }
+        let mut p: Vec<Vec<&str>> = prefix.iter().map(props).collect();
+        let last = p.pop().expect("non-empty");
+        let mut cycle = vec![last];
+        cycle.extend(suffix[..suffix.len() - 1].iter().map(props));
+        assert!(
+            Lasso { prefix: p, cycle }.satisfies(&agent.task.formula),
+            "{}",
+            agent.name
+        );
+        assert!(!kestrel::plan::agent::waypoints(&prefix).is_empty());
+    }
+}
+
+#[test]
+fn kestrel_plan_prints_each_agents_lasso_as_json() {
+    let mission = crate::support::repo().join("missions/thesis_two_agents.toml");
+    let out = crate::support::run(&["plan", mission.to_str().expect("utf-8"), "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    let agents = v["agents"].as_array().expect("agents");
+    assert_eq!(agents.len(), 2);
+    for a in agents {
+        for key in ["prefix", "suffix", "cost", "product_states", "time_s"] {
+            assert!(!a[key].is_null(), "{key} missing");
+        }
+        let step = &a["suffix"][0];
+        assert!(step["props"].is_array() && step.get("action").is_some());
+    }
+    let grasps = agents[0]["suffix"]
+        .as_array()
+        .expect("steps")
+        .iter()
+        .filter(|s| s["action"] == "grasp")
+        .count();
+    assert!(grasps >= 1, "uav1 grasps in every cycle");
+    let one = crate::support::run(&["plan", mission.to_str().expect("utf-8"), "--agent", "uav2"]);
+    assert!(one.status.success() && String::from_utf8_lossy(&one.stdout).starts_with("uav2:"));
+}
