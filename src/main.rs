@@ -624,7 +624,7 @@ fn plan(path: &Path, agent: Option<&str>, json: bool) -> ExitCode {
     let mut reports = Vec::new();
     for a in agents {
         let started = std::time::Instant::now();
-        let planned = match kestrel::plan::agent::plan_agent(&mission, a) {
+        let mut planned = match kestrel::plan::agent::prepare_agent(&mission, a) {
             Ok(p) => p,
             Err(e) => {
                 eprintln!("error: {}: {e}", a.name);
@@ -632,7 +632,10 @@ fn plan(path: &Path, agent: Option<&str>, json: bool) -> ExitCode {
                 continue;
             }
         };
+        let build_s = started.elapsed().as_secs_f64();
+        planned.solve(mission.planner.suffix_weight);
         let seconds = started.elapsed().as_secs_f64();
+        let search_s = seconds - build_s;
         match (&planned.outcome, planned.lasso()) {
             (PlanOutcome::Found(p), Some((prefix, suffix))) => {
                 if json {
@@ -651,10 +654,12 @@ fn plan(path: &Path, agent: Option<&str>, json: bool) -> ExitCode {
                         "fts_nodes": planned.fts.len(),
                         "buchi_states": planned.automaton.states.len(),
                         "time_s": seconds,
+                        "build_time_s": build_s,
+                        "search_time_s": search_s,
                     }));
                 } else {
                     println!(
-                        "{}: {}\n  prefix: {}\n  suffix: ({})^ω\n  cost {:.3} = {:.3} + {} × {:.3}; {} product states; {} leaves, {} FTS nodes, {} Büchi states; {:.1} ms",
+                        "{}: {}\n  prefix: {}\n  suffix: ({})^ω\n  cost {:.3} = {:.3} + {} × {:.3}; {} product states; {} leaves, {} FTS nodes, {} Büchi states; {:.1} ms (octree and FTS {:.1} ms, search {:.1} ms)",
                         a.name,
                         a.task.formula,
                         visits(&prefix),
@@ -667,7 +672,9 @@ fn plan(path: &Path, agent: Option<&str>, json: bool) -> ExitCode {
                         planned.tree.leaves.len(),
                         planned.fts.len(),
                         planned.automaton.states.len(),
-                        seconds * 1e3
+                        seconds * 1e3,
+                        build_s * 1e3,
+                        search_s * 1e3
                     );
                 }
             }

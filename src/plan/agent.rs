@@ -90,8 +90,9 @@ pub fn waypoints(steps: &[PlanStep]) -> Vec<PlanStep> {
     out
 }
 
-/// Plans `agent` of `mission` (the octree is built for the agent's safety radius).
-pub fn plan_agent(mission: &Mission, agent: &Agent) -> Result<AgentPlan, TranslateError> {
+/// The octree (for the agent's safety radius), transition system and automaton of `agent`, without
+/// the search; [`AgentPlan::solve`] runs it.
+pub fn prepare_agent(mission: &Mission, agent: &Agent) -> Result<AgentPlan, TranslateError> {
     let world = &mission.world;
     let tree = Octree::build(world, agent.safety_radius);
     let actions: Vec<ActionSpec> = agent
@@ -110,16 +111,29 @@ pub fn plan_agent(mission: &Mission, agent: &Agent) -> Result<AgentPlan, Transla
     let fts = Fts::build(world, &tree, &actions, mission.planner.clearance_penalty);
     let automaton = translate(&agent.task.formula, TranslateOptions::default())?;
     let start_node = fts.node_at(&tree, &agent.start);
-    let outcome = match start_node {
-        Some(s) => plan(&fts, s, &automaton, mission.planner.suffix_weight),
-        None => PlanOutcome::StartBlocked,
-    };
     Ok(AgentPlan {
         agent: agent.name.clone(),
         tree,
         fts,
         automaton,
         start_node,
-        outcome,
+        outcome: PlanOutcome::NoAcceptingRun,
     })
+}
+
+impl AgentPlan {
+    /// Searches the product for the optimal lasso with suffix weight β.
+    pub fn solve(&mut self, suffix_weight: f64) {
+        self.outcome = match self.start_node {
+            Some(s) => plan(&self.fts, s, &self.automaton, suffix_weight),
+            None => PlanOutcome::StartBlocked,
+        };
+    }
+}
+
+/// Plans `agent` of `mission` (the octree is built for the agent's safety radius).
+pub fn plan_agent(mission: &Mission, agent: &Agent) -> Result<AgentPlan, TranslateError> {
+    let mut p = prepare_agent(mission, agent)?;
+    p.solve(mission.planner.suffix_weight);
+    Ok(p)
 }

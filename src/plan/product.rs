@@ -4,9 +4,11 @@
 //!
 //! Optimality with less than the naive quadratic work: one multi-source Dijkstra gives the prefix cost of
 //! every reachable product state; accepting states are tried in order of prefix cost, only those whose
-//! automaton state lies on a cycle of the automaton, and each cycle search from p is an A* towards p
-//! (straight-line heuristic) cut off at (best − prefix(p)) / β. Any lasso skipped this way costs at least the best one found, so the result
-//! is optimal; ties break on the smaller state id, so it is deterministic.
+//! automaton state lies on a cycle of the automaton, in order of a lower bound on their lasso cost
+//! (prefix cost + β × a cycle lower bound from the propositions every automaton cycle through the state
+//! must see), stopping when that bound reaches the best lasso found; each cycle search from p is an A*
+//! towards p (straight-line heuristic) cut off at (best − prefix(p)) / β. Any lasso skipped this way costs at least the best one found, so the
+//! result is optimal; ties break on the smaller state id, so it is deterministic.
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -15,6 +17,127 @@ use rustc_hash::FxHashMap;
 
 use crate::ltl::BuchiAutomaton;
 use crate::world::fts::Fts;
+
+/// Per-state search data: best cost, parent, and the search generation that wrote it and settled it.
+#[derive(Debug, Clone, Copy)]
+struct Slot {
+    cost: f64,
+    parent: StateId,
+    seen: u32,
+    settled: u32,
+}
+
+const EMPTY: Slot = Slot {
+    cost: f64::INFINITY,
+    parent: StateId::MAX,
+    seen: 0,
+    settled: 0,
+};
+
+/// Search tables reused across searches: dense over all product states when that fits in
+/// [`DENSE_LIMIT`] slots (24 bytes each, no hashing, cleared in O(1) by bumping the generation), else a
+/// hash map of the states actually reached.
+struct Table {
+    dense: Vec<Slot>,
+    sparse: FxHashMap<StateId, Slot>,
+    generation: u32,
+    touched: usize,
+}
+
+/// Largest product (|states| × |Q|) searched with dense tables.
+const DENSE_LIMIT: u64 = 1 << 22;
+
+impl Table {
+    fn new(product_size: u64) -> Self {
+        Self {
+            dense: if product_size <= DENSE_LIMIT {
+                vec![EMPTY; product_size as usize]
+            } else {
+                Vec::new()
+            },
+            sparse: FxHashMap::default(),
+            generation: 0,
+            touched: 0,
+        }
+    }
+
+    /// Starts a new search: forgets everything written before.
+    fn reset(&mut self) {
+        self.generation += 1;
+        self.sparse.clear();
+        self.touched = 0;
+    }
+
+    fn slot(&self, s: StateId) -> Slot {
+        let slot = if self.dense.is_empty() {
+            self.sparse.get(&s).copied().unwrap_or(EMPTY)
+        } else {
+            self.dense[s as usize]
+        };
+        if slot.seen == self.generation {
+            slot
+        } else {
+            EMPTY
+        }
+    }
+
+    fn slot_mut(&mut self, s: StateId) -> &mut Slot {
+        let g = self.generation;
+        let slot = if self.dense.is_empty() {
+            self.sparse.entry(s).or_insert(EMPTY)
+        } else {
+            &mut self.dense[s as usize]
+        };
+        if slot.seen != g {
+            *slot = Slot { seen: g, ..EMPTY };
+            self.touched += 1;
+        }
+        slot
+    }
+
+    fn cost(&self, s: StateId) -> f64 {
+        self.slot(s).cost
+    }
+
+    /// Records `cost` via `parent` if it improves on the known cost.
+    fn relax(&mut self, s: StateId, cost: f64, parent: StateId) -> bool {
+        let slot = self.slot_mut(s);
+        if cost < slot.cost {
+            slot.cost = cost;
+            slot.parent = parent;
+            true
+        } else {
+            false
+        }
+    }
+
+    /// Marks `s` settled; false if it already was.
+    fn settle(&mut self, s: StateId) -> bool {
+        let g = self.generation;
+        let slot = self.slot_mut(s);
+        if slot.settled == g {
+            return false;
+        }
+        slot.settled = g;
+        true
+    }
+
+    /// The path ending at `end`, following parents back to a source.
+    fn path_to(&self, end: StateId) -> Vec<StateId> {
+        let mut path = vec![end];
+        let mut cur = end;
+        loop {
+            let p = self.slot(cur).parent;
+            if p == StateId::MAX {
+                break;
+            }
+            path.push(p);
+            cur = p;
+        }
+        path.reverse();
+        path
+    }
+}
 
 /// A product state: transition-system node and automaton state, packed as `node * |Q| + q`.
 pub type StateId = u64;
@@ -153,52 +276,53 @@ impl<'a> Product<'a> {
         }
     }
 
-    /// A* from `sources` (each at its given cost) towards `target` — or plain Dijkstra over everything
-    /// reachable when there is none — cut off where cost + heuristic exceeds `bound`. The heuristic is the
-    /// straight-line distance to the target's position, a lower bound on the remaining cost because
-    /// every transition costs at least the distance between the leaf centres it joins. Returns the
-    /// best-known cost and parent of every reached state, and the target's cost if reached.
+    /// Number of product states (|nodes| × |Q|).
+    pub fn size(&self) -> u64 {
+        self.fts.len() as u64 * self.q
+    }
+
+    /// A* from `sources` (each at its given cost) towards `target`, cut off where cost + heuristic
+    /// exceeds `bound`, in the cleared `table`. The heuristic is the straight-line distance to the
+    /// target's position, a lower bound on the remaining cost because every transition costs at least
+    /// the distance between the leaf centres it joins. Returns the target's cost if reached.
     fn search(
         &self,
+        table: &mut Table,
         sources: &[(StateId, f64)],
-        target: Option<StateId>,
+        target: StateId,
         bound: f64,
-    ) -> (FxHashMap<StateId, (f64, StateId)>, Option<f64>) {
-        let goal = target.map(|t| self.fts.positions[self.split(t).node]);
-        let h =
-            |s: StateId| goal.map_or(0.0, |g| (self.fts.positions[self.split(s).node] - g).norm());
-        let mut best: FxHashMap<StateId, (f64, StateId)> = FxHashMap::default();
+    ) -> Option<f64> {
+        table.reset();
+        let goal = self.fts.positions[self.split(target).node];
+        let h = |s: StateId| (self.fts.positions[self.split(s).node] - goal).norm();
         let mut heap = BinaryHeap::new();
         for &(s, c) in sources {
-            if c + h(s) <= bound && best.get(&s).is_none_or(|(d, _)| c < *d) {
-                best.insert(s, (c, StateId::MAX));
+            if c + h(s) <= bound && table.relax(s, c, StateId::MAX) {
                 heap.push(Entry(c + h(s), s));
             }
         }
-        let mut settled: rustc_hash::FxHashSet<StateId> = rustc_hash::FxHashSet::default();
         let mut succ = Vec::new();
         while let Some(Entry(f, s)) = heap.pop() {
             if f > bound {
                 break;
             }
-            if !settled.insert(s) {
+            if !table.settle(s) {
                 continue;
             }
-            let d = best[&s].0;
-            if Some(s) == target {
-                return (best, Some(d));
+            let d = table.cost(s);
+            if s == target {
+                return Some(d);
             }
             self.successors(s, &mut succ);
             for &(t, w) in &succ {
                 let nd = d + w;
                 let nf = nd + h(t);
-                if nf <= bound && best.get(&t).is_none_or(|(old, _)| nd < *old) {
-                    best.insert(t, (nd, s));
+                if nf <= bound && table.relax(t, nd, s) {
                     heap.push(Entry(nf, t));
                 }
             }
         }
-        (best, None)
+        None
     }
 }
 
@@ -227,19 +351,90 @@ fn cyclic_states(a: &BuchiAutomaton) -> Vec<bool> {
     cyclic
 }
 
-/// The path ending at `end`, following parents back to a source.
-fn path_to(parents: &FxHashMap<StateId, (f64, StateId)>, end: StateId) -> Vec<StateId> {
-    let mut path = vec![end];
-    let mut cur = end;
-    while let Some(&(_, p)) = parents.get(&cur) {
-        if p == StateId::MAX {
-            break;
+/// A lower bound on the cost of any cycle through a product state, from the propositions every
+/// automaton cycle through its Büchi state must see: if the automaton cannot cycle through q without
+/// reading proposition a, a cycle through (n, q) goes from n to an a-node and back, costing at least
+/// twice the transition-system distance from the a-nodes to n.
+struct CycleLowerBound {
+    /// For each Büchi state, the atoms (indices into `distance`) every cycle through it must see.
+    required: Vec<Vec<usize>>,
+    /// Per required atom, the distance from its nodes to every node (∞ where unreachable).
+    distance: Vec<Vec<f64>>,
+}
+
+impl CycleLowerBound {
+    fn new(fts: &Fts, automaton: &BuchiAutomaton) -> Self {
+        let mut distance = Vec::new();
+        let mut atom_slot: Vec<Option<usize>> = vec![None; automaton.atoms.len()];
+        let mut required = vec![Vec::new(); automaton.states.len()];
+        for (bit, atom) in automaton.atoms.iter().enumerate() {
+            // Edges usable with the atom false.
+            let mut g = petgraph::graph::DiGraph::<(), ()>::new();
+            let nodes: Vec<_> = (0..automaton.states.len())
+                .map(|_| g.add_node(()))
+                .collect();
+            for (q, st) in automaton.states.iter().enumerate() {
+                for e in &st.edges {
+                    if e.label.0.iter().any(|c| c.pos >> bit & 1 == 0) {
+                        g.add_edge(nodes[q], nodes[e.target], ());
+                    }
+                }
+            }
+            let mut on_cycle = vec![false; automaton.states.len()];
+            for comp in petgraph::algo::tarjan_scc(&g) {
+                let q0 = comp[0].index();
+                let looped = comp.len() > 1 || g.contains_edge(nodes[q0], nodes[q0]);
+                for n in comp {
+                    on_cycle[n.index()] = looped;
+                }
+            }
+            for q in 0..automaton.states.len() {
+                if automaton.states[q].accepting && !on_cycle[q] {
+                    let slot = *atom_slot[bit].get_or_insert_with(|| {
+                        distance.push(distances_from_label(fts, atom));
+                        distance.len() - 1
+                    });
+                    required[q].push(slot);
+                }
+            }
         }
-        path.push(p);
-        cur = p;
+        Self { required, distance }
     }
-    path.reverse();
-    path
+
+    fn bound(&self, node: usize, buchi: usize) -> f64 {
+        self.required[buchi]
+            .iter()
+            .map(|&a| 2.0 * self.distance[a][node])
+            .fold(0.0, f64::max)
+    }
+}
+
+/// Dijkstra over the transition system from every node labelled `prop`.
+fn distances_from_label(fts: &Fts, prop: &str) -> Vec<f64> {
+    let mut dist = vec![f64::INFINITY; fts.len()];
+    let Some(p) = fts.props.iter().position(|x| x == prop) else {
+        return dist;
+    };
+    let mut heap = BinaryHeap::new();
+    for n in 0..fts.len() {
+        if fts.labels[n].contains(&(p as u16)) {
+            dist[n] = 0.0;
+            heap.push(Entry(0.0, n as StateId));
+        }
+    }
+    while let Some(Entry(d, n)) = heap.pop() {
+        let n = n as usize;
+        if d > dist[n] {
+            continue;
+        }
+        for (t, w) in fts.successors(n) {
+            if d + w < dist[t] {
+                dist[t] = d + w;
+                heap.push(Entry(d + w, t as StateId));
+            }
+        }
+    }
+    dist
 }
 
 /// The optimal accepting lasso of `automaton` over `fts` from node `start`.
@@ -253,56 +448,94 @@ pub fn plan(
         return PlanOutcome::Unsatisfiable;
     }
     let product = Product::new(fts, automaton);
-    let initial: Vec<(StateId, f64)> = product
-        .initial_states(start)
-        .into_iter()
-        .map(|s| (s, 0.0))
-        .collect();
-    let (prefix, _) = product.search(&initial, None, f64::INFINITY);
     let cyclic = cyclic_states(automaton);
-    let mut candidates: Vec<(f64, StateId)> = prefix
-        .iter()
-        .filter(|(s, _)| product.is_accepting(**s) && cyclic[(**s % product.q) as usize])
-        .map(|(s, (d, _))| (*d, *s))
-        .collect();
-    candidates.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    let mut explored = prefix.len();
+    let lower = CycleLowerBound::new(fts, automaton);
+    // The prefix Dijkstra runs interleaved with the cycle searches: an accepting state settled at
+    // prefix cost d becomes a candidate with lower bound d + β·(cycle lower bound); candidates are
+    // evaluated in order of that bound once the prefix frontier has passed it, and the prefix search
+    // stops when its frontier reaches the best lasso found (nothing beyond can be cheaper).
+    let mut prefix = Table::new(product.size());
+    prefix.reset();
+    let cycle_table = std::cell::RefCell::new(Table::new(product.size()));
+    let mut heap = BinaryHeap::new();
+    for s in product.initial_states(start) {
+        prefix.relax(s, 0.0, StateId::MAX);
+        heap.push(Entry(0.0, s));
+    }
+    let mut candidates: BinaryHeap<Entry> = BinaryHeap::new();
+    let mut explored = 0usize;
     let mut best: Option<(f64, f64, StateId, Vec<StateId>)> = None;
     let mut succ = Vec::new();
-    for (d0, p) in candidates {
+    let evaluate = |p: StateId,
+                    d0: f64,
+                    best: &mut Option<(f64, f64, StateId, Vec<StateId>)>,
+                    explored: &mut usize| {
         let best_total = best.as_ref().map_or(f64::INFINITY, |b| b.0);
-        if d0 >= best_total {
-            break;
-        }
         let bound = if suffix_weight > 0.0 {
             (best_total - d0) / suffix_weight
         } else {
             f64::INFINITY
         };
-        product.successors(p, &mut succ);
-        let sources: Vec<(StateId, f64)> = succ.clone();
-        if sources.is_empty() {
-            continue;
+        let mut first = Vec::new();
+        product.successors(p, &mut first);
+        if first.is_empty() {
+            return;
         }
-        let (cycle_parents, found) = product.search(&sources, Some(p), bound);
-        explored += cycle_parents.len();
+        let mut table = cycle_table.borrow_mut();
+        let found = product.search(&mut table, &first, p, bound);
+        *explored += table.touched;
         if let Some(c) = found {
             let total = d0 + suffix_weight * c;
-            if total < best_total {
-                let cycle = path_to(&cycle_parents, p);
-                best = Some((total, c, p, cycle));
+            if total < best_total || (total == best_total && best.as_ref().is_some_and(|b| p < b.2))
+            {
+                *best = Some((total, c, p, table.path_to(p)));
+            }
+        }
+    };
+    loop {
+        let frontier = heap.peek().map_or(f64::INFINITY, |e| e.0);
+        // Candidates whose bound the frontier has passed, cheapest bound first.
+        while let Some(Entry(lower_total, p)) = candidates.peek() {
+            let (lower_total, p) = (*lower_total, *p);
+            if lower_total > frontier {
+                break;
+            }
+            candidates.pop();
+            if lower_total < best.as_ref().map_or(f64::INFINITY, |b| b.0) {
+                evaluate(p, prefix.cost(p), &mut best, &mut explored);
+            }
+        }
+        if frontier == f64::INFINITY || frontier >= best.as_ref().map_or(f64::INFINITY, |b| b.0) {
+            break;
+        }
+        let Some(Entry(d, s)) = heap.pop() else { break };
+        if !prefix.settle(s) {
+            continue;
+        }
+        if product.is_accepting(s) && cyclic[(s % product.q) as usize] {
+            let step = product.split(s);
+            candidates.push(Entry(
+                d + suffix_weight * lower.bound(step.node, step.buchi),
+                s,
+            ));
+        }
+        product.successors(s, &mut succ);
+        for &(t, w) in &succ {
+            if prefix.relax(t, d + w, s) {
+                heap.push(Entry(d + w, t));
             }
         }
     }
+    explored += prefix.touched;
     let Some((total, cycle_cost, p, cycle)) = best else {
         return unreachable_reason(fts, start, automaton);
     };
-    let prefix_path = path_to(&prefix, p);
+    let prefix_path = prefix.path_to(p);
     let steps = |ids: &[StateId]| ids.iter().map(|&s| product.split(s)).collect::<Vec<_>>();
     PlanOutcome::Found(Plan {
         prefix: steps(&prefix_path),
         suffix: steps(&cycle),
-        prefix_cost: prefix[&p].0,
+        prefix_cost: prefix.cost(p),
         suffix_cost: cycle_cost,
         total_cost: total,
         product_states: explored,

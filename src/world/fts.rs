@@ -108,7 +108,17 @@ impl Fts {
                 let mut max = b.max.add_scalar(-eps);
                 min[axis] = b.max[axis];
                 max[axis] = b.max[axis] + eps;
-                for other in tree.leaves_overlapping(&Aabb::new(min, max)) {
+                // A neighbour at least as large is found by one point lookup just across the face;
+                // a subdivided neighbourhood needs the box query.
+                let mut probe = b.center();
+                probe[axis] = b.max[axis] + eps;
+                let level = tree.leaves[n.leaf as usize].level;
+                let across = match tree.leaf_at(&probe) {
+                    Some(l) if tree.leaves[l].level >= level => vec![l],
+                    Some(_) => tree.leaves_overlapping(&Aabb::new(min, max)),
+                    None => Vec::new(),
+                };
+                for other in across {
                     let j = index_of_leaf[other];
                     if j == u32::MAX {
                         continue;
