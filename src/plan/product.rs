@@ -416,8 +416,8 @@ fn distances_from_label(fts: &Fts, prop: &str) -> Vec<f64> {
         return dist;
     };
     let mut heap = BinaryHeap::new();
-    for n in 0..fts.len() {
-        if fts.labels[n].contains(&(p as u16)) {
+    for (n, label) in fts.labels.iter().enumerate() {
+        if label.contains(&(p as u16)) {
             dist[n] = 0.0;
             heap.push(Entry(0.0, n as StateId));
         }
