@@ -50,9 +50,9 @@ enum Command {
         #[arg(long)]
         no_reduce: bool,
     },
-    /// Run a benchmark suite (`ltl`, `lgvi`) and print its table.
+    /// Run a benchmark suite (`ltl`, `lgvi`, `plan`) and print its table.
     Bench {
-        /// Suite: `ltl` or `lgvi`.
+        /// Suite: `ltl`, `lgvi` or `plan`.
         suite: String,
         /// JSON instead of a table.
         #[arg(long)]
@@ -92,6 +92,9 @@ enum Command {
         /// Machine-readable output.
         #[arg(long)]
         json: bool,
+        /// Also write a recording of the octree, transition graphs, automata and plans.
+        #[arg(short, long)]
+        output: Option<PathBuf>,
     },
     /// Write a Rerun recording of a mission's world (open it with `rerun FILE.rrd`).
     Show {
@@ -113,7 +116,8 @@ fn main() -> ExitCode {
             mission,
             agent,
             json,
-        } => plan(&mission, agent.as_deref(), json),
+            output,
+        } => plan(&mission, agent.as_deref(), json, output.as_deref()),
         Command::Sim {
             mission,
             agent,
@@ -410,6 +414,36 @@ fn bench(suite: &str, json: bool, reps: usize) -> ExitCode {
             }
             ExitCode::SUCCESS
         }
+        "plan" => {
+            let rows = kestrel::bench::plan::run(reps);
+            if json {
+                match serde_json::to_string_pretty(&rows) {
+                    Ok(s) => println!("{s}"),
+                    Err(e) => {
+                        eprintln!("error: {e}");
+                        return ExitCode::from(2);
+                    }
+                }
+            } else {
+                for r in &rows {
+                    println!(
+                        "{}: {} leaves, {} FTS nodes, product {} (explored {}), cost {:.2}, median {:.2} ms (max {:.2}), {:.1} MB ({:.0} B/state), lookup {:.0} ns",
+                        r.world,
+                        r.octree_leaves,
+                        r.fts_nodes,
+                        r.product_size,
+                        r.product_states,
+                        r.cost,
+                        r.median_s * 1e3,
+                        r.max_s * 1e3,
+                        r.memory_bytes as f64 / 1e6,
+                        r.bytes_per_product_state,
+                        r.lookup_ns
+                    );
+                }
+            }
+            ExitCode::SUCCESS
+        }
         "lgvi" => {
             let rows = kestrel::bench::lgvi::run(1_000_000, 0.05);
             if json {
@@ -439,7 +473,7 @@ fn bench(suite: &str, json: bool, reps: usize) -> ExitCode {
             ExitCode::SUCCESS
         }
         other => {
-            eprintln!("error: unknown benchmark suite `{other}` (available: ltl, lgvi)");
+            eprintln!("error: unknown benchmark suite `{other}` (available: ltl, lgvi, plan)");
             ExitCode::from(2)
         }
     }
@@ -601,7 +635,7 @@ fn visits(steps: &[kestrel::plan::agent::PlanStep]) -> String {
     out.join(" → ")
 }
 
-fn plan(path: &Path, agent: Option<&str>, json: bool) -> ExitCode {
+fn plan(path: &Path, agent: Option<&str>, json: bool, output: Option<&Path>) -> ExitCode {
     use kestrel::plan::PlanOutcome;
     let mission = match load_mission(path) {
         Ok(m) => m,
@@ -622,6 +656,7 @@ fn plan(path: &Path, agent: Option<&str>, json: bool) -> ExitCode {
     }
     let mut status = ExitCode::SUCCESS;
     let mut reports = Vec::new();
+    let mut planned_all: Vec<kestrel::plan::agent::AgentPlan> = Vec::new();
     for a in agents {
         let started = std::time::Instant::now();
         let mut planned = match kestrel::plan::agent::prepare_agent(&mission, a) {
@@ -697,12 +732,39 @@ fn plan(path: &Path, agent: Option<&str>, json: bool) -> ExitCode {
                 status = ExitCode::from(1);
             }
         }
+        planned_all.push(planned);
     }
     if json {
         println!(
             "{}",
             serde_json::json!({ "mission": mission.name, "agents": reports })
         );
+    }
+    if let Some(out) = output {
+        let written = (|| -> Result<(), record::RecordError> {
+            let mut rec = RrdWriter::create(out, &format!("plan-{}", mission.name), "plan")?;
+            rec.set_recording_name(&format!("{} — plan", mission.name))?;
+            let names: Vec<String> = planned_all.iter().map(|p| p.agent.clone()).collect();
+            rec.send_blueprint(&record::plan::plan_blueprint(&names))?;
+            record::scene::log_world(&mut rec, &mission)?;
+            for p in &planned_all {
+                let index = mission
+                    .agents
+                    .iter()
+                    .position(|a| a.name == p.agent)
+                    .unwrap_or(0);
+                record::plan::log_agent_plan(&mut rec, index, p)?;
+            }
+            rec.finish()?;
+            Ok(())
+        })();
+        match written {
+            Ok(()) => eprintln!("wrote {}", out.display()),
+            Err(e) => {
+                eprintln!("error: {e}");
+                return ExitCode::from(2);
+            }
+        }
     }
     status
 }

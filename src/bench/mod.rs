@@ -3,3 +3,4 @@
 
 pub mod lgvi;
 pub mod ltl;
+pub mod plan;

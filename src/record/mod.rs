@@ -2,6 +2,7 @@
 
 pub mod blueprint;
 pub mod flight;
+pub mod plan;
 pub mod rrd;
 pub mod scene;
 

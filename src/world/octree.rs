@@ -220,11 +220,15 @@ impl Builder<'_> {
         full: u32,
     ) {
         let b = self.tree.cell_box(c, level);
+        // Cell edges are multiples of the resolution: compare with a tolerance so that rounding
+        // (30 × 0.1 > 3.0) does not make the cells along the bounds look partly outside.
+        let tol = self.tree.resolution * 1e-6;
         let bounds = self.tree.bounds;
-        if !bounds.intersects(&b) || b.min.iter().zip(bounds.max.iter()).any(|(lo, hi)| lo >= hi) {
+        let grown = Aabb::new(bounds.min.add_scalar(-tol), bounds.max.add_scalar(tol));
+        if (0..3).any(|i| b.min[i] >= bounds.max[i] - tol || b.max[i] <= bounds.min[i] + tol) {
             return self.leaf(node, c, level, true, 0);
         }
-        let inside_bounds = bounds.contains_aabb(&b);
+        let inside_bounds = grown.contains_aabb(&b);
         let r = self.tree.inflation;
         let corners = b.corners();
         let mut near = Vec::new();

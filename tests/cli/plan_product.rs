@@ -319,3 +319,34 @@ fn kestrel_plan_prints_each_agents_lasso_as_json() {
     let one = crate::support::run(&["plan", mission.to_str().expect("utf-8"), "--agent", "uav2"]);
     assert!(one.status.success() && String::from_utf8_lossy(&one.stdout).starts_with("uav2:"));
 }
+
+#[test]
+fn the_plan_recording_holds_octree_graphs_automata_and_paths() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("plan.rrd");
+    let mission = crate::support::repo().join("missions/thesis_two_agents.toml");
+    let res = crate::support::run(&[
+        "plan",
+        mission.to_str().expect("utf-8"),
+        "-o",
+        out.to_str().expect("utf-8"),
+    ]);
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let c = crate::support::read_rrd(&out);
+    for e in [
+        "/world/octree/uav1/occupied",
+        "/world/octree/uav1/free",
+        "/agents/uav1/fts",
+        "/agents/uav1/task/buchi",
+        "/agents/uav1/plan/prefix",
+        "/agents/uav1/plan/suffix",
+        "/agents/uav2/plan/waypoints",
+    ] {
+        assert!(c.recording_entities.contains(e), "{e} missing");
+    }
+    assert!(c.blueprint_entities.contains("/viewport"));
+}
