@@ -18,6 +18,9 @@ use crate::geometry::{Aabb, Shape};
 use crate::ltl;
 use crate::world::{Obstacle, Region, World};
 
+/// Regions per world (the octree tags each leaf with a 32-bit set of regions).
+const MAX_REGIONS: usize = 32;
+
 /// Finest octree depth accepted: 2^16 cells per axis.
 const MAX_OCTREE_DEPTH: u32 = 16;
 
@@ -281,6 +284,14 @@ impl Validator<'_> {
         }
 
         let mut regions = Vec::new();
+        if let Some(extra) = w.regions.get(MAX_REGIONS) {
+            self.error(
+                Kind::InvalidValue,
+                extra.get_ref().name.span(),
+                format!("a world has at most {MAX_REGIONS} regions"),
+                "merge regions, or give one region several propositions with `props`",
+            );
+        }
         for r in &w.regions {
             let region = r.get_ref();
             self.unique_name(&mut names, &region.name, "world object");
