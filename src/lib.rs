@@ -2,7 +2,7 @@
 //! agents with tasks in Linear Temporal Logic; kestrel validates it, plans, flies it in simulation and
 //! records every step for the Rerun viewer.
 //!
-//! The algorithm modules (`ltl`, `world`, `plan`, `dynamics`, `geometry`) are pure: no I/O, clock or global
+//! The algorithm modules (`ltl`, `world`, `plan`, `motion`, `dynamics`, `geometry`) are pure: no I/O, clock or global
 //! randomness. `mission` reads files at its edge; `record` writes recordings.
 
 pub mod bench;
@@ -10,6 +10,7 @@ pub mod dynamics;
 pub mod geometry;
 pub mod ltl;
 pub mod mission;
+pub mod motion;
 pub mod plan;
 pub mod record;
 pub mod world;

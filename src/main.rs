@@ -50,9 +50,9 @@ enum Command {
         #[arg(long)]
         no_reduce: bool,
     },
-    /// Run a benchmark suite (`ltl`, `lgvi`, `plan`) and print its table.
+    /// Run a benchmark suite (`ltl`, `lgvi`, `plan`, `bitrrt`) and print its table.
     Bench {
-        /// Suite: `ltl`, `lgvi` or `plan`.
+        /// Suite: `ltl`, `lgvi`, `plan` or `bitrrt`.
         suite: String,
         /// JSON instead of a table.
         #[arg(long)]
@@ -414,6 +414,43 @@ fn bench(suite: &str, json: bool, reps: usize) -> ExitCode {
             }
             ExitCode::SUCCESS
         }
+        "bitrrt" => {
+            let rows = match kestrel::bench::bitrrt::run(Path::new("missions"), 300) {
+                Ok(r) => r,
+                Err(e) => {
+                    eprintln!("error: {e} (run from the repository root)");
+                    return ExitCode::from(2);
+                }
+            };
+            if json {
+                match serde_json::to_string_pretty(&rows) {
+                    Ok(s) => println!("{s}"),
+                    Err(e) => {
+                        eprintln!("error: {e}");
+                        return ExitCode::from(2);
+                    }
+                }
+            } else {
+                for r in &rows {
+                    println!(
+                        "{:<12} cost={:<5} solved {}/{}  median {:.3} ms  p95 {:.3} ms  max {:.3} ms  length {:.2} m  path cost {:.3}  work {:.3}  clearance {:.3} m  collisions {}",
+                        r.world,
+                        r.cost,
+                        r.solved,
+                        r.runs,
+                        r.median_ms,
+                        r.p95_ms,
+                        r.max_ms,
+                        r.path_length,
+                        r.path_cost,
+                        r.mechanical_work,
+                        r.min_clearance,
+                        r.collisions
+                    );
+                }
+            }
+            ExitCode::SUCCESS
+        }
         "plan" => {
             let rows = kestrel::bench::plan::run(reps);
             if json {
@@ -473,7 +510,9 @@ fn bench(suite: &str, json: bool, reps: usize) -> ExitCode {
             ExitCode::SUCCESS
         }
         other => {
-            eprintln!("error: unknown benchmark suite `{other}` (available: ltl, lgvi, plan)");
+            eprintln!(
+                "error: unknown benchmark suite `{other}` (available: ltl, lgvi, plan, bitrrt)"
+            );
             ExitCode::from(2)
         }
     }

@@ -1,6 +1,7 @@
 //! Benchmarks behind `kestrel bench <suite> --json` (wall-clock measurements live here, at the edge,
 //! never in tests).
 
+pub mod bitrrt;
 pub mod lgvi;
 pub mod ltl;
 pub mod plan;

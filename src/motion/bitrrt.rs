@@ -1,0 +1,567 @@
+//! BiTRRT (Devaurs, Siméon and Cortés, "Enhancing the transition-based RRT to deal with complex cost
+//! spaces", ICRA 2013): two trees grown alternately from the start and the goal, each extension steered
+//! by `range`, filtered by the transition test of T-RRT on a state-cost map (with the adaptive
+//! temperature) and by frontier/refinement control, and joined by a greedy connection. The parameters
+//! and their defaults follow OMPL's `ompl::geometric::BiTRRT`.
+//!
+//! Validity: states and edges against the configuration-space octree (edges sampled every quarter of the
+//! octree resolution, so no obstacle cell can be jumped over); the final path is checked densely against
+//! the exact obstacle shapes. Post-processing shortcuts the path only where that keeps it valid and does
+//! not raise its cost, then smooths it the same way and resamples waypoints.
+
+use kiddo::{KdTree, SquaredEuclidean};
+use nalgebra::Vector3;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::mission::settings::BitrrtSettings;
+use crate::world::World;
+use crate::world::octree::Octree;
+
+/// Clearance offset of the state cost 1 / (clearance + 0.1), m.
+const COST_OFFSET: f64 = 0.1;
+/// Weight of path length in the motion cost (OMPL's mechanical-work objective uses 1e-5).
+const LENGTH_WEIGHT: f64 = 1e-5;
+
+/// The configuration space of one agent: world, its octree, and its safety radius.
+pub struct Space<'a> {
+    pub world: &'a World,
+    pub tree: &'a Octree,
+    pub safety_radius: f64,
+}
+
+impl Space<'_> {
+    /// Distance to the nearest obstacle inflated by the safety radius (exact, parry), m.
+    pub fn clearance(&self, p: &Vector3<f64>) -> f64 {
+        self.world.clearance(p) - self.safety_radius
+    }
+
+    /// The state cost 1 / (clearance + 0.1), or 0 without a cost map.
+    pub fn cost(&self, p: &Vector3<f64>, with_cost: bool) -> f64 {
+        if with_cost {
+            1.0 / (self.clearance(p).max(0.0) + COST_OFFSET)
+        } else {
+            0.0
+        }
+    }
+
+    fn valid_state(&self, p: &Vector3<f64>) -> bool {
+        self.tree.is_free(p)
+    }
+
+    /// The octree check (cheap, conservative at the resolution), then the exact narrow phase: the
+    /// segment keeps the safety radius from every obstacle near it.
+    fn valid_edge(&self, a: &Vector3<f64>, b: &Vector3<f64>) -> bool {
+        if !self.tree.segment_is_free(a, b) {
+            return false;
+        }
+        let reach = (b - a).norm() / 2.0 + self.safety_radius;
+        let mid = (a + b) / 2.0;
+        self.world.obstacles.iter().all(|o| {
+            o.shape.signed_distance(&mid) > reach
+                || o.shape.distance_to_segment(a, b) > self.safety_radius
+        })
+    }
+
+    /// The state cost integrated along `path`, sampled every `step` metres.
+    pub fn path_cost(&self, path: &[Vector3<f64>], step: f64) -> f64 {
+        path.windows(2)
+            .map(|w| {
+                let len = (w[1] - w[0]).norm();
+                let n = (len / step).ceil().max(1.0) as usize;
+                (0..n)
+                    .map(|i| {
+                        self.cost(
+                            &(w[0] + (w[1] - w[0]) * ((i as f64 + 0.5) / n as f64)),
+                            true,
+                        ) * len
+                            / n as f64
+                    })
+                    .sum::<f64>()
+            })
+            .sum()
+    }
+
+    /// OMPL's mechanical-work cost of `path` sampled every `step` metres: the sum of the positive state
+    /// cost increases plus 1e-5 × length (the objective OMPL's BiTRRT optimizes and reports).
+    pub fn mechanical_work(&self, path: &[Vector3<f64>], step: f64) -> f64 {
+        let mut work = 0.0;
+        let mut prev: Option<f64> = None;
+        for w in path.windows(2) {
+            let len = (w[1] - w[0]).norm();
+            let n = (len / step).ceil().max(1.0) as usize;
+            for i in 0..=n {
+                let c = self.cost(&(w[0] + (w[1] - w[0]) * (i as f64 / n as f64)), true);
+                if let Some(p) = prev {
+                    work += (c - p).max(0.0);
+                }
+                prev = Some(c);
+            }
+            work += LENGTH_WEIGHT * len;
+        }
+        work
+    }
+
+    /// The smallest exact clearance along `path`, sampled every `step` metres.
+    pub fn min_clearance(&self, path: &[Vector3<f64>], step: f64) -> f64 {
+        let mut best = f64::INFINITY;
+        for w in path.windows(2) {
+            let n = ((w[1] - w[0]).norm() / step).ceil().max(1.0) as usize;
+            for i in 0..=n {
+                best = best.min(self.clearance(&(w[0] + (w[1] - w[0]) * (i as f64 / n as f64))));
+            }
+        }
+        best
+    }
+}
+
+/// A tree grown by BiTRRT.
+#[derive(Debug, Clone)]
+pub struct Tree {
+    pub states: Vec<Vector3<f64>>,
+    pub costs: Vec<f64>,
+    pub parents: Vec<Option<usize>>,
+    /// k-d tree over the states (kiddo), for nearest-neighbour queries.
+    index: KdTree<f64, 3>,
+}
+
+impl Tree {
+    fn new(root: Vector3<f64>, cost: f64) -> Self {
+        let mut t = Tree {
+            states: Vec::new(),
+            costs: Vec::new(),
+            parents: Vec::new(),
+            index: KdTree::new(),
+        };
+        t.add(root, cost, None);
+        t
+    }
+
+    fn add(&mut self, p: Vector3<f64>, cost: f64, parent: Option<usize>) -> usize {
+        let i = self.states.len();
+        self.states.push(p);
+        self.costs.push(cost);
+        self.parents.push(parent);
+        self.index.add(&[p.x, p.y, p.z], i as u64);
+        i
+    }
+
+    fn nearest(&self, p: &Vector3<f64>) -> usize {
+        self.index
+            .nearest_one::<SquaredEuclidean>(&[p.x, p.y, p.z])
+            .item as usize
+    }
+
+    /// The states from the root to `i`.
+    fn branch(&self, mut i: usize) -> Vec<Vector3<f64>> {
+        let mut out = vec![self.states[i]];
+        while let Some(p) = self.parents[i] {
+            out.push(self.states[p]);
+            i = p;
+        }
+        out.reverse();
+        out
+    }
+
+    /// Edges (parent, child) for drawing.
+    pub fn edges(&self) -> Vec<[Vector3<f64>; 2]> {
+        self.parents
+            .iter()
+            .enumerate()
+            .filter_map(|(i, p)| p.map(|p| [self.states[p], self.states[i]]))
+            .collect()
+    }
+}
+
+/// A found path.
+#[derive(Debug, Clone)]
+pub struct BitrrtPath {
+    /// As the trees joined.
+    pub raw: Vec<Vector3<f64>>,
+    /// Shortcut and smoothed.
+    pub smoothed: Vec<Vector3<f64>>,
+    /// The smoothed path resampled at most `range` apart, ready for trajectory optimization.
+    pub waypoints: Vec<Vector3<f64>>,
+    pub start_tree: Tree,
+    pub goal_tree: Tree,
+    pub iterations: u64,
+}
+
+/// What a query ended with.
+#[derive(Debug, Clone)]
+pub enum BitrrtOutcome {
+    Found(Box<BitrrtPath>),
+    /// The budget ran out.
+    NoPath {
+        iterations: u64,
+        reason: String,
+    },
+    /// Start or goal is not in free space.
+    InvalidEndpoint {
+        which: &'static str,
+    },
+}
+
+struct Search<'a, 'b> {
+    space: &'a Space<'b>,
+    with_cost: bool,
+    range: f64,
+    frontier_threshold: f64,
+    frontier_ratio: f64,
+    temperature: f64,
+    temp_factor: f64,
+    best_cost: f64,
+    worst_cost: f64,
+    frontier: u64,
+    refinement: u64,
+}
+
+impl Search<'_, '_> {
+    /// T-RRT's transition test on the motion cost (cost increase plus a small length term).
+    fn transition(&mut self, c_from: f64, c_to: f64, dist: f64) -> bool {
+        if !self.with_cost {
+            return true;
+        }
+        let d_cost = (c_to - c_from).max(0.0) + LENGTH_WEIGHT * dist;
+        if d_cost < 1e-4 {
+            return true;
+        }
+        let p = (-d_cost / self.temperature).exp();
+        if p > 0.5 {
+            let range = self.worst_cost - self.best_cost;
+            if range.abs() > 1e-4 {
+                self.temperature /= (d_cost / (0.1 * range)).exp();
+            }
+            true
+        } else {
+            self.temperature *= self.temp_factor;
+            false
+        }
+    }
+
+    /// Frontier/refinement control: long extensions explore; short ones refine, but only up to a ratio.
+    fn expansion_control(&mut self, dist: f64) -> bool {
+        if dist > self.frontier_threshold {
+            self.frontier += 1;
+            return true;
+        }
+        if self.refinement as f64 / self.frontier.max(1) as f64 > self.frontier_ratio {
+            return false;
+        }
+        self.refinement += 1;
+        true
+    }
+
+    fn note_cost(&mut self, c: f64) {
+        self.best_cost = self.best_cost.min(c);
+        self.worst_cost = self.worst_cost.max(c);
+    }
+
+    /// One extension of `tree` towards `target`; the new state's index if added.
+    fn extend(&mut self, tree: &mut Tree, target: &Vector3<f64>, control: bool) -> Option<usize> {
+        let near = tree.nearest(target);
+        let from = tree.states[near];
+        let d = target - from;
+        let dist = d.norm();
+        if dist < 1e-12 {
+            return None;
+        }
+        let step = dist.min(self.range);
+        let new = from + d * (step / dist);
+        if !self.space.valid_state(&new) || !self.space.valid_edge(&from, &new) {
+            return None;
+        }
+        let c_new = self.space.cost(&new, self.with_cost);
+        if control && !self.expansion_control(step) {
+            return None;
+        }
+        if !self.transition(tree.costs[near], c_new, step) {
+            return None;
+        }
+        self.note_cost(c_new);
+        Some(tree.add(new, c_new, Some(near)))
+    }
+
+    /// Greedy connection of `tree` towards `target`; the index of the state reaching it, if it does.
+    fn connect(&mut self, tree: &mut Tree, target: &Vector3<f64>) -> Option<usize> {
+        loop {
+            let i = self.extend(tree, target, false)?;
+            if (tree.states[i] - target).norm() < 1e-9 {
+                return Some(i);
+            }
+        }
+    }
+}
+
+/// Plans a path from `start` to `goal` in `space`; `seed` fixes every random choice, `out_of_time`
+/// is polled every 64 iterations (the caller's clock; pure callers pass `|| false`).
+pub fn plan(
+    space: &Space,
+    start: Vector3<f64>,
+    goal: Vector3<f64>,
+    settings: &BitrrtSettings,
+    seed: u64,
+    out_of_time: &dyn Fn() -> bool,
+) -> BitrrtOutcome {
+    if !space.valid_state(&start) {
+        return BitrrtOutcome::InvalidEndpoint { which: "start" };
+    }
+    if !space.valid_state(&goal) {
+        return BitrrtOutcome::InvalidEndpoint { which: "goal" };
+    }
+    let bounds = space.world.bounds;
+    let with_cost = settings.clearance_cost;
+    let range = settings.range.unwrap_or(0.035 * bounds.extents().norm());
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (c_start, c_goal) = (space.cost(&start, with_cost), space.cost(&goal, with_cost));
+    let mut search = Search {
+        space,
+        with_cost,
+        range,
+        frontier_threshold: settings.frontier_threshold.unwrap_or(0.01 * range),
+        frontier_ratio: settings.frontier_node_ratio,
+        temperature: settings.init_temperature,
+        temp_factor: settings.temp_change_factor.exp(),
+        best_cost: c_start.min(c_goal),
+        worst_cost: c_start.max(c_goal),
+        frontier: 0,
+        refinement: 0,
+    };
+    let mut trees = [Tree::new(start, c_start), Tree::new(goal, c_goal)];
+    // Direct connection first: the straight segment, when valid, is the best path there is.
+    if space.valid_edge(&start, &goal) && !with_cost {
+        return finish(space, vec![start, goal], trees, 0, range, with_cost);
+    }
+    let mut a = 0usize;
+    for iteration in 1..=settings.max_iterations {
+        if iteration % 64 == 0 && out_of_time() {
+            return BitrrtOutcome::NoPath {
+                iterations: iteration,
+                reason: format!("no path found within {} s", settings.time_limit_s),
+            };
+        }
+        let sample = Vector3::new(
+            rng.random_range(bounds.min.x..bounds.max.x),
+            rng.random_range(bounds.min.y..bounds.max.y),
+            rng.random_range(bounds.min.z..bounds.max.z),
+        );
+        let (first, second) = if a == 0 {
+            let (x, y) = trees.split_at_mut(1);
+            (&mut x[0], &mut y[0])
+        } else {
+            let (x, y) = trees.split_at_mut(1);
+            (&mut y[0], &mut x[0])
+        };
+        if let Some(i) = search.extend(first, &sample, true) {
+            let target = first.states[i];
+            if let Some(j) = search.connect(second, &target) {
+                let (from_a, from_b) = (first.branch(i), second.branch(j));
+                let (mut path, tail) = if a == 0 {
+                    (from_a, from_b)
+                } else {
+                    (from_b, from_a)
+                };
+                path.extend(tail.into_iter().rev().skip(1));
+                return finish(space, path, trees, iteration, range, with_cost);
+            }
+        }
+        a = 1 - a;
+    }
+    BitrrtOutcome::NoPath {
+        iterations: settings.max_iterations,
+        reason: format!(
+            "no path found within {} iterations",
+            settings.max_iterations
+        ),
+    }
+}
+
+fn finish(
+    space: &Space,
+    raw: Vec<Vector3<f64>>,
+    trees: [Tree; 2],
+    iterations: u64,
+    range: f64,
+    with_cost: bool,
+) -> BitrrtOutcome {
+    let smoothed = smooth(space, &raw, with_cost);
+    let waypoints = resample(&smoothed, range);
+    let [start_tree, goal_tree] = trees;
+    BitrrtOutcome::Found(Box::new(BitrrtPath {
+        raw,
+        smoothed,
+        waypoints,
+        start_tree,
+        goal_tree,
+        iterations,
+    }))
+}
+
+/// Deterministic shortcutting (string pulling: each kept vertex joined to the farthest later vertex it
+/// reaches in sequence, if that does not raise the cost), then a few passes of midpoint smoothing under
+/// the same two conditions.
+pub fn smooth(space: &Space, path: &[Vector3<f64>], with_cost: bool) -> Vec<Vector3<f64>> {
+    let step = (space.tree.resolution / 2.0).min(0.05);
+    let cost = |p: &[Vector3<f64>]| {
+        if with_cost {
+            space.path_cost(p, step)
+        } else {
+            p.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
+        }
+    };
+    // String pulling: from each kept vertex, go as far along the path as a single valid,
+    // not-more-costly segment reaches (linear in the path length for typical paths).
+    let mut out = vec![path[0]];
+    let mut i = 0;
+    while i + 1 < path.len() {
+        let mut next = i + 1;
+        for j in i + 2..path.len() {
+            if space.valid_edge(&path[i], &path[j])
+                && cost(&[path[i], path[j]]) <= cost(&path[i..=j]) + 1e-12
+            {
+                next = j;
+            } else {
+                break;
+            }
+        }
+        out.push(path[next]);
+        i = next;
+    }
+    for _ in 0..4 {
+        for k in 1..out.len().saturating_sub(1) {
+            let candidate = (out[k - 1] + out[k] * 2.0 + out[k + 1]) / 4.0;
+            let before = cost(&[out[k - 1], out[k], out[k + 1]]);
+            let after = cost(&[out[k - 1], candidate, out[k + 1]]);
+            if after < before
+                && space.valid_state(&candidate)
+                && space.valid_edge(&out[k - 1], &candidate)
+                && space.valid_edge(&candidate, &out[k + 1])
+            {
+                out[k] = candidate;
+            }
+        }
+    }
+    out
+}
+
+/// Points along `path` at most `spacing` apart, keeping every vertex.
+pub fn resample(path: &[Vector3<f64>], spacing: f64) -> Vec<Vector3<f64>> {
+    let mut out = vec![path[0]];
+    for w in path.windows(2) {
+        let n = ((w[1] - w[0]).norm() / spacing).ceil().max(1.0) as usize;
+        for i in 1..=n {
+            out.push(w[0] + (w[1] - w[0]) * (i as f64 / n as f64));
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::{Aabb, Shape};
+    use crate::world::Obstacle;
+
+    fn wall_world() -> World {
+        let wall = |min: [f64; 3], max: [f64; 3]| Obstacle {
+            name: "w".into(),
+            shape: Shape::Box {
+                min: Vector3::from(min),
+                max: Vector3::from(max),
+            },
+        };
+        World {
+            bounds: Aabb::new(Vector3::zeros(), Vector3::repeat(10.0)),
+            resolution: 0.1,
+            obstacles: vec![
+                wall([4.8, 0.0, 0.0], [5.2, 10.0, 7.5]),
+                wall([4.8, 0.0, 8.5], [5.2, 10.0, 10.0]),
+                wall([4.8, 0.0, 7.5], [5.2, 7.5, 8.5]),
+                wall([4.8, 8.5, 7.5], [5.2, 10.0, 8.5]),
+            ],
+            regions: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn finds_the_window_deterministically_and_never_collides() {
+        let world = wall_world();
+        let tree = Octree::build(&world, 0.0);
+        let space = Space {
+            world: &world,
+            tree: &tree,
+            safety_radius: 0.0,
+        };
+        for clearance_cost in [true, false] {
+            let settings = BitrrtSettings {
+                clearance_cost,
+                ..BitrrtSettings::default()
+            };
+            let run = |seed| {
+                plan(
+                    &space,
+                    Vector3::new(1.0, 2.0, 2.0),
+                    Vector3::new(9.0, 2.0, 2.0),
+                    &settings,
+                    seed,
+                    &|| false,
+                )
+            };
+            let (BitrrtOutcome::Found(a), BitrrtOutcome::Found(b)) = (run(3), run(3)) else {
+                panic!("solved");
+            };
+            assert_eq!(a.smoothed, b.smoothed, "deterministic for a seed");
+            for p in [&a.raw, &a.smoothed, &a.waypoints] {
+                assert!(
+                    space.min_clearance(p, 0.01) >= 0.0,
+                    "collision-free against the exact shapes"
+                );
+            }
+            // Through the window: some point of the path is inside it.
+            assert!(a.smoothed.windows(2).any(|w| {
+                (0..=20).any(|i| {
+                    let p = w[0] + (w[1] - w[0]) * (i as f64 / 20.0);
+                    (4.8..=5.2).contains(&p.x) && p.y > 7.5 && p.z > 7.5
+                })
+            }));
+        }
+    }
+
+    #[test]
+    fn blocked_endpoints_and_budgets_are_outcomes() {
+        let world = wall_world();
+        let tree = Octree::build(&world, 0.0);
+        let space = Space {
+            world: &world,
+            tree: &tree,
+            safety_radius: 0.0,
+        };
+        let s = BitrrtSettings::default();
+        assert!(matches!(
+            plan(
+                &space,
+                Vector3::new(5.0, 2.0, 2.0),
+                Vector3::new(9.0, 2.0, 2.0),
+                &s,
+                0,
+                &|| false
+            ),
+            BitrrtOutcome::InvalidEndpoint { which: "start" }
+        ));
+        let tight = BitrrtSettings {
+            max_iterations: 5,
+            ..BitrrtSettings::default()
+        };
+        assert!(matches!(
+            plan(
+                &space,
+                Vector3::new(1.0, 2.0, 2.0),
+                Vector3::new(9.0, 2.0, 2.0),
+                &tight,
+                0,
+                &|| false
+            ),
+            BitrrtOutcome::NoPath { .. }
+        ));
+    }
+}
