@@ -696,9 +696,25 @@ fn plan(path: &Path, agent: Option<&str>, json: bool, output: Option<&Path>) -> 
     let mut status = ExitCode::SUCCESS;
     let mut reports = Vec::new();
     let mut planned_all: Vec<kestrel::plan::agent::AgentPlan> = Vec::new();
+    // One configuration-space octree per distinct safety radius, shared by the agents that have it.
+    let octrees_started = std::time::Instant::now();
+    let octrees = kestrel::plan::agent::octrees_by_radius(&mission, agents.iter().copied());
+    let octree_s = octrees_started.elapsed().as_secs_f64();
+    if !json {
+        println!(
+            "{} octree(s) for {} agent(s) in {:.1} ms",
+            octrees.len(),
+            agents.len(),
+            octree_s * 1e3
+        );
+    }
     for a in agents {
         let started = std::time::Instant::now();
-        let mut planned = match kestrel::plan::agent::prepare_agent(&mission, a) {
+        let tree = match octrees.iter().find(|(r, _)| *r == a.safety_radius) {
+            Some((_, t)) => t.clone(),
+            None => kestrel::world::octree::Octree::build(&mission.world, a.safety_radius),
+        };
+        let mut planned = match kestrel::plan::agent::prepare_agent_in(&mission, a, tree) {
             Ok(p) => p,
             Err(e) => {
                 eprintln!("error: {}: {e}", a.name);
@@ -728,12 +744,13 @@ fn plan(path: &Path, agent: Option<&str>, json: bool, output: Option<&Path>) -> 
                         "fts_nodes": planned.fts.len(),
                         "buchi_states": planned.automaton.states.len(),
                         "time_s": seconds,
+                        "octree_time_s": octree_s,
                         "build_time_s": build_s,
                         "search_time_s": search_s,
                     }));
                 } else {
                     println!(
-                        "{}: {}\n  prefix: {}\n  suffix: ({})^ω\n  cost {:.3} = {:.3} + {} × {:.3}; {} product states; {} leaves, {} FTS nodes, {} Büchi states; {:.1} ms (octree and FTS {:.1} ms, search {:.1} ms)",
+                        "{}: {}\n  prefix: {}\n  suffix: ({})^ω\n  cost {:.3} = {:.3} + {} × {:.3}; {} product states; {} leaves, {} FTS nodes, {} Büchi states; {:.1} ms (FTS and automaton {:.1} ms, search {:.1} ms)",
                         a.name,
                         a.task.formula,
                         visits(&prefix),

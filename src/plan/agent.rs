@@ -93,8 +93,21 @@ pub fn waypoints(steps: &[PlanStep]) -> Vec<PlanStep> {
 /// The octree (for the agent's safety radius), transition system and automaton of `agent`, without
 /// the search; [`AgentPlan::solve`] runs it.
 pub fn prepare_agent(mission: &Mission, agent: &Agent) -> Result<AgentPlan, TranslateError> {
+    prepare_agent_in(
+        mission,
+        agent,
+        Octree::build(&mission.world, agent.safety_radius),
+    )
+}
+
+/// As [`prepare_agent`], with the configuration-space octree already built (agents with equal safety
+/// radii share one octree; see [`octrees_by_radius`]).
+pub fn prepare_agent_in(
+    mission: &Mission,
+    agent: &Agent,
+    tree: Octree,
+) -> Result<AgentPlan, TranslateError> {
     let world = &mission.world;
-    let tree = Octree::build(world, agent.safety_radius);
     let actions: Vec<ActionSpec> = agent
         .actions
         .iter()
@@ -129,6 +142,23 @@ impl AgentPlan {
             None => PlanOutcome::StartBlocked,
         };
     }
+}
+
+/// One configuration-space octree per distinct safety radius among `agents`, in first-use order.
+pub fn octrees_by_radius<'a>(
+    mission: &Mission,
+    agents: impl IntoIterator<Item = &'a Agent>,
+) -> Vec<(f64, Octree)> {
+    let mut out: Vec<(f64, Octree)> = Vec::new();
+    for a in agents {
+        if !out.iter().any(|(r, _)| *r == a.safety_radius) {
+            out.push((
+                a.safety_radius,
+                Octree::build(&mission.world, a.safety_radius),
+            ));
+        }
+    }
+    out
 }
 
 /// Plans `agent` of `mission` (the octree is built for the agent's safety radius).
