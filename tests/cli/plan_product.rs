@@ -317,7 +317,11 @@ fn kestrel_plan_prints_each_agents_lasso_as_json() {
         .count();
     assert!(grasps >= 1, "uav1 grasps in every cycle");
     let one = crate::support::run(&["plan", mission.to_str().expect("utf-8"), "--agent", "uav2"]);
-    assert!(one.status.success() && String::from_utf8_lossy(&one.stdout).starts_with("uav2:"));
+    let text = String::from_utf8_lossy(&one.stdout);
+    assert!(
+        one.status.success() && text.contains("\nuav2:") && !text.contains("uav1:"),
+        "{text}"
+    );
 }
 
 #[test]
