@@ -60,11 +60,7 @@ pub fn run(missions_dir: &Path, runs: usize) -> Result<Vec<BitrrtRow>, mission::
             .region("goal")
             .map_or(agent.start, |r| r.shape.center());
         let tree = Octree::build(&m.world, agent.safety_radius);
-        let space = Space {
-            world: &m.world,
-            tree: &tree,
-            safety_radius: agent.safety_radius,
-        };
+        let space = Space::new(&m.world, &tree, agent.safety_radius);
         for cost in [true, false] {
             let settings = crate::mission::settings::BitrrtSettings {
                 clearance_cost: cost,

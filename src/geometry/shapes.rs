@@ -183,8 +183,8 @@ impl Shape {
 }
 
 impl Shape {
-    /// The parry shape and its pose in the world.
-    fn parry(&self) -> (Isometry3<f64>, Box<dyn parry3d_f64::shape::Shape>) {
+    /// The parry shape and its pose in the world (for callers that query one shape many times).
+    pub fn parry(&self) -> (Isometry3<f64>, Box<dyn parry3d_f64::shape::Shape>) {
         match *self {
             Shape::Box { min, max } => {
                 let c = (min + max) / 2.0;

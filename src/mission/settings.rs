@@ -48,7 +48,7 @@ pub struct BitrrtSettings {
     /// Factor by which the temperature rises after a rejected uphill move and falls after an accepted
     /// one. Default 0.1 (OMPL).
     pub temp_change_factor: f64,
-    /// Extensions shorter than this (m) count as refinement; default 1 % of `range` (OMPL).
+    /// Extensions shorter than this (m) count as refinement; default 1 % of the world's diagonal (OMPL).
     pub frontier_threshold: Option<f64>,
     /// Accepted ratio of refinement to frontier nodes. Default 0.1 (OMPL).
     pub frontier_node_ratio: f64,

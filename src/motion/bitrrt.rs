@@ -23,17 +23,38 @@ const COST_OFFSET: f64 = 0.1;
 /// Weight of path length in the motion cost (OMPL's mechanical-work objective uses 1e-5).
 const LENGTH_WEIGHT: f64 = 1e-5;
 
-/// The configuration space of one agent: world, its octree, and its safety radius.
+/// The configuration space of one agent: world, its octree, and its safety radius, with the obstacles'
+/// parry shapes built once.
 pub struct Space<'a> {
     pub world: &'a World,
     pub tree: &'a Octree,
     pub safety_radius: f64,
+    shapes: Vec<(nalgebra::Isometry3<f64>, Box<dyn parry3d_f64::shape::Shape>)>,
 }
 
-impl Space<'_> {
+impl<'a> Space<'a> {
+    pub fn new(world: &'a World, tree: &'a Octree, safety_radius: f64) -> Self {
+        Self {
+            world,
+            tree,
+            safety_radius,
+            shapes: world.obstacles.iter().map(|o| o.shape.parry()).collect(),
+        }
+    }
+
     /// Distance to the nearest obstacle inflated by the safety radius (exact, parry), m.
     pub fn clearance(&self, p: &Vector3<f64>) -> f64 {
-        self.world.clearance(p) - self.safety_radius
+        let point = nalgebra::Point3::from(*p);
+        let d = self
+            .shapes
+            .iter()
+            .map(|(pose, shape)| {
+                let proj = shape.project_point(pose, &point, false);
+                let d = (proj.point - point).norm();
+                if proj.is_inside { -d } else { d }
+            })
+            .fold(f64::INFINITY, f64::min);
+        d - self.safety_radius
     }
 
     /// The state cost 1 / (clearance + 0.1), or 0 without a cost map.
@@ -55,11 +76,19 @@ impl Space<'_> {
         if !self.tree.segment_is_free(a, b) {
             return false;
         }
+        let segment = parry3d_f64::shape::Segment::new(
+            nalgebra::Point3::from(*a),
+            nalgebra::Point3::from(*b),
+        );
+        let identity = nalgebra::Isometry3::identity();
+        let mid = nalgebra::Point3::from((a + b) / 2.0);
         let reach = (b - a).norm() / 2.0 + self.safety_radius;
-        let mid = (a + b) / 2.0;
-        self.world.obstacles.iter().all(|o| {
-            o.shape.signed_distance(&mid) > reach
-                || o.shape.distance_to_segment(a, b) > self.safety_radius
+        self.shapes.iter().all(|(pose, shape)| {
+            // Broad phase: an obstacle farther from the midpoint than half the segment plus the radius
+            // cannot touch it; only the others get the exact segment distance.
+            shape.distance_to_point(pose, &mid, true) > reach
+                || parry3d_f64::query::distance(pose, shape.as_ref(), &identity, &segment)
+                    .is_ok_and(|d| d > self.safety_radius)
         })
     }
 
@@ -311,14 +340,18 @@ pub fn plan(
     }
     let bounds = space.world.bounds;
     let with_cost = settings.clearance_cost;
-    let range = settings.range.unwrap_or(0.035 * bounds.extents().norm());
+    let diagonal = bounds.extents().norm();
+    let range = settings.range.unwrap_or(0.035 * diagonal);
+    // As OMPL: the trees are only joined when they come within ten validity-checking segments
+    // (1 % of the diagonal each) of each other.
+    let connection_range = 0.1 * diagonal;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (c_start, c_goal) = (space.cost(&start, with_cost), space.cost(&goal, with_cost));
     let mut search = Search {
         space,
         with_cost,
         range,
-        frontier_threshold: settings.frontier_threshold.unwrap_or(0.01 * range),
+        frontier_threshold: settings.frontier_threshold.unwrap_or(0.01 * diagonal),
         frontier_ratio: settings.frontier_node_ratio,
         temperature: settings.init_temperature,
         temp_factor: settings.temp_change_factor.exp(),
@@ -354,7 +387,9 @@ pub fn plan(
         };
         if let Some(i) = search.extend(first, &sample, true) {
             let target = first.states[i];
-            if let Some(j) = search.connect(second, &target) {
+            let near = second.nearest(&target);
+            let close = (second.states[near] - target).norm() <= connection_range;
+            if let Some(j) = close.then(|| search.connect(second, &target)).flatten() {
                 let (from_a, from_b) = (first.branch(i), second.branch(j));
                 let (mut path, tail) = if a == 0 {
                     (from_a, from_b)
@@ -487,11 +522,7 @@ mod tests {
     fn finds_the_window_deterministically_and_never_collides() {
         let world = wall_world();
         let tree = Octree::build(&world, 0.0);
-        let space = Space {
-            world: &world,
-            tree: &tree,
-            safety_radius: 0.0,
-        };
+        let space = Space::new(&world, &tree, 0.0);
         for clearance_cost in [true, false] {
             let settings = BitrrtSettings {
                 clearance_cost,
@@ -531,11 +562,7 @@ mod tests {
     fn blocked_endpoints_and_budgets_are_outcomes() {
         let world = wall_world();
         let tree = Octree::build(&world, 0.0);
-        let space = Space {
-            world: &world,
-            tree: &tree,
-            safety_radius: 0.0,
-        };
+        let space = Space::new(&world, &tree, 0.0);
         let s = BitrrtSettings::default();
         assert!(matches!(
             plan(
