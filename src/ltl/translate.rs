@@ -15,7 +15,9 @@
 //! LTL3BA, a recurrence `G F ψ` with ψ propositional is one alternating state whose ψ-moves fulfil its
 //! obligation, so `G F p1 ∧ … ∧ G F pn` gives a one-state TGBA and n + 1 Büchi states.
 //! Acceptance is tracked on the moves chosen in each product transition: a transition fulfils the
-//! obligation u when u is not in its source, or the move taken for u is a fulfilling one.
+//! obligation u when u is not in its target (nothing is pending), or u is in its source and the move
+//! taken for u is a fulfilling one. A transition that only spawns u is not marked, which keeps the
+//! degeneralized automaton from making a separate copy of the states it enters.
 
 use rustc_hash::FxHashMap as HashMap;
 
@@ -385,14 +387,9 @@ impl Tgba {
         };
         while let Some(q) = queue.pop() {
             let set = sets[q - 1].clone();
-            // Obligations not in the source are fulfilled by every transition.
-            let mut absent = full;
-            for s in &set {
-                if let Some(o) = vwaa.obligation_of[*s] {
-                    absent &= !(1 << o);
-                }
-            }
-            let mut partial: Vec<(Cube, StateSet, u64)> = vec![(Cube::TRUE, vec![], absent)];
+            // Marks collect the obligations whose chosen move fulfils them; the obligations absent from
+            // the target are added when the transition is complete.
+            let mut partial: Vec<(Cube, StateSet, u64)> = vec![(Cube::TRUE, vec![], 0)];
             for s in &set {
                 let moves = vwaa.moves_of(*s);
                 let own = vwaa.obligation_of[*s];
@@ -412,10 +409,16 @@ impl Tgba {
             }
             let out: Vec<TEdge> = partial
                 .into_iter()
-                .map(|(cube, target, marks)| TEdge {
-                    cube,
-                    target: intern(target, &mut sets, &mut edges, &mut queue),
-                    marks,
+                .map(|(cube, target, marks)| {
+                    let pending = target
+                        .iter()
+                        .filter_map(|s| vwaa.obligation_of[*s])
+                        .fold(0u64, |acc, o| acc | 1 << o);
+                    TEdge {
+                        cube,
+                        target: intern(target, &mut sets, &mut edges, &mut queue),
+                        marks: marks | (full & !pending),
+                    }
                 })
                 .collect();
             edges[q] = out;
