@@ -61,6 +61,26 @@ enum Command {
         #[arg(long, default_value_t = 5)]
         reps: usize,
     },
+    /// Plan one BiTRRT path for an agent, from its start to a region, and record the trees and paths.
+    Bitrrt {
+        /// Mission file (TOML).
+        mission: PathBuf,
+        /// The agent (default: the first).
+        #[arg(long)]
+        agent: Option<String>,
+        /// The region to reach (its centre); default: the first region.
+        #[arg(long)]
+        to: Option<String>,
+        /// Plain bidirectional RRT (no clearance cost).
+        #[arg(long)]
+        no_cost: bool,
+        /// Seed (default: the mission's).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Output recording; default `<mission>-<agent>-bitrrt.rrd`.
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
     /// Fly one agent of a mission through a reference maneuver in the simulator and record it.
     Sim {
         /// Mission file (TOML).
@@ -112,6 +132,21 @@ fn main() -> ExitCode {
         Command::Check { missions } => check(&missions),
         Command::Show { mission, output } => show(&mission, output.as_deref()),
         Command::Bench { suite, json, reps } => bench(&suite, json, reps),
+        Command::Bitrrt {
+            mission,
+            agent,
+            to,
+            no_cost,
+            seed,
+            output,
+        } => bitrrt(
+            &mission,
+            agent.as_deref(),
+            to.as_deref(),
+            no_cost,
+            seed,
+            output.as_deref(),
+        ),
         Command::Plan {
             mission,
             agent,
@@ -823,4 +858,126 @@ fn plan(path: &Path, agent: Option<&str>, json: bool, output: Option<&Path>) -> 
         }
     }
     status
+}
+
+fn bitrrt(
+    path: &Path,
+    agent: Option<&str>,
+    to: Option<&str>,
+    no_cost: bool,
+    seed: Option<u64>,
+    output: Option<&Path>,
+) -> ExitCode {
+    use kestrel::motion::bitrrt::{BitrrtOutcome, Space, plan};
+    let mission = match load_mission(path) {
+        Ok(m) => m,
+        Err(code) => return code,
+    };
+    let Some(agent) = mission
+        .agents
+        .iter()
+        .find(|a| agent.is_none_or(|n| a.name == n))
+    else {
+        eprintln!(
+            "error: no agent `{}` in {}",
+            agent.unwrap_or(""),
+            path.display()
+        );
+        return ExitCode::from(2);
+    };
+    let Some(region) = mission
+        .world
+        .regions
+        .iter()
+        .find(|r| to.is_none_or(|n| r.name == n))
+    else {
+        let names: Vec<&str> = mission
+            .world
+            .regions
+            .iter()
+            .map(|r| r.name.as_str())
+            .collect();
+        eprintln!(
+            "error: no region `{}` (regions: {})",
+            to.unwrap_or(""),
+            names.join(", ")
+        );
+        return ExitCode::from(2);
+    };
+    let tree = kestrel::world::octree::Octree::build(&mission.world, agent.safety_radius);
+    let space = Space::new(&mission.world, &tree, agent.safety_radius);
+    let settings = kestrel::mission::settings::BitrrtSettings {
+        clearance_cost: !no_cost && mission.planner.bitrrt.clearance_cost,
+        ..mission.planner.bitrrt.clone()
+    };
+    let started = std::time::Instant::now();
+    let limit = settings.time_limit_s;
+    let outcome = plan(
+        &space,
+        agent.start,
+        region.shape.center(),
+        &settings,
+        seed.unwrap_or(mission.planner.seed),
+        &|| started.elapsed().as_secs_f64() > limit,
+    );
+    let ms = started.elapsed().as_secs_f64() * 1e3;
+    let found = match outcome {
+        BitrrtOutcome::Found(p) => p,
+        BitrrtOutcome::NoPath { reason, .. } => {
+            eprintln!("error: {} to {}: {reason}", agent.name, region.name);
+            return ExitCode::from(1);
+        }
+        BitrrtOutcome::InvalidEndpoint { which } => {
+            eprintln!(
+                "error: {} to {}: the {which} is not in free space",
+                agent.name, region.name
+            );
+            return ExitCode::from(1);
+        }
+    };
+    let length: f64 = found
+        .smoothed
+        .windows(2)
+        .map(|w| (w[1] - w[0]).norm())
+        .sum();
+    println!(
+        "{} → {}: {} iterations, {:.2} ms, trees {} + {} states, path {:.2} m ({} waypoints), path cost {:.3}, min clearance {:.3} m",
+        agent.name,
+        region.name,
+        found.iterations,
+        ms,
+        found.start_tree.states.len(),
+        found.goal_tree.states.len(),
+        length,
+        found.waypoints.len(),
+        space.path_cost(&found.smoothed, 0.01),
+        space.min_clearance(&found.smoothed, 0.01)
+    );
+    let out = output.map_or_else(
+        || PathBuf::from(format!("{}-{}-bitrrt.rrd", mission.name, agent.name)),
+        Path::to_path_buf,
+    );
+    let written = (|| -> Result<(), record::RecordError> {
+        let mut rec = RrdWriter::create(
+            &out,
+            &format!("bitrrt-{}-{}", mission.name, agent.name),
+            "bitrrt",
+        )?;
+        rec.set_recording_name(&format!("{} — {} BiTRRT", mission.name, agent.name))?;
+        rec.send_blueprint(&record::scene::world_blueprint())?;
+        record::scene::log_world(&mut rec, &mission)?;
+        record::plan::log_bitrrt(&mut rec, &format!("agents/{}/bitrrt/0", agent.name), &found)?;
+        rec.finish()?;
+        Ok(())
+    })();
+    match written {
+        Ok(()) => {
+            println!("wrote {}", out.display());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
 }

@@ -203,3 +203,49 @@ pub fn plan_blueprint(agents: &[String]) -> Blueprint {
         Some(vec![3.0, 1.0]),
     ))
 }
+
+/// Logs a BiTRRT query at `entity`: both trees (line segments), the raw and smoothed paths, and the
+/// waypoints handed to trajectory optimization.
+pub fn log_bitrrt<W: std::io::Write>(
+    rec: &mut RrdWriter<W>,
+    entity: &str,
+    path: &crate::motion::bitrrt::BitrrtPath,
+) -> Result<(), RecordError> {
+    let segments = |t: &crate::motion::bitrrt::Tree| -> Vec<Vec<[f32; 3]>> {
+        t.edges()
+            .iter()
+            .map(|[a, b]| vec![f32x3(a), f32x3(b)])
+            .collect()
+    };
+    rec.log_static(
+        format!("{entity}/start_tree"),
+        &LineStrips3D::new(segments(&path.start_tree))
+            .with_colors([rgba([60, 140, 255, 120])])
+            .with_radii([0.004]),
+    )?;
+    rec.log_static(
+        format!("{entity}/goal_tree"),
+        &LineStrips3D::new(segments(&path.goal_tree))
+            .with_colors([rgba([255, 120, 60, 120])])
+            .with_radii([0.004]),
+    )?;
+    let strip = |p: &[nalgebra::Vector3<f64>]| p.iter().map(f32x3).collect::<Vec<_>>();
+    rec.log_static(
+        format!("{entity}/raw_path"),
+        &LineStrips3D::new([strip(&path.raw)])
+            .with_colors([rgba([200, 200, 200, 255])])
+            .with_radii([0.01]),
+    )?;
+    rec.log_static(
+        format!("{entity}/smoothed_path"),
+        &LineStrips3D::new([strip(&path.smoothed)])
+            .with_colors([rgba([40, 220, 120, 255])])
+            .with_radii([0.02]),
+    )?;
+    rec.log_static(
+        format!("{entity}/waypoints"),
+        &Points3D::new(strip(&path.waypoints))
+            .with_radii([0.03])
+            .with_colors([rgba([40, 220, 120, 255])]),
+    )
+}

@@ -354,3 +354,39 @@ fn the_plan_recording_holds_octree_graphs_automata_and_paths() {
     }
     assert!(c.blueprint_entities.contains("/viewport"));
 }
+
+#[test]
+fn kestrel_bitrrt_records_both_trees_and_the_paths() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("bt.rrd");
+    let mission = crate::support::repo().join("missions/bench_boxes.toml");
+    let res = crate::support::run(&[
+        "bitrrt",
+        mission.to_str().expect("utf-8"),
+        "-o",
+        out.to_str().expect("utf-8"),
+    ]);
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let c = crate::support::read_rrd(&out);
+    for e in [
+        "start_tree",
+        "goal_tree",
+        "raw_path",
+        "smoothed_path",
+        "waypoints",
+    ] {
+        let path = format!("/agents/robot/bitrrt/0/{e}");
+        assert!(c.recording_entities.contains(&path), "{path} missing");
+    }
+    let missing = crate::support::run(&[
+        "bitrrt",
+        mission.to_str().expect("utf-8"),
+        "--to",
+        "nowhere",
+    ]);
+    assert_eq!(missing.status.code(), Some(2));
+}
