@@ -416,12 +416,8 @@ fn bench(suite: &str, json: bool, reps: usize) -> ExitCode {
         "ltl" => {
             let rows = kestrel::bench::ltl::run(Path::new("specs"), reps);
             if json {
-                match serde_json::to_string_pretty(&rows) {
-                    Ok(s) => println!("{s}"),
-                    Err(e) => {
-                        eprintln!("error: {e}");
-                        return ExitCode::from(2);
-                    }
+                if let Err(code) = print_json(&rows) {
+                    return code;
                 }
             } else {
                 println!(
@@ -458,12 +454,8 @@ fn bench(suite: &str, json: bool, reps: usize) -> ExitCode {
                 }
             };
             if json {
-                match serde_json::to_string_pretty(&rows) {
-                    Ok(s) => println!("{s}"),
-                    Err(e) => {
-                        eprintln!("error: {e}");
-                        return ExitCode::from(2);
-                    }
+                if let Err(code) = print_json(&rows) {
+                    return code;
                 }
             } else {
                 for r in &rows {
@@ -489,12 +481,8 @@ fn bench(suite: &str, json: bool, reps: usize) -> ExitCode {
         "plan" => {
             let rows = kestrel::bench::plan::run(reps);
             if json {
-                match serde_json::to_string_pretty(&rows) {
-                    Ok(s) => println!("{s}"),
-                    Err(e) => {
-                        eprintln!("error: {e}");
-                        return ExitCode::from(2);
-                    }
+                if let Err(code) = print_json(&rows) {
+                    return code;
                 }
             } else {
                 for r in &rows {
@@ -519,12 +507,8 @@ fn bench(suite: &str, json: bool, reps: usize) -> ExitCode {
         "lgvi" => {
             let rows = kestrel::bench::lgvi::run(1_000_000, 0.05);
             if json {
-                match serde_json::to_string_pretty(&rows) {
-                    Ok(s) => println!("{s}"),
-                    Err(e) => {
-                        eprintln!("error: {e}");
-                        return ExitCode::from(2);
-                    }
+                if let Err(code) = print_json(&rows) {
+                    return code;
                 }
             } else {
                 for r in &rows {
@@ -978,6 +962,20 @@ fn bitrrt(
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::from(2)
+        }
+    }
+}
+
+/// Prints `value` as pretty JSON on standard output.
+fn print_json(value: &impl serde::Serialize) -> Result<(), ExitCode> {
+    match serde_json::to_string_pretty(value) {
+        Ok(s) => {
+            println!("{s}");
+            Ok(())
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            Err(ExitCode::from(2))
         }
     }
 }

@@ -184,16 +184,21 @@ impl Octree {
             }
             let half = 1u32 << (level - 1);
             for k in 0..8u32 {
-                let cc = [
-                    c[0] + (k & 1) * half,
-                    c[1] + (k >> 1 & 1) * half,
-                    c[2] + (k >> 2 & 1) * half,
-                ];
+                let cc = child_corner(c, half, k);
                 stack.push((v as usize + k as usize, cc, level - 1));
             }
         }
         out
     }
+}
+
+/// Minimum corner of child `k` (bits x, y, z) of the cell at `c` whose children are `half` cells wide.
+fn child_corner(c: [u32; 3], half: u32, k: u32) -> [u32; 3] {
+    [
+        c[0] + (k & 1) * half,
+        c[1] + (k >> 1 & 1) * half,
+        c[2] + (k >> 2 & 1) * half,
+    ]
 }
 
 impl Builder<'_> {
@@ -276,11 +281,7 @@ impl Builder<'_> {
         self.tree.nodes.extend(std::iter::repeat_n(0, 8));
         let half = 1u32 << (level - 1);
         for k in 0..8u32 {
-            let cc = [
-                c[0] + (k & 1) * half,
-                c[1] + (k >> 1 & 1) * half,
-                c[2] + (k >> 2 & 1) * half,
-            ];
+            let cc = child_corner(c, half, k);
             self.build_node(first + k as usize, cc, level - 1, &near, &crossing, full);
         }
     }
