@@ -1,3 +1,6 @@
-//! Low-level motion planning: BiTRRT paths between high-level waypoints.
+//! Low-level motion planning: BiTRRT paths between high-level waypoints, and the pieces of trajectory
+//! optimization (QP interface, collocation).
 
 pub mod bitrrt;
+pub mod collocation;
+pub mod qp;
