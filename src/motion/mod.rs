@@ -3,4 +3,5 @@
 
 pub mod bitrrt;
 pub mod collocation;
+pub mod dmoc;
 pub mod qp;
