@@ -114,3 +114,47 @@ fn the_ipopt_optima_satisfy_the_transcription() {
         .fold(0.0f64, |m, r| m.max(r.abs()));
     assert!(worst > 1e-2);
 }
+
+#[test]
+fn the_analytic_jacobian_matches_central_differences() {
+    use kestrel::motion::dmoc::Layout;
+    let mut problem = So3xr3Problem::chapter3();
+    problem.phases = 6;
+    let lay = Layout {
+        phases: problem.phases,
+    };
+    // A generic point: the reference's first nodes, perturbed.
+    let reference = load("dmoc_so3xr3_energy_ipopt.csv");
+    let mut z: Vec<f64> = lay.flatten(&Trajectory {
+        rotation: reference.rotation[..7].to_vec(),
+        position: reference.position[..7].to_vec(),
+        angular_velocity: reference.angular_velocity[..7].to_vec(),
+        velocity: reference.velocity[..7].to_vec(),
+        controls: reference.controls[..6].to_vec(),
+    });
+    for (i, v) in z.iter_mut().enumerate() {
+        *v += 0.05 * ((i as f64 * 0.7).sin());
+    }
+    let x = lay.unflatten(&z);
+    let rows = problem.equality_residuals(&x).len();
+    let mut dense = vec![vec![0.0; lay.len()]; rows];
+    for (r, c, v) in problem.equality_jacobian(&x) {
+        dense[r][c] += v;
+    }
+    let h = 1e-6;
+    let mut worst: f64 = 0.0;
+    for c in 0..lay.len() {
+        let (mut zp, mut zm) = (z.clone(), z.clone());
+        zp[c] += h;
+        zm[c] -= h;
+        let (fp, fm) = (
+            problem.equality_residuals(&lay.unflatten(&zp)),
+            problem.equality_residuals(&lay.unflatten(&zm)),
+        );
+        for r in 0..rows {
+            let numeric = (fp[r] - fm[r]) / (2.0 * h);
+            worst = worst.max((numeric - dense[r][c]).abs() / (1.0 + numeric.abs()));
+        }
+    }
+    assert!(worst < 1e-6, "largest relative Jacobian error {worst}");
+}
