@@ -265,12 +265,12 @@ impl So3xr3Problem {
         );
         let df = kt * s;
         let mut t: Vec<(usize, usize, f64)> = Vec::new();
-        let mut block = |t: &mut Vec<(usize, usize, f64)>,
-                         row: usize,
-                         col: usize,
-                         b: &dyn Fn(usize, usize) -> f64,
-                         rows: usize,
-                         cols: usize| {
+        let block = |t: &mut Vec<(usize, usize, f64)>,
+                     row: usize,
+                     col: usize,
+                     b: &dyn Fn(usize, usize) -> f64,
+                     rows: usize,
+                     cols: usize| {
             for a in 0..rows {
                 for c in 0..cols {
                     let v = b(a, c);
@@ -320,8 +320,8 @@ impl So3xr3Problem {
                             t.push((r, lay.rotation(k, row, q), v));
                         }
                     }
-                    for mm in 0..3 {
-                        let v = -(rk * dc[mm])[(row, col)] * h;
+                    for (mm, d) in dc.iter().enumerate() {
+                        let v = -(rk * d)[(row, col)] * h;
                         if v != 0.0 {
                             t.push((r, lay.angular_velocity(k + 1) + mm, v));
                         }
