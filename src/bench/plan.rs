@@ -134,11 +134,10 @@ pub fn run(reps: usize) -> Vec<PlanRow> {
             })
             .collect();
         let t = Instant::now();
-        let mut hits = 0usize;
         for p in &points {
-            hits += tree.leaf_at(p).map_or(0, |l| l & 1);
+            std::hint::black_box(tree.leaf_at(std::hint::black_box(p)));
         }
-        let lookup_ns = t.elapsed().as_secs_f64() * 1e9 / points.len() as f64 + (hits as f64) * 0.0;
+        let lookup_ns = t.elapsed().as_secs_f64() * 1e9 / points.len() as f64;
         let product_size = fts.len() as u64 * automaton.states.len() as u64;
         let fts_bytes =
             fts.len() * (std::mem::size_of::<Vector3<f64>>() + 16) + fts.edge_count() * 12;

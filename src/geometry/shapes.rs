@@ -208,18 +208,6 @@ impl Shape {
         }
     }
 
-    /// Exact distance between the shape and the segment a–b (0 when they touch), by parry.
-    pub fn distance_to_segment(&self, a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
-        let (pose, shape) = self.parry();
-        let segment = parry3d_f64::shape::Segment::new(Point3::from(*a), Point3::from(*b));
-        parry3d_f64::query::distance(&pose, shape.as_ref(), &Isometry3::identity(), &segment)
-            .unwrap_or_else(|_| {
-                self.signed_distance(a)
-                    .min(self.signed_distance(b))
-                    .max(0.0)
-            })
-    }
-
     /// Exact distance between the shape and the box `b` (0 when they overlap), by parry.
     pub fn distance_to_box(&self, b: &Aabb) -> f64 {
         let (pose, shape) = self.parry();

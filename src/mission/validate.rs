@@ -811,7 +811,7 @@ impl Validator<'_> {
                     match read_file(&path) {
                         Ok(content) => {
                             let formula_text = blank_comments(&content);
-                            let spec = SourceFile::new(display_path(f.get_ref(), base), content);
+                            let spec = SourceFile::new(path.display().to_string(), content);
                             (formula_text, spec, Box::new(|off| off), Some(path))
                         }
                         Err(e) => {
@@ -973,9 +973,4 @@ pub(crate) fn blank_comments(text: &str) -> String {
         }
     }
     out
-}
-
-fn display_path(rel: &str, base: &Path) -> String {
-    let joined = base.join(rel);
-    joined.display().to_string()
 }

@@ -113,12 +113,7 @@ pub fn flight_blueprint(agent: &str) -> Blueprint {
     Blueprint::new(Layout::horizontal(
         "kestrel",
         vec![
-            Layout::View {
-                kind: ViewKind::Spatial3D,
-                name: "World".into(),
-                origin: "/".into(),
-                contents: vec!["+ /world/**".into(), "+ /agents/**".into()],
-            },
+            super::scene::world_view(&[]),
             Layout::vertical(
                 "Series",
                 vec![

@@ -25,10 +25,7 @@ pub fn log_octree<W: std::io::Write>(
         (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for leaf in &tree.leaves {
         let b = tree.leaf_box(leaf);
-        let tol = tree.resolution * 1e-6;
-        if (0..3)
-            .any(|i| b.min[i] >= tree.bounds.max[i] - tol || b.max[i] <= tree.bounds.min[i] + tol)
-        {
+        if tree.outside_bounds(&b) {
             continue;
         }
         let (c, h) = (f32x3(&b.center()), f32x3(&(b.extents() / 2.0)));
@@ -188,16 +185,7 @@ pub fn plan_blueprint(agents: &[String]) -> Blueprint {
     Blueprint::new(Layout::horizontal(
         "kestrel",
         vec![
-            Layout::View {
-                kind: ViewKind::Spatial3D,
-                name: "World".into(),
-                origin: "/".into(),
-                contents: vec![
-                    "+ /world/**".into(),
-                    "+ /agents/**".into(),
-                    "- /agents/*/task/**".into(),
-                ],
-            },
+            super::scene::world_view(&["/agents/*/task/**"]),
             Layout::vertical("Automata", graphs, None),
         ],
         Some(vec![3.0, 1.0]),

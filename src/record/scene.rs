@@ -213,17 +213,24 @@ fn mission_summary(mission: &Mission) -> String {
     s
 }
 
+/// The 3-D view of the world and the agents, without the entities matching `exclude` (entity queries).
+pub fn world_view(exclude: &[&str]) -> Layout {
+    let mut contents = vec!["+ /world/**".to_string(), "+ /agents/**".to_string()];
+    contents.extend(exclude.iter().map(|e| format!("- {e}")));
+    Layout::View {
+        kind: ViewKind::Spatial3D,
+        name: "World".into(),
+        origin: "/".into(),
+        contents,
+    }
+}
+
 /// The layout of a world recording: the 3-D scene, with the mission summary beside it.
 pub fn world_blueprint() -> Blueprint {
     Blueprint::new(Layout::horizontal(
         "kestrel",
         vec![
-            Layout::View {
-                kind: ViewKind::Spatial3D,
-                name: "World".into(),
-                origin: "/".into(),
-                contents: vec!["+ /world/**".into(), "+ /agents/**".into()],
-            },
+            world_view(&[]),
             Layout::view(ViewKind::TextDocument, "Mission", "/mission"),
         ],
         Some(vec![3.0, 1.0]),

@@ -109,6 +109,28 @@ impl Octree {
         self.leaf_box(leaf).center()
     }
 
+    /// Tolerance on cell edges, which are multiples of the resolution: rounding (30 × 0.1 > 3.0) must
+    /// not make the cells along the bounds look partly outside.
+    fn bounds_tolerance(&self) -> f64 {
+        self.resolution * 1e-6
+    }
+
+    /// True when the box `b` has no volume inside the world bounds.
+    pub fn outside_bounds(&self, b: &Aabb) -> bool {
+        let tol = self.bounds_tolerance();
+        (0..3).any(|i| b.min[i] >= self.bounds.max[i] - tol || b.max[i] <= self.bounds.min[i] + tol)
+    }
+
+    /// True when the box `b` lies inside the world bounds.
+    pub fn inside_bounds(&self, b: &Aabb) -> bool {
+        let tol = self.bounds_tolerance();
+        Aabb::new(
+            self.bounds.min.add_scalar(-tol),
+            self.bounds.max.add_scalar(tol),
+        )
+        .contains_aabb(b)
+    }
+
     /// Bytes used by nodes and leaves.
     pub fn memory_bytes(&self) -> usize {
         self.nodes.len() * std::mem::size_of::<u32>()
@@ -225,15 +247,10 @@ impl Builder<'_> {
         full: u32,
     ) {
         let b = self.tree.cell_box(c, level);
-        // Cell edges are multiples of the resolution: compare with a tolerance so that rounding
-        // (30 × 0.1 > 3.0) does not make the cells along the bounds look partly outside.
-        let tol = self.tree.resolution * 1e-6;
-        let bounds = self.tree.bounds;
-        let grown = Aabb::new(bounds.min.add_scalar(-tol), bounds.max.add_scalar(tol));
-        if (0..3).any(|i| b.min[i] >= bounds.max[i] - tol || b.max[i] <= bounds.min[i] + tol) {
+        if self.tree.outside_bounds(&b) {
             return self.leaf(node, c, level, true, 0);
         }
-        let inside_bounds = grown.contains_aabb(&b);
+        let inside_bounds = self.tree.inside_bounds(&b);
         let r = self.tree.inflation;
         let corners = b.corners();
         let mut near = Vec::new();
