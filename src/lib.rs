@@ -6,7 +6,9 @@
 //! randomness. `mission` reads files at its edge; `record` writes recordings.
 
 pub mod bench;
+pub mod comm;
 pub mod dynamics;
+pub mod executive;
 pub mod geometry;
 pub mod ltl;
 pub mod mission;

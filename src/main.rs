@@ -7,6 +7,8 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use kestrel::mission::{self, Checked, Diagnostic, LoadError};
+
+mod cli;
 use kestrel::record::{self, RrdWriter};
 
 #[derive(Parser)]
@@ -50,9 +52,9 @@ enum Command {
         #[arg(long)]
         no_reduce: bool,
     },
-    /// Run a benchmark suite (`ltl`, `lgvi`, `plan`, `bitrrt`) and print its table.
+    /// Run a benchmark suite (`ltl`, `lgvi`, `plan`, `bitrrt`, `run`) and print its table.
     Bench {
-        /// Suite: `ltl`, `lgvi`, `plan` or `bitrrt`.
+        /// Suite: `ltl`, `lgvi`, `plan`, `bitrrt` or `run` (the executive on the thesis mission).
         suite: String,
         /// JSON instead of a table.
         #[arg(long)]
@@ -116,6 +118,47 @@ enum Command {
         #[arg(short, long)]
         output: Option<PathBuf>,
     },
+    /// Execute a mission: one process per agent over iceoryx2, lockstep simulation, everything recorded
+    /// in `runs/<mission>-<UTC time>/`. Without a mission, flies the shipped thesis mission.
+    /// Exit status: 0 every task satisfied safely, 1 the run failed, 2 usage or I/O error, 130 interrupted.
+    Run {
+        /// Mission file (TOML); default: the thesis's two-agent mission, built in.
+        mission: Option<PathBuf>,
+        /// Run folder (default `runs/<mission>-<UTC time>/`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Recording id shared by every process's recording (default: the run folder's name).
+        #[arg(long)]
+        recording_id: Option<String>,
+        /// Pace the simulation at wall-clock speed (for demonstrations).
+        #[arg(long)]
+        realtime: bool,
+        /// Declare an agent dead after this long without a heartbeat, s.
+        #[arg(long, default_value_t = 1.0)]
+        heartbeat_timeout: f64,
+        /// Print the report as JSON.
+        #[arg(long)]
+        json: bool,
+        /// No progress display and no summary.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// One agent of a run (internal: started by `kestrel run`).
+    #[command(hide = true)]
+    Agent {
+        #[arg(long)]
+        mission: PathBuf,
+        #[arg(long)]
+        run_dir: PathBuf,
+        #[arg(long)]
+        token: String,
+        #[arg(long)]
+        index: usize,
+        #[arg(long)]
+        recording_id: String,
+        #[arg(long)]
+        settings: String,
+    },
     /// Write a Rerun recording of a mission's world (open it with `rerun FILE.rrd`).
     Show {
         /// Mission file (TOML).
@@ -130,6 +173,34 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Check { missions } => check(&missions),
+        Command::Run {
+            mission,
+            out,
+            recording_id,
+            realtime,
+            heartbeat_timeout,
+            json,
+            quiet,
+        } => cli::run::run(
+            cli::run::RunOptions {
+                mission,
+                out,
+                recording_id,
+                realtime,
+                heartbeat_timeout_s: heartbeat_timeout,
+                json,
+                quiet,
+            },
+            load_mission,
+        ),
+        Command::Agent {
+            mission,
+            run_dir,
+            token,
+            index,
+            recording_id,
+            settings,
+        } => cli::run::agent(mission, run_dir, token, index, recording_id, &settings),
         Command::Show { mission, output } => show(&mission, output.as_deref()),
         Command::Bench { suite, json, reps } => bench(&suite, json, reps),
         Command::Bitrrt {
@@ -413,6 +484,7 @@ fn ltl(formula: &str, output: LtlOutput, reduce: bool) -> ExitCode {
 
 fn bench(suite: &str, json: bool, reps: usize) -> ExitCode {
     match suite {
+        "run" => cli::run::bench_run(json, reps),
         "ltl" => {
             let rows = kestrel::bench::ltl::run(Path::new("specs"), reps);
             if json {
@@ -644,6 +716,7 @@ fn sim(
                     .map_err(|e| e.to_string())?;
             }
         }
+        flight.flush(&mut rec).map_err(|e| e.to_string())?;
         rec.finish().map_err(|e| e.to_string())?;
         Ok((max_error, last_error))
     })();

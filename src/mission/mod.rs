@@ -74,6 +74,13 @@ pub struct Checked {
     pub diagnostics: Vec<Diagnostic>,
 }
 
+impl Task {
+    /// The task's text on one line, whitespace collapsed (file tasks keep blanked comments for spans).
+    pub fn display(&self) -> String {
+        self.text.split_whitespace().collect::<Vec<_>>().join(" ")
+    }
+}
+
 /// Failure to load a mission file.
 #[derive(Debug, thiserror::Error)]
 pub enum LoadError {

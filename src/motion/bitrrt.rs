@@ -14,6 +14,7 @@ use nalgebra::Vector3;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::geometry::shapes::Shape;
 use crate::mission::settings::BitrrtSettings;
 use crate::world::World;
 use crate::world::octree::Octree;
@@ -30,6 +31,9 @@ pub struct Space<'a> {
     pub tree: &'a Octree,
     pub safety_radius: f64,
     shapes: Vec<(nalgebra::Isometry3<f64>, Box<dyn parry3d_f64::shape::Shape>)>,
+    /// Shapes the path must stay out of, with a margin (m): regions whose propositions would change
+    /// the task's trace if the agent crossed them.
+    keep_out: Vec<(Shape, f64)>,
 }
 
 impl<'a> Space<'a> {
@@ -39,7 +43,20 @@ impl<'a> Space<'a> {
             tree,
             safety_radius,
             shapes: world.obstacles.iter().map(|o| o.shape.parry()).collect(),
+            keep_out: Vec::new(),
         }
+    }
+
+    /// The same space with `shapes` (each with its margin, m) also forbidden.
+    pub fn with_keep_out(mut self, shapes: Vec<(Shape, f64)>) -> Self {
+        self.keep_out = shapes;
+        self
+    }
+
+    fn outside_keep_out(&self, p: &Vector3<f64>) -> bool {
+        self.keep_out
+            .iter()
+            .all(|(shape, margin)| shape.signed_distance(p) > *margin)
     }
 
     /// Distance to the nearest obstacle inflated by the safety radius (exact, parry), m.
@@ -67,7 +84,7 @@ impl<'a> Space<'a> {
     }
 
     fn valid_state(&self, p: &Vector3<f64>) -> bool {
-        self.tree.is_free(p)
+        self.tree.is_free(p) && self.outside_keep_out(p)
     }
 
     /// The octree check (cheap, conservative at the resolution), then the exact narrow phase: the
@@ -75,6 +92,15 @@ impl<'a> Space<'a> {
     fn valid_edge(&self, a: &Vector3<f64>, b: &Vector3<f64>) -> bool {
         if !self.tree.segment_is_free(a, b) {
             return false;
+        }
+        if !self.keep_out.is_empty() {
+            // Keep-out shapes are sampled at a quarter of the resolution, like the octree check.
+            let n = ((b - a).norm() / (self.tree.resolution / 4.0))
+                .ceil()
+                .max(1.0) as usize;
+            if !(0..=n).all(|i| self.outside_keep_out(&(a + (b - a) * (i as f64 / n as f64)))) {
+                return false;
+            }
         }
         let segment = parry3d_f64::shape::Segment::new(
             nalgebra::Point3::from(*a),

@@ -5,3 +5,5 @@ pub mod bitrrt;
 pub mod collocation;
 pub mod dmoc;
 pub mod qp;
+pub mod spacetime;
+pub mod timing;

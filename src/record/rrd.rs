@@ -163,6 +163,35 @@ impl<W: Write> RrdWriter<W> {
         )
     }
 
+    /// Logs several rows of `entity` at once, one per (simulated time s, archetype), as one chunk:
+    /// far smaller and faster than a chunk per row for time series.
+    pub fn log_sim_batch(
+        &mut self,
+        entity: impl Into<EntityPath>,
+        rows: &[(f64, &dyn AsComponents)],
+    ) -> Result<(), RecordError> {
+        if rows.is_empty() {
+            return Ok(());
+        }
+        let entity = entity.into();
+        let chunk_id = ChunkId::from_tuid(self.next_tuid());
+        let mut builder = Chunk::builder_with_id(chunk_id, entity.clone());
+        for (t, archetype) in rows {
+            let mut timepoint = TimePoint::default();
+            timepoint.insert_cell(
+                super::SIM_TIME,
+                TimeCell::from_duration_nanos((t * 1e9).round() as i64),
+            );
+            let row_id = RowId::from_tuid(self.next_tuid());
+            builder = builder.with_archetype(row_id, timepoint, *archetype);
+        }
+        let chunk = builder.build().map_err(|e| RecordError::Chunk {
+            entity: entity.to_string(),
+            message: e.to_string(),
+        })?;
+        self.send(self.recording.clone(), &chunk)
+    }
+
     /// Names the recording in the viewer's source list (no start time: it would break reproducibility).
     pub fn set_recording_name(&mut self, name: &str) -> Result<(), RecordError> {
         self.log_static(
@@ -208,7 +237,8 @@ impl<W: Write> RrdWriter<W> {
         }
     }
 
-    fn finish_in_place(&mut self) -> Result<(), RecordError> {
+    /// Writes the footer and flushes, keeping the writer (nothing can be logged afterwards).
+    pub fn finish_in_place(&mut self) -> Result<(), RecordError> {
         if let Some(e) = self.encoder.as_mut() {
             e.finish()?;
             e.flush_blocking()?;

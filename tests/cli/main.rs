@@ -6,6 +6,7 @@ mod dmoc_reference;
 mod fuzz_inputs;
 mod ltl_semantics;
 mod plan_product;
+mod run_mission;
 mod show_world;
 mod sim_flight;
 mod support;

@@ -78,3 +78,20 @@ pub fn read_rrd(path: &std::path::Path) -> Contents {
     }
     c
 }
+
+/// The stream up to Rerun's footer. The footer is an index of the frames before it that rerun 0.36.3
+/// encodes in `HashMap` order, so its bytes vary from run to run while what it indexes does not.
+/// Frames: a 12-byte stream header, then (kind: u64 LE, length: u64 LE, payload); kind 0 is the end.
+pub fn before_footer(bytes: &[u8]) -> &[u8] {
+    let mut pos = 12;
+    while pos + 16 <= bytes.len() {
+        let kind = u64::from_le_bytes(bytes[pos..pos + 8].try_into().expect("8 bytes"));
+        let len =
+            u64::from_le_bytes(bytes[pos + 8..pos + 16].try_into().expect("8 bytes")) as usize;
+        if kind == 0 {
+            return &bytes[..pos];
+        }
+        pos += 16 + len;
+    }
+    panic!("no end-of-stream frame: the recording was not finalized");
+}

@@ -1,0 +1,3 @@
+//! Subcommands of the `kestrel` binary that live outside `main.rs`: the executive's `run` and `agent`.
+
+pub mod run;

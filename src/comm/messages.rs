@@ -1,0 +1,222 @@
+//! The messages agents and the coordinator exchange: fixed-size `#[repr(C)]` types with explicit
+//! iceoryx2 type names (every process must agree on the layout), kinds as `u32` codes with a Rust enum
+//! beside them, text in fixed byte buffers. Trajectories travel as slices of [`TrajectoryPoint`].
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Bytes of text a message can carry (longer text is cut at a character boundary).
+pub const TEXT_BYTES: usize = 96;
+
+/// Fixed-size UTF-8 text.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("kestrel::Text")]
+pub struct Text {
+    len: u32,
+    bytes: [u8; TEXT_BYTES],
+}
+
+impl Text {
+    pub fn new(s: &str) -> Self {
+        let mut end = s.len().min(TEXT_BYTES);
+        while !s.is_char_boundary(end) {
+            end -= 1;
+        }
+        let mut bytes = [0; TEXT_BYTES];
+        bytes[..end].copy_from_slice(&s.as_bytes()[..end]);
+        Self {
+            len: end as u32,
+            bytes,
+        }
+    }
+
+    pub fn as_str(&self) -> &str {
+        let n = (self.len as usize).min(TEXT_BYTES);
+        std::str::from_utf8(&self.bytes[..n]).unwrap_or("")
+    }
+}
+
+macro_rules! codes {
+    ($(#[$meta:meta])* $name:ident { $($(#[$vmeta:meta])* $variant:ident = $code:expr),* $(,)? }) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        pub enum $name { $($(#[$vmeta])* $variant = $code),* }
+        impl $name {
+            pub fn from_code(code: u32) -> Option<Self> {
+                match code { $($code => Some(Self::$variant),)* _ => None }
+            }
+            pub fn code(self) -> u32 { self as u32 }
+        }
+    };
+}
+
+codes! {
+    /// What the coordinator asks of the agents.
+    CommandKind {
+        /// All agents are ready: start the clock.
+        Start = 1,
+        /// Advance the simulation to the end of tick `tick`.
+        Step = 2,
+        /// Agent `agent` may plan its next segment now (agents plan one at a time, in priority order).
+        Plan = 3,
+        /// Stop: finalize and exit (`text` says why).
+        Stop = 4,
+        /// Answer with a pong carrying `tick` (latency measurement).
+        Ping = 5,
+    }
+}
+
+/// Coordinator → agents.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("kestrel::Command")]
+pub struct Command {
+    pub kind: u32,
+    pub agent: u32,
+    pub tick: u64,
+    pub text: Text,
+}
+
+codes! {
+    /// How an agent answers the coordinator.
+    ReplyKind {
+        /// Planning done, ready to fly.
+        Ready = 1,
+        /// Tick `tick` simulated.
+        Stepped = 2,
+        /// The planning turn of tick `tick` is over.
+        Planned = 3,
+        /// Answer to a ping.
+        Pong = 4,
+        /// The agent cannot go on (`text` says why) and is exiting.
+        Failed = 5,
+        /// The agent stopped on request.
+        Stopped = 6,
+    }
+}
+
+/// Agent → coordinator, the lockstep handshake.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("kestrel::Reply")]
+pub struct Reply {
+    pub kind: u32,
+    pub agent: u32,
+    pub tick: u64,
+    /// For `Stepped`: 1 when the agent wants a planning turn in this tick.
+    pub wants_plan: u32,
+    /// For `Stepped`: 1 when the agent has finished its task and hovers.
+    pub done: u32,
+    pub text: Text,
+}
+
+codes! {
+    /// High-level messages (the thesis's HL-Comm).
+    HlKind {
+        /// One entry of the plan announcement: goal `index` of the prefix (`part` 0) or cycle (1).
+        PlanEntry = 1,
+        /// Flying to goal `index`.
+        Waypoint = 2,
+        /// Goal `index` reached.
+        Reached = 3,
+        ActionStart = 4,
+        ActionEnd = 5,
+        /// Büchi state(s) and cycles completed.
+        Progress = 6,
+        /// Task complete: hovering.
+        Done = 7,
+        Failed = 8,
+        /// Something the user should know (e.g. a fallback was taken).
+        Warning = 9,
+        /// Waiting for a conflict-free segment.
+        Waiting = 10,
+    }
+}
+
+/// Agent → everyone: what the agent is doing.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("kestrel::HlMessage")]
+pub struct HlMessage {
+    pub kind: u32,
+    pub agent: u32,
+    pub tick: u64,
+    /// s.
+    pub sim_time: f64,
+    /// Goal index, or Büchi state for `Progress`.
+    pub index: u32,
+    /// 0 prefix, 1 cycle (for plan entries and waypoints); cycles completed for `Progress`.
+    pub part: u32,
+    /// m.
+    pub position: [f64; 3],
+    pub text: Text,
+}
+
+/// Agent → coordinator, from a separate thread: the process is alive.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("kestrel::Heartbeat")]
+pub struct Heartbeat {
+    pub agent: u32,
+    pub sequence: u64,
+}
+
+/// Agent → everyone, every tick (the thesis's LL-Comm).
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("kestrel::VehicleState")]
+pub struct VehicleState {
+    pub agent: u32,
+    /// Phase code (see the executive's agent phases).
+    pub phase: u32,
+    pub tick: u64,
+    /// s.
+    pub sim_time: f64,
+    /// m.
+    pub position: [f64; 3],
+    /// m/s.
+    pub velocity: [f64; 3],
+    /// world_from_body as a unit quaternion (x, y, z, w).
+    pub attitude: [f64; 4],
+    /// rpm.
+    pub rotor_speeds: [f64; 4],
+    /// Goal being flown to.
+    pub goal: u32,
+    /// Suffix cycles completed.
+    pub cycles: u32,
+}
+
+/// User header of a trajectory slice: whose and which segment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("kestrel::TrajectoryHeader")]
+pub struct TrajectoryHeader {
+    pub agent: u32,
+    pub segment: u32,
+}
+
+/// One point of a published trajectory (a segment, then the hover at its end).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("kestrel::TrajectoryPoint")]
+pub struct TrajectoryPoint {
+    /// s.
+    pub time: f64,
+    /// m.
+    pub position: [f64; 3],
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn text_is_cut_at_a_character_boundary() {
+        let long = "é".repeat(100);
+        let t = Text::new(&long);
+        assert_eq!(t.as_str().len(), 96);
+        assert_eq!(Text::new("grasp").as_str(), "grasp");
+        assert_eq!(CommandKind::from_code(3), Some(CommandKind::Plan));
+        assert_eq!(HlKind::from_code(99), None);
+    }
+}

@@ -1,0 +1,1023 @@
+//! The coordinator (`kestrel run`): validates the mission, creates the run folder and every iceoryx2
+//! service, spawns one `kestrel agent` process per agent, drives simulated time in lockstep ticks
+//! (every agent steps, then those that need a new segment plan one at a time in priority order), watches
+//! the agents (process exit, heartbeats, reply deadlines, Ctrl-C / SIGTERM), measures separation and
+//! clearance from the state stream, and ends with the report. Every path out stops the agents,
+//! finalizes the recordings and leaves no process or shared memory behind.
+
+use std::cell::Cell;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Stdio};
+use std::time::{Duration, Instant};
+
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use nalgebra::Vector3;
+use rerun::{TextDocument, TextLog};
+
+use super::RunSettings;
+use super::agent::AgentSummary;
+use super::report::{AgentReport, Report, strip_wall_clock};
+use crate::comm::messages::{
+    Command, CommandKind, HlKind, HlMessage, Reply, ReplyKind, Text, VehicleState,
+};
+use crate::comm::services::{self, Bus, CommError, Limits, Role};
+use crate::mission::Mission;
+use crate::record::blueprint::{Blueprint, Layout, ViewKind};
+use crate::record::scene::{log_world, world_view};
+use crate::record::{RecordError, RrdWriter};
+
+/// The shipped thesis mission, flown by `kestrel run` without arguments.
+pub const THESIS_MISSION: &str = include_str!("../../missions/thesis_two_agents.toml");
+const THESIS_PHI2: &str = include_str!("../../specs/phi2.ltl");
+
+/// The thesis mission with its spec file inlined, so it can be written anywhere.
+pub fn embedded_thesis_mission() -> String {
+    let phi2 = THESIS_PHI2
+        .lines()
+        .filter(|l| !l.trim_start().starts_with('#') && !l.trim().is_empty())
+        .collect::<Vec<_>>()
+        .join(" ");
+    THESIS_MISSION.replace(
+        "task_file = \"../specs/phi2.ltl\"",
+        &format!("task = '{}'", phi2.trim()),
+    )
+}
+
+/// Failures of the run itself (not of a mission: those are in the report).
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Comm(#[from] CommError),
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    #[error("{what} {path}: {source}")]
+    Io {
+        what: &'static str,
+        path: String,
+        source: std::io::Error,
+    },
+}
+
+fn io<T>(what: &'static str, path: &Path, r: std::io::Result<T>) -> Result<T, RunError> {
+    r.map_err(|source| RunError::Io {
+        what,
+        path: path.display().to_string(),
+        source,
+    })
+}
+
+/// What `kestrel run` was asked to do.
+#[derive(Debug, Clone)]
+pub struct RunArgs {
+    /// The mission file as given (None: the embedded thesis mission).
+    pub mission_path: Option<PathBuf>,
+    pub mission: Mission,
+    /// The run folder (None: `runs/<mission>-<UTC time>/`).
+    pub out: Option<PathBuf>,
+    /// Recording id shared by every process (None: the run folder's name).
+    pub recording_id: Option<String>,
+    pub settings: RunSettings,
+    /// Show live progress bars (when standard error is a terminal).
+    pub progress: bool,
+}
+
+/// The end of a run.
+#[derive(Debug)]
+pub struct RunOutcome {
+    pub report: Report,
+    pub exit_code: i32,
+}
+
+/// Why the lockstep loop stopped early.
+#[derive(Debug, Clone, PartialEq)]
+enum Fault {
+    Died { agent: usize, status: String },
+    Silent { agent: usize, seconds: f64 },
+    NoReply { agent: usize, what: String },
+    AgentFailed { agent: usize, why: String },
+    Interrupted,
+    TimeLimit(f64),
+}
+
+struct AgentProcess {
+    name: String,
+    child: Child,
+    exit: Option<String>,
+    last_heartbeat: Instant,
+    ready: bool,
+    done: bool,
+}
+
+struct Metrics {
+    positions: Vec<Option<Vector3<f64>>>,
+    min_separation: Vec<f64>,
+    required_separation: Vec<f64>,
+    min_clearance: Vec<f64>,
+    phase: Vec<u32>,
+    goal: Vec<u32>,
+    cycles: Vec<u32>,
+}
+
+struct Coordinator<'a> {
+    args: &'a RunArgs,
+    config: iceoryx2::config::Config,
+    bus: Bus,
+    rec: RrdWriter<std::io::BufWriter<std::fs::File>>,
+    agents: Vec<AgentProcess>,
+    metrics: Metrics,
+    failures: Vec<String>,
+    tick: u64,
+    bars: Vec<ProgressBar>,
+    _multi: Option<MultiProgress>,
+    last_bar_update: Instant,
+    hl_buffer: Vec<HlMessage>,
+    transport_prefix: String,
+    round_trip_us: Option<[f64; 2]>,
+}
+
+fn utc_stamp() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs()) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}{month:02}{day:02}T{:02}{:02}{:02}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+/// Creates the run folder: `out`, or a fresh `runs/<mission>-<UTC time>[-n]`.
+fn run_folder(out: Option<&Path>, mission: &str) -> Result<PathBuf, RunError> {
+    let dir = match out {
+        Some(d) => d.to_path_buf(),
+        None => {
+            let base = PathBuf::from("runs").join(format!("{mission}-{}", utc_stamp()));
+            let mut dir = base.clone();
+            let mut n = 2;
+            while dir.exists() {
+                dir = PathBuf::from(format!("{}-{n}", base.display()));
+                n += 1;
+            }
+            dir
+        }
+    };
+    io(
+        "cannot create the run folder",
+        &dir,
+        std::fs::create_dir_all(&dir),
+    )?;
+    Ok(dir)
+}
+
+fn blueprint(mission: &Mission) -> Blueprint {
+    // Entity filters only take a trailing `/**`, so each agent's clutter is named explicitly: the
+    // transition graph, the automaton (it has its own view), the octree and the BiTRRT trees.
+    let mut hidden = vec!["/world/octree/**".to_string()];
+    for a in &mission.agents {
+        let n = &a.name;
+        hidden.push(format!("/agents/{n}/fts/**"));
+        hidden.push(format!("/agents/{n}/task/**"));
+        hidden.push(format!("/agents/{n}/bitrrt/**"));
+    }
+    let per_agent: Vec<Layout> = mission
+        .agents
+        .iter()
+        .map(|a| {
+            let n = &a.name;
+            Layout::vertical(
+                n,
+                vec![
+                    Layout::view(
+                        ViewKind::TimeSeries,
+                        &format!("{n} rotor speeds (rpm)"),
+                        &format!("/agents/{n}/rotors"),
+                    ),
+                    Layout::view(
+                        ViewKind::TimeSeries,
+                        &format!("{n} altitude (m)"),
+                        &format!("/agents/{n}/altitude"),
+                    ),
+                    Layout::view(
+                        ViewKind::Graph,
+                        &format!("{n} automaton"),
+                        &format!("/agents/{n}/task"),
+                    ),
+                ],
+                Some(vec![1.0, 1.0, 1.5]),
+            )
+        })
+        .collect();
+    Blueprint::new(Layout::horizontal(
+        "kestrel",
+        vec![
+            world_view(&hidden.iter().map(String::as_str).collect::<Vec<_>>()),
+            Layout::vertical(
+                "Run",
+                vec![
+                    Layout::tabs("Agents", per_agent),
+                    Layout::view(ViewKind::TextLog, "Messages", "/messages"),
+                    Layout::view(ViewKind::TextDocument, "Report", "/report"),
+                ],
+                Some(vec![2.5, 1.5, 1.0]),
+            ),
+        ],
+        Some(vec![3.0, 2.0]),
+    ))
+}
+
+/// Runs the mission to the end (or the first fault) and writes the report.
+pub fn run(args: &RunArgs) -> Result<RunOutcome, RunError> {
+    let wall_start = Instant::now();
+    let mission = &args.mission;
+    let run_dir = run_folder(args.out.as_deref(), &mission.name)?;
+    let folder_name = run_dir
+        .file_name()
+        .map_or_else(|| "run".to_string(), |n| n.to_string_lossy().to_string());
+    let recording_id = args.recording_id.clone().unwrap_or(folder_name);
+
+    // The mission the agents load: the file as given, or the embedded one written into the folder.
+    let mission_file = match &args.mission_path {
+        Some(p) => io("cannot resolve", p, std::fs::canonicalize(p))?,
+        None => {
+            let p = run_dir.join("mission.toml");
+            io(
+                "cannot write",
+                &p,
+                std::fs::write(&p, embedded_thesis_mission()),
+            )?;
+            io("cannot resolve", &p, std::fs::canonicalize(&p))?
+        }
+    };
+    if args.mission_path.is_some() {
+        let copy = run_dir.join("mission.toml");
+        if let Ok(text) = std::fs::read_to_string(&mission_file) {
+            io("cannot write", &copy, std::fs::write(&copy, text))?;
+        }
+    }
+
+    let token = format!(
+        "{:x}{:x}",
+        std::process::id(),
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.subsec_nanos())
+    );
+    services::clean_stale_runs(&token);
+    let config = services::run_config(&token)?;
+    let limits = Limits {
+        agents: mission.agents.len(),
+    };
+    let bus = services::connect(&config, limits, Role::Coordinator)?;
+
+    let mut rec = RrdWriter::create(
+        &run_dir.join("coordinator.rrd"),
+        &recording_id,
+        "coordinator",
+    )?;
+    rec.set_recording_name(&format!("kestrel run {}", mission.name))?;
+    log_world(&mut rec, mission)?;
+    rec.send_blueprint(&blueprint(mission))?;
+
+    let settings_json = serde_json::to_string(&args.settings).unwrap_or_default();
+    let exe = io(
+        "cannot find the kestrel binary",
+        Path::new("kestrel"),
+        std::env::current_exe(),
+    )?;
+    let mut agents = Vec::new();
+    for (i, a) in mission.agents.iter().enumerate() {
+        let log = run_dir.join(format!("{}.log", a.name));
+        let out = io("cannot create", &log, std::fs::File::create(&log))?;
+        let err = io("cannot create", &log, out.try_clone())?;
+        let child = std::process::Command::new(&exe)
+            .arg("agent")
+            .arg("--mission")
+            .arg(&mission_file)
+            .arg("--run-dir")
+            .arg(&run_dir)
+            .arg("--token")
+            .arg(&token)
+            .arg("--index")
+            .arg(i.to_string())
+            .arg("--recording-id")
+            .arg(&recording_id)
+            .arg("--settings")
+            .arg(&settings_json)
+            .stdin(Stdio::null())
+            .stdout(Stdio::from(out))
+            .stderr(Stdio::from(err))
+            .spawn();
+        let child = match child {
+            Ok(c) => c,
+            Err(source) => {
+                // Agents already started are stopped by the coordinator's shutdown below.
+                let mut c = Coordinator::new(args, config.clone(), bus, rec, agents);
+                c.failures
+                    .push(format!("cannot start the process of {}: {source}", a.name));
+                c.shutdown();
+                return c.finish(&run_dir, &recording_id, wall_start, 1);
+            }
+        };
+        agents.push(AgentProcess {
+            name: a.name.clone(),
+            child,
+            exit: None,
+            last_heartbeat: Instant::now(),
+            ready: false,
+            done: false,
+        });
+    }
+
+    let mut c = Coordinator::new(args, config.clone(), bus, rec, agents);
+    c.transport_prefix = format!("{}{token}_", services::PREFIX_STEM);
+    let processes = serde_json::json!({
+        "coordinator": std::process::id(),
+        "transport_prefix": c.transport_prefix,
+        "agents": c.agents.iter().map(|a| serde_json::json!({"name": a.name, "pid": a.child.id()})).collect::<Vec<_>>(),
+    });
+    let path = run_dir.join("processes.json");
+    io(
+        "cannot write",
+        &path,
+        std::fs::write(&path, processes.to_string()),
+    )?;
+    let result = c.lockstep();
+    let code = match result {
+        Ok(()) => 0,
+        Err(fault) => {
+            let code = if fault == Fault::Interrupted { 130 } else { 1 };
+            c.failures.push(c.describe(&fault));
+            code
+        }
+    };
+    c.shutdown();
+    c.finish(&run_dir, &recording_id, wall_start, code)
+}
+
+impl<'a> Coordinator<'a> {
+    fn new(
+        args: &'a RunArgs,
+        config: iceoryx2::config::Config,
+        bus: Bus,
+        rec: RrdWriter<std::io::BufWriter<std::fs::File>>,
+        agents: Vec<AgentProcess>,
+    ) -> Self {
+        let n = args.mission.agents.len();
+        let (multi, bars) = if args.progress && std::io::IsTerminal::is_terminal(&std::io::stderr())
+        {
+            let multi = MultiProgress::new();
+            let style = ProgressStyle::with_template("{spinner} {prefix:<10} {msg}")
+                .unwrap_or_else(|_| ProgressStyle::default_spinner());
+            let bars = args
+                .mission
+                .agents
+                .iter()
+                .map(|a| {
+                    let b = multi.add(ProgressBar::new_spinner());
+                    b.set_style(style.clone());
+                    b.set_prefix(a.name.clone());
+                    b.set_message("planning");
+                    b
+                })
+                .collect();
+            (Some(multi), bars)
+        } else {
+            (None, Vec::new())
+        };
+        Self {
+            args,
+            config,
+            bus,
+            rec,
+            agents,
+            metrics: Metrics {
+                positions: vec![None; n],
+                min_separation: vec![f64::INFINITY; n],
+                required_separation: vec![0.0; n],
+                min_clearance: vec![f64::INFINITY; n],
+                phase: vec![0; n],
+                goal: vec![0; n],
+                cycles: vec![0; n],
+            },
+            failures: Vec::new(),
+            tick: 0,
+            bars,
+            _multi: multi,
+            last_bar_update: Instant::now(),
+            hl_buffer: Vec::new(),
+            transport_prefix: String::new(),
+            round_trip_us: None,
+        }
+    }
+
+    fn describe(&self, fault: &Fault) -> String {
+        let name = |i: usize| self.agents.get(i).map_or("?", |a| a.name.as_str());
+        let pid = |i: usize| self.agents.get(i).map_or(0, |a| a.child.id());
+        match fault {
+            Fault::Died { agent, status } => format!(
+                "agent {} (pid {}) died: {status}",
+                name(*agent),
+                pid(*agent)
+            ),
+            Fault::Silent { agent, seconds } => format!(
+                "agent {} (pid {}) sent no heartbeat for {seconds:.1} s",
+                name(*agent),
+                pid(*agent)
+            ),
+            Fault::NoReply { agent, what } => {
+                format!(
+                    "agent {} (pid {}) did not {what}",
+                    name(*agent),
+                    pid(*agent)
+                )
+            }
+            Fault::AgentFailed { agent, why } => format!("agent {} failed: {why}", name(*agent)),
+            Fault::Interrupted => "interrupted (Ctrl-C or SIGTERM)".to_string(),
+            Fault::TimeLimit(t) => format!("simulated time limit of {t:.0} s reached"),
+        }
+    }
+
+    fn send(&self, kind: CommandKind, agent: usize, text: &str) {
+        if let Some(p) = &self.bus.command_pub {
+            let _ = p.send_copy(Command {
+                kind: kind.code(),
+                agent: agent as u32,
+                tick: self.tick,
+                text: Text::new(text),
+            });
+        }
+        services::notify(&self.bus.command_notifier);
+    }
+
+    /// Liveness of every agent process: exit status, heartbeats, termination requests.
+    fn supervise(&mut self) -> Result<(), Fault> {
+        if self.bus.node.wait(Duration::ZERO).is_err() {
+            return Err(Fault::Interrupted);
+        }
+        if let Some(sub) = &self.bus.heartbeat_sub {
+            while let Ok(Some(h)) = sub.receive() {
+                if let Some(a) = self.agents.get_mut(h.agent as usize) {
+                    a.last_heartbeat = Instant::now();
+                }
+            }
+        }
+        let timeout = self.args.settings.heartbeat_timeout_s;
+        for (i, a) in self.agents.iter_mut().enumerate() {
+            if a.exit.is_none()
+                && let Ok(Some(status)) = a.child.try_wait()
+            {
+                a.exit = Some(exit_text(&status));
+                return Err(Fault::Died {
+                    agent: i,
+                    status: exit_text(&status),
+                });
+            }
+            let silent = a.last_heartbeat.elapsed().as_secs_f64();
+            if silent > timeout {
+                return Err(Fault::Silent {
+                    agent: i,
+                    seconds: silent,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Waits for replies until `done(replies so far)` holds, supervising meanwhile.
+    fn collect(
+        &mut self,
+        deadline: Duration,
+        what: &str,
+        mut accept: impl FnMut(&mut Self, &Reply) -> Result<(), Fault>,
+        mut finished: impl FnMut(&Self) -> Option<usize>,
+    ) -> Result<(), Fault> {
+        let started = Instant::now();
+        let mut supervised: Option<Instant> = None;
+        loop {
+            let Some(waiting_for) = finished(self) else {
+                return Ok(());
+            };
+            // Liveness is checked every 20 ms, not on every reply (replies come every few µs).
+            if supervised.is_none_or(|t| t.elapsed() >= Duration::from_millis(20)) {
+                self.supervise()?;
+                supervised = Some(Instant::now());
+            }
+            if started.elapsed() > deadline {
+                return Err(Fault::NoReply {
+                    agent: waiting_for,
+                    what: format!("{what} within {:.0} s", deadline.as_secs_f64()),
+                });
+            }
+            let replies = &self.bus.reply_sub;
+            services::wait_until(
+                &self.bus.reply_listener,
+                || {
+                    replies
+                        .as_ref()
+                        .is_some_and(|s| s.has_samples().unwrap_or(false))
+                },
+                Duration::from_micros(self.args.settings.spin_us),
+                Duration::from_millis(20),
+            );
+            let mut replies = Vec::new();
+            if let Some(sub) = &self.bus.reply_sub {
+                while let Ok(Some(r)) = sub.receive() {
+                    replies.push(*r.payload());
+                }
+            }
+            for r in replies {
+                if ReplyKind::from_code(r.kind) == Some(ReplyKind::Failed) {
+                    return Err(Fault::AgentFailed {
+                        agent: r.agent as usize,
+                        why: r.text.as_str().to_string(),
+                    });
+                }
+                accept(self, &r)?;
+            }
+        }
+    }
+
+    fn lockstep(&mut self) -> Result<(), Fault> {
+        let n = self.agents.len();
+        // Planning may take a while; liveness is watched through the heartbeats meanwhile.
+        self.collect(
+            Duration::from_secs(600),
+            "finish planning",
+            |c, r| {
+                if ReplyKind::from_code(r.kind) == Some(ReplyKind::Ready)
+                    && let Some(a) = c.agents.get_mut(r.agent as usize)
+                {
+                    a.ready = true;
+                }
+                Ok(())
+            },
+            |c| c.agents.iter().position(|a| !a.ready),
+        )?;
+        self.drain_messages();
+        self.time_round_trips()?;
+        self.send(CommandKind::Start, 0, "");
+        let dt = self.args.settings.tick_s;
+        let paced = Instant::now();
+        let reply_deadline = Duration::from_secs(60);
+        loop {
+            let sim_time = (self.tick + 1) as f64 * dt;
+            if sim_time > self.args.settings.max_sim_time_s {
+                return Err(Fault::TimeLimit(self.args.settings.max_sim_time_s));
+            }
+            self.send(CommandKind::Step, 0, "");
+            let tick = self.tick;
+            let stepped: Vec<Cell<bool>> = vec![Cell::new(false); n];
+            let wants: Vec<Cell<bool>> = vec![Cell::new(false); n];
+            self.collect(
+                reply_deadline,
+                &format!("finish tick {tick}"),
+                |c, r| {
+                    if ReplyKind::from_code(r.kind) == Some(ReplyKind::Stepped) && r.tick == tick {
+                        let i = r.agent as usize;
+                        if i < n {
+                            stepped[i].set(true);
+                            wants[i].set(r.wants_plan == 1);
+                            c.agents[i].done = r.done == 1;
+                        }
+                    }
+                    Ok(())
+                },
+                |_| stepped.iter().position(|s| !s.get()),
+            )?;
+            self.drain_messages();
+            for i in (0..n).filter(|&i| wants[i].get()) {
+                self.send(CommandKind::Plan, i, "");
+                let planned = Cell::new(false);
+                self.collect(
+                    reply_deadline,
+                    &format!("finish its planning turn in tick {tick}"),
+                    |_, r| {
+                        if ReplyKind::from_code(r.kind) == Some(ReplyKind::Planned)
+                            && r.agent as usize == i
+                            && r.tick == tick
+                        {
+                            planned.set(true);
+                        }
+                        Ok(())
+                    },
+                    |_| (!planned.get()).then_some(i),
+                )?;
+                self.drain_messages();
+            }
+            self.update_progress(sim_time);
+            self.tick += 1;
+            if self.agents.iter().all(|a| a.done) {
+                return Ok(());
+            }
+            if self.args.settings.realtime {
+                let target = Duration::from_secs_f64(sim_time);
+                if let Some(rest) = target.checked_sub(paced.elapsed()) {
+                    std::thread::sleep(rest);
+                }
+            }
+        }
+    }
+
+    /// Times `ping_rounds` HL round trips with each agent: command out, the agent wakes on the event,
+    /// replies, the coordinator wakes on the reply event.
+    fn time_round_trips(&mut self) -> Result<(), Fault> {
+        let rounds = self.args.settings.ping_rounds;
+        let mut samples = Vec::new();
+        for agent in 0..self.agents.len() {
+            for k in 0..rounds {
+                self.tick = u64::from(k);
+                let sent = Instant::now();
+                self.send(CommandKind::Ping, agent, "");
+                let got = Cell::new(false);
+                self.collect(
+                    Duration::from_secs(5),
+                    "answer a ping",
+                    |_, r| {
+                        if ReplyKind::from_code(r.kind) == Some(ReplyKind::Pong)
+                            && r.agent as usize == agent
+                            && r.tick == u64::from(k)
+                        {
+                            got.set(true);
+                        }
+                        Ok(())
+                    },
+                    |_| (!got.get()).then_some(agent),
+                )?;
+                samples.push(sent.elapsed().as_secs_f64() * 1e6);
+            }
+        }
+        self.tick = 0;
+        if !samples.is_empty() {
+            samples.sort_by(f64::total_cmp);
+            let at = |q: f64| samples[((samples.len() - 1) as f64 * q).round() as usize];
+            self.round_trip_us = Some([at(0.5), at(0.95)]);
+        }
+        Ok(())
+    }
+
+    /// Reads HL messages, states and trajectories; logs them in a deterministic order.
+    fn drain_messages(&mut self) {
+        if let Some(sub) = &self.bus.hl_sub {
+            while let Ok(Some(m)) = sub.receive() {
+                self.hl_buffer.push(*m.payload());
+            }
+        }
+        // Messages of different agents arrive interleaved arbitrarily; each agent's are in order.
+        let mut hl = std::mem::take(&mut self.hl_buffer);
+        hl.sort_by_key(|m| m.agent);
+        for m in &hl {
+            self.log_hl(m);
+        }
+        let mut states: Vec<VehicleState> = Vec::new();
+        if let Some(sub) = &self.bus.state_sub {
+            while let Ok(Some(s)) = sub.receive() {
+                states.push(*s.payload());
+            }
+        }
+        states.sort_by_key(|s| (s.tick, s.agent));
+        for s in &states {
+            self.observe_state(s);
+        }
+        let mut published: Vec<(u32, u32, usize, f64)> = Vec::new();
+        if let Some(sub) = &self.bus.trajectory_sub {
+            while let Ok(Some(t)) = sub.receive() {
+                let h = *t.user_header();
+                let end = t.payload().last().map_or(0.0, |p| p.time);
+                published.push((h.agent, h.segment, t.payload().len(), end));
+            }
+        }
+        published.sort_by_key(|p| (p.0, p.1));
+        let t = self.tick as f64 * self.args.settings.tick_s;
+        for (agent, segment, points, end) in published {
+            let name = self.agent_name(agent as usize);
+            let _ = self.rec.log_sim(
+                "messages/ll",
+                t,
+                &TextLog::new(format!(
+                    "{name}: trajectory {segment} published ({points} points, until t = {end:.2} s)"
+                ))
+                .with_level("DEBUG"),
+            );
+        }
+    }
+
+    fn agent_name(&self, i: usize) -> String {
+        self.args
+            .mission
+            .agents
+            .get(i)
+            .map_or_else(|| format!("agent {i}"), |a| a.name.clone())
+    }
+
+    fn log_hl(&mut self, m: &HlMessage) {
+        let name = self.agent_name(m.agent as usize);
+        let p = m.position;
+        let text = m.text.as_str();
+        let (level, line) = match HlKind::from_code(m.kind) {
+            Some(HlKind::PlanEntry) => (
+                "INFO",
+                format!(
+                    "{name}: plan {} goal {}: {text} at ({:.2}, {:.2}, {:.2})",
+                    if m.part == 0 { "prefix" } else { "cycle" },
+                    m.index,
+                    p[0],
+                    p[1],
+                    p[2]
+                ),
+            ),
+            Some(HlKind::Waypoint) => (
+                "INFO",
+                format!(
+                    "{name}: flying to {text} at ({:.2}, {:.2}, {:.2})",
+                    p[0], p[1], p[2]
+                ),
+            ),
+            Some(HlKind::Reached) => ("INFO", format!("{name}: position reached ({text})")),
+            Some(HlKind::ActionStart) => ("INFO", format!("{name}: action {text} started")),
+            Some(HlKind::ActionEnd) => ("INFO", format!("{name}: action {text} ended")),
+            Some(HlKind::Progress) => ("DEBUG", format!("{name}: monitor {text}")),
+            Some(HlKind::Done) => ("INFO", format!("{name}: {text}")),
+            Some(HlKind::Failed) => {
+                let why = format!("{name}: {text}");
+                if !self.failures.contains(&why) {
+                    self.failures.push(why.clone());
+                }
+                ("ERROR", why)
+            }
+            Some(HlKind::Warning) => ("WARN", format!("{name}: {text}")),
+            Some(HlKind::Waiting) => ("WARN", format!("{name}: {text}")),
+            None => (
+                "DEBUG",
+                format!("{name}: message of unknown kind {}", m.kind),
+            ),
+        };
+        let _ = self.rec.log_sim(
+            "messages/hl",
+            m.sim_time,
+            &TextLog::new(line).with_level(level),
+        );
+    }
+
+    fn observe_state(&mut self, s: &VehicleState) {
+        let i = s.agent as usize;
+        let mission = &self.args.mission;
+        if i >= mission.agents.len() {
+            return;
+        }
+        let p = Vector3::from(s.position);
+        self.metrics.positions[i] = Some(p);
+        self.metrics.phase[i] = s.phase;
+        self.metrics.goal[i] = s.goal;
+        self.metrics.cycles[i] = s.cycles;
+        let clearance = mission.world.clearance(&p);
+        self.metrics.min_clearance[i] = self.metrics.min_clearance[i].min(clearance);
+        for j in 0..mission.agents.len() {
+            if j == i {
+                continue;
+            }
+            if let Some(q) = self.metrics.positions[j] {
+                let d = (p - q).norm();
+                if d < self.metrics.min_separation[i] {
+                    self.metrics.min_separation[i] = d;
+                    self.metrics.required_separation[i] =
+                        mission.agents[i].safety_radius + mission.agents[j].safety_radius;
+                }
+                if d < self.metrics.min_separation[j] {
+                    self.metrics.min_separation[j] = d;
+                    self.metrics.required_separation[j] =
+                        mission.agents[i].safety_radius + mission.agents[j].safety_radius;
+                }
+            }
+        }
+    }
+
+    fn update_progress(&mut self, sim_time: f64) {
+        if self.bars.is_empty() || self.last_bar_update.elapsed() < Duration::from_millis(100) {
+            return;
+        }
+        self.last_bar_update = Instant::now();
+        for (i, bar) in self.bars.iter().enumerate() {
+            let phase = match self.metrics.phase[i] {
+                0 => "planning",
+                1 => "flying",
+                2 => "acting",
+                3 => "waiting",
+                4 => "done",
+                _ => "failed",
+            };
+            bar.set_message(format!(
+                "{phase:<8} goal {:>3}  cycles {}  t = {sim_time:6.1} s",
+                self.metrics.goal[i], self.metrics.cycles[i]
+            ));
+            bar.tick();
+        }
+    }
+
+    /// Stops every agent (politely, then by force) and removes what dead ones left in shared memory.
+    fn shutdown(&mut self) {
+        self.send(CommandKind::Stop, 0, "run over");
+        let deadline = Instant::now() + Duration::from_secs(5);
+        loop {
+            for a in &mut self.agents {
+                if a.exit.is_none()
+                    && let Ok(Some(status)) = a.child.try_wait()
+                {
+                    a.exit = Some(exit_text(&status));
+                }
+            }
+            if self.agents.iter().all(|a| a.exit.is_some()) || Instant::now() > deadline {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        for a in &mut self.agents {
+            if a.exit.is_none() {
+                let _ = a.child.kill();
+                a.exit = match a.child.wait() {
+                    Ok(s) => Some(format!(
+                        "{} (killed after no response to stop)",
+                        exit_text(&s)
+                    )),
+                    Err(e) => Some(format!("unknown ({e})")),
+                };
+            }
+        }
+        // Drain the last messages (the agents' Done/Failed), then clean up after dead processes.
+        self.drain_messages();
+        let _ = self.bus.node.try_cleanup_dead_nodes();
+        for b in &self.bars {
+            b.finish_and_clear();
+        }
+    }
+
+    fn finish(
+        mut self,
+        run_dir: &Path,
+        recording_id: &str,
+        wall_start: Instant,
+        mut code: i32,
+    ) -> Result<RunOutcome, RunError> {
+        let mission = &self.args.mission;
+        let mut agents = Vec::new();
+        for (i, a) in mission.agents.iter().enumerate() {
+            let path = run_dir.join(format!("{}.json", a.name));
+            let summary: Option<AgentSummary> = std::fs::read_to_string(&path)
+                .ok()
+                .and_then(|t| serde_json::from_str(&t).ok());
+            let process = self.agents.get(i);
+            let mut report = AgentReport {
+                name: a.name.clone(),
+                task: a.task.display(),
+                satisfied: false,
+                cycles: 0,
+                goals_reached: 0,
+                distance_m: 0.0,
+                control_energy: 0.0,
+                min_separation_m: self.metrics.min_separation[i],
+                required_separation_m: self.metrics.required_separation[i],
+                min_clearance_m: self.metrics.min_clearance[i],
+                safety_radius_m: a.safety_radius,
+                hl_planning_s: 0.0,
+                ll_planning_s: 0.0,
+                segments: 0,
+                waits: 0,
+                warnings: Vec::new(),
+                failure: None,
+                pid: process.map_or(0, |p| p.child.id()),
+                exit: process
+                    .and_then(|p| p.exit.clone())
+                    .unwrap_or_else(|| "not started".into()),
+            };
+            match summary {
+                Some(s) => {
+                    report.satisfied = s.satisfied;
+                    report.cycles = s.cycles;
+                    report.goals_reached = s.goals_reached;
+                    report.distance_m = s.distance_m;
+                    report.control_energy = s.control_energy;
+                    report.hl_planning_s = s.hl_planning_s;
+                    report.ll_planning_s = s.ll_planning_s;
+                    report.segments = s.segments;
+                    report.waits = s.waits;
+                    report.warnings = s.warnings;
+                    report.failure = s.failure;
+                }
+                None => report.failure = Some("the agent left no summary".into()),
+            }
+            agents.push(report);
+        }
+        let mut failures = std::mem::take(&mut self.failures);
+        for a in &agents {
+            if !a.satisfied {
+                failures.push(format!(
+                    "{}: task not satisfied by the executed trace",
+                    a.name
+                ));
+            }
+            if a.min_separation_m < a.required_separation_m {
+                failures.push(format!(
+                    "{}: separation {:.3} m below the required {:.3} m",
+                    a.name, a.min_separation_m, a.required_separation_m
+                ));
+            }
+            if a.min_clearance_m < a.safety_radius_m {
+                failures.push(format!(
+                    "{}: clearance {:.3} m below its safety radius {:.3} m",
+                    a.name, a.min_clearance_m, a.safety_radius_m
+                ));
+            }
+        }
+        failures.dedup();
+        let sim_time = self.tick as f64 * self.args.settings.tick_s;
+        let wall = wall_start.elapsed().as_secs_f64();
+        let report = Report {
+            ok: failures.is_empty(),
+            mission: mission.name.clone(),
+            seed: mission.planner.seed,
+            recording_id: recording_id.to_string(),
+            run_dir: run_dir.display().to_string(),
+            transport_prefix: self.transport_prefix.clone(),
+            sim_time_s: sim_time,
+            wall_time_s: wall,
+            speed_vs_real_time: if wall > 0.0 { sim_time / wall } else { 0.0 },
+            ticks: self.tick,
+            hl_round_trip_us: self.round_trip_us,
+            failures,
+            agents,
+        };
+        if !report.ok && code == 0 {
+            code = 1;
+        }
+        // The recorded report leaves out wall-clock figures, so that recordings are reproducible.
+        let mut recorded = serde_json::to_value(&report).unwrap_or_default();
+        strip_wall_clock(&mut recorded);
+        self.rec.log_static(
+            "report",
+            &TextDocument::from_markdown(format!(
+                "```json\n{}\n```",
+                serde_json::to_string_pretty(&recorded).unwrap_or_default()
+            )),
+        )?;
+        self.rec.finish_in_place()?;
+        let path = run_dir.join("report.json");
+        io(
+            "cannot write",
+            &path,
+            std::fs::write(
+                &path,
+                serde_json::to_string_pretty(&report).unwrap_or_default(),
+            ),
+        )?;
+        // Last: the coordinator's own ports and node go, then whatever the run left in shared memory.
+        let config = self.config.clone();
+        drop(self);
+        services::release_run(&config);
+        Ok(RunOutcome {
+            report,
+            exit_code: code,
+        })
+    }
+}
+
+fn exit_text(status: &std::process::ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.code(), status.signal()) {
+        (Some(c), _) => format!("exit {c}"),
+        (None, Some(s)) => format!("killed by signal {s}"),
+        _ => "unknown".into(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_embedded_mission_loads_with_its_task_inlined() {
+        let text = embedded_thesis_mission();
+        assert!(!text.contains("task_file"));
+        let m = Mission::from_text("thesis_two_agents", &text, Path::new("."))
+            .expect("the embedded mission is valid");
+        assert_eq!(m.agents.len(), 2);
+        assert_eq!(m.agents[1].task.text, "◇r2 ∧ □◇observe ∧ ◇r1");
+    }
+
+    #[test]
+    fn utc_stamps_look_like_iso_basic_format() {
+        let s = utc_stamp();
+        assert_eq!(s.len(), 16);
+        assert!(s.starts_with("20") && s.ends_with('Z') && s.as_bytes()[8] == b'T');
+    }
+}

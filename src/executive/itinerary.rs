@@ -1,0 +1,186 @@
+//! From the high-level plan (a lasso over octree leaves) to the goals the low level flies to: one goal
+//! each time the plan enters a new labelled set of regions or performs an action. Goals inside regions
+//! are moved from the leaf centre (often a leaf on the region's rim) towards the region's centre, as far
+//! as the label stays the same and the point stays free, so that tracking errors cannot leave the region.
+
+use nalgebra::Vector3;
+
+use crate::plan::agent::PlanStep;
+use crate::world::World;
+use crate::world::octree::Octree;
+
+/// Where the low level flies next, and what happens there.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Goal {
+    /// m.
+    pub position: Vector3<f64>,
+    /// Indices of the regions containing the goal.
+    pub regions: Vec<usize>,
+    /// Region propositions true at the goal (sorted), without actions.
+    pub label: Vec<String>,
+    /// Action performed there, with its duration in s.
+    pub action: Option<(String, f64)>,
+    /// Büchi state of the plan after this goal.
+    pub buchi: usize,
+}
+
+/// The goals of the prefix, then of one flight of the suffix cycle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Itinerary {
+    pub prefix: Vec<Goal>,
+    pub cycle: Vec<Goal>,
+}
+
+/// Regions containing `p` (indices), and their propositions (names and extra propositions, sorted).
+pub fn label_at(world: &World, p: &Vector3<f64>) -> (Vec<usize>, Vec<String>) {
+    let regions: Vec<usize> = world
+        .regions
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| r.shape.contains_point(p))
+        .map(|(i, _)| i)
+        .collect();
+    let mut label: Vec<String> = regions
+        .iter()
+        .flat_map(|&i| {
+            let r = &world.regions[i];
+            std::iter::once(r.name.clone()).chain(r.props.iter().cloned())
+        })
+        .collect();
+    label.sort();
+    label.dedup();
+    (regions, label)
+}
+
+/// Where in a region an agent stops, so that agents sharing a region do not block each other: agent
+/// `index` of `count` takes the point at angle 2π·index/count on a horizontal circle around the
+/// region's centre, of the radius that puts neighbouring slots `separation` metres apart.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Slot {
+    pub index: usize,
+    pub count: usize,
+    /// m.
+    pub separation: f64,
+}
+
+/// Depth a goal keeps inside its region, m (tracking errors must not take the vehicle out).
+const GOAL_DEPTH: f64 = 0.05;
+
+/// The agent's slot in its first region when it is free and keeps the label; otherwise `p` moved
+/// towards the region's centre while the label and free space are kept.
+fn settle(
+    world: &World,
+    tree: &Octree,
+    p: Vector3<f64>,
+    regions: &[usize],
+    slot: Slot,
+) -> Vector3<f64> {
+    let Some(&first) = regions.first() else {
+        return p;
+    };
+    let shape = &world.regions[first].shape;
+    let centre = shape.center();
+    let keeps = |q: &Vector3<f64>| {
+        tree.is_free(q)
+            && label_at(world, q).0 == regions
+            && regions
+                .iter()
+                .all(|&r| world.regions[r].shape.signed_distance(q) <= -GOAL_DEPTH)
+    };
+    if slot.count > 1 {
+        let angle = std::f64::consts::TAU * slot.index as f64 / slot.count as f64;
+        let radius = slot.separation / (2.0 * (std::f64::consts::PI / slot.count as f64).sin());
+        let q = centre + Vector3::new(angle.cos(), angle.sin(), 0.0) * radius;
+        if keeps(&q) {
+            return q;
+        }
+    }
+    for fraction in [1.0, 0.8, 0.6, 0.4, 0.2] {
+        let q = p + (centre - p) * fraction;
+        if keeps(&q) && tree.segment_is_free(&p, &q) {
+            return q;
+        }
+    }
+    p
+}
+
+fn goals(
+    world: &World,
+    tree: &Octree,
+    steps: &[PlanStep],
+    durations: &dyn Fn(&str) -> f64,
+    mut last_label: Vec<String>,
+    slot: Slot,
+) -> Vec<Goal> {
+    let mut out: Vec<Goal> = Vec::new();
+    for s in steps {
+        let p = Vector3::from(s.position);
+        let (regions, label) = label_at(world, &p);
+        let action = s.action.as_ref().map(|a| (a.clone(), durations(a)));
+        if action.is_none() && (label.is_empty() || label == last_label) {
+            // Transit: the low-level path leaves and enters regions as the plan does (the planner keeps
+            // out of every region not at either end of a segment), so no stop is needed here.
+            if label.is_empty() {
+                last_label = label;
+            }
+            continue;
+        }
+        let position = match out.last() {
+            // An action where the previous goal already is: perform it there.
+            Some(g) if action.is_some() && g.label == label => g.position,
+            _ => settle(world, tree, p, &regions, slot),
+        };
+        last_label = label.clone();
+        out.push(Goal {
+            position,
+            regions,
+            label,
+            action,
+            buchi: s.buchi,
+        });
+    }
+    out
+}
+
+/// The itinerary of a plan's prefix and suffix; `start` is where the agent is before the prefix.
+pub fn itinerary(
+    world: &World,
+    tree: &Octree,
+    start: &Vector3<f64>,
+    prefix: &[PlanStep],
+    suffix: &[PlanStep],
+    durations: &dyn Fn(&str) -> f64,
+    slot: Slot,
+) -> Itinerary {
+    let prefix_goals = goals(
+        world,
+        tree,
+        prefix,
+        durations,
+        label_at(world, start).1,
+        slot,
+    );
+    let end_label = prefix_goals
+        .last()
+        .map_or_else(|| label_at(world, start).1, |g| g.label.clone());
+    let mut cycle = goals(world, tree, suffix, durations, end_label, slot);
+    // A cycle must move or act; a cycle of pure transit (possible only for tasks without actions or
+    // regions in their recurrence) is flown through its last step.
+    if cycle.is_empty()
+        && let Some(s) = suffix.last()
+    {
+        let p = Vector3::from(s.position);
+        let (regions, label) = label_at(world, &p);
+        cycle.push(Goal {
+            position: p,
+            regions,
+            label,
+            action: None,
+            buchi: s.buchi,
+        });
+    }
+    Itinerary {
+        prefix: prefix_goals,
+        cycle,
+    }
+}

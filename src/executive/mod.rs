@@ -1,0 +1,87 @@
+//! The mission executive: the coordinator (`kestrel run`), the agent runtime (`kestrel agent`), the
+//! runtime monitor, the itinerary of goals from a plan, and the run report.
+
+pub mod agent;
+pub mod coordinator;
+pub mod itinerary;
+pub mod monitor;
+pub mod report;
+
+/// Settings of a run (command-line flags of `kestrel run`; passed on to every agent).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RunSettings {
+    /// Lockstep tick: simulated time per step of every agent, s. Default 0.02 (states at 50 Hz).
+    pub tick_s: f64,
+    /// Pace the run at wall-clock speed. Default false (as fast as possible).
+    pub realtime: bool,
+    /// An agent that sends no heartbeat for this long (wall time) is declared dead, s. Default 1.
+    pub heartbeat_timeout_s: f64,
+    /// A goal counts as reached within this distance, m. Default 0.1.
+    pub reach_tolerance_m: f64,
+    /// Time allowed after a trajectory ends to come within the tolerance, s. Default 5.
+    pub reach_timeout_s: f64,
+    /// Peak acceleration of the timed paths, m/s². Default 2.
+    pub max_acceleration: f64,
+    /// Margin added to the sum of two agents' safety radii when planning, m. Default 0.08.
+    pub separation_margin_m: f64,
+    /// Margin kept from regions a segment must not cross, m. Default 0.05.
+    pub keep_out_margin_m: f64,
+    /// Start delays tried to avoid a conflict: 0, step, 2·step, … up to `max_delay_steps` steps.
+    /// Defaults 0.5 s and 10.
+    pub delay_step_s: f64,
+    pub max_delay_steps: u32,
+    /// After all delays conflict, ask again after this long, s. Default 1.
+    pub retry_s: f64,
+    /// Give up on a goal after waiting this long for a conflict-free segment, s. Default 120.
+    pub max_wait_s: f64,
+    /// Spacing of published trajectory points, s. Default 0.1.
+    pub occupancy_dt_s: f64,
+    /// The run fails when simulated time passes this, s. Default 900.
+    pub max_sim_time_s: f64,
+    /// Before blocking on an event, spin (yielding) this long for the answer, µs; 0 blocks at once.
+    /// Default 50.
+    pub spin_us: u64,
+    /// HL round trips (coordinator → agent → coordinator) timed before the start, per agent;
+    /// 0 (the default) times none. `kestrel bench run` uses 1000.
+    pub ping_rounds: u32,
+}
+
+impl Default for RunSettings {
+    fn default() -> Self {
+        Self {
+            tick_s: 0.02,
+            realtime: false,
+            heartbeat_timeout_s: 1.0,
+            reach_tolerance_m: 0.1,
+            reach_timeout_s: 5.0,
+            max_acceleration: 2.0,
+            separation_margin_m: 0.08,
+            keep_out_margin_m: 0.05,
+            delay_step_s: 0.5,
+            max_delay_steps: 10,
+            retry_s: 1.0,
+            max_wait_s: 120.0,
+            occupancy_dt_s: 0.1,
+            max_sim_time_s: 900.0,
+            spin_us: 50,
+            ping_rounds: 0,
+        }
+    }
+}
+
+/// A seed derived from the mission's seed, an agent's name and a purpose (FNV-1a: stable across
+/// platforms and compiler versions, unlike the standard library's hasher).
+pub fn derive_seed(seed: u64, agent: &str, purpose: &str) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in seed
+        .to_le_bytes()
+        .iter()
+        .chain(agent.as_bytes())
+        .chain([0u8].iter())
+        .chain(purpose.as_bytes())
+    {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}

@@ -1,0 +1,138 @@
+//! The run report: `report.json` in the run folder and the human summary printed at the end.
+
+use serde::{Deserialize, Serialize};
+
+/// One agent's line of the report.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct AgentReport {
+    pub name: String,
+    pub task: String,
+    /// The executed prefix and cycles form an accepting lasso of the task (monitor and LTL evaluator).
+    pub satisfied: bool,
+    pub cycles: u32,
+    pub goals_reached: u32,
+    pub distance_m: f64,
+    /// h Σ |u|², u the squared rotor speeds × 1e-7 (the DMOC energy objective).
+    pub control_energy: f64,
+    /// Smallest distance between this agent's centre and another agent's, m (∞ when alone).
+    pub min_separation_m: f64,
+    /// Required separation to the closest agent: the sum of the two safety radii, m.
+    pub required_separation_m: f64,
+    /// Smallest distance from the centre to an obstacle's surface, m.
+    pub min_clearance_m: f64,
+    pub safety_radius_m: f64,
+    pub hl_planning_s: f64,
+    pub ll_planning_s: f64,
+    pub segments: u32,
+    pub waits: u32,
+    pub warnings: Vec<String>,
+    pub failure: Option<String>,
+    pub pid: u32,
+    /// How the process ended ("exit 0", "signal 9", …).
+    pub exit: String,
+}
+
+/// The whole run.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Report {
+    pub ok: bool,
+    pub mission: String,
+    pub seed: u64,
+    pub recording_id: String,
+    pub run_dir: String,
+    /// The iceoryx2 prefix of the run's shared memory and management files.
+    pub transport_prefix: String,
+    pub sim_time_s: f64,
+    pub wall_time_s: f64,
+    /// Simulated seconds per wall-clock second.
+    pub speed_vs_real_time: f64,
+    pub ticks: u64,
+    /// HL round-trip latency over iceoryx2 (event-driven, blocking waits), µs: median and 95th
+    /// percentile over every timed ping; absent when none was timed.
+    pub hl_round_trip_us: Option<[f64; 2]>,
+    /// Why the run failed, when it did.
+    pub failures: Vec<String>,
+    pub agents: Vec<AgentReport>,
+}
+
+impl Report {
+    /// The summary for people, one block per agent.
+    pub fn human(&self) -> String {
+        let mut s = format!(
+            "{} — {} in {:.1} s simulated, {:.1} s wall ({:.0}× real time)\n",
+            self.mission,
+            if self.ok { "OK" } else { "FAILED" },
+            self.sim_time_s,
+            self.wall_time_s,
+            self.speed_vs_real_time
+        );
+        for a in &self.agents {
+            s.push_str(&format!(
+                "  {:<10} {}  task {}\n             cycles {}, {:.2} m flown, energy {:.1}, \
+                 separation ≥ {:.3} m (needs {:.3}), clearance ≥ {:.3} m (needs {:.3})\n             \
+                 planning: HL {:.3} s, LL {:.3} s over {} segments, {} waits; pid {}, {}\n",
+                a.name,
+                if a.satisfied {
+                    "satisfied    "
+                } else {
+                    "NOT satisfied"
+                },
+                a.task,
+                a.cycles,
+                a.distance_m,
+                a.control_energy,
+                a.min_separation_m,
+                a.required_separation_m,
+                a.min_clearance_m,
+                a.safety_radius_m,
+                a.hl_planning_s,
+                a.ll_planning_s,
+                a.segments,
+                a.waits,
+                a.pid,
+                a.exit
+            ));
+            if let Some(f) = &a.failure {
+                s.push_str(&format!("             failure: {f}\n"));
+            }
+            for w in &a.warnings {
+                s.push_str(&format!("             warning: {w}\n"));
+            }
+        }
+        for f in &self.failures {
+            s.push_str(&format!("  failure: {f}\n"));
+        }
+        s.push_str(&format!(
+            "  recordings: rerun {}/*.rrd\n",
+            self.run_dir.trim_end_matches('/')
+        ));
+        s
+    }
+}
+
+/// Removes the figures that depend on the machine or the moment (wall-clock times, process ids, paths)
+/// from a JSON report, so that what is recorded is reproducible.
+pub fn strip_wall_clock(v: &mut serde_json::Value) {
+    if let Some(o) = v.as_object_mut() {
+        for k in [
+            "wall_time_s",
+            "speed_vs_real_time",
+            "hl_planning_s",
+            "ll_planning_s",
+            "pid",
+            "run_dir",
+            "exit",
+            "transport_prefix",
+            "hl_round_trip_us",
+        ] {
+            o.remove(k);
+        }
+        for (_, x) in o.iter_mut() {
+            strip_wall_clock(x);
+        }
+    } else if let Some(a) = v.as_array_mut() {
+        for x in a {
+            strip_wall_clock(x);
+        }
+    }
+}

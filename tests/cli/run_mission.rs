@@ -1,0 +1,311 @@
+//! `kestrel run`: multi-process execution over iceoryx2 — the thesis mission end to end, reproducible
+//! recordings, an agent killed mid-run, SIGTERM to the coordinator, and the three-agent warehouse.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+use crate::support::{before_footer, kestrel, read_rrd, repo};
+
+fn mission(name: &str) -> String {
+    repo()
+        .join("missions")
+        .join(name)
+        .to_str()
+        .expect("utf-8")
+        .to_string()
+}
+
+/// Runs `kestrel run MISSION --out DIR ...` to the end; returns (exit code, report, wall time).
+fn run_to_end(mission: &str, out: &Path, extra: &[&str]) -> (i32, Value, Duration) {
+    let started = Instant::now();
+    let output = kestrel()
+        .args([
+            "run",
+            mission,
+            "--out",
+            out.to_str().expect("utf-8"),
+            "--json",
+            "-q",
+        ])
+        .args(extra)
+        .stdin(Stdio::null())
+        .output()
+        .expect("kestrel runs");
+    let wall = started.elapsed();
+    let report: Value = serde_json::from_slice(&output.stdout).unwrap_or_else(|e| {
+        panic!(
+            "the report is JSON ({e}); stderr: {}",
+            String::from_utf8_lossy(&output.stderr)
+        )
+    });
+    let written: Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("report.json")).expect("report.json is written"),
+    )
+    .expect("report.json is JSON");
+    assert_eq!(written, report, "printed and written reports agree");
+    (output.status.code().unwrap_or(-1), report, wall)
+}
+
+fn process_alive(pid: u64) -> bool {
+    // A zombie is not alive: it has exited and only waits to be reaped.
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .is_ok_and(|s| s.split(" ").nth(2).is_none_or(|state| state != "Z"))
+}
+
+/// Nothing of the run is left: no process, no iceoryx2 file with the run's prefix.
+fn assert_released(report: &Value) {
+    for a in report["agents"].as_array().expect("agents") {
+        let pid = a["pid"].as_u64().expect("pid");
+        assert!(!process_alive(pid), "agent process {pid} is still running");
+    }
+    let prefix = report["transport_prefix"].as_str().expect("prefix");
+    assert!(prefix.starts_with("kestrel_"), "{prefix}");
+    let left = kestrel::comm::services::leftover_files(prefix);
+    assert!(left.is_empty(), "shared memory left behind: {left:?}");
+}
+
+fn rrds(dir: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .expect("run folder")
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "rrd"))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn the_thesis_mission_runs_end_to_end_satisfying_both_tasks_safely() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("run");
+    let (code, report, wall) = run_to_end(&mission("thesis_two_agents.toml"), &out, &[]);
+    assert_eq!(code, 0, "{report:#}");
+    assert!(wall < Duration::from_secs(60), "took {wall:?}");
+    assert_eq!(report["ok"], true, "{report:#}");
+    let agents = report["agents"].as_array().expect("agents");
+    assert_eq!(agents.len(), 2);
+    let pids: BTreeSet<u64> = agents
+        .iter()
+        .map(|a| a["pid"].as_u64().expect("pid"))
+        .collect();
+    assert_eq!(pids.len(), 2, "one process per agent");
+    assert!(!pids.contains(&u64::from(std::process::id())));
+    for a in agents {
+        let name = a["name"].as_str().expect("name");
+        assert_eq!(a["satisfied"], true, "{name}: {a:#}");
+        assert_eq!(a["cycles"], 2, "{name} flew the suffix cycle twice");
+        assert!(a["distance_m"].as_f64().expect("distance") > 3.0);
+        let sep = a["min_separation_m"].as_f64().expect("separation");
+        assert!(sep >= a["required_separation_m"].as_f64().expect("required"));
+        assert!(a["min_clearance_m"].as_f64().expect("clearance") >= 0.12);
+        assert_eq!(a["exit"], "exit 0");
+    }
+    assert!(report["sim_time_s"].as_f64().expect("sim time") > 10.0);
+    assert_released(&report);
+
+    // Every process's recording decodes, with the run's recording id and the expected entities.
+    let files = rrds(&out);
+    assert_eq!(files.len(), 3, "{files:?}");
+    let coordinator = read_rrd(&out.join("coordinator.rrd"));
+    for e in [
+        "/world/bounds",
+        "/world/obstacles/table",
+        "/world/regions/r0",
+        "/messages/hl",
+        "/messages/ll",
+        "/report",
+    ] {
+        assert!(coordinator.recording_entities.contains(e), "{e} missing");
+    }
+    assert!(coordinator.blueprint_entities.contains("/viewport"));
+    for agent in ["uav1", "uav2"] {
+        let c = read_rrd(&out.join(format!("{agent}.rrd")));
+        assert_eq!(c.app_ids, BTreeSet::from(["kestrel".to_string()]));
+        assert!(c.timelines.contains("sim_time") && !c.timelines.contains("log_time"));
+        for e in [
+            format!("/agents/{agent}/body"),
+            format!("/agents/{agent}/trail"),
+            format!("/agents/{agent}/rotors/1"),
+            format!("/agents/{agent}/altitude"),
+            format!("/agents/{agent}/task/buchi"),
+            format!("/agents/{agent}/task/state"),
+            format!("/agents/{agent}/plan/prefix"),
+            format!("/agents/{agent}/summary"),
+        ] {
+            assert!(c.recording_entities.contains(&e), "{e} missing");
+        }
+        for prefix in ["bitrrt/", "dmoc/"] {
+            let p = format!("/agents/{agent}/{prefix}");
+            assert!(
+                c.recording_entities.iter().any(|e| e.starts_with(&p)),
+                "no {p} entities"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_same_mission_and_seed_record_the_same_content() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    for out in [&a, &b] {
+        let (code, report, _) = run_to_end(
+            &mission("thesis_two_agents.toml"),
+            out,
+            &["--recording-id", "determinism"],
+        );
+        assert_eq!(code, 0, "{report:#}");
+    }
+    for name in ["coordinator.rrd", "uav1.rrd", "uav2.rrd"] {
+        let (x, y) = (
+            std::fs::read(a.join(name)).expect("a"),
+            std::fs::read(b.join(name)).expect("b"),
+        );
+        assert!(
+            before_footer(&x) == before_footer(&y),
+            "{name}: the two runs recorded different content"
+        );
+    }
+}
+
+fn spawn_realtime(mission: &str, out: &Path) -> Child {
+    kestrel()
+        .args(["run", mission, "--out", out.to_str().expect("utf-8")])
+        .args(["--json", "-q", "--realtime"])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("kestrel runs")
+}
+
+fn wait_for_processes(out: &Path) -> Value {
+    let file = out.join("processes.json");
+    let started = Instant::now();
+    loop {
+        if let Ok(text) = std::fs::read_to_string(&file)
+            && let Ok(v) = serde_json::from_str::<Value>(&text)
+        {
+            return v;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(30),
+            "no processes.json"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn signal(pid: u64, sig: &str) {
+    let status = std::process::Command::new("kill")
+        .args([sig, &pid.to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(status.success());
+}
+
+fn report_of(child: Child) -> (i32, Value) {
+    let output = child.wait_with_output().expect("the coordinator ends");
+    let report = serde_json::from_slice(&output.stdout).expect("a JSON report");
+    (output.status.code().unwrap_or(-1), report)
+}
+
+#[test]
+fn a_killed_agent_is_detected_reported_and_cleaned_up() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("killed");
+    let child = spawn_realtime(&mission("thesis_two_agents.toml"), &out);
+    let processes = wait_for_processes(&out);
+    std::thread::sleep(Duration::from_secs(2));
+    let victim = processes["agents"][1]["pid"].as_u64().expect("pid");
+    let killed = Instant::now();
+    signal(victim, "-KILL");
+    let (code, report) = report_of(child);
+    let detected = killed.elapsed();
+    assert_eq!(code, 1, "{report:#}");
+    assert!(
+        detected < Duration::from_secs(2),
+        "detection and shutdown took {detected:?}"
+    );
+    assert_eq!(report["ok"], false);
+    let failures = report["failures"].to_string();
+    assert!(
+        failures.contains(&format!(
+            "agent uav2 (pid {victim}) died: killed by signal 9"
+        )),
+        "{failures}"
+    );
+    assert_eq!(report["agents"][1]["exit"], "killed by signal 9");
+    assert_eq!(
+        report["agents"][0]["exit"], "exit 0",
+        "the other agent was stopped"
+    );
+    assert_released(&report);
+    // The survivors' recordings are complete (a SIGKILLed process cannot finalize its own).
+    for name in ["coordinator.rrd", "uav1.rrd"] {
+        before_footer(&std::fs::read(out.join(name)).expect("recording"));
+        read_rrd(&out.join(name));
+    }
+
+    // After a SIGKILL of everything, a new run works.
+    let stale = dir.path().join("stale");
+    let child = spawn_realtime(&mission("thesis_two_agents.toml"), &stale);
+    let processes = wait_for_processes(&stale);
+    std::thread::sleep(Duration::from_millis(500));
+    signal(processes["coordinator"].as_u64().expect("pid"), "-KILL");
+    for a in processes["agents"].as_array().expect("agents") {
+        signal(a["pid"].as_u64().expect("pid"), "-KILL");
+    }
+    let _ = child.wait_with_output();
+    let prefix = processes["transport_prefix"].as_str().expect("prefix");
+    let (code, report, _) = run_to_end(
+        &mission("thesis_two_agents.toml"),
+        &dir.path().join("again"),
+        &[],
+    );
+    assert_eq!(code, 0, "{report:#}");
+    assert_released(&report);
+    let left = kestrel::comm::services::leftover_files(prefix);
+    assert!(
+        left.is_empty(),
+        "the killed run's files were not cleaned: {left:?}"
+    );
+}
+
+#[test]
+fn sigterm_stops_the_run_and_finalizes_every_recording() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("terminated");
+    let child = spawn_realtime(&mission("thesis_two_agents.toml"), &out);
+    let processes = wait_for_processes(&out);
+    std::thread::sleep(Duration::from_secs(2));
+    signal(processes["coordinator"].as_u64().expect("pid"), "-TERM");
+    let (code, report) = report_of(child);
+    assert_eq!(code, 130, "{report:#}");
+    assert!(report["failures"].to_string().contains("interrupted"));
+    assert_released(&report);
+    for f in rrds(&out) {
+        before_footer(&std::fs::read(&f).expect("recording"));
+        read_rrd(&f);
+    }
+}
+
+#[test]
+fn the_three_agent_warehouse_runs() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("warehouse");
+    let (code, report, _) = run_to_end(&mission("warehouse_three_agents.toml"), &out, &[]);
+    assert_eq!(code, 0, "{report:#}");
+    let agents = report["agents"].as_array().expect("agents");
+    assert_eq!(agents.len(), 3);
+    for a in agents {
+        assert_eq!(a["satisfied"], true, "{a:#}");
+    }
+    assert_released(&report);
+    assert_eq!(rrds(&out).len(), 4);
+}
