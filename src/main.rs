@@ -143,6 +143,31 @@ enum Command {
         #[arg(long, short)]
         quiet: bool,
     },
+    /// Optimize one trajectory with DMOC (thesis ch. 3): the mission's first agent, rest to rest from its
+    /// start to a region's centre past the mission's obstacles, solved by SQP with Clarabel.
+    Dmoc {
+        /// Mission file (TOML).
+        mission: PathBuf,
+        /// The region to reach (default: the first).
+        #[arg(long)]
+        to: Option<String>,
+        /// `so3xr3` or `thesis` (default: the mission's `[planner.dmoc]`).
+        #[arg(long)]
+        transcription: Option<String>,
+        /// `energy` or `angvel` (default: the mission's).
+        #[arg(long)]
+        objective: Option<String>,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+        /// Also record the trajectory, the vehicle's pose, rotor speeds and the convergence.
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Weight ρ of the step-local augmented-Lagrangian term added to each Hessian block before
+        /// it is convexified (0: the exact blocks).
+        #[arg(long, default_value_t = 10.0)]
+        augmentation: f64,
+    },
     /// One agent of a run (internal: started by `kestrel run`).
     #[command(hide = true)]
     Agent {
@@ -193,6 +218,51 @@ fn main() -> ExitCode {
             },
             load_mission,
         ),
+        Command::Dmoc {
+            mission,
+            to,
+            transcription,
+            objective,
+            json,
+            output,
+            augmentation,
+        } => {
+            if !(augmentation >= 0.0 && augmentation.is_finite()) {
+                eprintln!("error: --augmentation must be a finite number ≥ 0");
+                return ExitCode::from(2);
+            }
+            let m = match load_mission(&mission) {
+                Ok(m) => m,
+                Err(code) => return code,
+            };
+            let transcription = match transcription.as_deref() {
+                None => None,
+                Some("so3xr3") => Some(kestrel::mission::settings::Transcription::So3xr3),
+                Some("thesis") => Some(kestrel::mission::settings::Transcription::Thesis),
+                Some(other) => {
+                    eprintln!("error: unknown transcription `{other}` (so3xr3 or thesis)");
+                    return ExitCode::from(2);
+                }
+            };
+            let objective = match objective.as_deref() {
+                None => None,
+                Some("energy") => Some(kestrel::mission::settings::Objective::Energy),
+                Some("angvel") => Some(kestrel::mission::settings::Objective::Angvel),
+                Some(other) => {
+                    eprintln!("error: unknown objective `{other}` (energy or angvel)");
+                    return ExitCode::from(2);
+                }
+            };
+            cli::dmoc::dmoc(
+                augmentation,
+                &m,
+                to.as_deref(),
+                transcription,
+                objective,
+                json,
+                output.as_deref(),
+            )
+        }
         Command::Agent {
             mission,
             run_dir,

@@ -184,3 +184,91 @@ pub fn itinerary(
         cycle,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mission::Mission;
+    use crate::plan::agent::plan_agent;
+
+    fn thesis() -> Mission {
+        let text = crate::executive::coordinator::embedded_thesis_mission();
+        Mission::from_text("thesis_two_agents", &text, std::path::Path::new("."))
+            .expect("the thesis mission is valid")
+    }
+
+    #[test]
+    fn goals_follow_the_plan_inside_their_regions_in_separate_slots() {
+        let mission = thesis();
+        let mut per_agent = Vec::new();
+        for (index, agent) in mission.agents.iter().enumerate() {
+            let plan = plan_agent(&mission, agent).expect("plans");
+            let (prefix, suffix) = plan.lasso().expect("a lasso");
+            let durations = |a: &str| {
+                agent
+                    .actions
+                    .iter()
+                    .find(|x| x.name == a)
+                    .map_or(0.0, |x| x.duration)
+            };
+            let slot = Slot {
+                index,
+                count: 2,
+                separation: 0.34,
+            };
+            let it = itinerary(
+                &mission.world,
+                &plan.tree,
+                &agent.start,
+                &prefix,
+                &suffix,
+                &durations,
+                slot,
+            );
+            // The labelled goals of the prefix are the plan's labelled steps, in order, deduplicated.
+            let mut planned: Vec<Vec<String>> = Vec::new();
+            for s in &prefix {
+                let label = label_at(&mission.world, &Vector3::from(s.position)).1;
+                if !label.is_empty() && planned.last() != Some(&label) {
+                    planned.push(label);
+                }
+            }
+            let flown: Vec<Vec<String>> =
+                it.prefix
+                    .iter()
+                    .map(|g| g.label.clone())
+                    .fold(Vec::new(), |mut v, l| {
+                        if v.last() != Some(&l) {
+                            v.push(l);
+                        }
+                        v
+                    });
+            assert_eq!(flown, planned, "{}", agent.name);
+            for g in it.prefix.iter().chain(&it.cycle) {
+                assert!(plan.tree.is_free(&g.position), "{g:?}");
+                assert_eq!(label_at(&mission.world, &g.position).0, g.regions);
+                for &r in &g.regions {
+                    assert!(
+                        mission.world.regions[r].shape.signed_distance(&g.position) <= -GOAL_DEPTH
+                    );
+                }
+            }
+            assert!(
+                it.cycle.iter().any(|g| g.action.is_some()),
+                "the cycle acts"
+            );
+            per_agent.push(it);
+        }
+        // Where both agents stop in the same region, they stop apart.
+        for a in per_agent[0].prefix.iter().chain(&per_agent[0].cycle) {
+            for b in per_agent[1].prefix.iter().chain(&per_agent[1].cycle) {
+                if a.regions == b.regions && !a.regions.is_empty() {
+                    assert!(
+                        (a.position - b.position).norm() >= 0.34 - 1e-9,
+                        "{a:?} {b:?}"
+                    );
+                }
+            }
+        }
+    }
+}

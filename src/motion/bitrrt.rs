@@ -545,6 +545,69 @@ mod tests {
     }
 
     #[test]
+    fn keep_out_shapes_are_avoided_by_states_edges_and_smoothing() {
+        // An open room with a sphere in the straight line between start and goal.
+        let world = World {
+            bounds: Aabb::new(Vector3::zeros(), Vector3::repeat(4.0)),
+            resolution: 0.1,
+            obstacles: Vec::new(),
+            regions: Vec::new(),
+        };
+        let tree = Octree::build(&world, 0.0);
+        let sphere = Shape::Sphere {
+            center: Vector3::new(2.0, 2.0, 2.0),
+            radius: 0.6,
+        };
+        let (start, goal) = (Vector3::new(0.5, 2.0, 2.0), Vector3::new(3.5, 2.0, 2.0));
+        for seed in 0..10 {
+            let space = Space::new(&world, &tree, 0.0).with_keep_out(vec![(sphere, 0.05)]);
+            let BitrrtOutcome::Found(path) = plan(
+                &space,
+                start,
+                goal,
+                &BitrrtSettings::default(),
+                seed,
+                &|| false,
+            ) else {
+                panic!("a path around the sphere exists");
+            };
+            for p in resample(&path.smoothed, 0.005) {
+                assert!(
+                    sphere.signed_distance(&p) > 0.05 - 1e-9,
+                    "seed {seed}: {p:?}"
+                );
+            }
+        }
+        // Without the keep-out the smoothed path is the straight line through it.
+        let space = Space::new(&world, &tree, 0.0);
+        let BitrrtOutcome::Found(path) =
+            plan(&space, start, goal, &BitrrtSettings::default(), 1, &|| {
+                false
+            })
+        else {
+            panic!("solved");
+        };
+        assert!(
+            resample(&path.smoothed, 0.01)
+                .iter()
+                .any(|p| sphere.contains_point(p))
+        );
+        // A start inside a keep-out shape is an invalid endpoint, not a path.
+        let space = Space::new(&world, &tree, 0.0).with_keep_out(vec![(sphere, 0.0)]);
+        assert!(matches!(
+            plan(
+                &space,
+                Vector3::new(2.0, 2.0, 2.0),
+                goal,
+                &BitrrtSettings::default(),
+                1,
+                &|| false
+            ),
+            BitrrtOutcome::InvalidEndpoint { which: "start" }
+        ));
+    }
+
+    #[test]
     fn finds_the_window_deterministically_and_never_collides() {
         let world = wall_world();
         let tree = Octree::build(&world, 0.0);

@@ -7,10 +7,12 @@
 //! equations: the discrete Euler–Poincaré equation multiplied by J⁻¹ (3), R_{k+1} = R_k cay(h ω_{k+1})
 //! (9), the velocity update (3) and p_{k+1} = p_k + h v_{k+1} (3).
 
-use nalgebra::{Matrix3, Vector3, Vector4};
+use nalgebra::{DMatrix, Matrix3, Vector3, Vector4};
 
+use super::sqp::{HessianBlock, Nlp};
 use crate::dynamics::quadrotor::{G, QuadrotorParams};
 use crate::geometry::lie::{cay, dcay_inv, hat, vee};
+use crate::mission::settings::Objective;
 
 /// Scale of the controls: u = 1e-7 × squared rotor speed (rpm²), so hover is about 2.
 pub const CONTROL_SCALE: f64 = 1e7;
@@ -136,6 +138,43 @@ fn dcay_dx(x: &Vector3<f64>) -> [Matrix3<f64>; 3] {
     })
 }
 
+/// ∂²cay(x)/∂x_m∂x_n, from cay(x) = I + α(x)(x̂ + x̂²/2) with α = 4/(4 + |x|²).
+fn dcay_dxdx(x: &Vector3<f64>) -> [[Matrix3<f64>; 3]; 3] {
+    let s = 4.0 + x.norm_squared();
+    let alpha = 4.0 / s;
+    let xh = hat(x);
+    let base = xh + xh * xh * 0.5;
+    let e: [Matrix3<f64>; 3] = std::array::from_fn(|m| hat(&Vector3::ith(m, 1.0)));
+    let d_alpha = |m: usize| -8.0 * x[m] / (s * s);
+    let first = |m: usize| e[m] + (e[m] * xh + xh * e[m]) * 0.5;
+    std::array::from_fn(|m| {
+        std::array::from_fn(|n| {
+            let dd_alpha =
+                -8.0 * f64::from(u8::from(m == n)) / (s * s) + 32.0 * x[m] * x[n] / (s * s * s);
+            base * dd_alpha
+                + first(n) * d_alpha(m)
+                + first(m) * d_alpha(n)
+                + (e[m] * e[n] + e[n] * e[m]) * (0.5 * alpha)
+        })
+    })
+}
+
+/// Hessian of μᵀ(Jω + σ (h/2) ω×Jω + (h²/4) ω ωᵀJω) in ω: σ = +1 for dcay⁻¹(hω)ᵀJω, −1 for
+/// dcay⁻¹(−hω)ᵀJω (the two momenta of the discrete Euler–Poincaré equation).
+fn momentum_hessian(
+    mu: &Vector3<f64>,
+    w: &Vector3<f64>,
+    j: &Matrix3<f64>,
+    h: f64,
+    sigma: f64,
+) -> Matrix3<f64> {
+    // μ·(ω × Jω) = ωᵀAω with A = −μ̂J.
+    let a = -hat(mu) * j;
+    let jw = j * w;
+    (a + a.transpose()) * (sigma * h / 2.0)
+        + (mu * jw.transpose() + jw * mu.transpose() + j * mu.dot(w)) * (h * h / 2.0)
+}
+
 /// Sizes of the nonlinear program.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Dimensions {
@@ -233,7 +272,8 @@ impl So3xr3Problem {
     }
 
     /// The Jacobian of [`So3xr3Problem::equality_residuals`] as (row, column, value) triplets, exact and
-    /// analytic, in the variable order of [`Layout`].
+    /// analytic, in the variable order of [`Layout`]. The structure (which triplets, in which order)
+    /// does not depend on `x`: structural zeros are kept, so a solver can update values in place.
     pub fn equality_jacobian(&self, x: &Trajectory) -> Vec<(usize, usize, f64)> {
         let h = self.step();
         let m = self.vehicle.mass;
@@ -273,10 +313,7 @@ impl So3xr3Problem {
                      cols: usize| {
             for a in 0..rows {
                 for c in 0..cols {
-                    let v = b(a, c);
-                    if v != 0.0 {
-                        t.push((row + a, col + c, v));
-                    }
+                    t.push((row + a, col + c, b(a, c)));
                 }
             }
         };
@@ -315,16 +352,14 @@ impl So3xr3Problem {
                     let r = base + 3 + 3 * col + row;
                     t.push((r, lay.rotation(k + 1, row, col), 1.0));
                     for q in 0..3 {
-                        let v = -c_mat[(q, col)];
-                        if v != 0.0 {
-                            t.push((r, lay.rotation(k, row, q), v));
-                        }
+                        t.push((r, lay.rotation(k, row, q), -c_mat[(q, col)]));
                     }
                     for (mm, d) in dc.iter().enumerate() {
-                        let v = -(rk * d)[(row, col)] * h;
-                        if v != 0.0 {
-                            t.push((r, lay.angular_velocity(k + 1) + mm, v));
-                        }
+                        t.push((
+                            r,
+                            lay.angular_velocity(k + 1) + mm,
+                            -(rk * d)[(row, col)] * h,
+                        ));
                     }
                 }
             }
@@ -336,10 +371,7 @@ impl So3xr3Problem {
                 t.push((r, lay.velocity(k) + i, -1.0));
                 t.push((r, lay.rotation(k, i, 2), -(h / m) * thrust));
                 for c in 0..4 {
-                    let v = -(h / m) * rk[(i, 2)] * df;
-                    if v != 0.0 {
-                        t.push((r, lay.control(k) + c, v));
-                    }
+                    t.push((r, lay.control(k) + c, -(h / m) * rk[(i, 2)] * df));
                 }
                 // Position (rows base+15..base+18).
                 let r = base + 15 + i;
@@ -412,6 +444,243 @@ impl So3xr3Problem {
                 .sum::<f64>()
     }
 
+    /// The objective `which` at x.
+    pub fn objective(&self, x: &Trajectory, which: Objective) -> f64 {
+        match which {
+            Objective::Energy => self.energy(x),
+            Objective::Angvel => self.angular_velocity_cost(x),
+        }
+    }
+
+    /// Jacobian of [`So3xr3Problem::obstacle_margins`]: 2(p_k − c)ᵀ on p_k, row (k − 1)·obstacles + j.
+    pub fn obstacle_jacobian(&self, x: &Trajectory) -> Vec<(usize, usize, f64)> {
+        let lay = Layout {
+            phases: self.phases,
+        };
+        let mut t = Vec::new();
+        for k in 1..self.phases {
+            for (j, o) in self.obstacles.iter().enumerate() {
+                let row = (k - 1) * self.obstacles.len() + j;
+                let d = (x.position[k] - o.center) * 2.0;
+                for i in 0..3 {
+                    t.push((row, lay.position(k) + i, d[i]));
+                }
+            }
+        }
+        t
+    }
+
+    /// The Hessian of the Lagrangian f + yᵀc − zᵀg (c the equalities, g the obstacle margins) as one
+    /// dense block per step over (R_k, ω_k, ω_{k+1}, u_k) — the only variables that enter the step's
+    /// equations nonlinearly — plus one 3×3 block per interior position with obstacles. Exact and
+    /// analytic; every block keeps its structure for any x.
+    pub fn lagrangian_hessian(
+        &self,
+        x: &Trajectory,
+        y: &[f64],
+        z: &[f64],
+        which: Objective,
+    ) -> Vec<HessianBlock> {
+        let h = self.step();
+        let m = self.vehicle.mass;
+        let j = Matrix3::from_diagonal(&self.vehicle.inertia);
+        let lay = Layout {
+            phases: self.phases,
+        };
+        let df = self.vehicle.thrust_coefficient * CONTROL_SCALE;
+        let n = self.phases;
+        let mut blocks = Vec::with_capacity(2 * n);
+        for k in 0..n {
+            let base = 18 * k;
+            let mut vars: Vec<usize> = Vec::with_capacity(19);
+            for col in 0..3 {
+                for row in 0..3 {
+                    vars.push(lay.rotation(k, row, col));
+                }
+            }
+            vars.extend((0..3).map(|i| lay.angular_velocity(k) + i));
+            vars.extend((0..3).map(|i| lay.angular_velocity(k + 1) + i));
+            vars.extend((0..4).map(|i| lay.control(k) + i));
+            let mut hm = DMatrix::<f64>::zeros(19, 19);
+            let (w0, w1) = (x.angular_velocity[k], x.angular_velocity[k + 1]);
+            // Momentum: yᵀJ⁻¹(a(ω_{k+1}) − b(ω_k) − hτ(u)), τ linear in u.
+            let mu = Vector3::new(y[base], y[base + 1], y[base + 2])
+                .component_div(&self.vehicle.inertia);
+            let h1 = momentum_hessian(&mu, &w1, &j, h, 1.0);
+            let h0 = momentum_hessian(&mu, &w0, &j, h, -1.0);
+            for a in 0..3 {
+                for b in 0..3 {
+                    hm[(12 + a, 12 + b)] += h1[(a, b)];
+                    hm[(9 + a, 9 + b)] -= h0[(a, b)];
+                }
+            }
+            // Rotation: Σ Y_rc (R_{k+1} − R_k C)_rc with C = cay(h ω_{k+1}).
+            let ym = Matrix3::from_fn(|r, c| y[base + 3 + 3 * c + r]);
+            let rk = x.rotation[k];
+            let dc = dcay_dx(&(w1 * h));
+            let ddc = dcay_dxdx(&(w1 * h));
+            let w = rk.transpose() * ym;
+            for mm in 0..3 {
+                for nn in 0..3 {
+                    hm[(12 + mm, 12 + nn)] -= h * h * w.component_mul(&ddc[mm][nn]).sum();
+                }
+                for r in 0..3 {
+                    for q in 0..3 {
+                        let v = -h * (0..3).map(|c| ym[(r, c)] * dc[mm][(q, c)]).sum::<f64>();
+                        hm[(3 * q + r, 12 + mm)] += v;
+                        hm[(12 + mm, 3 * q + r)] += v;
+                    }
+                }
+            }
+            // Velocity: −(h/m) y_vᵀ R_k e3 F(u).
+            for i in 0..3 {
+                let v = -(h / m) * y[base + 12 + i] * df;
+                for c in 0..4 {
+                    hm[(6 + i, 15 + c)] += v;
+                    hm[(15 + c, 6 + i)] += v;
+                }
+            }
+            match which {
+                Objective::Energy => {
+                    for c in 0..4 {
+                        hm[(15 + c, 15 + c)] += 2.0 * h;
+                    }
+                }
+                Objective::Angvel => {
+                    for a in 0..3 {
+                        hm[(9 + a, 9 + a)] += 2.0 * h;
+                        if k + 1 == n {
+                            hm[(12 + a, 12 + a)] += 2.0 * h;
+                        }
+                    }
+                }
+            }
+            blocks.push(HessianBlock { vars, matrix: hm });
+        }
+        if !self.obstacles.is_empty() {
+            for k in 1..n {
+                let weight: f64 = (0..self.obstacles.len())
+                    .map(|jj| z[(k - 1) * self.obstacles.len() + jj])
+                    .sum();
+                blocks.push(HessianBlock {
+                    vars: (0..3).map(|i| lay.position(k) + i).collect(),
+                    matrix: DMatrix::from_diagonal_element(3, 3, -2.0 * weight),
+                });
+            }
+        }
+        blocks
+    }
+
+    /// The Hessian blocks the SQP convexifies: per step k, every variable of the step's 18 equations
+    /// (R_k, R_{k+1}, p_k, p_{k+1}, ω_k, ω_{k+1}, v_k, v_{k+1}, u_k), holding the exact Lagrangian
+    /// Hessian of [`So3xr3Problem::lagrangian_hessian`] (obstacle terms go to the step of their node)
+    /// plus ρ·A_kᵀA_k, A_k the Jacobian of the step's equations. On the QP's feasible set A d = −c the
+    /// added term is the constant ρ|c|²/2, so the QP is unchanged — but it gives curvature to the
+    /// directions the equations forbid, where the bilinear R–ω and R–u terms and the obstacles put
+    /// negative curvature, so that clipping each block's negative eigenvalues discards far less.
+    pub fn augmented_blocks(
+        &self,
+        x: &Trajectory,
+        y: &[f64],
+        z: &[f64],
+        which: Objective,
+        rho: f64,
+    ) -> Vec<HessianBlock> {
+        let exact = self.lagrangian_hessian(x, y, z, which);
+        let n = self.phases;
+        let lay = Layout { phases: n };
+        let mut rows: Vec<Vec<(usize, f64)>> = vec![Vec::new(); 18 * n];
+        for (r, c, v) in self.equality_jacobian(x) {
+            if r < 18 * n {
+                rows[r].push((c, v));
+            }
+        }
+        let mut out = Vec::with_capacity(n);
+        for k in 0..n {
+            let mut vars: Vec<usize> = exact[k].vars.clone();
+            for col in 0..3 {
+                for row in 0..3 {
+                    vars.push(lay.rotation(k + 1, row, col));
+                }
+            }
+            for node in [k, k + 1] {
+                vars.extend((0..3).map(|i| lay.position(node) + i));
+                vars.extend((0..3).map(|i| lay.velocity(node) + i));
+            }
+            let local = |v: usize| vars.iter().position(|&w| w == v);
+            let mut m = DMatrix::<f64>::zeros(vars.len(), vars.len());
+            let e = &exact[k].matrix;
+            m.view_mut((0, 0), (e.nrows(), e.ncols())).copy_from(e);
+            // The obstacle block of node k (k ≥ 1), which follows the n step blocks in order.
+            if k >= 1
+                && let Some(b) = exact.get(n + k - 1)
+            {
+                for (i, &vi) in b.vars.iter().enumerate() {
+                    for (jj, &vj) in b.vars.iter().enumerate() {
+                        if let (Some(a), Some(c)) = (local(vi), local(vj)) {
+                            m[(a, c)] += b.matrix[(i, jj)];
+                        }
+                    }
+                }
+            }
+            for row in &rows[18 * k..18 * k + 18] {
+                for &(ca, va) in row {
+                    for &(cb, vb) in row {
+                        if let (Some(a), Some(c)) = (local(ca), local(cb)) {
+                            m[(a, c)] += rho * va * vb;
+                        }
+                    }
+                }
+            }
+            out.push(HessianBlock { vars, matrix: m });
+        }
+        out
+    }
+
+    /// Flies `controls` through the discrete dynamics from `start`'s first node: per step, Newton's
+    /// method on the implicit momentum equation dcay⁻¹(hω_{k+1})ᵀJω_{k+1} = dcay⁻¹(−hω_k)ᵀJω_k + hτ(u_k)
+    /// (to 1e-14), then R_{k+1} = R_k cay(hω_{k+1}) and the explicit velocity and position updates. The
+    /// independent check of an optimized trajectory: its states must be what its controls produce.
+    pub fn resimulate(&self, start: &Trajectory, controls: &[Vector4<f64>]) -> Trajectory {
+        let h = self.step();
+        let m = self.vehicle.mass;
+        let j = Matrix3::from_diagonal(&self.vehicle.inertia);
+        let mut x = Trajectory {
+            rotation: vec![start.rotation[0]],
+            position: vec![start.position[0]],
+            angular_velocity: vec![start.angular_velocity[0]],
+            velocity: vec![start.velocity[0]],
+            controls: controls.to_vec(),
+        };
+        for (k, u) in controls.iter().enumerate() {
+            let (thrust, torque) = self.wrench(u);
+            let w0 = x.angular_velocity[k];
+            let rhs = dcay_inv(&(-w0 * h)).transpose() * (j * w0) + torque * h;
+            let mut w = w0;
+            for _ in 0..50 {
+                let residual = dcay_inv(&(w * h)).transpose() * (j * w) - rhs;
+                if residual.norm() < 1e-14 {
+                    break;
+                }
+                let (ax, ay) = dcay_inv_t_partials(&(w * h), &(j * w));
+                let jac = ax * h + ay * j;
+                match jac.lu().solve(&residual) {
+                    Some(dw) => w -= dw,
+                    None => break,
+                }
+            }
+            let r = x.rotation[k] * cay(&(w * h));
+            let v = x.velocity[k]
+                + (x.rotation[k].column(2) * thrust - Vector3::z() * (m * G)) * (h / m);
+            let p = x.position[k] + v * h;
+            x.angular_velocity.push(w);
+            x.rotation.push(r);
+            x.velocity.push(v);
+            x.position.push(p);
+        }
+        x
+    }
+
     /// The initial guess of the benchmark: the straight line at constant velocity, identity attitude,
     /// hover controls.
     pub fn initial_guess(&self) -> Trajectory {
@@ -426,6 +695,103 @@ impl So3xr3Problem {
             angular_velocity: vec![Vector3::zeros(); n + 1],
             velocity: vec![velocity; n + 1],
             controls: vec![Vector4::repeat(hover); n],
+        }
+    }
+}
+
+/// The transcription as a nonlinear program for [`super::sqp::solve`]: variables in [`Layout`] order,
+/// the control bounds, the obstacle margins as inequalities.
+pub struct So3xr3Nlp<'a> {
+    pub problem: &'a So3xr3Problem,
+    pub objective: Objective,
+    /// Weight ρ of the step-local augmented-Lagrangian term of [`So3xr3Problem::augmented_blocks`];
+    /// 0 gives the exact Lagrangian Hessian blocks.
+    pub augmentation: f64,
+}
+
+impl So3xr3Nlp<'_> {
+    fn traj(&self, x: &[f64]) -> Trajectory {
+        Layout {
+            phases: self.problem.phases,
+        }
+        .unflatten(x)
+    }
+}
+
+impl Nlp for So3xr3Nlp<'_> {
+    fn variables(&self) -> usize {
+        self.problem.dimensions().variables
+    }
+    fn equalities(&self) -> usize {
+        self.problem.dimensions().equalities
+    }
+    fn inequalities(&self) -> usize {
+        self.problem.dimensions().inequalities
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        let n = self.variables();
+        let lay = Layout {
+            phases: self.problem.phases,
+        };
+        let (lo, hi) = self.problem.control_bounds();
+        let mut lb = vec![f64::NEG_INFINITY; n];
+        let mut ub = vec![f64::INFINITY; n];
+        for k in 0..self.problem.phases {
+            for c in 0..4 {
+                lb[lay.control(k) + c] = lo;
+                ub[lay.control(k) + c] = hi;
+            }
+        }
+        (lb, ub)
+    }
+    fn objective(&self, x: &[f64]) -> f64 {
+        self.problem.objective(&self.traj(x), self.objective)
+    }
+    fn gradient(&self, x: &[f64]) -> Vec<f64> {
+        let h = self.problem.step();
+        let lay = Layout {
+            phases: self.problem.phases,
+        };
+        let mut g = vec![0.0; x.len()];
+        match self.objective {
+            Objective::Energy => {
+                for k in 0..self.problem.phases {
+                    for c in 0..4 {
+                        let i = lay.control(k) + c;
+                        g[i] = 2.0 * h * x[i];
+                    }
+                }
+            }
+            Objective::Angvel => {
+                for k in 0..=self.problem.phases {
+                    for a in 0..3 {
+                        let i = lay.angular_velocity(k) + a;
+                        g[i] = 2.0 * h * x[i];
+                    }
+                }
+            }
+        }
+        g
+    }
+    fn equality_values(&self, x: &[f64]) -> Vec<f64> {
+        self.problem.equality_residuals(&self.traj(x))
+    }
+    fn equality_jacobian(&self, x: &[f64]) -> Vec<(usize, usize, f64)> {
+        self.problem.equality_jacobian(&self.traj(x))
+    }
+    fn inequality_values(&self, x: &[f64]) -> Vec<f64> {
+        self.problem.obstacle_margins(&self.traj(x))
+    }
+    fn inequality_jacobian(&self, x: &[f64]) -> Vec<(usize, usize, f64)> {
+        self.problem.obstacle_jacobian(&self.traj(x))
+    }
+    fn hessian_blocks(&self, x: &[f64], y: &[f64], z: &[f64]) -> Vec<HessianBlock> {
+        if self.augmentation > 0.0 {
+            self.problem
+                .augmented_blocks(&self.traj(x), y, z, self.objective, self.augmentation)
+        } else {
+            self.problem
+                .lagrangian_hessian(&self.traj(x), y, z, self.objective)
         }
     }
 }

@@ -6,4 +6,5 @@ pub mod collocation;
 pub mod dmoc;
 pub mod qp;
 pub mod spacetime;
+pub mod sqp;
 pub mod timing;

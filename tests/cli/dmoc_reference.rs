@@ -158,3 +158,157 @@ fn the_analytic_jacobian_matches_central_differences() {
     }
     assert!(worst < 1e-6, "largest relative Jacobian error {worst}");
 }
+
+#[test]
+fn the_analytic_lagrangian_hessian_matches_differences_of_the_jacobian() {
+    use kestrel::mission::settings::Objective;
+    use kestrel::motion::dmoc::{Layout, So3xr3Nlp};
+    use kestrel::motion::sqp::Nlp;
+    let mut problem = So3xr3Problem::chapter3();
+    problem.phases = 5;
+    let lay = Layout {
+        phases: problem.phases,
+    };
+    let reference = load("dmoc_so3xr3_energy_ipopt.csv");
+    let mut z: Vec<f64> = lay.flatten(&Trajectory {
+        rotation: reference.rotation[40..46].to_vec(),
+        position: reference.position[40..46].to_vec(),
+        angular_velocity: reference.angular_velocity[40..46].to_vec(),
+        velocity: reference.velocity[40..46].to_vec(),
+        controls: reference.controls[40..45].to_vec(),
+    });
+    for (i, v) in z.iter_mut().enumerate() {
+        *v += 0.3 * ((i as f64 * 1.3).sin());
+    }
+    for objective in [Objective::Energy, Objective::Angvel] {
+        let nlp = So3xr3Nlp {
+            problem: &problem,
+            objective,
+            augmentation: 0.0,
+        };
+        let (n, m, p) = (nlp.variables(), nlp.equalities(), nlp.inequalities());
+        let y: Vec<f64> = (0..m).map(|i| (i as f64 * 0.37).cos() * 3.0).collect();
+        let mult: Vec<f64> = (0..p).map(|i| 1.0 + (i as f64 * 0.5).sin()).collect();
+        // ∇L = ∇f + Jᵀy − Gᵀz, exactly; its central differences are the Hessian's columns.
+        let grad_l = |x: &[f64]| {
+            let mut g = nlp.gradient(x);
+            for (r, c, v) in nlp.equality_jacobian(x) {
+                g[c] += v * y[r];
+            }
+            for (r, c, v) in nlp.inequality_jacobian(x) {
+                g[c] -= v * mult[r];
+            }
+            g
+        };
+        let mut dense = vec![vec![0.0; n]; n];
+        for b in nlp.hessian_blocks(&z, &y, &mult) {
+            for (i, &vi) in b.vars.iter().enumerate() {
+                for (j, &vj) in b.vars.iter().enumerate() {
+                    dense[vi][vj] += b.matrix[(i, j)];
+                }
+            }
+        }
+        let eps = 1e-6;
+        let mut worst: f64 = 0.0;
+        for c in 0..n {
+            let (mut zp, mut zm) = (z.clone(), z.clone());
+            zp[c] += eps;
+            zm[c] -= eps;
+            let (gp, gm) = (grad_l(&zp), grad_l(&zm));
+            for r in 0..n {
+                let numeric = (gp[r] - gm[r]) / (2.0 * eps);
+                worst = worst.max((numeric - dense[r][c]).abs() / (1.0 + numeric.abs()));
+            }
+        }
+        assert!(
+            worst < 1e-6,
+            "{objective:?}: largest relative Hessian error {worst}"
+        );
+    }
+}
+
+#[test]
+fn the_reference_controls_resimulated_reproduce_the_reference_states() {
+    let problem = So3xr3Problem::chapter3();
+    for name in [
+        "dmoc_so3xr3_energy_ipopt.csv",
+        "dmoc_so3xr3_angvel_ipopt.csv",
+    ] {
+        let reference = load(name);
+        let flown = problem.resimulate(&reference, &reference.controls);
+        let mut worst: f64 = 0.0;
+        for k in 0..=problem.phases {
+            worst = worst
+                .max((flown.position[k] - reference.position[k]).amax())
+                .max((flown.velocity[k] - reference.velocity[k]).amax())
+                .max((flown.angular_velocity[k] - reference.angular_velocity[k]).amax())
+                .max((flown.rotation[k] - reference.rotation[k]).amax());
+        }
+        // IPOPT solved to ~1e-10; over 100 steps the states stay within 1e-8 (measured: 1e-9, 2e-9).
+        eprintln!("{name}: re-simulated states within {worst:.2e}");
+        assert!(
+            worst < 1e-8,
+            "{name}: re-simulated states differ by {worst}"
+        );
+        // And a wrong control is caught: one rotor 1 % off in one step moves the end point.
+        let mut controls = reference.controls.clone();
+        controls[10][0] *= 1.01;
+        let off = problem.resimulate(&reference, &controls);
+        assert!((off.position[problem.phases] - reference.position[problem.phases]).norm() > 1e-3);
+    }
+}
+
+#[test]
+fn sqp_with_clarabel_heads_for_the_ipopt_optimum() {
+    use kestrel::mission::settings::Objective;
+    use kestrel::motion::dmoc::{Layout, So3xr3Nlp};
+    use kestrel::motion::sqp::{SqpSettings, SqpStatus, solve};
+    let problem = So3xr3Problem::chapter3();
+    let lay = Layout {
+        phases: problem.phases,
+    };
+    let nlp = So3xr3Nlp {
+        problem: &problem,
+        objective: Objective::Energy,
+        augmentation: 10.0,
+    };
+    let settings = SqpSettings {
+        max_iterations: 30,
+        ..SqpSettings::default()
+    };
+    let guess = problem.initial_guess();
+    let start = problem
+        .equality_residuals(&guess)
+        .iter()
+        .fold(0.0f64, |a, v| a.max(v.abs()));
+    let r = solve(&nlp, &lay.flatten(&guess), &settings);
+    assert!(
+        matches!(r.status, SqpStatus::Solved | SqpStatus::MaxIterations),
+        "{:?}",
+        r.status
+    );
+    // From a guess that violates the dynamics by `start` to a nearly feasible, nearly optimal
+    // trajectory (IPOPT: 96.871437) that keeps out of both spheres.
+    assert!(
+        start > 1e-2 && r.constraint_violation < 1e-4,
+        "{start} → {}",
+        r.constraint_violation
+    );
+    assert!(
+        (r.objective - 96.871437).abs() / 96.871437 < 1e-2,
+        "objective {}",
+        r.objective
+    );
+    let x = lay.unflatten(&r.x);
+    assert!(problem.obstacle_margins(&x).iter().all(|m| *m > -1e-4));
+    let (lo, hi) = problem.control_bounds();
+    assert!(
+        x.controls
+            .iter()
+            .flat_map(|u| u.iter())
+            .all(|u| *u >= lo - 1e-9 && *u <= hi + 1e-9)
+    );
+    // The objective falls once the constraints are nearly met.
+    let tail: Vec<f64> = r.iterations.iter().skip(15).map(|i| i.objective).collect();
+    assert!(tail.windows(2).all(|w| w[1] <= w[0] + 1e-9), "{tail:?}");
+}

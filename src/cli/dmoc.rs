@@ -1,0 +1,297 @@
+//! `kestrel dmoc`: one DMOC solve of a mission's first agent from its start to a region (thesis ch. 3).
+
+use std::path::Path;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use kestrel::geometry::shapes::Shape;
+use kestrel::mission::Mission;
+use kestrel::mission::settings::{Objective, Transcription};
+use kestrel::motion::dmoc::{Layout, So3xr3Nlp, So3xr3Problem, SphereObstacle};
+use kestrel::motion::sqp::{self, SqpSettings};
+
+/// The JSON of `kestrel dmoc --json`.
+#[derive(serde::Serialize)]
+struct DmocReport {
+    transcription: &'static str,
+    objective_kind: &'static str,
+    variables: usize,
+    equalities: usize,
+    inequalities: usize,
+    bounds: usize,
+    iterations: usize,
+    qp_solves: u32,
+    solve_time_s: f64,
+    objective: f64,
+    constraint_violation: f64,
+    kkt_residual: f64,
+    status: kestrel::motion::sqp::SqpStatus,
+    convergence: Vec<kestrel::motion::sqp::SqpIteration>,
+}
+
+/// The so3xr3 problem of `mission`: its first agent from its start to the centre of region `to`
+/// (default: the first region), past the mission's spherical obstacles.
+pub fn problem(mission: &Mission, to: Option<&str>) -> Result<So3xr3Problem, String> {
+    let agent = mission.agents.first().ok_or("the mission has no agent")?;
+    let region = match to {
+        Some(name) => mission
+            .world
+            .region(name)
+            .ok_or_else(|| format!("no region named {name}"))?,
+        None => mission
+            .world
+            .regions
+            .first()
+            .ok_or("the mission has no region")?,
+    };
+    let mut obstacles = Vec::new();
+    for o in &mission.world.obstacles {
+        match o.shape {
+            Shape::Sphere { center, radius } => obstacles.push(SphereObstacle {
+                center,
+                radius: radius + agent.safety_radius,
+            }),
+            _ => {
+                return Err(format!(
+                    "obstacle {} is a {}: the so3xr3 transcription handles spheres only so far",
+                    o.name,
+                    o.shape.kind()
+                ));
+            }
+        }
+    }
+    let goal = region.shape.center();
+    let settings = &mission.planner.dmoc;
+    let duration = settings
+        .duration_s
+        .unwrap_or_else(|| ((goal - agent.start).norm() / settings.cruise_speed).max(1.0));
+    Ok(So3xr3Problem {
+        vehicle: agent.vehicle.clone(),
+        phases: settings.phases as usize,
+        duration,
+        start: agent.start,
+        goal,
+        obstacles,
+    })
+}
+
+pub fn dmoc(
+    augmentation: f64,
+    mission: &Mission,
+    to: Option<&str>,
+    transcription: Option<Transcription>,
+    objective: Option<Objective>,
+    json: bool,
+    output: Option<&Path>,
+) -> ExitCode {
+    let settings = &mission.planner.dmoc;
+    let transcription = transcription.unwrap_or(settings.transcription);
+    let objective = objective.unwrap_or(settings.objective);
+    if transcription == Transcription::Thesis {
+        eprintln!(
+            "error: the `thesis` SE(3) transcription is not implemented yet; use --transcription so3xr3"
+        );
+        return ExitCode::from(2);
+    }
+    let problem = match problem(mission, to) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let lay = Layout {
+        phases: problem.phases,
+    };
+    let nlp = So3xr3Nlp {
+        problem: &problem,
+        objective,
+        augmentation,
+    };
+    let x0 = lay.flatten(&problem.initial_guess());
+    let sqp_settings = SqpSettings {
+        tolerance: settings.kkt_tolerance,
+        max_iterations: settings.max_iterations,
+        ..SqpSettings::default()
+    };
+    let started = Instant::now();
+    let result = sqp::solve(&nlp, &x0, &sqp_settings);
+    let solve_time_s = started.elapsed().as_secs_f64();
+    let d = problem.dimensions();
+    let report = DmocReport {
+        transcription: "so3xr3",
+        objective_kind: match objective {
+            Objective::Energy => "energy",
+            Objective::Angvel => "angvel",
+        },
+        variables: d.variables,
+        equalities: d.equalities,
+        inequalities: d.inequalities,
+        bounds: d.bounds,
+        iterations: result.iterations.len(),
+        qp_solves: result.qp_solves,
+        solve_time_s,
+        objective: result.objective,
+        constraint_violation: result.constraint_violation,
+        kkt_residual: result.kkt_residual,
+        status: result.status,
+        convergence: result.iterations.clone(),
+    };
+    if let Some(path) = output
+        && let Err(e) = record(mission, &problem, &lay.unflatten(&result.x), &result, path)
+    {
+        eprintln!("error: cannot write {}: {e}", path.display());
+        return ExitCode::from(2);
+    }
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).unwrap_or_default()
+        );
+    } else {
+        for (i, it) in result.iterations.iter().enumerate() {
+            println!(
+                "{i:>3} f {:>14.8} viol {:>9.2e} kkt {:>9.2e} step {:>6.4} qp {:>3}{}{}",
+                it.objective,
+                it.constraint_violation,
+                it.kkt_residual,
+                it.step,
+                it.qp_iterations,
+                if it.second_order_correction {
+                    " soc"
+                } else {
+                    ""
+                },
+                if it.elastic { " elastic" } else { "" }
+            );
+        }
+        println!(
+            "{:?} after {} iterations ({} QPs) in {:.3} s: objective {:.9}, violation {:.2e}, KKT {:.2e}",
+            report.status,
+            report.iterations,
+            report.qp_solves,
+            report.solve_time_s,
+            report.objective,
+            report.constraint_violation,
+            report.kkt_residual
+        );
+    }
+    if result.status == kestrel::motion::sqp::SqpStatus::Solved {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    }
+}
+
+/// Records the solve: the world, the optimized path, the vehicle's pose and rotor speeds at every node
+/// on `sim_time`, and the solver's convergence on the `sqp_iteration` sequence.
+fn record(
+    mission: &Mission,
+    problem: &So3xr3Problem,
+    x: &kestrel::motion::dmoc::Trajectory,
+    result: &kestrel::motion::sqp::SqpResult,
+    path: &Path,
+) -> Result<(), kestrel::record::RecordError> {
+    use kestrel::record::blueprint::{Blueprint, Layout as View, ViewKind};
+    use kestrel::record::{RrdWriter, scene};
+    use rerun::{LineStrips3D, Scalars, SeriesLines, TimeCell, Transform3D};
+    let mut rec = RrdWriter::create(path, &format!("dmoc-{}", mission.name), "dmoc")?;
+    rec.set_recording_name(&format!("{} — DMOC", mission.name))?;
+    rec.send_blueprint(&Blueprint::new(View::horizontal(
+        "kestrel",
+        vec![
+            scene::world_view(&[]),
+            View::vertical(
+                "Series",
+                vec![
+                    View::view(
+                        ViewKind::TimeSeries,
+                        "Rotor speeds (rpm)",
+                        &format!(
+                            "/agents/{}/rotors",
+                            mission.agents.first().map_or("agent", |a| a.name.as_str())
+                        ),
+                    ),
+                    View::view(ViewKind::TimeSeries, "Convergence", "/dmoc/convergence"),
+                ],
+                None,
+            ),
+        ],
+        Some(vec![3.0, 2.0]),
+    )))?;
+    scene::log_world(&mut rec, mission)?;
+    // The convergence first: the viewer then opens on `sim_time`, the timeline logged last.
+    for (name, label) in [
+        ("objective", "objective"),
+        ("violation", "log10 constraint violation"),
+        ("kkt", "log10 KKT residual"),
+    ] {
+        rec.log_static(
+            format!("dmoc/convergence/{name}"),
+            &SeriesLines::new().with_names([label]),
+        )?;
+    }
+    for (i, it) in result.iterations.iter().enumerate() {
+        let at = [("sqp_iteration", TimeCell::from_sequence(i as i64))];
+        rec.log_at(
+            "dmoc/convergence/objective",
+            &at,
+            &Scalars::single(it.objective),
+        )?;
+        rec.log_at(
+            "dmoc/convergence/violation",
+            &at,
+            &Scalars::single(it.constraint_violation.max(1e-16).log10()),
+        )?;
+        rec.log_at(
+            "dmoc/convergence/kkt",
+            &at,
+            &Scalars::single(it.kkt_residual.max(1e-16).log10()),
+        )?;
+    }
+    let f32x3 = |v: &nalgebra::Vector3<f64>| [v.x as f32, v.y as f32, v.z as f32];
+    let agent = mission.agents.first().map_or("agent", |a| a.name.as_str());
+    if let Some(a) = mission.agents.first() {
+        scene::log_quadrotor_marker(
+            &mut rec,
+            &format!("agents/{agent}/body"),
+            a.vehicle.arm_length as f32,
+            scene::rgba(scene::AGENT_COLORS[0]),
+        )?;
+    }
+    rec.log_static(
+        format!("agents/{agent}/dmoc/trajectory"),
+        &LineStrips3D::new([x.position.iter().map(f32x3).collect::<Vec<_>>()])
+            .with_radii([0.03])
+            .with_colors([scene::rgba([40, 220, 120, 255])]),
+    )?;
+    let h = problem.step();
+    for (k, (r, p)) in x.rotation.iter().zip(&x.position).enumerate() {
+        let q = nalgebra::UnitQuaternion::from_rotation_matrix(
+            &nalgebra::Rotation3::from_matrix_unchecked(*r),
+        );
+        rec.log_sim(
+            format!("agents/{agent}/body"),
+            k as f64 * h,
+            &Transform3D::from_translation_rotation(
+                f32x3(p),
+                rerun::Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32]),
+            ),
+        )?;
+    }
+    for i in 0..4 {
+        rec.log_static(
+            format!("agents/{agent}/rotors/{}", i + 1),
+            &SeriesLines::new().with_names([format!("rotor {} (rpm)", i + 1)]),
+        )?;
+        for (k, u) in x.controls.iter().enumerate() {
+            rec.log_sim(
+                format!("agents/{agent}/rotors/{}", i + 1),
+                k as f64 * h,
+                &Scalars::single((u[i] * kestrel::motion::dmoc::CONTROL_SCALE).sqrt()),
+            )?;
+        }
+    }
+    rec.finish()?;
+    Ok(())
+}
