@@ -932,17 +932,9 @@ fn plan(path: &Path, agent: Option<&str>, json: bool, output: Option<&Path>) -> 
                 }
             }
             (outcome, _) => {
-                let reason = match outcome {
-                    PlanOutcome::Unsatisfiable => "the task is unsatisfiable".to_string(),
-                    PlanOutcome::Unreachable { region } => {
-                        format!(
-                            "region {region} is unreachable from {}'s start: enclosed by obstacles",
-                            a.name
-                        )
-                    }
-                    PlanOutcome::StartBlocked => format!("{}'s start is not in free space", a.name),
-                    _ => "no run in this world satisfies the task".to_string(),
-                };
+                let reason = outcome
+                    .failure(&a.name)
+                    .unwrap_or_else(|| "no plan".to_string());
                 eprintln!("error: {}: {reason}", a.name);
                 if json {
                     reports.push(serde_json::json!({ "name": a.name, "error": reason }));

@@ -310,7 +310,13 @@ impl Runtime<'_> {
 
     fn run(&mut self, run_dir: &Path, parent: u32) -> Result<i32, AgentError> {
         let Some((prefix, suffix)) = self.plan.lasso() else {
-            let why = format!("no plan: {:?}", self.plan.outcome);
+            let why = format!(
+                "no plan: {}",
+                self.plan
+                    .outcome
+                    .failure(&self.agent.name)
+                    .unwrap_or_default()
+            );
             return self.fail_before_start(run_dir, &why);
         };
         let durations = |a: &str| {

@@ -66,10 +66,17 @@ impl Report {
             self.wall_time_s,
             self.speed_vs_real_time
         );
+        let metres = |v: f64| {
+            if v.is_finite() {
+                format!("{v:.3} m")
+            } else {
+                "—".to_string()
+            }
+        };
         for a in &self.agents {
             s.push_str(&format!(
                 "  {:<10} {}  task {}\n             cycles {}, {:.2} m flown, energy {:.1}, \
-                 separation ≥ {:.3} m (needs {:.3}), clearance ≥ {:.3} m (needs {:.3})\n             \
+                 separation ≥ {} (needs {:.3}), clearance ≥ {} (needs {:.3})\n             \
                  planning: HL {:.3} s, LL {:.3} s over {} segments, {} waits; pid {}, {}\n",
                 a.name,
                 if a.satisfied {
@@ -81,9 +88,9 @@ impl Report {
                 a.cycles,
                 a.distance_m,
                 a.control_energy,
-                a.min_separation_m,
+                metres(a.min_separation_m),
                 a.required_separation_m,
-                a.min_clearance_m,
+                metres(a.min_clearance_m),
                 a.safety_radius_m,
                 a.hl_planning_s,
                 a.ll_planning_s,

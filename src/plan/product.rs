@@ -180,6 +180,23 @@ pub enum PlanOutcome {
     NoAcceptingRun,
 }
 
+impl PlanOutcome {
+    /// Why no plan was found, for people (None when one was).
+    pub fn failure(&self, agent: &str) -> Option<String> {
+        match self {
+            PlanOutcome::Found(_) => None,
+            PlanOutcome::Unsatisfiable => Some("the task is unsatisfiable".to_string()),
+            PlanOutcome::Unreachable { region } => Some(format!(
+                "region {region} is unreachable from {agent}'s start: enclosed by obstacles"
+            )),
+            PlanOutcome::StartBlocked => Some(format!("{agent}'s start is not in free space")),
+            PlanOutcome::NoAcceptingRun => {
+                Some("no run in this world satisfies the task".to_string())
+            }
+        }
+    }
+}
+
 /// The product, explored on demand.
 pub struct Product<'a> {
     pub fts: &'a Fts,

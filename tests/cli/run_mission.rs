@@ -309,3 +309,38 @@ fn the_three_agent_warehouse_runs() {
     assert_released(&report);
     assert_eq!(rrds(&out).len(), 4);
 }
+
+#[test]
+fn an_agent_without_a_plan_fails_the_run_cleanly_with_the_reason() {
+    // The thesis mission with r2 (which uav2 must visit) caged by six thin walls.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let text = kestrel::executive::coordinator::embedded_thesis_mission();
+    let mut cage = String::new();
+    for (i, (a, b)) in [
+        ([4.7, 0.5, 0.7], [5.7, 1.5, 0.8]),
+        ([4.7, 0.5, 1.6], [5.7, 1.5, 1.7]),
+        ([4.7, 0.5, 0.7], [4.8, 1.5, 1.7]),
+        ([5.6, 0.5, 0.7], [5.7, 1.5, 1.7]),
+        ([4.7, 0.5, 0.7], [5.7, 0.6, 1.7]),
+        ([4.7, 1.4, 0.7], [5.7, 1.5, 1.7]),
+    ]
+    .iter()
+    .enumerate()
+    {
+        cage.push_str(&format!(
+            "[[world.obstacles]]\nname = \"cage{i}\"\nshape = \"box\"\nmin = {a:?}\nmax = {b:?}\n\n"
+        ));
+    }
+    let caged = text.replacen("[[world.regions]]", &format!("{cage}[[world.regions]]"), 1);
+    let path = dir.path().join("caged.toml");
+    std::fs::write(&path, caged).expect("write");
+    let (code, report, _) = run_to_end(path.to_str().expect("utf-8"), &dir.path().join("run"), &[]);
+    assert_eq!(code, 1, "{report:#}");
+    assert_eq!(report["ok"], false);
+    let failures = report["failures"].to_string();
+    assert!(
+        failures.contains("region r2 is unreachable from uav2's start"),
+        "{failures}"
+    );
+    assert_released(&report);
+}
