@@ -501,7 +501,10 @@ fn ltl(formula: &str, output: LtlOutput, reduce: bool) -> ExitCode {
         let started = std::time::Instant::now();
         let automaton = match kestrel::ltl::translate(
             &parsed.formula,
-            kestrel::ltl::TranslateOptions { reduce },
+            kestrel::ltl::TranslateOptions {
+                reduce,
+                ..Default::default()
+            },
         ) {
             Ok(a) => a,
             Err(e) => {

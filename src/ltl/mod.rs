@@ -9,6 +9,7 @@ pub mod nnf;
 pub mod parser;
 pub mod syntax;
 pub mod translate;
+pub mod wdba;
 
 pub use automaton::BuchiAutomaton;
 pub use parser::{ParseError, ParsedFormula, parse};

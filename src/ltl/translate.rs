@@ -39,11 +39,17 @@ pub enum TranslateError {
 pub struct TranslateOptions {
     /// Apply the post-translation reductions (useless-state removal, merging of equivalent states).
     pub reduce: bool,
+    /// With `reduce`: replace the automaton by a minimized weak deterministic one when the property
+    /// is an obligation (checked against the negation's automaton; see [`super::wdba`]).
+    pub obligations: bool,
 }
 
 impl Default for TranslateOptions {
     fn default() -> Self {
-        Self { reduce: true }
+        Self {
+            reduce: true,
+            obligations: true,
+        }
     }
 }
 
@@ -66,6 +72,24 @@ pub fn translate(f: &Formula, options: TranslateOptions) -> Result<BuchiAutomato
     let mut ba = tgba.degeneralize(atoms);
     if options.reduce {
         ba.reduce();
+        // Worth trying only on small automata over few atoms (the subset construction enumerates
+        // letters); large ones (F p1 ∧ … ∧ F pn) are left as they are.
+        let work = ba.states.len() << ba.atoms.len();
+        if options.obligations && ba.states.len() > 1 && ba.atoms.len() <= 8 && work <= 4096 {
+            let negated = Formula::Not(Box::new(f.clone()));
+            let negation = translate(
+                &negated,
+                TranslateOptions {
+                    reduce: true,
+                    obligations: false,
+                },
+            )?;
+            if let Some(w) = super::wdba::minimize_obligation(&ba, &negation)
+                && w.states.len() < ba.states.len()
+            {
+                ba = w;
+            }
+        }
     }
     Ok(ba)
 }

@@ -62,7 +62,14 @@ fn automata_accept_exactly_the_satisfying_lassos() {
         let atoms = 3 + round % 2;
         let size = rng.random_range(1..=15);
         let f = random_formula(&mut rng, size, atoms);
-        let raw = translate(&f, TranslateOptions { reduce: false }).expect("translates");
+        let raw = translate(
+            &f,
+            TranslateOptions {
+                reduce: false,
+                obligations: false,
+            },
+        )
+        .expect("translates");
         let reduced = translate(&f, TranslateOptions::default()).expect("translates");
         let text = hoa::write(&reduced, &f.to_string());
         let reread = hoa::read(&text).unwrap_or_else(|e| panic!("{f}: {e}\n{text}"));
