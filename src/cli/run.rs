@@ -205,13 +205,13 @@ pub fn bench_run(json: bool, reps: usize) -> ExitCode {
         hl_planning_s_median: median(
             reports
                 .iter()
-                .map(|r| agents_sum(r, |a| a.hl_planning_s))
+                .map(|r| agents_sum(r, |a| a.agent.hl_planning_s))
                 .collect(),
         ),
         ll_planning_s_median: median(
             reports
                 .iter()
-                .map(|r| agents_sum(r, |a| a.ll_planning_s))
+                .map(|r| agents_sum(r, |a| a.agent.ll_planning_s))
                 .collect(),
         ),
         hl_round_trips: 1000 * mission.agents.len() * reports.len(),

@@ -13,7 +13,8 @@ use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 use rerun::TextLog;
 
 use super::itinerary::{Goal, Itinerary, Slot, itinerary, label_at};
-use super::monitor::{Monitor, Verdict};
+use super::monitor::Monitor;
+use super::report::{AgentSummary, VerdictSummary};
 use super::{RunSettings, derive_seed};
 use crate::comm::messages::{
     Command, CommandKind, Heartbeat, HlKind, HlMessage, Reply, ReplyKind, Text, TrajectoryHeader,
@@ -111,47 +112,6 @@ impl Phase {
             Phase::Waiting { .. } => 3,
             Phase::Done => 4,
             Phase::Failed => 5,
-        }
-    }
-}
-
-/// Summary an agent leaves in the run folder (`<agent>.json`).
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-pub struct AgentSummary {
-    pub name: String,
-    pub task: String,
-    pub satisfied: bool,
-    pub verdict: Option<VerdictSummary>,
-    pub cycles: u32,
-    pub goals_reached: u32,
-    pub distance_m: f64,
-    /// h Σ |u|² with u the squared rotor speeds scaled by 1e-7 (the DMOC energy objective).
-    pub control_energy: f64,
-    pub hl_planning_s: f64,
-    pub ll_planning_s: f64,
-    pub segments: u32,
-    pub waits: u32,
-    pub warnings: Vec<String>,
-    pub failure: Option<String>,
-    pub pid: u32,
-}
-
-/// The monitor's verdict, as reported.
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-pub struct VerdictSummary {
-    pub prefix_ok: bool,
-    pub automaton_accepts: bool,
-    pub formula_holds: bool,
-    pub letters: usize,
-}
-
-impl From<&Verdict> for VerdictSummary {
-    fn from(v: &Verdict) -> Self {
-        Self {
-            prefix_ok: v.prefix_ok,
-            automaton_accepts: v.automaton_accepts,
-            formula_holds: v.formula_holds,
-            letters: v.letters,
         }
     }
 }

@@ -15,8 +15,7 @@ use nalgebra::Vector3;
 use rerun::{TextDocument, TextLog};
 
 use super::RunSettings;
-use super::agent::AgentSummary;
-use super::report::{AgentReport, Report, strip_wall_clock};
+use super::report::{AgentReport, AgentSummary, Report, strip_wall_clock};
 use crate::comm::messages::{
     Command, CommandKind, HlKind, HlMessage, Reply, ReplyKind, Text, VehicleState,
 };
@@ -877,65 +876,54 @@ impl<'a> Coordinator<'a> {
                 .ok()
                 .and_then(|t| serde_json::from_str(&t).ok());
             let process = self.agents.get(i);
-            let mut report = AgentReport {
+            let pid = process.map_or(0, |p| p.child.id());
+            let agent = summary.unwrap_or_else(|| AgentSummary {
                 name: a.name.clone(),
                 task: a.task.display(),
                 satisfied: false,
+                verdict: None,
                 cycles: 0,
                 goals_reached: 0,
                 distance_m: 0.0,
                 control_energy: 0.0,
-                min_separation_m: self.metrics.min_separation[i],
-                required_separation_m: self.metrics.required_separation[i],
-                min_clearance_m: self.metrics.min_clearance[i],
-                safety_radius_m: a.safety_radius,
                 hl_planning_s: 0.0,
                 ll_planning_s: 0.0,
                 segments: 0,
                 waits: 0,
                 warnings: Vec::new(),
-                failure: None,
-                pid: process.map_or(0, |p| p.child.id()),
+                failure: Some("the agent left no summary".into()),
+                pid,
+            });
+            let report = AgentReport {
+                agent,
+                min_separation_m: self.metrics.min_separation[i],
+                required_separation_m: self.metrics.required_separation[i],
+                min_clearance_m: self.metrics.min_clearance[i],
+                safety_radius_m: a.safety_radius,
                 exit: process
                     .and_then(|p| p.exit.clone())
                     .unwrap_or_else(|| "not started".into()),
             };
-            match summary {
-                Some(s) => {
-                    report.satisfied = s.satisfied;
-                    report.cycles = s.cycles;
-                    report.goals_reached = s.goals_reached;
-                    report.distance_m = s.distance_m;
-                    report.control_energy = s.control_energy;
-                    report.hl_planning_s = s.hl_planning_s;
-                    report.ll_planning_s = s.ll_planning_s;
-                    report.segments = s.segments;
-                    report.waits = s.waits;
-                    report.warnings = s.warnings;
-                    report.failure = s.failure;
-                }
-                None => report.failure = Some("the agent left no summary".into()),
-            }
             agents.push(report);
         }
         let mut failures = std::mem::take(&mut self.failures);
         for a in &agents {
-            if !a.satisfied {
+            if !a.agent.satisfied {
                 failures.push(format!(
                     "{}: task not satisfied by the executed trace",
-                    a.name
+                    a.agent.name
                 ));
             }
             if a.min_separation_m < a.required_separation_m {
                 failures.push(format!(
                     "{}: separation {:.3} m below the required {:.3} m",
-                    a.name, a.min_separation_m, a.required_separation_m
+                    a.agent.name, a.min_separation_m, a.required_separation_m
                 ));
             }
             if a.min_clearance_m < a.safety_radius_m {
                 failures.push(format!(
                     "{}: clearance {:.3} m below its safety radius {:.3} m",
-                    a.name, a.min_clearance_m, a.safety_radius_m
+                    a.agent.name, a.min_clearance_m, a.safety_radius_m
                 ));
             }
         }

@@ -2,25 +2,18 @@
 
 use serde::{Deserialize, Serialize};
 
-/// One agent's line of the report.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct AgentReport {
+/// Summary an agent leaves in the run folder (`<agent>.json`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct AgentSummary {
     pub name: String,
     pub task: String,
-    /// The executed prefix and cycles form an accepting lasso of the task (monitor and LTL evaluator).
     pub satisfied: bool,
+    pub verdict: Option<VerdictSummary>,
     pub cycles: u32,
     pub goals_reached: u32,
     pub distance_m: f64,
-    /// h Σ |u|², u the squared rotor speeds × 1e-7 (the DMOC energy objective).
+    /// h Σ |u|² with u the squared rotor speeds scaled by 1e-7 (the DMOC energy objective).
     pub control_energy: f64,
-    /// Smallest distance between this agent's centre and another agent's, m (∞ when alone).
-    pub min_separation_m: f64,
-    /// Required separation to the closest agent: the sum of the two safety radii, m.
-    pub required_separation_m: f64,
-    /// Smallest distance from the centre to an obstacle's surface, m.
-    pub min_clearance_m: f64,
-    pub safety_radius_m: f64,
     pub hl_planning_s: f64,
     pub ll_planning_s: f64,
     pub segments: u32,
@@ -28,6 +21,41 @@ pub struct AgentReport {
     pub warnings: Vec<String>,
     pub failure: Option<String>,
     pub pid: u32,
+}
+
+/// The monitor's verdict, as reported.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct VerdictSummary {
+    pub prefix_ok: bool,
+    pub automaton_accepts: bool,
+    pub formula_holds: bool,
+    pub letters: usize,
+}
+
+impl From<&super::monitor::Verdict> for VerdictSummary {
+    fn from(v: &super::monitor::Verdict) -> Self {
+        Self {
+            prefix_ok: v.prefix_ok,
+            automaton_accepts: v.automaton_accepts,
+            formula_holds: v.formula_holds,
+            letters: v.letters,
+        }
+    }
+}
+
+/// One agent's line of the report: its own summary, and what the coordinator measured from the state
+/// stream (independently of the agent).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct AgentReport {
+    #[serde(flatten)]
+    pub agent: AgentSummary,
+    /// Smallest distance between this agent's centre and another agent's, m (∞ when alone).
+    pub min_separation_m: f64,
+    /// Required separation to the closest agent: the sum of the two safety radii, m.
+    pub required_separation_m: f64,
+    /// Smallest distance from the centre to an obstacle's surface, m.
+    pub min_clearance_m: f64,
+    pub safety_radius_m: f64,
     /// How the process ended ("exit 0", "signal 9", …).
     pub exit: String,
 }
@@ -78,31 +106,31 @@ impl Report {
                 "  {:<10} {}  task {}\n             cycles {}, {:.2} m flown, energy {:.1}, \
                  separation ≥ {} (needs {:.3}), clearance ≥ {} (needs {:.3})\n             \
                  planning: HL {:.3} s, LL {:.3} s over {} segments, {} waits; pid {}, {}\n",
-                a.name,
-                if a.satisfied {
+                a.agent.name,
+                if a.agent.satisfied {
                     "satisfied    "
                 } else {
                     "NOT satisfied"
                 },
-                a.task,
-                a.cycles,
-                a.distance_m,
-                a.control_energy,
+                a.agent.task,
+                a.agent.cycles,
+                a.agent.distance_m,
+                a.agent.control_energy,
                 metres(a.min_separation_m),
                 a.required_separation_m,
                 metres(a.min_clearance_m),
                 a.safety_radius_m,
-                a.hl_planning_s,
-                a.ll_planning_s,
-                a.segments,
-                a.waits,
-                a.pid,
+                a.agent.hl_planning_s,
+                a.agent.ll_planning_s,
+                a.agent.segments,
+                a.agent.waits,
+                a.agent.pid,
                 a.exit
             ));
-            if let Some(f) = &a.failure {
+            if let Some(f) = &a.agent.failure {
                 s.push_str(&format!("             failure: {f}\n"));
             }
-            for w in &a.warnings {
+            for w in &a.agent.warnings {
                 s.push_str(&format!("             warning: {w}\n"));
             }
         }
