@@ -7,7 +7,10 @@
 //!    states are conjunctions (sets) of alternating states, built on the fly from the initial formula,
 //!    with one acceptance set per "until" obligation and dominated transitions removed;
 //! 3. the TGBA is degeneralized with a level counter into a state-based Büchi automaton, and reduced
-//!    ([`BuchiAutomaton::reduce`]).
+//!    ([`BuchiAutomaton::reduce`]); with at most four acceptance sets every order of the sets is tried
+//!    and the smallest result kept (the size depends on the order);
+//! 4. for obligation properties, the result is replaced by a minimized weak deterministic automaton
+//!    when that is smaller ([`super::wdba`]; equivalence is checked, not assumed).
 //!
 //! Why this method: it is the fastest known explicit construction for the formulas robot tasks are made
 //! of (conjunctions of reachability, recurrence and safety), its intermediate automata are small because
@@ -69,9 +72,22 @@ pub fn translate(f: &Formula, options: TranslateOptions) -> Result<BuchiAutomato
         return Err(TranslateError::TooManyObligations(vwaa.obligations.len()));
     }
     let tgba = Tgba::build(&mut vwaa, init);
-    let mut ba = tgba.degeneralize(atoms);
+    let k = tgba.obligations;
+    let identity: Vec<usize> = (0..k).collect();
+    let mut ba = tgba.degeneralize(atoms.clone(), &identity);
     if options.reduce {
         ba.reduce();
+        // With few acceptance marks and a small result, every order of the marks is tried and the
+        // smallest reduced automaton kept (at most 4! = 24 degeneralizations).
+        if (2..=4).contains(&k) && ba.states.len() <= 64 {
+            for order in permutations(k).into_iter().skip(1) {
+                let mut other = tgba.degeneralize(atoms.clone(), &order);
+                other.reduce();
+                if other.states.len() < ba.states.len() {
+                    ba = other;
+                }
+            }
+        }
         // Worth trying only on small automata over few atoms (the subset construction enumerates
         // letters); large ones (F p1 ∧ … ∧ F pn) are left as they are.
         let work = ba.states.len() << ba.atoms.len();
@@ -92,6 +108,30 @@ pub fn translate(f: &Formula, options: TranslateOptions) -> Result<BuchiAutomato
         }
     }
     Ok(ba)
+}
+
+/// Every permutation of 0…k−1, the identity first (Heap's algorithm).
+fn permutations(k: usize) -> Vec<Vec<usize>> {
+    let mut a: Vec<usize> = (0..k).collect();
+    let mut out = vec![a.clone()];
+    let mut c = vec![0; k];
+    let mut i = 1;
+    while i < k {
+        if c[i] < i {
+            if i % 2 == 0 {
+                a.swap(0, i);
+            } else {
+                a.swap(c[i], i);
+            }
+            out.push(a.clone());
+            c[i] += 1;
+            i = 1;
+        } else {
+            c[i] = 0;
+            i += 1;
+        }
+    }
+    out
 }
 
 /// A set of alternating states (sorted ids): a conjunction.
@@ -487,7 +527,9 @@ impl Tgba {
 
     /// Level-counter degeneralization into a state-based Büchi automaton: state (q, i) waits for
     /// obligation i; level k (all met) is accepting and restarts the count.
-    fn degeneralize(&self, atoms: Vec<String>) -> BuchiAutomaton {
+    /// Degeneralizes with the level counter visiting the acceptance marks in the order `order` (a
+    /// permutation of 0…k−1; the size of the result depends on it).
+    fn degeneralize(&self, atoms: Vec<String>, order: &[usize]) -> BuchiAutomaton {
         let k = self.obligations;
         let levels = k + 1;
         // Dense index of (TGBA state, level) → Büchi state.
@@ -525,7 +567,7 @@ impl Tgba {
                 std::collections::BTreeMap::new();
             for e in &self.edges[q] {
                 let mut j = start;
-                while j < k && e.marks >> j & 1 == 1 {
+                while j < k && e.marks >> order[j] & 1 == 1 {
                     j += 1;
                 }
                 if scc[e.target] != scc[q] {
@@ -593,4 +635,27 @@ fn prune_marked(mut v: Vec<(Cube, StateSet, u64)>) -> Vec<(Cube, StateSet, u64)>
         }
     }
     kept
+}
+
+#[cfg(test)]
+mod order_tests {
+    use super::permutations;
+
+    #[test]
+    fn every_order_of_the_marks_once_identity_first() {
+        for k in 0..=4usize {
+            let p = permutations(k);
+            assert_eq!(p.len(), (1..=k).product::<usize>().max(1));
+            assert_eq!(p[0], (0..k).collect::<Vec<_>>());
+            let mut sorted = p.clone();
+            sorted.sort();
+            sorted.dedup();
+            assert_eq!(sorted.len(), p.len(), "distinct");
+            assert!(p.iter().all(|q| {
+                let mut s = q.clone();
+                s.sort();
+                s == (0..k).collect::<Vec<_>>()
+            }));
+        }
+    }
 }
