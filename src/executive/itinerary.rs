@@ -40,6 +40,12 @@ pub fn label_at(world: &World, p: &Vector3<f64>) -> (Vec<usize>, Vec<String>) {
         .filter(|(_, r)| r.shape.contains_point(p))
         .map(|(i, _)| i)
         .collect();
+    let label = label_of(world, &regions);
+    (regions, label)
+}
+
+/// The propositions of a set of regions: their names and extra propositions, sorted.
+fn label_of(world: &World, regions: &[usize]) -> Vec<String> {
     let mut label: Vec<String> = regions
         .iter()
         .flat_map(|&i| {
@@ -49,7 +55,7 @@ pub fn label_at(world: &World, p: &Vector3<f64>) -> (Vec<usize>, Vec<String>) {
         .collect();
     label.sort();
     label.dedup();
-    (regions, label)
+    label
 }
 
 /// Where in a region an agent stops, so that agents sharing a region do not block each other: agent
@@ -115,7 +121,16 @@ fn goals(
     let mut out: Vec<Goal> = Vec::new();
     for s in steps {
         let p = Vector3::from(s.position);
-        let (regions, label) = label_at(world, &p);
+        // The regions come from the plan's label, not from the leaf centre: a region smaller than a
+        // leaf labels the leaf holding its centre, whose centre may lie outside it.
+        let regions: Vec<usize> = world
+            .regions
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| s.props.contains(&r.name))
+            .map(|(i, _)| i)
+            .collect();
+        let label = label_of(world, &regions);
         let action = s.action.as_ref().map(|a| (a.clone(), durations(a)));
         if action.is_none() && (label.is_empty() || label == last_label) {
             // Transit: the low-level path leaves and enters regions as the plan does (the planner keeps

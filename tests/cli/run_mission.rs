@@ -296,18 +296,32 @@ fn sigterm_stops_the_run_and_finalizes_every_recording() {
 }
 
 #[test]
-fn the_three_agent_warehouse_runs() {
+fn every_shipped_mission_runs_and_satisfies_its_tasks() {
+    // The warehouse has three agents; the DMOC world's goal region is smaller than an octree leaf
+    // (the plan's label, not the leaf centre, says where to stop); the bench worlds are one robot.
     let dir = tempfile::tempdir().expect("tempdir");
-    let out = dir.path().join("warehouse");
-    let (code, report, _) = run_to_end(&mission("warehouse_three_agents.toml"), &out, &[]);
-    assert_eq!(code, 0, "{report:#}");
-    let agents = report["agents"].as_array().expect("agents");
-    assert_eq!(agents.len(), 3);
-    for a in agents {
-        assert_eq!(a["satisfied"], true, "{a:#}");
+    for (name, agents) in [
+        ("warehouse_three_agents.toml", 3),
+        ("dmoc_two_obstacles.toml", 1),
+        ("bench_boxes.toml", 1),
+        ("bench_wall.toml", 1),
+    ] {
+        let out = dir.path().join(name);
+        let (code, report, _) = run_to_end(&mission(name), &out, &[]);
+        assert_eq!(code, 0, "{name}: {report:#}");
+        let list = report["agents"].as_array().expect("agents");
+        assert_eq!(list.len(), agents, "{name}");
+        for a in list {
+            assert_eq!(a["satisfied"], true, "{name}: {a:#}");
+            assert_eq!(
+                a["warnings"].as_array().map(Vec::len),
+                Some(0),
+                "{name}: {a:#}"
+            );
+        }
+        assert_released(&report);
+        assert_eq!(rrds(&out).len(), agents + 1, "{name}");
     }
-    assert_released(&report);
-    assert_eq!(rrds(&out).len(), 4);
 }
 
 #[test]
