@@ -26,6 +26,8 @@ struct DmocReport {
     constraint_violation: f64,
     kkt_residual: f64,
     status: kestrel::motion::sqp::SqpStatus,
+    /// The result flown in the simulator with the geometric controller.
+    flown: kestrel::motion::dmoc::FlownCheck,
     convergence: Vec<kestrel::motion::sqp::SqpIteration>,
 }
 
@@ -135,6 +137,7 @@ pub fn dmoc(
         constraint_violation: result.constraint_violation,
         kkt_residual: result.kkt_residual,
         status: result.status,
+        flown: problem.fly(&lay.unflatten(&result.x)),
         convergence: result.iterations.clone(),
     };
     if let Some(path) = output
@@ -174,6 +177,12 @@ pub fn dmoc(
             report.objective,
             report.constraint_violation,
             report.kkt_residual
+        );
+        println!(
+            "flown with the geometric controller: tracking error ≤ {:.3} m, {:.3} m from the goal at the end, clearance {:.3} m",
+            report.flown.max_tracking_error_m,
+            report.flown.final_error_m,
+            report.flown.min_clearance_m
         );
     }
     if result.status == kestrel::motion::sqp::SqpStatus::Solved {

@@ -10,7 +10,9 @@
 use nalgebra::{DMatrix, Matrix3, Vector3, Vector4};
 
 use super::sqp::{HessianBlock, Nlp};
+use crate::dynamics::controller::Reference;
 use crate::dynamics::quadrotor::{G, QuadrotorParams};
+use crate::dynamics::sim::{SimSettings, Vehicle};
 use crate::geometry::lie::{cay, dcay_inv, hat, vee};
 use crate::mission::settings::Objective;
 
@@ -173,6 +175,17 @@ fn momentum_hessian(
     let jw = j * w;
     (a + a.transpose()) * (sigma * h / 2.0)
         + (mu * jw.transpose() + jw * mu.transpose() + j * mu.dot(w)) * (h * h / 2.0)
+}
+
+/// What flying an optimized trajectory in the simulator showed.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct FlownCheck {
+    /// Largest distance between the vehicle and the reference, m.
+    pub max_tracking_error_m: f64,
+    /// Distance to the goal 2 s after the end, m.
+    pub final_error_m: f64,
+    /// Smallest distance from the vehicle's centre to an obstacle's surface, m (negative: inside).
+    pub min_clearance_m: f64,
 }
 
 /// Sizes of the nonlinear program.
@@ -679,6 +692,64 @@ impl So3xr3Problem {
             x.position.push(p);
         }
         x
+    }
+
+    /// Flies trajectory `x` in the simulator (LGVI at 500 Hz, first-order motors, the geometric
+    /// controller) from rest at its start, tracking its nodes as a flat-output reference — position
+    /// interpolated between nodes, the discrete velocity v_{k+1} over step k and its difference as
+    /// feed-forward acceleration — then holding the goal for 2 s. Measures how well the optimized
+    /// motion can be flown and whether it clears the obstacles when flown.
+    pub fn fly(&self, x: &Trajectory) -> FlownCheck {
+        let h = self.step();
+        let n = self.phases;
+        let mut vehicle = Vehicle::hovering(
+            self.vehicle.clone(),
+            SimSettings::default(),
+            x.position[0],
+            0.0,
+        );
+        let reference_at = |t: f64| -> Reference {
+            let s = (t / h).clamp(0.0, n as f64);
+            let k = (s.floor() as usize).min(n - 1);
+            let w = s - k as f64;
+            let done = t >= self.duration;
+            let velocity = if done {
+                Vector3::zeros()
+            } else {
+                x.velocity[k + 1]
+            };
+            let acceleration = if done || k + 2 > n {
+                Vector3::zeros()
+            } else {
+                (x.velocity[(k + 2).min(n)] - x.velocity[k + 1]) / h
+            };
+            Reference {
+                position: x.position[k] * (1.0 - w) + x.position[k + 1] * w,
+                velocity,
+                acceleration,
+                yaw: 0.0,
+            }
+        };
+        let mut check = FlownCheck {
+            max_tracking_error_m: 0.0,
+            final_error_m: 0.0,
+            min_clearance_m: f64::INFINITY,
+        };
+        while vehicle.time() < self.duration + 2.0 {
+            let r = reference_at(vehicle.time());
+            if vehicle.step(&r).is_err() {
+                check.max_tracking_error_m = f64::INFINITY;
+                return check;
+            }
+            let p = vehicle.state().position;
+            let error = (p - reference_at(vehicle.time()).position).norm();
+            check.max_tracking_error_m = check.max_tracking_error_m.max(error);
+            for o in &self.obstacles {
+                check.min_clearance_m = check.min_clearance_m.min((p - o.center).norm() - o.radius);
+            }
+            check.final_error_m = (p - self.goal).norm();
+        }
+        check
     }
 
     /// The initial guess of the benchmark: the straight line at constant velocity, identity attitude,

@@ -312,3 +312,21 @@ fn sqp_with_clarabel_heads_for_the_ipopt_optimum() {
     let tail: Vec<f64> = r.iterations.iter().skip(15).map(|i| i.objective).collect();
     assert!(tail.windows(2).all(|w| w[1] <= w[0] + 1e-9), "{tail:?}");
 }
+
+#[test]
+fn the_ipopt_optimum_flies_in_the_simulator_close_to_its_plan() {
+    let problem = So3xr3Problem::chapter3();
+    let reference = load("dmoc_so3xr3_energy_ipopt.csv");
+    let flown = problem.fly(&reference);
+    // Measured: tracking error ≤ 2.7 cm, final error 1 mm, clearance −1.1 cm. The optimum touches both
+    // spheres, so flown it grazes them by about the tracking error.
+    assert!(flown.max_tracking_error_m < 0.05, "{flown:?}");
+    assert!(flown.final_error_m < 0.05, "{flown:?}");
+    assert!(
+        flown.min_clearance_m > -flown.max_tracking_error_m,
+        "{flown:?}"
+    );
+    // A straight line through the spheres is flown as well, and hits them: the check can fail.
+    let guess = problem.initial_guess();
+    assert!(problem.fly(&guess).min_clearance_m < -0.5);
+}
