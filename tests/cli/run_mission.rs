@@ -176,7 +176,7 @@ fn the_same_mission_and_seed_record_the_same_content() {
 fn spawn_realtime(mission: &str, out: &Path) -> Child {
     kestrel()
         .args(["run", mission, "--out", out.to_str().expect("utf-8")])
-        .args(["--json", "-q", "--realtime"])
+        .args(["--json", "-q", "--realtime", "--heartbeat-timeout", "1"])
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
@@ -275,6 +275,34 @@ fn a_killed_agent_is_detected_reported_and_cleaned_up() {
         left.is_empty(),
         "the killed run's files were not cleaned: {left:?}"
     );
+}
+
+#[test]
+fn a_frozen_agent_misses_its_heartbeats_and_is_reported() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("frozen");
+    let child = spawn_realtime(&mission("thesis_two_agents.toml"), &out);
+    let processes = wait_for_processes(&out);
+    std::thread::sleep(Duration::from_secs(2));
+    let frozen = processes["agents"][0]["pid"].as_u64().expect("pid");
+    let stopped = Instant::now();
+    signal(frozen, "-STOP");
+    let (code, report) = report_of(child);
+    assert_eq!(code, 1, "{report:#}");
+    let failures = report["failures"].to_string();
+    assert!(
+        failures.contains(&format!(
+            "agent uav1 (pid {frozen}) sent no heartbeat for 1."
+        )),
+        "{failures}"
+    );
+    // Detected after the 1 s timeout; the frozen process is killed after the 5 s grace for Stop.
+    assert!(
+        stopped.elapsed() < Duration::from_secs(8),
+        "{:?}",
+        stopped.elapsed()
+    );
+    assert_released(&report);
 }
 
 #[test]
