@@ -39,7 +39,7 @@ impl Default for PlannerSettings {
 pub struct BitrrtSettings {
     /// Steering step, m; default 3.5 % of the world's diagonal (OMPL's choice).
     pub range: Option<f64>,
-    /// Iteration budget per query. Default 200 000.
+    /// Iteration budget per query. Default 5 000 000 (the time limit usually ends a query first).
     pub max_iterations: u64,
     /// Budget per query, s of computation. Default 5.
     pub time_limit_s: f64,
@@ -62,7 +62,7 @@ impl Default for BitrrtSettings {
     fn default() -> Self {
         Self {
             range: None,
-            max_iterations: 200_000,
+            max_iterations: 5_000_000,
             time_limit_s: 5.0,
             init_temperature: 100.0,
             temp_change_factor: 0.1,
