@@ -560,11 +560,7 @@ fn bench(suite: &str, json: bool, reps: usize) -> ExitCode {
         "run" => cli::run::bench_run(json, reps),
         "ltl" => {
             let rows = kestrel::bench::ltl::run(Path::new("specs"), reps);
-            if json {
-                if let Err(code) = print_json(&rows) {
-                    return code;
-                }
-            } else {
+            emit(&rows, json, || {
                 println!(
                     "{:<22} {:>4} {:>7} {:>8} {:>10}",
                     "family", "n", "states", "edges", "median ms"
@@ -587,8 +583,7 @@ fn bench(suite: &str, json: bool, reps: usize) -> ExitCode {
                     dwyer.iter().map(|r| r.states).sum::<usize>(),
                     dwyer.iter().map(|r| r.time_s).sum::<f64>() * 1e3
                 );
-            }
-            ExitCode::SUCCESS
+            })
         }
         "bitrrt" => {
             let rows = match kestrel::bench::bitrrt::run(Path::new("missions"), 300) {
@@ -598,11 +593,7 @@ fn bench(suite: &str, json: bool, reps: usize) -> ExitCode {
                     return ExitCode::from(2);
                 }
             };
-            if json {
-                if let Err(code) = print_json(&rows) {
-                    return code;
-                }
-            } else {
+            emit(&rows, json, || {
                 for r in &rows {
                     println!(
                         "{:<12} cost={:<5} solved {}/{}  median {:.3} ms  p95 {:.3} ms  max {:.3} ms  length {:.2} m  path cost {:.3}  work {:.3}  clearance {:.3} m  collisions {}",
@@ -620,16 +611,11 @@ fn bench(suite: &str, json: bool, reps: usize) -> ExitCode {
                         r.collisions
                     );
                 }
-            }
-            ExitCode::SUCCESS
+            })
         }
         "plan" => {
             let rows = kestrel::bench::plan::run(reps);
-            if json {
-                if let Err(code) = print_json(&rows) {
-                    return code;
-                }
-            } else {
+            emit(&rows, json, || {
                 for r in &rows {
                     println!(
                         "{}: {} leaves, {} FTS nodes, product {} (explored {}), cost {:.2}, median {:.2} ms (max {:.2}), {:.1} MB ({:.0} B/state), lookup {:.0} ns",
@@ -646,16 +632,11 @@ fn bench(suite: &str, json: bool, reps: usize) -> ExitCode {
                         r.lookup_ns
                     );
                 }
-            }
-            ExitCode::SUCCESS
+            })
         }
         "lgvi" => {
             let rows = kestrel::bench::lgvi::run(1_000_000, 0.05);
-            if json {
-                if let Err(code) = print_json(&rows) {
-                    return code;
-                }
-            } else {
+            emit(&rows, json, || {
                 for r in &rows {
                     println!(
                         "{:<5} {} steps of {} s: energy error max {:.3e} final {:.3e}, momentum error {:.3e}, \
@@ -670,8 +651,7 @@ fn bench(suite: &str, json: bool, reps: usize) -> ExitCode {
                         r.steps_per_s
                     );
                 }
-            }
-            ExitCode::SUCCESS
+            })
         }
         other => {
             eprintln!(
@@ -1105,6 +1085,18 @@ fn bitrrt(
 }
 
 /// Prints `value` as pretty JSON on standard output.
+/// Prints a benchmark's rows as JSON, or as the table `table` prints.
+fn emit(rows: &impl serde::Serialize, json: bool, table: impl FnOnce()) -> ExitCode {
+    if json {
+        if let Err(code) = print_json(rows) {
+            return code;
+        }
+    } else {
+        table();
+    }
+    ExitCode::SUCCESS
+}
+
 fn print_json(value: &impl serde::Serialize) -> Result<(), ExitCode> {
     match serde_json::to_string_pretty(value) {
         Ok(s) => {

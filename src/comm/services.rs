@@ -165,7 +165,7 @@ pub fn connect(config: &Config, limits: Limits, role: Role) -> Result<Bus, CommE
     let reply_event = event!("reply/event", n + 1, 2);
     let hl = pubsub!(HlMessage, "hl", n + 1, 2, 4096);
     let state = pubsub!(VehicleState, "state", n + 1, n + 2, 16);
-    let heartbeat = pubsub!(Heartbeat, "heartbeat", n + 1, 2, 64);
+    let heartbeat = heartbeat_service(&node, limits, coordinator)?;
     let trajectory = {
         let b = node
             .service_builder(&pubsub_name("trajectory")?)
@@ -279,6 +279,31 @@ pub fn connect(config: &Config, limits: Limits, role: Role) -> Result<Bus, CommE
     Ok(bus)
 }
 
+/// The heartbeat service, created by the coordinator and opened by the agents' heartbeat threads
+/// with these same settings.
+fn heartbeat_service(
+    node: &Node<Ipc>,
+    limits: Limits,
+    create: bool,
+) -> Result<
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, Heartbeat, ()>,
+    CommError,
+> {
+    let b = node
+        .service_builder(&pubsub_name("heartbeat")?)
+        .publish_subscribe::<Heartbeat>()
+        .max_publishers(limits.agents + 1)
+        .max_subscribers(2)
+        .max_nodes(limits.nodes())
+        .subscriber_max_buffer_size(64)
+        .history_size(0);
+    if create {
+        setup("create service heartbeat", b.create())
+    } else {
+        setup("open service heartbeat", b.open())
+    }
+}
+
 /// The heartbeat publisher of an agent, on its own node (it runs on its own thread).
 pub fn heartbeat_publisher(
     config: &Config,
@@ -295,17 +320,7 @@ pub fn heartbeat_publisher(
             .config(config)
             .create::<Ipc>(),
     )?;
-    let service = setup(
-        "open service heartbeat",
-        node.service_builder(&pubsub_name("heartbeat")?)
-            .publish_subscribe::<Heartbeat>()
-            .max_publishers(limits.agents + 1)
-            .max_subscribers(2)
-            .max_nodes(limits.nodes())
-            .subscriber_max_buffer_size(64)
-            .history_size(0)
-            .open(),
-    )?;
+    let service = heartbeat_service(&node, limits, false)?;
     let publisher = setup(
         "create the heartbeat publisher",
         service.publisher_builder().create(),

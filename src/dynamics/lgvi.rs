@@ -144,17 +144,10 @@ pub fn rk4_step(
 mod tests {
     use super::*;
 
+    /// The benchmark's tumbling body, also translating.
     fn tumbling_body() -> (RigidBody, BodyState) {
-        let body = RigidBody {
-            mass: 1.0,
-            inertia: Matrix3::from_diagonal(&Vector3::new(1.0, 2.8, 3.2)),
-        };
-        let s = BodyState {
-            world_from_body: Matrix3::identity(),
-            angular_velocity: Vector3::new(0.1, 2.0, 0.1),
-            position: Vector3::zeros(),
-            velocity: Vector3::new(0.3, 0.0, 0.0),
-        };
+        let (body, mut s) = crate::bench::lgvi::tumbling_body();
+        s.velocity = Vector3::new(0.3, 0.0, 0.0);
         (body, s)
     }
 

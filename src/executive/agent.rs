@@ -279,20 +279,13 @@ impl Runtime<'_> {
             );
             return self.fail_before_start(run_dir, &why);
         };
-        let durations = |a: &str| {
-            self.agent
-                .actions
-                .iter()
-                .find(|x| x.name == a)
-                .map_or(0.0, |x| x.duration)
-        };
         let it = itinerary(
             &self.mission.world,
             &self.plan.tree,
             &self.agent.start,
             &prefix,
             &suffix,
-            &durations,
+            &self.agent.actions,
             Slot {
                 index: self.index,
                 count: self.mission.agents.len(),

@@ -129,7 +129,6 @@ struct Coordinator<'a> {
     bars: Vec<ProgressBar>,
     _multi: Option<MultiProgress>,
     last_bar_update: Instant,
-    hl_buffer: Vec<HlMessage>,
     transport_prefix: String,
     round_trip_us: Option<[f64; 2]>,
 }
@@ -415,7 +414,6 @@ impl<'a> Coordinator<'a> {
             bars,
             _multi: multi,
             last_bar_update: Instant::now(),
-            hl_buffer: Vec::new(),
             transport_prefix: String::new(),
             round_trip_us: None,
         }
@@ -668,13 +666,13 @@ impl<'a> Coordinator<'a> {
 
     /// Reads HL messages, states and trajectories; logs them in a deterministic order.
     fn drain_messages(&mut self) {
+        let mut hl: Vec<HlMessage> = Vec::new();
         if let Some(sub) = &self.bus.hl_sub {
             while let Ok(Some(m)) = sub.receive() {
-                self.hl_buffer.push(*m.payload());
+                hl.push(*m.payload());
             }
         }
         // Messages of different agents arrive interleaved arbitrarily; each agent's are in order.
-        let mut hl = std::mem::take(&mut self.hl_buffer);
         hl.sort_by_key(|m| m.agent);
         for m in &hl {
             self.log_hl(m);

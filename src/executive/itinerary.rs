@@ -5,6 +5,7 @@
 
 use nalgebra::Vector3;
 
+use crate::mission::Action;
 use crate::plan::agent::PlanStep;
 use crate::world::World;
 use crate::world::octree::Octree;
@@ -114,7 +115,7 @@ fn goals(
     world: &World,
     tree: &Octree,
     steps: &[PlanStep],
-    durations: &dyn Fn(&str) -> f64,
+    actions: &[Action],
     mut last_label: Vec<String>,
     slot: Slot,
 ) -> Vec<Goal> {
@@ -131,7 +132,13 @@ fn goals(
             .map(|(i, _)| i)
             .collect();
         let label = label_of(world, &regions);
-        let action = s.action.as_ref().map(|a| (a.clone(), durations(a)));
+        let action = s.action.as_ref().map(|a| {
+            let duration = actions
+                .iter()
+                .find(|x| &x.name == a)
+                .map_or(0.0, |x| x.duration);
+            (a.clone(), duration)
+        });
         if action.is_none() && (label.is_empty() || label == last_label) {
             // Transit: the low-level path leaves and enters regions as the plan does (the planner keeps
             // out of every region not at either end of a segment), so no stop is needed here.
@@ -164,21 +171,14 @@ pub fn itinerary(
     start: &Vector3<f64>,
     prefix: &[PlanStep],
     suffix: &[PlanStep],
-    durations: &dyn Fn(&str) -> f64,
+    actions: &[Action],
     slot: Slot,
 ) -> Itinerary {
-    let prefix_goals = goals(
-        world,
-        tree,
-        prefix,
-        durations,
-        label_at(world, start).1,
-        slot,
-    );
+    let prefix_goals = goals(world, tree, prefix, actions, label_at(world, start).1, slot);
     let end_label = prefix_goals
         .last()
         .map_or_else(|| label_at(world, start).1, |g| g.label.clone());
-    let mut cycle = goals(world, tree, suffix, durations, end_label, slot);
+    let mut cycle = goals(world, tree, suffix, actions, end_label, slot);
     // A cycle must move or act; a cycle of pure transit (possible only for tasks without actions or
     // regions in their recurrence) is flown through its last step.
     if cycle.is_empty()
@@ -219,13 +219,6 @@ mod tests {
         for (index, agent) in mission.agents.iter().enumerate() {
             let plan = plan_agent(&mission, agent).expect("plans");
             let (prefix, suffix) = plan.lasso().expect("a lasso");
-            let durations = |a: &str| {
-                agent
-                    .actions
-                    .iter()
-                    .find(|x| x.name == a)
-                    .map_or(0.0, |x| x.duration)
-            };
             let slot = Slot {
                 index,
                 count: 2,
@@ -237,7 +230,7 @@ mod tests {
                 &agent.start,
                 &prefix,
                 &suffix,
-                &durations,
+                &agent.actions,
                 slot,
             );
             // The labelled goals of the prefix are the plan's labelled steps, in order, deduplicated.

@@ -48,7 +48,6 @@ pub struct Monitor {
     valuations: Vec<u64>,
     cycle_start: Option<usize>,
     cycles: Vec<(usize, usize)>,
-    started: bool,
 }
 
 impl Monitor {
@@ -60,7 +59,6 @@ impl Monitor {
             valuations: Vec::new(),
             cycle_start: None,
             cycles: Vec::new(),
-            started: false,
         }
     }
 
@@ -78,10 +76,9 @@ impl Monitor {
         let mut letter: Vec<String> = props.to_vec();
         letter.sort();
         letter.dedup();
-        if self.started && self.letters.last() == Some(&letter) {
+        if self.letters.last() == Some(&letter) {
             return None;
         }
-        self.started = true;
         let v = self.automaton.valuation(letter.iter().map(String::as_str));
         let mut next: Vec<usize> = self
             .states

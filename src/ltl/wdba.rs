@@ -91,10 +91,9 @@ type Step<'a> = &'a dyn Fn(usize, u64) -> Vec<usize>;
 /// Whether a product component (its nodes) is accepting.
 type Acceptance<'a> = &'a dyn Fn(&[(usize, usize)]) -> bool;
 
-/// Whether the product of two automata over letters `0..letters` has a reachable cycle that passes
-/// through a node satisfying `good` in every component of acceptance: `first` and `second` give the
-/// successors of each side on a letter, `accept` tells, for a product component's nodes, whether the
-/// component is accepting.
+/// Whether the product of two automata over letters `0..letters`, from `starts`, has a reachable
+/// strongly connected component with a cycle that `accept` (given the component's nodes) calls
+/// accepting; `first` and `second` give each side's successors on a letter.
 fn product_nonempty(
     starts: (usize, usize),
     letters: u64,

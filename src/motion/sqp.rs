@@ -161,6 +161,8 @@ struct QpData {
     q: Vec<f64>,
     a: Vec<(usize, usize, f64)>,
     b: Vec<f64>,
+    /// Upper-bound rows (they come first among the bound rows).
+    upper: usize,
 }
 
 struct QpStep {
@@ -275,6 +277,7 @@ pub fn solve(nlp: &dyn Nlp, x0: &[f64], settings: &SqpSettings) -> SqpResult {
             q: grad.clone(),
             a,
             b,
+            upper: upper.len(),
         };
         qp_solves += 1;
         let found = solve_qp(&mut solver, n, rows, &cones, &data, m_eq, m_in);
@@ -334,13 +337,11 @@ pub fn solve(nlp: &dyn Nlp, x0: &[f64], settings: &SqpSettings) -> SqpResult {
                 b[m_eq + j] = g1[j] - gd[j];
             }
             let corrected = QpData {
+                p: data.p.clone(),
+                q: data.q.clone(),
+                a: data.a.clone(),
                 b,
-                ..QpData {
-                    p: data.p.clone(),
-                    q: data.q.clone(),
-                    a: data.a.clone(),
-                    b: Vec::new(),
-                }
+                upper: data.upper,
             };
             qp_solves += 1;
             if let Some(s) = solve_qp(&mut solver, n, rows, &cones, &corrected, m_eq, m_in) {
@@ -584,14 +585,7 @@ fn split(
     iterations: u32,
     data: &QpData,
 ) -> QpStep {
-    // Bound rows are the identity entries after the inequality rows: count them from the data.
-    let bound_rows = rows - m_eq - m_in;
-    let upper_count = data
-        .a
-        .iter()
-        .filter(|(r, _, v)| *r >= m_eq + m_in && *v > 0.0)
-        .count()
-        .min(bound_rows);
+    let upper_count = data.upper;
     QpStep {
         d,
         y: zs[..m_eq].to_vec(),

@@ -329,17 +329,12 @@ fn the_plan_recording_holds_octree_graphs_automata_and_paths() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("plan.rrd");
     let mission = crate::support::repo().join("missions/thesis_two_agents.toml");
-    let res = crate::support::run(&[
+    crate::support::run_ok(&[
         "plan",
         mission.to_str().expect("utf-8"),
         "-o",
         out.to_str().expect("utf-8"),
     ]);
-    assert!(
-        res.status.success(),
-        "{}",
-        String::from_utf8_lossy(&res.stderr)
-    );
     let c = crate::support::read_rrd(&out);
     for e in [
         "/world/octree/uav1/occupied",
@@ -360,17 +355,12 @@ fn kestrel_bitrrt_records_both_trees_and_the_paths() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("bt.rrd");
     let mission = crate::support::repo().join("missions/bench_boxes.toml");
-    let res = crate::support::run(&[
+    crate::support::run_ok(&[
         "bitrrt",
         mission.to_str().expect("utf-8"),
         "-o",
         out.to_str().expect("utf-8"),
     ]);
-    assert!(
-        res.status.success(),
-        "{}",
-        String::from_utf8_lossy(&res.stderr)
-    );
     let c = crate::support::read_rrd(&out);
     for e in [
         "start_tree",

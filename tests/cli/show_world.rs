@@ -2,7 +2,7 @@
 
 use std::collections::BTreeSet;
 
-use crate::support::{before_footer, read_rrd as read, repo, run};
+use crate::support::{before_footer, read_rrd as read, repo, run, run_ok};
 
 #[test]
 fn show_writes_the_world_deterministically_with_a_blueprint() {
@@ -11,17 +11,12 @@ fn show_writes_the_world_deterministically_with_a_blueprint() {
     let a = dir.path().join("a.rrd");
     let b = dir.path().join("b.rrd");
     for out in [&a, &b] {
-        let res = run(&[
+        run_ok(&[
             "show",
             mission.to_str().expect("utf-8"),
             "-o",
             out.to_str().expect("utf-8"),
         ]);
-        assert!(
-            res.status.success(),
-            "{}",
-            String::from_utf8_lossy(&res.stderr)
-        );
     }
     let (bytes_a, bytes_b) = (std::fs::read(&a).expect("a"), std::fs::read(&b).expect("b"));
     assert!(

@@ -1,14 +1,14 @@
 //! `kestrel sim`: a figure-eight flown by the geometric controller is tracked closely and recorded on
 //! `sim_time` with the body pose, trail, reference and rotor speeds.
 
-use crate::support::{read_rrd, repo, run};
+use crate::support::{read_rrd, repo, run, run_ok};
 
 #[test]
 fn a_figure_eight_is_tracked_and_recorded() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("sim.rrd");
     let mission = repo().join("missions/thesis_two_agents.toml");
-    let res = run(&[
+    let res = run_ok(&[
         "sim",
         mission.to_str().expect("utf-8"),
         "--agent",
@@ -21,11 +21,6 @@ fn a_figure_eight_is_tracked_and_recorded() {
         out.to_str().expect("utf-8"),
     ]);
     let stdout = String::from_utf8_lossy(&res.stdout);
-    assert!(
-        res.status.success(),
-        "{}",
-        String::from_utf8_lossy(&res.stderr)
-    );
     let max_error: f64 = stdout
         .split("tracking error max ")
         .nth(1)

@@ -26,6 +26,18 @@ pub fn run(args: &[&str]) -> Output {
         .expect("the kestrel binary runs")
 }
 
+/// Runs `kestrel ARGS` like [`run`] and asserts that it succeeded (showing its standard error if not).
+pub fn run_ok(args: &[&str]) -> Output {
+    let res = run(args);
+    assert!(
+        res.status.success(),
+        "kestrel {}: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&res.stderr)
+    );
+    res
+}
+
 /// Every `*.toml` directly inside `dir`, sorted.
 pub fn tomls(dir: &Path) -> Vec<PathBuf> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
