@@ -653,9 +653,14 @@ fn solve_elastic(
 mod tests {
     use super::*;
 
-    /// min (x0 − 2)² + (x1 − 1)²  s.t.  x0² + x1² = 1 (a circle),  x0 ≥ 0.2,  x1 ≤ 0.9: the optimum is
-    /// the point of the circle nearest (2, 1), (2, 1)/√5, with y = (√5 − 1)… known in closed form.
-    struct Circle;
+    /// min |x − target|²  s.t.  x0² + x1² = 1 (a circle),  x0 ≥ 0.2,  x1 ≤ 0.9. Towards (2, 1) the
+    /// optimum is (2, 1)/√5 with multiplier y = √5 − 1, known in closed form.
+    struct Circle {
+        /// The point the objective pulls towards.
+        target: [f64; 2],
+    }
+
+    const TOWARDS_2_1: Circle = Circle { target: [2.0, 1.0] };
 
     impl Nlp for Circle {
         fn variables(&self) -> usize {
@@ -671,10 +676,10 @@ mod tests {
             (vec![f64::NEG_INFINITY; 2], vec![f64::INFINITY, 0.9])
         }
         fn objective(&self, x: &[f64]) -> f64 {
-            (x[0] - 2.0).powi(2) + (x[1] - 1.0).powi(2)
+            (x[0] - self.target[0]).powi(2) + (x[1] - self.target[1]).powi(2)
         }
         fn gradient(&self, x: &[f64]) -> Vec<f64> {
-            vec![2.0 * (x[0] - 2.0), 2.0 * (x[1] - 1.0)]
+            vec![2.0 * (x[0] - self.target[0]), 2.0 * (x[1] - self.target[1])]
         }
         fn equality_values(&self, x: &[f64]) -> Vec<f64> {
             vec![x[0] * x[0] + x[1] * x[1] - 1.0]
@@ -698,7 +703,7 @@ mod tests {
 
     #[test]
     fn solves_a_nonconvex_equality_constrained_problem_to_the_analytic_optimum() {
-        let r = solve(&Circle, &[-0.5, -0.5], &SqpSettings::default());
+        let r = solve(&TOWARDS_2_1, &[-0.5, -0.5], &SqpSettings::default());
         assert_eq!(r.status, SqpStatus::Solved, "{r:?}");
         let s5 = 5f64.sqrt();
         assert!(
@@ -714,43 +719,10 @@ mod tests {
     fn active_bounds_and_inequalities_get_their_multipliers() {
         // Pull towards (−1, 3): the optimum on the circle with x0 ≥ 0.2 and x1 ≤ 0.9 is at x0 = 0.2
         // with x1 = √0.96 ≈ 0.98 > 0.9 — infeasible — so x1 = 0.9 and x0 = √0.19 ≈ 0.436 ≥ 0.2.
-        struct Pulled;
-        impl Nlp for Pulled {
-            fn variables(&self) -> usize {
-                2
-            }
-            fn equalities(&self) -> usize {
-                1
-            }
-            fn inequalities(&self) -> usize {
-                1
-            }
-            fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
-                Circle.bounds()
-            }
-            fn objective(&self, x: &[f64]) -> f64 {
-                (x[0] + 1.0).powi(2) + (x[1] - 3.0).powi(2)
-            }
-            fn gradient(&self, x: &[f64]) -> Vec<f64> {
-                vec![2.0 * (x[0] + 1.0), 2.0 * (x[1] - 3.0)]
-            }
-            fn equality_values(&self, x: &[f64]) -> Vec<f64> {
-                Circle.equality_values(x)
-            }
-            fn equality_jacobian(&self, x: &[f64]) -> Vec<(usize, usize, f64)> {
-                Circle.equality_jacobian(x)
-            }
-            fn inequality_values(&self, x: &[f64]) -> Vec<f64> {
-                Circle.inequality_values(x)
-            }
-            fn inequality_jacobian(&self, x: &[f64]) -> Vec<(usize, usize, f64)> {
-                Circle.inequality_jacobian(x)
-            }
-            fn hessian_blocks(&self, x: &[f64], y: &[f64], z: &[f64]) -> Vec<HessianBlock> {
-                Circle.hessian_blocks(x, y, z)
-            }
-        }
-        let r = solve(&Pulled, &[0.5, 0.5], &SqpSettings::default());
+        let pulled = Circle {
+            target: [-1.0, 3.0],
+        };
+        let r = solve(&pulled, &[0.5, 0.5], &SqpSettings::default());
         assert_eq!(r.status, SqpStatus::Solved, "{r:?}");
         assert!(
             (r.x[1] - 0.9).abs() < 1e-9 && (r.x[0] - 0.19f64.sqrt()).abs() < 1e-9,
