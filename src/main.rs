@@ -163,8 +163,13 @@ enum Command {
         /// Also record the trajectory, the vehicle's pose, rotor speeds and the convergence.
         #[arg(short, long)]
         output: Option<PathBuf>,
-        /// Weight ρ of the step-local augmented-Lagrangian term added to each Hessian block before
-        /// it is convexified (0: the exact blocks).
+        /// QP solver of the SQP: `riccati` (attitude on the group, stage-wise QPs solved by a Riccati
+        /// interior point, exact Hessian) or `clarabel` (the 9-entry form, sparse QPs solved by
+        /// Clarabel with convexified Hessian blocks).
+        #[arg(long, default_value = "riccati")]
+        qp: String,
+        /// With `--qp clarabel`: weight ρ of the step-local augmented-Lagrangian term added to each
+        /// Hessian block before it is convexified (0: the exact blocks).
         #[arg(long, default_value_t = 10.0)]
         augmentation: f64,
     },
@@ -225,8 +230,17 @@ fn main() -> ExitCode {
             objective,
             json,
             output,
+            qp,
             augmentation,
         } => {
+            let qp = match qp.as_str() {
+                "riccati" => cli::dmoc::QpChoice::Riccati,
+                "clarabel" => cli::dmoc::QpChoice::Clarabel { augmentation },
+                other => {
+                    eprintln!("error: unknown QP solver `{other}` (riccati or clarabel)");
+                    return ExitCode::from(2);
+                }
+            };
             if !(augmentation >= 0.0 && augmentation.is_finite()) {
                 eprintln!("error: --augmentation must be a finite number ≥ 0");
                 return ExitCode::from(2);
@@ -254,7 +268,7 @@ fn main() -> ExitCode {
                 }
             };
             cli::dmoc::dmoc(
-                augmentation,
+                qp,
                 &m,
                 to.as_deref(),
                 transcription,
@@ -634,6 +648,30 @@ fn bench(suite: &str, json: bool, reps: usize) -> ExitCode {
                 }
             })
         }
+        "dmoc" => {
+            let rows = kestrel::bench::dmoc::run(reps);
+            emit(&rows, json, || {
+                for r in &rows {
+                    println!(
+                        "{:<7} {:?} in {} iterations ({} QP iterations): objective {:.9} (IPOPT {}), violation {:.1e}, KKT {:.1e}; {} runs: median {:.1} ms, p95 {:.1} ms, max {:.1} ms (IPOPT {} iterations, {:.0} ms)",
+                        r.objective_kind,
+                        r.status,
+                        r.iterations,
+                        r.qp_iterations,
+                        r.objective,
+                        r.ipopt_objective,
+                        r.constraint_violation,
+                        r.kkt_residual,
+                        r.runs,
+                        r.median_s * 1e3,
+                        r.p95_s * 1e3,
+                        r.max_s * 1e3,
+                        r.ipopt_iterations,
+                        r.ipopt_median_s * 1e3
+                    );
+                }
+            })
+        }
         "lgvi" => {
             let rows = kestrel::bench::lgvi::run(1_000_000, 0.05);
             emit(&rows, json, || {
@@ -655,7 +693,7 @@ fn bench(suite: &str, json: bool, reps: usize) -> ExitCode {
         }
         other => {
             eprintln!(
-                "error: unknown benchmark suite `{other}` (available: ltl, lgvi, plan, bitrrt)"
+                "error: unknown benchmark suite `{other}` (available: ltl, lgvi, plan, bitrrt, dmoc, run)"
             );
             ExitCode::from(2)
         }

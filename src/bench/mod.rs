@@ -2,6 +2,7 @@
 //! never in tests).
 
 pub mod bitrrt;
+pub mod dmoc;
 pub mod lgvi;
 pub mod ltl;
 pub mod plan;

@@ -7,13 +7,15 @@ use std::time::Instant;
 use kestrel::geometry::shapes::Shape;
 use kestrel::mission::Mission;
 use kestrel::mission::settings::{Objective, Transcription};
-use kestrel::motion::dmoc::{Layout, So3xr3Nlp, So3xr3Problem, SphereObstacle};
-use kestrel::motion::sqp::{self, SqpSettings};
+use kestrel::motion::dmoc::{Layout, So3xr3Nlp, So3xr3Problem, SphereObstacle, Trajectory};
+use kestrel::motion::dmoc_group::{self, GroupSqpSettings};
+use kestrel::motion::sqp::{self, SqpIteration, SqpSettings, SqpStatus};
 
 /// The JSON of `kestrel dmoc --json`.
 #[derive(serde::Serialize)]
 struct DmocReport {
     transcription: &'static str,
+    qp_solver: &'static str,
     objective_kind: &'static str,
     variables: usize,
     equalities: usize,
@@ -25,10 +27,10 @@ struct DmocReport {
     objective: f64,
     constraint_violation: f64,
     kkt_residual: f64,
-    status: kestrel::motion::sqp::SqpStatus,
+    status: SqpStatus,
     /// The result flown in the simulator with the geometric controller.
     flown: kestrel::motion::dmoc::FlownCheck,
-    convergence: Vec<kestrel::motion::sqp::SqpIteration>,
+    convergence: Vec<SqpIteration>,
 }
 
 /// The so3xr3 problem of `mission`: its first agent from its start to the centre of region `to`
@@ -74,11 +76,32 @@ pub fn problem(mission: &Mission, to: Option<&str>) -> Result<So3xr3Problem, Str
         start: agent.start,
         goal,
         obstacles,
+        corridor: Vec::new(),
     })
 }
 
+/// Which SQP solves the problem.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum QpChoice {
+    /// On the group, stage-wise QPs by the Riccati interior point.
+    Riccati,
+    /// The 9-entry form, sparse QPs by Clarabel, with the step-local augmentation weight ρ.
+    Clarabel { augmentation: f64 },
+}
+
+/// What either solver returns, for the report and the recording.
+struct Outcome {
+    status: SqpStatus,
+    trajectory: Trajectory,
+    objective: f64,
+    constraint_violation: f64,
+    kkt_residual: f64,
+    iterations: Vec<SqpIteration>,
+    qp_solves: u32,
+}
+
 pub fn dmoc(
-    augmentation: f64,
+    qp: QpChoice,
     mission: &Mission,
     to: Option<&str>,
     transcription: Option<Transcription>,
@@ -102,26 +125,67 @@ pub fn dmoc(
             return ExitCode::from(2);
         }
     };
-    let lay = Layout {
-        phases: problem.phases,
-    };
-    let nlp = So3xr3Nlp {
-        problem: &problem,
-        objective,
-        augmentation,
-    };
-    let x0 = lay.flatten(&problem.initial_guess());
-    let sqp_settings = SqpSettings {
-        tolerance: settings.kkt_tolerance,
-        max_iterations: settings.max_iterations,
-        ..SqpSettings::default()
-    };
     let started = Instant::now();
-    let result = sqp::solve(&nlp, &x0, &sqp_settings);
+    let result = match qp {
+        QpChoice::Riccati => {
+            let r = dmoc_group::solve(
+                &problem,
+                objective,
+                &problem.initial_guess(),
+                &GroupSqpSettings {
+                    tolerance: settings.kkt_tolerance,
+                    max_iterations: settings.max_iterations,
+                    ..GroupSqpSettings::default()
+                },
+            );
+            Outcome {
+                status: r.status,
+                trajectory: r.trajectory,
+                objective: r.objective,
+                constraint_violation: r.constraint_violation,
+                kkt_residual: r.kkt_residual,
+                iterations: r.iterations,
+                qp_solves: r.qp_solves,
+            }
+        }
+        QpChoice::Clarabel { augmentation } => {
+            let lay = Layout {
+                phases: problem.phases,
+            };
+            let nlp = So3xr3Nlp {
+                problem: &problem,
+                objective,
+                augmentation,
+            };
+            let x0 = lay.flatten(&problem.initial_guess());
+            let r = sqp::solve(
+                &nlp,
+                &x0,
+                &SqpSettings {
+                    tolerance: settings.kkt_tolerance,
+                    max_iterations: settings.max_iterations,
+                    ..SqpSettings::default()
+                },
+            );
+            Outcome {
+                status: r.status,
+                trajectory: lay.unflatten(&r.x),
+                objective: r.objective,
+                constraint_violation: r.constraint_violation,
+                kkt_residual: r.kkt_residual,
+                iterations: r.iterations,
+                qp_solves: r.qp_solves,
+            }
+        }
+    };
     let solve_time_s = started.elapsed().as_secs_f64();
     let d = problem.dimensions();
     let report = DmocReport {
         transcription: "so3xr3",
+        qp_solver: match qp {
+            QpChoice::Riccati => "riccati",
+            QpChoice::Clarabel { .. } => "clarabel",
+        },
         objective_kind: match objective {
             Objective::Energy => "energy",
             Objective::Angvel => "angvel",
@@ -137,11 +201,17 @@ pub fn dmoc(
         constraint_violation: result.constraint_violation,
         kkt_residual: result.kkt_residual,
         status: result.status,
-        flown: problem.fly(&lay.unflatten(&result.x)),
+        flown: problem.fly(&result.trajectory),
         convergence: result.iterations.clone(),
     };
     if let Some(path) = output
-        && let Err(e) = record(mission, &problem, &lay.unflatten(&result.x), &result, path)
+        && let Err(e) = record(
+            mission,
+            &problem,
+            &result.trajectory,
+            &result.iterations,
+            path,
+        )
     {
         eprintln!("error: cannot write {}: {e}", path.display());
         return ExitCode::from(2);
@@ -154,12 +224,13 @@ pub fn dmoc(
     } else {
         for (i, it) in result.iterations.iter().enumerate() {
             println!(
-                "{i:>3} f {:>14.8} viol {:>9.2e} kkt {:>9.2e} step {:>6.4} qp {:>3}{}{}",
+                "{i:>3} f {:>14.8} viol {:>9.2e} kkt {:>9.2e} step {:>6.4} qp {:>3} δ {:>7.1e}{}{}",
                 it.objective,
                 it.constraint_violation,
                 it.kkt_residual,
                 it.step,
                 it.qp_iterations,
+                it.regularization,
                 if it.second_order_correction {
                     " soc"
                 } else {
@@ -185,7 +256,7 @@ pub fn dmoc(
             report.flown.min_clearance_m
         );
     }
-    if result.status == kestrel::motion::sqp::SqpStatus::Solved {
+    if result.status == SqpStatus::Solved {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)
@@ -198,7 +269,7 @@ fn record(
     mission: &Mission,
     problem: &So3xr3Problem,
     x: &kestrel::motion::dmoc::Trajectory,
-    result: &kestrel::motion::sqp::SqpResult,
+    iterations: &[SqpIteration],
     path: &Path,
 ) -> Result<(), kestrel::record::RecordError> {
     use kestrel::record::blueprint::{Blueprint, Layout as View, ViewKind};
@@ -240,7 +311,7 @@ fn record(
             &SeriesLines::new().with_names([label]),
         )?;
     }
-    for (i, it) in result.iterations.iter().enumerate() {
+    for (i, it) in iterations.iter().enumerate() {
         let at = [("sqp_iteration", TimeCell::from_sequence(i as i64))];
         rec.log_at(
             "dmoc/convergence/objective",

@@ -26,8 +26,10 @@ use crate::dynamics::sim::{SimSettings, Vehicle};
 use crate::geometry::shapes::Shape;
 use crate::mission::{Agent, Mission};
 use crate::motion::bitrrt::{self, BitrrtOutcome, Space};
+use crate::motion::dmoc_group::GroupSqpSettings;
+use crate::motion::segment::{self, SegmentOutcome, SegmentSettings};
 use crate::motion::spacetime::{Occupancy, first_conflict};
-use crate::motion::timing::{TimingLimits, Trajectory};
+use crate::motion::timing::{NodeMotion, TimingLimits, Trajectory};
 use crate::plan::agent::{AgentPlan, octrees_by_radius, prepare_agent_in};
 use crate::record::flight::FlightRecorder;
 use crate::record::plan::{log_agent_plan, log_bitrrt};
@@ -116,6 +118,14 @@ impl Phase {
     }
 }
 
+/// The path to goal `goal` planned when the others were at version `version`, and its DMOC motion.
+struct CachedPath {
+    goal: usize,
+    version: u64,
+    path: Vec<Vector3<f64>>,
+    dmoc: Option<Arc<NodeMotion>>,
+}
+
 struct Runtime<'m> {
     mission: &'m Mission,
     agent: &'m Agent,
@@ -134,8 +144,7 @@ struct Runtime<'m> {
     segment: u32,
     /// Bumped whenever another agent publishes a trajectory.
     others_version: u64,
-    /// The path to goal `.0` planned when the others were at version `.1`.
-    path_cache: Option<(usize, u64, Vec<Vector3<f64>>)>,
+    path_cache: Option<CachedPath>,
     waiting_since: Option<f64>,
     tick: u64,
     last_position: Vector3<f64>,
@@ -204,6 +213,8 @@ pub fn run_agent(args: &AgentArgs) -> Result<i32, AgentError> {
         hl_planning_s,
         ll_planning_s: 0.0,
         segments: 0,
+        dmoc_segments: 0,
+        dmoc_s: 0.0,
         waits: 0,
         warnings: Vec::new(),
         failure: None,
@@ -713,16 +724,26 @@ impl Runtime<'_> {
         };
         let now = self.vehicle.time();
         let started = Instant::now();
-        let path = match &self.path_cache {
-            Some((goal, version, path))
-                if *goal == self.next && *version == self.others_version =>
-            {
-                path.clone()
+        let (path, dmoc) = match &self.path_cache {
+            Some(c) if c.goal == self.next && c.version == self.others_version => {
+                (c.path.clone(), c.dmoc.clone())
             }
             _ => match self.path_to(&s.goal) {
-                Ok(p) => {
-                    self.path_cache = Some((self.next, self.others_version, p.clone()));
-                    p
+                Ok((p, keep_out)) => {
+                    // A hover in place (an action at the goal just reached) needs no trajectory.
+                    let length: f64 = p.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+                    let dmoc = if length > 1e-3 {
+                        self.dmoc(&p, keep_out, now)?
+                    } else {
+                        None
+                    };
+                    self.path_cache = Some(CachedPath {
+                        goal: self.next,
+                        version: self.others_version,
+                        path: p.clone(),
+                        dmoc: dmoc.clone(),
+                    });
+                    (p, dmoc)
                 }
                 Err(why) => {
                     self.summary.ll_planning_s += started.elapsed().as_secs_f64();
@@ -742,7 +763,10 @@ impl Runtime<'_> {
         for k in 0..=self.settings.max_delay_steps {
             let delay = k as f64 * self.settings.delay_step_s;
             let mut candidate = Trajectory::hold(self.hold, now, delay);
-            let motion = Trajectory::rest_to_rest(&path, now + delay, &limits);
+            let motion = match &dmoc {
+                Some(m) => Trajectory::along(m.clone(), now + delay),
+                None => Trajectory::rest_to_rest(&path, now + delay, &limits),
+            };
             let motion_end = motion.end_time().max(now + delay);
             candidate.pieces.extend(motion.pieces);
             let candidate = candidate.then_hold(action);
@@ -817,27 +841,125 @@ impl Runtime<'_> {
                 .with_colors([rgba(AGENT_COLORS[self.index % AGENT_COLORS.len()])])
                 .with_radii([0.012]),
         )?;
+        if dmoc.is_some() {
+            self.summary.dmoc_segments += 1;
+        }
         self.rec.log_sim(
-            format!("{entity}/result"),
+            format!("{entity}/flown"),
             now,
             &TextLog::new(format!(
-                "segment {}: time-parametrized BiTRRT path (minimum-jerk pieces, {:.2} m, {:.2} s); \
-                 DMOC is not run by the executive yet",
+                "segment {}: {} ({:.2} m, {:.2} s including waits and actions)",
                 self.segment,
+                if dmoc.is_some() {
+                    "DMOC trajectory"
+                } else {
+                    "minimum-jerk fallback along the BiTRRT path"
+                },
                 self.trajectory.length(),
                 self.trajectory.end_time() - now
-            ))
-            .with_level(rerun::TextLogLevel::WARN),
+            )),
         )?;
         Ok(())
     }
 
+    /// DMOC for the segment along `path` in the free space of the BiTRRT search that found it (keeping
+    /// out of `keep_out`); the solve is recorded. `None` — with a warning — when it fails.
+    fn dmoc(
+        &mut self,
+        path: &[Vector3<f64>],
+        keep_out: Vec<(Shape, f64)>,
+        now: f64,
+    ) -> Result<Option<Arc<NodeMotion>>, AgentError> {
+        let d = &self.mission.planner.dmoc;
+        let settings = SegmentSettings {
+            step_s: d.step_s,
+            max_phases: d.phases as usize,
+            objective: d.objective,
+            sqp: GroupSqpSettings {
+                tolerance: d.segment_kkt_tolerance,
+                max_iterations: d.max_iterations,
+                ..GroupSqpSettings::default()
+            },
+            ..SegmentSettings::default()
+        };
+        let limits = TimingLimits {
+            max_speed: d.cruise_speed,
+            max_acceleration: self.settings.max_acceleration,
+        };
+        let space = Space::new(
+            &self.mission.world,
+            &self.plan.tree,
+            self.agent.safety_radius,
+        )
+        .with_keep_out(keep_out);
+        let started = Instant::now();
+        let outcome = segment::plan(
+            path,
+            &self.agent.vehicle,
+            &limits,
+            &|p| space.free_radius(p),
+            &settings,
+        );
+        let seconds = started.elapsed().as_secs_f64();
+        self.summary.dmoc_s += seconds;
+        self.summary.ll_planning_s += seconds;
+        let entity = format!("agents/{}/dmoc/{:03}", self.agent.name, self.segment + 1);
+        let iterations = match &outcome {
+            SegmentOutcome::Solved(s) => &s.iterations,
+            SegmentOutcome::Failed { iterations, .. } => iterations,
+        };
+        for (i, it) in iterations.iter().enumerate() {
+            let at = [("sqp_iteration", rerun::TimeCell::from_sequence(i as i64))];
+            self.rec.log_at(
+                format!("{entity}/kkt"),
+                &at,
+                &rerun::Scalars::single(it.kkt_residual.max(1e-16).log10()),
+            )?;
+        }
+        match outcome {
+            SegmentOutcome::Solved(s) => {
+                self.rec.log_sim(
+                    format!("{entity}/result"),
+                    now,
+                    &TextLog::new(format!(
+                        "segment {}: DMOC solved in {} SQP iterations: {} nodes over {:.2} s, \
+                         energy {:.3}, violation {:.1e}, KKT {:.1e}, free space ≥ {:.3} m",
+                        self.segment + 1,
+                        s.iterations.len(),
+                        s.motion.positions.len(),
+                        s.motion.duration(),
+                        s.objective,
+                        s.constraint_violation,
+                        s.kkt_residual,
+                        s.min_free_radius_m
+                    )),
+                )?;
+                Ok(Some(Arc::new(s.motion)))
+            }
+            SegmentOutcome::Failed { reason, .. } => {
+                let text = format!(
+                    "segment {}: DMOC failed ({reason}); flying the minimum-jerk path instead",
+                    self.segment + 1
+                );
+                self.rec.log_sim(
+                    format!("{entity}/result"),
+                    now,
+                    &TextLog::new(text.clone()).with_level(rerun::TextLogLevel::WARN),
+                )?;
+                self.warn(text);
+                Ok(None)
+            }
+        }
+    }
+
     /// The geometric path from the hover point to `goal`: BiTRRT, keeping out of every region that is
     /// at neither end (crossing one would add letters the plan does not have).
-    fn path_to(&mut self, goal: &Goal) -> Result<Vec<Vector3<f64>>, String> {
+    /// Also returns the shapes the path was kept out of.
+    #[allow(clippy::type_complexity)]
+    fn path_to(&mut self, goal: &Goal) -> Result<(Vec<Vector3<f64>>, Vec<(Shape, f64)>), String> {
         let from = self.hold;
         if (goal.position - from).norm() < 1e-3 {
-            return Ok(vec![from, goal.position]);
+            return Ok((vec![from, goal.position], Vec::new()));
         }
         let world = &self.mission.world;
         let (here, _) = label_at(world, &from);
@@ -877,11 +999,13 @@ impl Runtime<'_> {
             Vec::new(),
         ];
         let mut outcome = BitrrtOutcome::InvalidEndpoint { which: "start" };
+        let mut used = Vec::new();
         for (k, keep_out) in attempts.into_iter().enumerate() {
             let space = Space::new(world, &self.plan.tree, self.agent.safety_radius)
-                .with_keep_out(keep_out);
+                .with_keep_out(keep_out.clone());
             outcome = bitrrt::plan(&space, from, goal.position, settings, seed, &|| false);
             if let BitrrtOutcome::Found(_) = outcome {
+                used = keep_out;
                 if k == 2 && !regions.is_empty() {
                     self.warn(format!(
                         "segment {}: no path outside the other regions; flying through them",
@@ -895,7 +1019,7 @@ impl Runtime<'_> {
             BitrrtOutcome::Found(path) => {
                 let entity = format!("agents/{}/bitrrt/{:03}", self.agent.name, self.segment + 1);
                 log_bitrrt(&mut self.rec, &entity, &path).map_err(|e| e.to_string())?;
-                Ok(path.smoothed.clone())
+                Ok((path.smoothed.clone(), used))
             }
             BitrrtOutcome::NoPath { iterations, reason } => Err(format!(
                 "no path found to goal {} within {iterations} BiTRRT iterations: {reason}",

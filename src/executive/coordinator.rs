@@ -887,6 +887,8 @@ impl<'a> Coordinator<'a> {
                 hl_planning_s: 0.0,
                 ll_planning_s: 0.0,
                 segments: 0,
+                dmoc_segments: 0,
+                dmoc_s: 0.0,
                 waits: 0,
                 warnings: Vec::new(),
                 failure: Some("the agent left no summary".into()),

@@ -17,6 +17,10 @@ pub struct AgentSummary {
     pub hl_planning_s: f64,
     pub ll_planning_s: f64,
     pub segments: u32,
+    /// Segments flown on a DMOC trajectory; the others flew the minimum-jerk fallback.
+    pub dmoc_segments: u32,
+    /// Wall time spent in DMOC (part of `ll_planning_s`), s.
+    pub dmoc_s: f64,
     pub waits: u32,
     pub warnings: Vec<String>,
     pub failure: Option<String>,
@@ -105,7 +109,8 @@ impl Report {
             s.push_str(&format!(
                 "  {:<10} {}  task {}\n             cycles {}, {:.2} m flown, energy {:.1}, \
                  separation ≥ {} (needs {:.3}), clearance ≥ {} (needs {:.3})\n             \
-                 planning: HL {:.3} s, LL {:.3} s over {} segments, {} waits; pid {}, {}\n",
+                 planning: HL {:.3} s, LL {:.3} s over {} segments ({} by DMOC, {:.3} s), {} waits; \
+                 pid {}, {}\n",
                 a.agent.name,
                 if a.agent.satisfied {
                     "satisfied    "
@@ -123,6 +128,8 @@ impl Report {
                 a.agent.hl_planning_s,
                 a.agent.ll_planning_s,
                 a.agent.segments,
+                a.agent.dmoc_segments,
+                a.agent.dmoc_s,
                 a.agent.waits,
                 a.agent.pid,
                 a.exit
@@ -154,6 +161,7 @@ pub fn strip_wall_clock(v: &mut serde_json::Value) {
             "speed_vs_real_time",
             "hl_planning_s",
             "ll_planning_s",
+            "dmoc_s",
             "pid",
             "run_dir",
             "exit",

@@ -102,16 +102,23 @@ pub struct DmocSettings {
     pub transcription: Transcription,
     /// Default `energy`.
     pub objective: Objective,
-    /// Number of discretization phases N per segment. Default 100.
+    /// Number of discretization phases N of `kestrel dmoc`, and the most an executive segment gets.
+    /// Default 100.
     pub phases: u32,
+    /// Spacing of the nodes of an executive segment, s (N = its duration / this, at least 8 and at
+    /// most `phases`). Default 0.1.
+    pub step_s: f64,
     /// Duration of a segment, s; default from the path length at `cruise_speed`.
     pub duration_s: Option<f64>,
     /// Speed used to allot time to a segment, m/s. Default 1.
     pub cruise_speed: f64,
     /// Let the final time be optimized (thesis eq 3.24). Default false.
     pub free_final_time: bool,
-    /// Termination tolerance on the KKT residual. Default 1e-8.
+    /// Termination tolerance on the KKT residual of `kestrel dmoc`. Default 1e-8.
     pub kkt_tolerance: f64,
+    /// Termination tolerance on the KKT residual of an executive segment (the controller tracks the
+    /// result; a tighter solve only costs time). Default 1e-6.
+    pub segment_kkt_tolerance: f64,
     /// SQP iteration budget. Default 200.
     pub max_iterations: u32,
 }
@@ -122,10 +129,12 @@ impl Default for DmocSettings {
             transcription: Transcription::So3xr3,
             objective: Objective::Energy,
             phases: 100,
+            step_s: 0.1,
             duration_s: None,
             cruise_speed: 1.0,
             free_final_time: false,
             kkt_tolerance: 1e-8,
+            segment_kkt_tolerance: 1e-6,
             max_iterations: 200,
         }
     }
@@ -170,9 +179,15 @@ impl PlannerSettings {
             positive(&["bitrrt", "frontier_threshold"], t, "metres");
         }
         positive(&["dmoc", "cruise_speed"], self.dmoc.cruise_speed, "m/s");
+        positive(&["dmoc", "step_s"], self.dmoc.step_s, "seconds");
         positive(
             &["dmoc", "kkt_tolerance"],
             self.dmoc.kkt_tolerance,
+            "(a tolerance)",
+        );
+        positive(
+            &["dmoc", "segment_kkt_tolerance"],
+            self.dmoc.segment_kkt_tolerance,
             "(a tolerance)",
         );
         if let Some(t) = self.dmoc.duration_s {

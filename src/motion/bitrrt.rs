@@ -74,6 +74,18 @@ impl<'a> Space<'a> {
         d - self.safety_radius
     }
 
+    /// Radius of the ball of free space around `p` for the agent's centre, m: the clearance (which
+    /// accounts for the safety radius), the distance to every keep-out shape beyond its margin and to
+    /// the workspace's faces (which bound the centre, as for BiTRRT); negative outside free space.
+    pub fn free_radius(&self, p: &Vector3<f64>) -> f64 {
+        let b = &self.world.bounds;
+        let to_faces = (p - b.min).min().min((b.max - p).min());
+        self.keep_out
+            .iter()
+            .map(|(shape, margin)| shape.signed_distance(p) - margin)
+            .fold(self.clearance(p).min(to_faces), f64::min)
+    }
+
     /// The state cost 1 / (clearance + 0.1), or 0 without a cost map.
     pub fn cost(&self, p: &Vector3<f64>, with_cost: bool) -> f64 {
         if with_cost {

@@ -26,6 +26,15 @@ pub struct SphereObstacle {
     pub radius: f64,
 }
 
+/// A ball node `node` (1 ≤ node < N) must stay in, |p_node − c|² ≤ r²: a corridor around a planned
+/// path is a chain of balls of free space.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CorridorBall {
+    pub node: usize,
+    pub center: Vector3<f64>,
+    pub radius: f64,
+}
+
 /// The rest-to-rest problem.
 #[derive(Debug, Clone, PartialEq)]
 pub struct So3xr3Problem {
@@ -37,6 +46,8 @@ pub struct So3xr3Problem {
     pub start: Vector3<f64>,
     pub goal: Vector3<f64>,
     pub obstacles: Vec<SphereObstacle>,
+    /// Balls the interior nodes must stay in (empty: no corridor).
+    pub corridor: Vec<CorridorBall>,
 }
 
 /// Values of every variable.
@@ -122,7 +133,10 @@ impl Layout {
 }
 
 /// ∂/∂x and ∂/∂y of g(x, y) = dcay⁻¹(x)ᵀ y = y + ½ x × y + ¼ x (xᵀy).
-fn dcay_inv_t_partials(x: &Vector3<f64>, y: &Vector3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
+pub(super) fn dcay_inv_t_partials(
+    x: &Vector3<f64>,
+    y: &Vector3<f64>,
+) -> (Matrix3<f64>, Matrix3<f64>) {
     let dx = -hat(y) * 0.5 + (x * y.transpose() + Matrix3::identity() * x.dot(y)) * 0.25;
     let dy = Matrix3::identity() + hat(x) * 0.5 + x * x.transpose() * 0.25;
     (dx, dy)
@@ -163,7 +177,7 @@ fn dcay_dxdx(x: &Vector3<f64>) -> [[Matrix3<f64>; 3]; 3] {
 
 /// Hessian of μᵀ(Jω + σ (h/2) ω×Jω + (h²/4) ω ωᵀJω) in ω: σ = +1 for dcay⁻¹(hω)ᵀJω, −1 for
 /// dcay⁻¹(−hω)ᵀJω (the two momenta of the discrete Euler–Poincaré equation).
-fn momentum_hessian(
+pub(super) fn momentum_hessian(
     mu: &Vector3<f64>,
     w: &Vector3<f64>,
     j: &Matrix3<f64>,
@@ -216,6 +230,7 @@ impl So3xr3Problem {
                     radius: 1.5,
                 },
             ],
+            corridor: Vec::new(),
         }
     }
 
@@ -228,7 +243,7 @@ impl So3xr3Problem {
         Dimensions {
             variables: 18 * (n + 1) + 4 * n,
             equalities: 18 * n + 18 + 12,
-            inequalities: self.obstacles.len() * (n - 1),
+            inequalities: self.obstacles.len() * (n - 1) + self.corridor.len(),
             bounds: 4 * n,
         }
     }
@@ -440,6 +455,11 @@ impl So3xr3Problem {
                     .iter()
                     .map(move |o| (x.position[k] - o.center).norm_squared() - o.radius * o.radius)
             })
+            .chain(
+                self.corridor
+                    .iter()
+                    .map(|b| b.radius * b.radius - (x.position[b.node] - b.center).norm_squared()),
+            )
             .collect()
     }
 
@@ -465,7 +485,8 @@ impl So3xr3Problem {
         }
     }
 
-    /// Jacobian of [`So3xr3Problem::obstacle_margins`]: 2(p_k − c)ᵀ on p_k, row (k − 1)·obstacles + j.
+    /// Jacobian of [`So3xr3Problem::obstacle_margins`]: 2(p_k − c)ᵀ on p_k, row (k − 1)·obstacles + j;
+    /// then −2(p_node − c)ᵀ per corridor ball.
     pub fn obstacle_jacobian(&self, x: &Trajectory) -> Vec<(usize, usize, f64)> {
         let lay = Layout {
             phases: self.phases,
@@ -478,6 +499,13 @@ impl So3xr3Problem {
                 for i in 0..3 {
                     t.push((row, lay.position(k) + i, d[i]));
                 }
+            }
+        }
+        let first = self.obstacles.len() * (self.phases - 1);
+        for (j, b) in self.corridor.iter().enumerate() {
+            let d = (x.position[b.node] - b.center) * -2.0;
+            for i in 0..3 {
+                t.push((first + j, lay.position(b.node) + i, d[i]));
             }
         }
         t
@@ -570,11 +598,19 @@ impl So3xr3Problem {
             }
             blocks.push(HessianBlock { vars, matrix: hm });
         }
-        if !self.obstacles.is_empty() {
+        if !self.obstacles.is_empty() || !self.corridor.is_empty() {
+            let first = self.obstacles.len() * (n - 1);
             for k in 1..n {
                 let weight: f64 = (0..self.obstacles.len())
                     .map(|jj| z[(k - 1) * self.obstacles.len() + jj])
-                    .sum();
+                    .sum::<f64>()
+                    - self
+                        .corridor
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, b)| b.node == k)
+                        .map(|(jj, _)| z[first + jj])
+                        .sum::<f64>();
                 blocks.push(HessianBlock {
                     vars: (0..3).map(|i| lay.position(k) + i).collect(),
                     matrix: DMatrix::from_diagonal_element(3, 3, -2.0 * weight),

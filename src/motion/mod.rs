@@ -4,7 +4,10 @@
 pub mod bitrrt;
 pub mod collocation;
 pub mod dmoc;
+pub mod dmoc_group;
 pub mod qp;
+pub mod riccati;
+pub mod segment;
 pub mod spacetime;
 pub mod sqp;
 pub mod timing;

@@ -92,6 +92,8 @@ pub struct SqpIteration {
     pub qp_iterations: u32,
     pub second_order_correction: bool,
     pub elastic: bool,
+    /// δ added to the Hessian's diagonal so the QP is convex on the dynamics' null space (0: none).
+    pub regularization: f64,
 }
 
 /// The result of a solve.
@@ -385,6 +387,7 @@ pub fn solve(nlp: &dyn Nlp, x0: &[f64], settings: &SqpSettings) -> SqpResult {
             qp_iterations,
             second_order_correction: soc,
             elastic,
+            regularization: 0.0,
         });
     }
 

@@ -2,7 +2,10 @@
 //! the minimum-jerk profile s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ (Flash & Hogan 1985), which is C² — position,
 //! velocity and acceleration are continuous, so the geometric controller can track it — and stays on the
 //! validated polyline exactly (no corner cutting, so BiTRRT's collision guarantee carries over). Holds
-//! (hovers) can be appended. This is the executive's trajectory when no DMOC solution is available.
+//! (hovers) can be appended. This is the executive's trajectory when no DMOC solution is available; a
+//! DMOC solution is a piece that follows its nodes ([`NodeMotion`]).
+
+use std::sync::Arc;
 
 use nalgebra::Vector3;
 
@@ -29,8 +32,112 @@ impl Default for TimingLimits {
     }
 }
 
-/// One piece: from `from` to `to` over [`start`, `start + duration`] (a hold when `from == to`).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Total duration of one minimum-jerk piece of `length` m within `limits`, s.
+pub fn min_jerk_duration(length: f64, limits: &TimingLimits) -> f64 {
+    (PEAK_SPEED_FACTOR * length / limits.max_speed)
+        .max((PEAK_ACCEL_FACTOR * length / limits.max_acceleration).sqrt())
+}
+
+/// The minimum-jerk profile s(τ) on [0, 1] and its first two derivatives in τ.
+pub fn min_jerk_profile(tau: f64) -> (f64, f64, f64) {
+    let tau = tau.clamp(0.0, 1.0);
+    let (tau2, tau3) = (tau * tau, tau * tau * tau);
+    (
+        tau3 * (10.0 - 15.0 * tau + 6.0 * tau2),
+        30.0 * tau2 * (1.0 - tau) * (1.0 - tau),
+        60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau),
+    )
+}
+
+/// A motion through nodes p_0…p_N spaced `step` seconds apart (a DMOC solution), interpolated by
+/// cubic Hermite splines with Catmull–Rom tangents (p_{k+1} − p_{k−1}) / 2h and zero tangents at both
+/// ends, so it starts and ends at rest: C¹ position, bounded acceleration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NodeMotion {
+    /// s.
+    pub step: f64,
+    pub positions: Vec<Vector3<f64>>,
+    tangents: Vec<Vector3<f64>>,
+}
+
+impl NodeMotion {
+    /// The motion through `positions` (at least two), `step` seconds apart.
+    pub fn new(step: f64, positions: Vec<Vector3<f64>>) -> Self {
+        let n = positions.len();
+        let tangents = (0..n)
+            .map(|k| {
+                if k == 0 || k + 1 >= n {
+                    Vector3::zeros()
+                } else {
+                    (positions[k + 1] - positions[k - 1]) / (2.0 * step)
+                }
+            })
+            .collect();
+        Self {
+            step,
+            positions,
+            tangents,
+        }
+    }
+
+    pub fn duration(&self) -> f64 {
+        self.step * self.positions.len().saturating_sub(1) as f64
+    }
+
+    /// The flat state `t` seconds after the start (clamped to the motion).
+    pub fn at(&self, t: f64) -> FlatState {
+        let n = self.positions.len();
+        if n < 2 || t <= 0.0 || t >= self.duration() {
+            let p = if t <= 0.0 || n == 0 {
+                self.positions.first()
+            } else {
+                self.positions.last()
+            };
+            return FlatState {
+                position: p.copied().unwrap_or_else(Vector3::zeros),
+                velocity: Vector3::zeros(),
+                acceleration: Vector3::zeros(),
+            };
+        }
+        let h = self.step;
+        let k = ((t / h).floor() as usize).min(n - 2);
+        let tau = (t - k as f64 * h) / h;
+        let (p0, p1) = (self.positions[k], self.positions[k + 1]);
+        let (m0, m1) = (self.tangents[k] * h, self.tangents[k + 1] * h);
+        let (t2, t3) = (tau * tau, tau * tau * tau);
+        let position = p0 * (2.0 * t3 - 3.0 * t2 + 1.0)
+            + m0 * (t3 - 2.0 * t2 + tau)
+            + p1 * (-2.0 * t3 + 3.0 * t2)
+            + m1 * (t3 - t2);
+        let velocity = (p0 * (6.0 * t2 - 6.0 * tau)
+            + m0 * (3.0 * t2 - 4.0 * tau + 1.0)
+            + p1 * (-6.0 * t2 + 6.0 * tau)
+            + m1 * (3.0 * t2 - 2.0 * tau))
+            / h;
+        let acceleration = (p0 * (12.0 * tau - 6.0)
+            + m0 * (6.0 * tau - 4.0)
+            + p1 * (6.0 - 12.0 * tau)
+            + m1 * (6.0 * tau - 2.0))
+            / (h * h);
+        FlatState {
+            position,
+            velocity,
+            acceleration,
+        }
+    }
+
+    /// Length of the node polyline, m.
+    pub fn length(&self) -> f64 {
+        self.positions
+            .windows(2)
+            .map(|w| (w[1] - w[0]).norm())
+            .sum()
+    }
+}
+
+/// One piece: from `from` to `to` over [`start`, `start + duration`] (a hold when `from == to`), by
+/// the minimum-jerk profile along the straight line, or along `nodes` when it has them.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Piece {
     pub from: Vector3<f64>,
     pub to: Vector3<f64>,
@@ -38,6 +145,7 @@ pub struct Piece {
     pub start: f64,
     /// s.
     pub duration: f64,
+    pub nodes: Option<Arc<NodeMotion>>,
 }
 
 /// Position, velocity and acceleration at one instant.
@@ -63,6 +171,7 @@ impl Trajectory {
                 to: p,
                 start: t,
                 duration: duration.max(0.0),
+                nodes: None,
             }],
         }
     }
@@ -76,13 +185,13 @@ impl Trajectory {
             if length < 1e-9 {
                 continue;
             }
-            let duration = (PEAK_SPEED_FACTOR * length / limits.max_speed)
-                .max((PEAK_ACCEL_FACTOR * length / limits.max_acceleration).sqrt());
+            let duration = min_jerk_duration(length, limits);
             pieces.push(Piece {
                 from: w[0],
                 to: w[1],
                 start: t,
                 duration,
+                nodes: None,
             });
             t += duration;
         }
@@ -93,6 +202,25 @@ impl Trajectory {
         Self { pieces }
     }
 
+    /// `motion` flown from time `t0`.
+    pub fn along(motion: Arc<NodeMotion>, t0: f64) -> Self {
+        let from = motion
+            .positions
+            .first()
+            .copied()
+            .unwrap_or_else(Vector3::zeros);
+        let to = motion.positions.last().copied().unwrap_or(from);
+        Self {
+            pieces: vec![Piece {
+                from,
+                to,
+                start: t0,
+                duration: motion.duration(),
+                nodes: Some(motion),
+            }],
+        }
+    }
+
     /// Appends a hover of `duration` seconds at the end point.
     pub fn then_hold(mut self, duration: f64) -> Self {
         let (end, t) = (self.end_position(), self.end_time());
@@ -101,6 +229,7 @@ impl Trajectory {
             to: end,
             start: t,
             duration: duration.max(0.0),
+            nodes: None,
         });
         self
     }
@@ -123,7 +252,14 @@ impl Trajectory {
 
     /// Length of the path, m.
     pub fn length(&self) -> f64 {
-        self.pieces.iter().map(|p| (p.to - p.from).norm()).sum()
+        self.pieces
+            .iter()
+            .map(|p| {
+                p.nodes
+                    .as_ref()
+                    .map_or((p.to - p.from).norm(), |m| m.length())
+            })
+            .sum()
     }
 
     /// The flat state at time `t`.
@@ -140,14 +276,14 @@ impl Trajectory {
         let Some(piece) = self.pieces.iter().find(|p| t < p.start + p.duration) else {
             return rest(self.end_position());
         };
+        if let Some(m) = &piece.nodes {
+            return m.at(t - piece.start);
+        }
         if piece.duration <= 0.0 || piece.from == piece.to {
             return rest(piece.from);
         }
-        let tau = ((t - piece.start) / piece.duration).clamp(0.0, 1.0);
-        let (tau2, tau3) = (tau * tau, tau * tau * tau);
-        let s = tau3 * (10.0 - 15.0 * tau + 6.0 * tau2);
-        let ds = 30.0 * tau2 * (1.0 - tau) * (1.0 - tau) / piece.duration;
-        let dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (piece.duration * piece.duration);
+        let (s, ds, dds) = min_jerk_profile((t - piece.start) / piece.duration);
+        let (ds, dds) = (ds / piece.duration, dds / (piece.duration * piece.duration));
         let d = piece.to - piece.from;
         FlatState {
             position: piece.from + d * s,
@@ -215,6 +351,31 @@ mod tests {
             let a_fd = (c.velocity - a.velocity) / (2.0 * h);
             assert!((v_fd - b.velocity).norm() < 1e-6, "t = {t}");
             assert!((a_fd - b.acceleration).norm() < 1e-4, "t = {t}");
+        }
+    }
+
+    #[test]
+    fn node_motions_interpolate_their_nodes_and_rest_at_both_ends() {
+        let nodes: Vec<Vector3<f64>> = (0..=20)
+            .map(|k| {
+                let t = k as f64 * 0.1;
+                Vector3::new(t.sin(), t * t, 1.0 - t)
+            })
+            .collect();
+        let m = Arc::new(NodeMotion::new(0.1, nodes.clone()));
+        let traj = Trajectory::along(m.clone(), 5.0).then_hold(1.0);
+        assert!((traj.end_time() - 8.0).abs() < 1e-12);
+        for (k, p) in nodes.iter().enumerate() {
+            assert!((traj.at(5.0 + k as f64 * 0.1).position - p).norm() < 1e-12);
+        }
+        assert_eq!(traj.at(5.0).velocity, Vector3::zeros());
+        assert!(traj.at(7.0 - 1e-12).velocity.norm() < 1e-6);
+        let h = 1e-6;
+        for i in 1..40 {
+            let t = 5.0 + i as f64 * 0.0503;
+            let (a, b, c) = (traj.at(t - h), traj.at(t), traj.at(t + h));
+            assert!(((c.position - a.position) / (2.0 * h) - b.velocity).norm() < 1e-5);
+            assert!(((c.velocity - a.velocity) / (2.0 * h) - b.acceleration).norm() < 1e-3);
         }
     }
 

@@ -330,3 +330,107 @@ fn the_ipopt_optimum_flies_in_the_simulator_close_to_its_plan() {
     let guess = problem.initial_guess();
     assert!(problem.fly(&guess).min_clearance_m < -0.5);
 }
+
+/// The position of the path's closest approach to each sphere, relative to its centre.
+fn closest_offsets(problem: &So3xr3Problem, t: &Trajectory) -> Vec<Vector3<f64>> {
+    problem
+        .obstacles
+        .iter()
+        .map(|o| {
+            t.position
+                .iter()
+                .map(|p| p - o.center)
+                .min_by(|a, b| a.norm().total_cmp(&b.norm()))
+                .unwrap_or_else(Vector3::zeros)
+        })
+        .collect()
+}
+
+#[test]
+fn the_on_group_sqp_started_at_the_ipopt_optima_stays_there() {
+    use kestrel::mission::settings::Objective;
+    use kestrel::motion::dmoc_group::{self, GroupSqpSettings};
+    use kestrel::motion::sqp::SqpStatus;
+    let problem = So3xr3Problem::chapter3();
+    for (name, objective, ipopt) in [
+        ("dmoc_so3xr3_energy_ipopt.csv", Objective::Energy, 96.871437),
+        ("dmoc_so3xr3_angvel_ipopt.csv", Objective::Angvel, 0.060845),
+    ] {
+        let reference = load(name);
+        let r = dmoc_group::solve(
+            &problem,
+            objective,
+            &reference,
+            &GroupSqpSettings::default(),
+        );
+        assert_eq!(r.status, SqpStatus::Solved, "{name}");
+        assert!(
+            r.iterations.len() <= 4,
+            "{name}: {} iterations",
+            r.iterations.len()
+        );
+        assert!(
+            r.constraint_violation <= 1e-8,
+            "{name}: {}",
+            r.constraint_violation
+        );
+        // IPOPT's figures have 6 decimals; the reference itself is feasible to 1e-8 only.
+        assert!(
+            (r.objective - ipopt).abs() <= 1e-6 * ipopt.max(1.0),
+            "{name}: {} vs {ipopt}",
+            r.objective
+        );
+    }
+}
+
+#[test]
+fn the_on_group_sqp_converges_from_the_straight_line_to_a_verified_optimum() {
+    use kestrel::mission::settings::Objective;
+    use kestrel::motion::dmoc_group::{self, GroupSqpSettings, flat_violation};
+    use kestrel::motion::sqp::SqpStatus;
+    let problem = So3xr3Problem::chapter3();
+    let r = dmoc_group::solve(
+        &problem,
+        Objective::Energy,
+        &problem.initial_guess(),
+        &GroupSqpSettings::default(),
+    );
+    assert_eq!(r.status, SqpStatus::Solved);
+    assert!(
+        r.iterations.len() <= 20,
+        "{} iterations",
+        r.iterations.len()
+    );
+    assert!(r.kkt_residual <= 1e-8 && r.constraint_violation <= 1e-8);
+    assert_eq!(
+        flat_violation(&problem, &r.trajectory),
+        r.constraint_violation
+    );
+    // Independent of the on-group equations: the 9-entry residuals, and the controls re-simulated.
+    let flown = problem.resimulate(&r.trajectory, &r.trajectory.controls);
+    for k in 0..=problem.phases {
+        let d = (flown.position[k] - r.trajectory.position[k]).amax();
+        assert!(d < 1e-8, "node {k}: re-simulated position differs by {d}");
+    }
+    // It is the mirror image of IPOPT's optimum (the problem is nearly symmetric about the middle
+    // of the flight: the spheres' centres add up to the goal): IPOPT passes above both spheres,
+    // this solution below both, with an energy 1.3e-5 higher.
+    let ours = closest_offsets(&problem, &r.trajectory);
+    let theirs = closest_offsets(&problem, &load("dmoc_so3xr3_energy_ipopt.csv"));
+    for (o, t) in ours.iter().zip(&theirs) {
+        assert!((o.norm() - 1.5).abs() < 1e-6, "touches the sphere");
+        assert!(o.z < 0.0 && t.z > 0.0);
+    }
+    assert!((r.objective - 96.872739).abs() < 1e-5, "{}", r.objective);
+    let check = problem.fly(&r.trajectory);
+    assert!(check.max_tracking_error_m < 0.05 && check.final_error_m < 0.01);
+    // The angular-velocity objective converges too (to a local optimum above IPOPT's).
+    let a = dmoc_group::solve(
+        &problem,
+        Objective::Angvel,
+        &problem.initial_guess(),
+        &GroupSqpSettings::default(),
+    );
+    assert_eq!(a.status, SqpStatus::Solved);
+    assert!(a.constraint_violation <= 1e-8);
+}

@@ -104,6 +104,13 @@ fn the_thesis_mission_runs_end_to_end_satisfying_both_tasks_safely() {
         assert!(sep >= a["required_separation_m"].as_f64().expect("required"));
         assert!(a["min_clearance_m"].as_f64().expect("clearance") >= 0.12);
         assert_eq!(a["exit"], "exit 0");
+        // Every segment that moves is flown on a DMOC trajectory (the rest are hovers in place).
+        let dmoc = a["dmoc_segments"].as_u64().expect("dmoc segments");
+        assert!(dmoc >= 3, "{name}: only {dmoc} DMOC segments: {a:#}");
+        assert!(
+            a["warnings"].as_array().expect("warnings").is_empty(),
+            "{name}: {a:#}"
+        );
     }
     assert!(report["sim_time_s"].as_f64().expect("sim time") > 10.0);
     assert_released(&report);
@@ -136,6 +143,9 @@ fn the_thesis_mission_runs_end_to_end_satisfying_both_tasks_safely() {
             format!("/agents/{agent}/task/state"),
             format!("/agents/{agent}/plan/prefix"),
             format!("/agents/{agent}/summary"),
+            format!("/agents/{agent}/dmoc/001/result"),
+            format!("/agents/{agent}/dmoc/001/kkt"),
+            format!("/agents/{agent}/dmoc/001/flown"),
         ] {
             assert!(c.recording_entities.contains(&e), "{e} missing");
         }

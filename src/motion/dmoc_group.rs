@@ -1,0 +1,1203 @@
+//! The `so3xr3` DMOC problem solved with the attitude kept on the group: each SQP step moves
+//! R_k ← R_k cay(δ_k) with δ_k ∈ R³ as the QP variable, and the rotation equation is written on the
+//! group as the three equations cay⁻¹(R_kᵀR_{k+1}) − h ω_{k+1} = 0. Same optimum as the 9-entry form
+//! (cay is a bijection onto rotations by less than π), 6 fewer variables and equations per node, and
+//! QPs with a stage-wise structure — x_k = (δ_k, p_k, ω_k, v_k), u_k — that [`super::riccati`] solves
+//! in O(N) per interior-point iteration.
+//!
+//! The QP Hessian is the exact Hessian of the Lagrangian pulled back through the retraction (Newton's
+//! method on the manifold: Absil, Mahony & Sepulchre, "Optimization Algorithms on Matrix Manifolds",
+//! 2008, ch. 6), so convergence is quadratic near the solution. It is indefinite in places; the Riccati
+//! recursion detects when it is not positive definite on the null space of the dynamics and the step
+//! is then regularized by δI, grown until the recursion succeeds (IPOPT's inertia correction). The
+//! globalization is an ℓ1-merit backtracking line search along the retraction with a second-order
+//! correction (Nocedal & Wright, Numerical Optimization, §18.3–18.4).
+
+use nalgebra::{Matrix3, Matrix4, SMatrix, Vector3, Vector4};
+
+use super::dmoc::{
+    CONTROL_SCALE, So3xr3Problem, Trajectory, dcay_inv_t_partials, momentum_hessian,
+};
+use super::riccati::{
+    self, ControlMatrix, ControlVector, CrossMatrix, InputMatrix, IpmSettings, OcpQp, RiccatiError,
+    Row, Stage, StateMatrix, StateVector,
+};
+use super::sqp::{SqpIteration, SqpStatus};
+use crate::dynamics::quadrotor::G;
+use crate::geometry::lie::{cay, hat, vee};
+use crate::mission::settings::Objective;
+
+/// Offsets of the state blocks in x_k = (δ, p, ω, v) and of the residual blocks of a step
+/// (momentum, rotation, velocity, position).
+const ATT: usize = 0;
+const POS: usize = 3;
+const ANG: usize = 6;
+const VEL: usize = 9;
+const R_MOM: usize = 0;
+const R_ROT: usize = 3;
+const R_VEL: usize = 6;
+const R_POS: usize = 9;
+
+/// Settings of the on-group SQP.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GroupSqpSettings {
+    /// KKT tolerance (scaled stationarity, primal feasibility, complementarity). Default 1e-8.
+    pub tolerance: f64,
+    /// Largest constraint violation at termination, at most `tolerance`. Default 1e-11: open-loop
+    /// re-simulation of the controls amplifies residuals about 1000-fold over 100 steps, and the
+    /// quadratic convergence makes the extra digits cost at most one iteration.
+    pub feasibility_tolerance: f64,
+    /// Major iterations. Default 100.
+    pub max_iterations: u32,
+    /// Armijo constant. Default 1e-4.
+    pub armijo: f64,
+    /// Smallest step before the line search gives up. Default 1e-8.
+    pub min_step: f64,
+    /// Earlier iterates whose merit a full step may be compared with (0: a monotone line search).
+    /// Default 4.
+    pub nonmonotone_memory: usize,
+    /// The QP solver's settings.
+    pub qp: IpmSettings,
+}
+
+impl Default for GroupSqpSettings {
+    fn default() -> Self {
+        Self {
+            tolerance: 1e-8,
+            feasibility_tolerance: 1e-11,
+            max_iterations: 100,
+            armijo: 1e-4,
+            min_step: 1e-8,
+            nonmonotone_memory: 4,
+            qp: IpmSettings::default(),
+        }
+    }
+}
+
+/// The result of a solve.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GroupSqpResult {
+    pub status: SqpStatus,
+    pub trajectory: Trajectory,
+    pub objective: f64,
+    /// Largest violation of the 9-entry (`so3xr3`) equalities, the obstacle rows and the bounds at
+    /// the result: the form the benchmark states, checked independently of the on-group equations.
+    pub constraint_violation: f64,
+    pub kkt_residual: f64,
+    pub iterations: Vec<SqpIteration>,
+    pub qp_solves: u32,
+    /// Interior-point iterations over all QPs.
+    pub qp_iterations: u32,
+    /// Why the last QP failed, with status `QpFailed`.
+    pub qp_error: Option<RiccatiError>,
+}
+
+/// Step k's residual F_k and its Jacobians in x_k (A), u_k (B) and x_{k+1} (E).
+#[derive(Debug, Clone)]
+struct StepLinearization {
+    residual: StateVector,
+    a: StateMatrix,
+    b: InputMatrix,
+    e: StateMatrix,
+}
+
+/// A row g(p_k) ≥ 0 at node k: an obstacle, g = |p_k − c|² − r², or a corridor ball,
+/// g = r² − |p_k − c|²; its Hessian is `curvature` × I.
+#[derive(Debug, Clone, Copy)]
+struct ObstacleRow {
+    node: usize,
+    value: f64,
+    gradient: Vector3<f64>,
+    curvature: f64,
+}
+
+#[derive(Debug, Clone)]
+struct Linearization {
+    steps: Vec<StepLinearization>,
+    terminal: StateVector,
+    terminal_jacobian: StateMatrix,
+    obstacles: Vec<ObstacleRow>,
+}
+
+/// Multipliers in the convention L = f + Σ y_kᵀF_k + y_TᵀT − Σ z g − Σ (λ_lo (u − lo) + λ_hi (hi − u)).
+#[derive(Debug, Clone, PartialEq)]
+struct Multipliers {
+    steps: Vec<StateVector>,
+    terminal: StateVector,
+    obstacles: Vec<f64>,
+    lower: Vec<Vector4<f64>>,
+    upper: Vec<Vector4<f64>>,
+}
+
+impl Multipliers {
+    fn zeros(phases: usize, obstacles: usize) -> Self {
+        Self {
+            steps: vec![StateVector::zeros(); phases],
+            terminal: StateVector::zeros(),
+            obstacles: vec![0.0; obstacles],
+            lower: vec![Vector4::zeros(); phases],
+            upper: vec![Vector4::zeros(); phases],
+        }
+    }
+
+    fn largest(&self) -> f64 {
+        let mut m = self.terminal.amax();
+        for y in &self.steps {
+            m = m.max(y.amax());
+        }
+        for z in &self.obstacles {
+            m = m.max(z.abs());
+        }
+        m
+    }
+
+    fn mean_magnitude(&self) -> f64 {
+        let mut sum = self.terminal.abs().sum();
+        let mut count = 12;
+        for y in &self.steps {
+            sum += y.abs().sum();
+            count += 12;
+        }
+        for z in &self.obstacles {
+            sum += z.abs();
+            count += 1;
+        }
+        for (l, u) in self.lower.iter().zip(&self.upper) {
+            sum += l.abs().sum() + u.abs().sum();
+            count += 8;
+        }
+        sum / count as f64
+    }
+}
+
+/// A step of the SQP: per node (δ, p, ω, v), per step a control increment.
+#[derive(Debug, Clone)]
+struct Direction {
+    x: Vec<StateVector>,
+    u: Vec<ControlVector>,
+}
+
+fn block3(v: &StateVector, at: usize) -> Vector3<f64> {
+    Vector3::new(v[at], v[at + 1], v[at + 2])
+}
+
+/// The retraction: R ← R cay(α δ), the rest additive.
+fn retract(x: &Trajectory, d: &Direction, alpha: f64) -> Trajectory {
+    let mut y = x.clone();
+    for k in 0..y.rotation.len() {
+        let dk = &d.x[k];
+        y.rotation[k] = x.rotation[k] * cay(&(block3(dk, ATT) * alpha));
+        y.position[k] += block3(dk, POS) * alpha;
+        y.angular_velocity[k] += block3(dk, ANG) * alpha;
+        y.velocity[k] += block3(dk, VEL) * alpha;
+    }
+    for (u, du) in y.controls.iter_mut().zip(&d.u) {
+        *u += du * alpha;
+    }
+    y
+}
+
+/// The basis of so(3): ê_0, ê_1, ê_2.
+fn basis() -> [Matrix3<f64>; 3] {
+    std::array::from_fn(|i| hat(&Vector3::ith(i, 1.0)))
+}
+
+/// f(M) = cay⁻¹(M) = 4 vee(M) / (1 + tr M) and its first variation at Q in direction E.
+fn cay_inv_variation(q: &Matrix3<f64>, e: &Matrix3<f64>) -> Vector3<f64> {
+    let s0 = 1.0 + q.trace();
+    (vee(e) - vee(q) * (e.trace() / s0)) * (4.0 / s0)
+}
+
+/// Hessian over (δ_k, δ_{k+1}) of μᵀ cay⁻¹(cay(−δ_k) Q cay(δ_{k+1})) at zero, Q = R_kᵀR_{k+1}: the
+/// second-order expansion of cay⁻¹ = 4 vee(M)/(1 + tr M) with cay(δ) = I + δ̂ + δ̂²/2 + O(|δ|³).
+fn rotation_hessian(q: &Matrix3<f64>, mu: &Vector3<f64>) -> SMatrix<f64, 6, 6> {
+    let s0 = 1.0 + q.trace();
+    let w0 = vee(q);
+    let e = basis();
+    // Direction i: (a, b) with a = e_i for i < 3, b = e_{i−3} otherwise.
+    let split = |i: usize| -> (Matrix3<f64>, Matrix3<f64>) {
+        if i < 3 {
+            (e[i], Matrix3::zeros())
+        } else {
+            (Matrix3::zeros(), e[i - 3])
+        }
+    };
+    let first: [Matrix3<f64>; 6] = std::array::from_fn(|i| {
+        let (a, b) = split(i);
+        -a * q + q * b
+    });
+    let mut h = SMatrix::<f64, 6, 6>::zeros();
+    for i in 0..6 {
+        for j in i..6 {
+            let (a, b) = split(i);
+            let (a2, b2) = split(j);
+            let e2 = (a * a2 + a2 * a) * q * 0.25 - (a * q * b2 + a2 * q * b) * 0.5
+                + q * (b * b2 + b2 * b) * 0.25;
+            let (e1i, e1j) = (&first[i], &first[j]);
+            let bilinear = (vee(&e2)
+                - w0 * (e2.trace() / s0)
+                - (vee(e1i) * e1j.trace() + vee(e1j) * e1i.trace()) / (2.0 * s0)
+                + w0 * (e1i.trace() * e1j.trace() / (s0 * s0)))
+                * (4.0 / s0);
+            let v = 2.0 * mu.dot(&bilinear);
+            h[(i, j)] = v;
+            h[(j, i)] = v;
+        }
+    }
+    h
+}
+
+/// The problem's constants: step, mass, inertia and the scaled-control wrench map.
+struct Constants {
+    h: f64,
+    m: f64,
+    j: Matrix3<f64>,
+    j_inv: Matrix3<f64>,
+    /// (F, τ) = W u for scaled controls u.
+    wrench: Matrix4<f64>,
+    lo: f64,
+    hi: f64,
+}
+
+impl Constants {
+    fn of(problem: &So3xr3Problem) -> Self {
+        let (lo, hi) = problem.control_bounds();
+        Self {
+            h: problem.step(),
+            m: problem.vehicle.mass,
+            j: Matrix3::from_diagonal(&problem.vehicle.inertia),
+            j_inv: Matrix3::from_diagonal(&problem.vehicle.inertia.map(|v| 1.0 / v)),
+            wrench: problem.vehicle.control_matrix() * CONTROL_SCALE,
+            lo,
+            hi,
+        }
+    }
+
+    fn thrust_row(&self) -> Vector4<f64> {
+        self.wrench.row(0).transpose()
+    }
+
+    fn torque_map(&self) -> SMatrix<f64, 3, 4> {
+        self.wrench.fixed_rows::<3>(1).into_owned()
+    }
+}
+
+/// The residuals of step k on the group.
+fn step_residual(c: &Constants, x: &Trajectory, k: usize) -> StateVector {
+    let (h, m) = (c.h, c.m);
+    let (w0, w1) = (x.angular_velocity[k], x.angular_velocity[k + 1]);
+    let u = x.controls[k];
+    let wrench = c.wrench * u;
+    let torque = Vector3::new(wrench[1], wrench[2], wrench[3]);
+    let g = |xv: Vector3<f64>, y: Vector3<f64>| y + xv.cross(&y) * 0.5 + xv * (xv.dot(&y) * 0.25);
+    let mom = c.j_inv * (g(w1 * h, c.j * w1) - g(-w0 * h, c.j * w0) - torque * h);
+    let q = x.rotation[k].transpose() * x.rotation[k + 1];
+    let rot = vee(&q) * (4.0 / (1.0 + q.trace())) - w1 * h;
+    let vel = x.velocity[k + 1]
+        - x.velocity[k]
+        - (x.rotation[k].column(2) * wrench[0] - Vector3::z() * (m * G)) * (h / m);
+    let pos = x.position[k + 1] - x.position[k] - x.velocity[k + 1] * h;
+    let mut r = StateVector::zeros();
+    r.fixed_rows_mut::<3>(R_MOM).copy_from(&mom);
+    r.fixed_rows_mut::<3>(R_ROT).copy_from(&rot);
+    r.fixed_rows_mut::<3>(R_VEL).copy_from(&vel);
+    r.fixed_rows_mut::<3>(R_POS).copy_from(&pos);
+    r
+}
+
+fn step_linearization(c: &Constants, x: &Trajectory, k: usize) -> StepLinearization {
+    let (h, m) = (c.h, c.m);
+    let (w0, w1) = (x.angular_velocity[k], x.angular_velocity[k + 1]);
+    let u = x.controls[k];
+    let thrust = c.thrust_row().dot(&u);
+    let rk = x.rotation[k];
+    let q = rk.transpose() * x.rotation[k + 1];
+    let e = basis();
+    let mut a = StateMatrix::zeros();
+    let mut b = InputMatrix::zeros();
+    let mut ee = StateMatrix::zeros();
+    // Momentum.
+    let (ax1, ay1) = dcay_inv_t_partials(&(w1 * h), &(c.j * w1));
+    let (ax0, ay0) = dcay_inv_t_partials(&(-w0 * h), &(c.j * w0));
+    ee.fixed_view_mut::<3, 3>(R_MOM, ANG)
+        .copy_from(&(c.j_inv * (ax1 * h + ay1 * c.j)));
+    a.fixed_view_mut::<3, 3>(R_MOM, ANG)
+        .copy_from(&(-c.j_inv * (ax0 * (-h) + ay0 * c.j)));
+    b.fixed_view_mut::<3, 4>(R_MOM, 0)
+        .copy_from(&(-c.j_inv * c.torque_map() * h));
+    // Rotation on the group.
+    for (i, ei) in e.iter().enumerate() {
+        let da = cay_inv_variation(&q, &(-ei * q));
+        let db = cay_inv_variation(&q, &(q * ei));
+        a.fixed_view_mut::<3, 1>(R_ROT, ATT + i).copy_from(&da);
+        ee.fixed_view_mut::<3, 1>(R_ROT, ATT + i).copy_from(&db);
+    }
+    ee.fixed_view_mut::<3, 3>(R_ROT, ANG)
+        .copy_from(&(-Matrix3::identity() * h));
+    // Velocity.
+    a.fixed_view_mut::<3, 3>(R_VEL, ATT)
+        .copy_from(&(rk * hat(&Vector3::z()) * (h / m * thrust)));
+    a.fixed_view_mut::<3, 3>(R_VEL, VEL)
+        .copy_from(&(-Matrix3::identity()));
+    ee.fixed_view_mut::<3, 3>(R_VEL, VEL)
+        .copy_from(&Matrix3::identity());
+    b.fixed_view_mut::<3, 4>(R_VEL, 0)
+        .copy_from(&(-(rk.column(2) * c.thrust_row().transpose()) * (h / m)));
+    // Position.
+    a.fixed_view_mut::<3, 3>(R_POS, POS)
+        .copy_from(&(-Matrix3::identity()));
+    ee.fixed_view_mut::<3, 3>(R_POS, POS)
+        .copy_from(&Matrix3::identity());
+    ee.fixed_view_mut::<3, 3>(R_POS, VEL)
+        .copy_from(&(-Matrix3::identity() * h));
+    StepLinearization {
+        residual: step_residual(c, x, k),
+        a,
+        b,
+        e: ee,
+    }
+}
+
+/// The initial conditions on the group: cay⁻¹(R_0) (zero at R_0 = I; its linearization
+/// R_0 cay(δ) = I is exact at δ = −cay⁻¹(R_0)), p_0 − start, ω_0, v_0 — the rest state at the start.
+fn initial_residual(problem: &So3xr3Problem, x: &Trajectory) -> StateVector {
+    let mut t = StateVector::zeros();
+    t.fixed_rows_mut::<3>(ATT)
+        .copy_from(&crate::geometry::lie::cay_inv(&x.rotation[0]));
+    t.fixed_rows_mut::<3>(POS)
+        .copy_from(&(x.position[0] - problem.start));
+    t.fixed_rows_mut::<3>(ANG).copy_from(&x.angular_velocity[0]);
+    t.fixed_rows_mut::<3>(VEL).copy_from(&x.velocity[0]);
+    t
+}
+
+/// The final conditions: vee(skew R_N), p_N − goal, ω_N, v_N.
+fn terminal_residual(problem: &So3xr3Problem, x: &Trajectory) -> StateVector {
+    let n = problem.phases;
+    let mut t = StateVector::zeros();
+    t.fixed_rows_mut::<3>(ATT).copy_from(&vee(&x.rotation[n]));
+    t.fixed_rows_mut::<3>(POS)
+        .copy_from(&(x.position[n] - problem.goal));
+    t.fixed_rows_mut::<3>(ANG).copy_from(&x.angular_velocity[n]);
+    t.fixed_rows_mut::<3>(VEL).copy_from(&x.velocity[n]);
+    t
+}
+
+fn terminal_jacobian(x: &Trajectory) -> StateMatrix {
+    let rn = x.rotation[x.rotation.len() - 1];
+    let e = basis();
+    let mut c = StateMatrix::identity();
+    for (i, ei) in e.iter().enumerate() {
+        c.fixed_view_mut::<3, 1>(ATT, ATT + i)
+            .copy_from(&vee(&(rn * ei)));
+    }
+    c
+}
+
+fn obstacle_rows(problem: &So3xr3Problem, x: &Trajectory) -> Vec<ObstacleRow> {
+    (1..problem.phases)
+        .flat_map(|k| {
+            problem.obstacles.iter().map(move |o| {
+                let d = x.position[k] - o.center;
+                ObstacleRow {
+                    node: k,
+                    value: d.norm_squared() - o.radius * o.radius,
+                    gradient: d * 2.0,
+                    curvature: 2.0,
+                }
+            })
+        })
+        .chain(problem.corridor.iter().map(|b| {
+            let d = x.position[b.node] - b.center;
+            ObstacleRow {
+                node: b.node,
+                value: b.radius * b.radius - d.norm_squared(),
+                gradient: d * -2.0,
+                curvature: -2.0,
+            }
+        }))
+        .collect()
+}
+
+fn linearize(problem: &So3xr3Problem, c: &Constants, x: &Trajectory) -> Linearization {
+    Linearization {
+        steps: (0..problem.phases)
+            .map(|k| step_linearization(c, x, k))
+            .collect(),
+        terminal: terminal_residual(problem, x),
+        terminal_jacobian: terminal_jacobian(x),
+        obstacles: obstacle_rows(problem, x),
+    }
+}
+
+/// ℓ1 norm of the constraint violation θ(x): equalities, terminal conditions, obstacle rows.
+fn infeasibility(problem: &So3xr3Problem, c: &Constants, x: &Trajectory) -> f64 {
+    let mut theta =
+        terminal_residual(problem, x).abs().sum() + initial_residual(problem, x).abs().sum();
+    for k in 0..problem.phases {
+        theta += step_residual(c, x, k).abs().sum();
+    }
+    for row in obstacle_rows(problem, x) {
+        theta += (-row.value).max(0.0);
+    }
+    theta
+}
+
+/// The objective's gradient at node k (in x_k's layout) and at control k.
+fn objective_gradient(
+    objective: Objective,
+    h: f64,
+    x: &Trajectory,
+) -> (Vec<StateVector>, Vec<ControlVector>) {
+    let mut gx = vec![StateVector::zeros(); x.rotation.len()];
+    let mut gu = vec![ControlVector::zeros(); x.controls.len()];
+    match objective {
+        Objective::Energy => {
+            for (g, u) in gu.iter_mut().zip(&x.controls) {
+                *g = u * (2.0 * h);
+            }
+        }
+        Objective::Angvel => {
+            for (g, w) in gx.iter_mut().zip(&x.angular_velocity) {
+                g.fixed_rows_mut::<3>(ANG).copy_from(&(w * (2.0 * h)));
+            }
+        }
+    }
+    (gx, gu)
+}
+
+/// The pulled-back Lagrangian Hessian: per node an NX×NX block, per step the u–x block of node k and
+/// the u–u block, and the δ_k–δ_{k+1} coupling of the rotation equation.
+struct Hessian {
+    node: Vec<StateMatrix>,
+    cross: Vec<CrossMatrix>,
+    control: Vec<ControlMatrix>,
+    coupling: Vec<Matrix3<f64>>,
+}
+
+fn hessian(
+    problem: &So3xr3Problem,
+    c: &Constants,
+    objective: Objective,
+    x: &Trajectory,
+    y: &Multipliers,
+    obstacles: &[ObstacleRow],
+) -> Hessian {
+    let n = problem.phases;
+    let h = c.h;
+    let e = basis();
+    let mut hs = Hessian {
+        node: vec![StateMatrix::zeros(); n + 1],
+        cross: vec![CrossMatrix::zeros(); n],
+        control: vec![ControlMatrix::zeros(); n],
+        coupling: vec![Matrix3::zeros(); n],
+    };
+    let e3 = Vector3::z();
+    for k in 0..n {
+        let yk = &y.steps[k];
+        // Momentum: μ'ᵀ(g(hω₁, Jω₁) − g(−hω₀, Jω₀)) with μ' = J⁻¹μ.
+        let mu = c.j_inv * block3(yk, R_MOM);
+        let h1 = momentum_hessian(&mu, &x.angular_velocity[k + 1], &c.j, h, 1.0);
+        let h0 = momentum_hessian(&mu, &x.angular_velocity[k], &c.j, h, -1.0);
+        let mut b = hs.node[k + 1].fixed_view_mut::<3, 3>(ANG, ANG);
+        b += h1;
+        let mut b = hs.node[k].fixed_view_mut::<3, 3>(ANG, ANG);
+        b -= h0;
+        // Rotation on the group.
+        let q = x.rotation[k].transpose() * x.rotation[k + 1];
+        let hr = rotation_hessian(&q, &block3(yk, R_ROT));
+        let mut b = hs.node[k].fixed_view_mut::<3, 3>(ATT, ATT);
+        b += hr.fixed_view::<3, 3>(0, 0);
+        let mut b = hs.node[k + 1].fixed_view_mut::<3, 3>(ATT, ATT);
+        b += hr.fixed_view::<3, 3>(3, 3);
+        hs.coupling[k] = hr.fixed_view::<3, 3>(0, 3).into_owned();
+        // Velocity: −(h/m) μᵀ R_k cay(δ) e3 F(u).
+        let mu = block3(yk, R_VEL);
+        let rk = x.rotation[k];
+        let thrust = c.thrust_row().dot(&x.controls[k]);
+        let mut att = Matrix3::zeros();
+        for i in 0..3 {
+            for j in 0..3 {
+                att[(i, j)] =
+                    -(h / c.m) * thrust * mu.dot(&(rk * (e[i] * e[j] + e[j] * e[i]) * e3)) * 0.5;
+            }
+        }
+        let mut b = hs.node[k].fixed_view_mut::<3, 3>(ATT, ATT);
+        b += att;
+        let lever = (rk * hat(&e3)).transpose() * mu * (h / c.m);
+        for col in 0..4 {
+            for i in 0..3 {
+                hs.cross[k][(col, ATT + i)] += lever[i] * c.thrust_row()[col];
+            }
+        }
+    }
+    // Final attitude: μᵀ vee(R_N cay(δ)).
+    let rn = x.rotation[n];
+    let mu = block3(&y.terminal, ATT);
+    let mut att = Matrix3::zeros();
+    for i in 0..3 {
+        for j in 0..3 {
+            att[(i, j)] = mu.dot(&vee(&(rn * (e[i] * e[j] + e[j] * e[i])))) * 0.5;
+        }
+    }
+    let mut b = hs.node[n].fixed_view_mut::<3, 3>(ATT, ATT);
+    b += att;
+    // Obstacles and corridor balls: −z ∇²g on p.
+    for (row, z) in obstacles.iter().zip(&y.obstacles) {
+        let mut b = hs.node[row.node].fixed_view_mut::<3, 3>(POS, POS);
+        b -= Matrix3::identity() * (row.curvature * z);
+    }
+    match objective {
+        Objective::Energy => {
+            for r in &mut hs.control {
+                *r += ControlMatrix::identity() * (2.0 * h);
+            }
+        }
+        Objective::Angvel => {
+            for node in &mut hs.node {
+                let mut b = node.fixed_view_mut::<3, 3>(ANG, ANG);
+                b += Matrix3::identity() * (2.0 * h);
+            }
+        }
+    }
+    hs
+}
+
+/// Constants of the linearized constraints: F_k, T and the obstacle values (the residuals at x, or
+/// for a second-order correction those at x ⊕ d minus their linear prediction).
+struct Offsets {
+    /// The initial conditions: the QP's x_0 is their negation.
+    initial: StateVector,
+    steps: Vec<StateVector>,
+    terminal: StateVector,
+    obstacles: Vec<f64>,
+}
+
+/// The stage-wise QP of one iteration, with the explicit dynamics dx_{k+1} = −E⁻¹(A dx + B du + F)
+/// and the rotation coupling δ_kᵀM δ_{k+1} rewritten through them (exact on the QP's feasible set).
+/// Also returns E_k⁻¹ for recovering the multipliers.
+#[allow(clippy::too_many_arguments)]
+fn build_qp(
+    problem: &So3xr3Problem,
+    c: &Constants,
+    x: &Trajectory,
+    lin: &Linearization,
+    hess: &Hessian,
+    offsets: &Offsets,
+    gradient: &(Vec<StateVector>, Vec<ControlVector>),
+    regularization: f64,
+) -> (OcpQp, Vec<StateMatrix>) {
+    let n = problem.phases;
+    let mut stages = Vec::with_capacity(n);
+    let mut e_inv = Vec::with_capacity(n);
+    let mut rows_at: Vec<Vec<Row>> = vec![Vec::new(); n + 1];
+    for (row, value) in lin.obstacles.iter().zip(&offsets.obstacles) {
+        let mut gx = StateVector::zeros();
+        gx.fixed_rows_mut::<3>(POS).copy_from(&row.gradient);
+        rows_at[row.node].push(Row {
+            constant: *value,
+            x: gx,
+            u: ControlVector::zeros(),
+        });
+    }
+    for (k, (s, rows)) in lin.steps.iter().zip(&mut rows_at).enumerate() {
+        let inv = s.e.try_inverse().unwrap_or_else(StateMatrix::identity);
+        let a = -inv * s.a;
+        let b = -inv * s.b;
+        let cc = -inv * offsets.steps[k];
+        let mut st = Stage::new(a, b, cc);
+        let mut coupling = StateMatrix::zeros();
+        coupling
+            .fixed_view_mut::<3, 3>(ATT, ATT)
+            .copy_from(&hess.coupling[k]);
+        let ma = coupling * a;
+        st.q_xx = hess.node[k] + ma + ma.transpose();
+        st.q_ux = hess.cross[k] + (coupling * b).transpose();
+        st.q_uu = hess.control[k];
+        if k > 0 {
+            st.q_xx += StateMatrix::identity() * regularization;
+        }
+        st.q_uu += ControlMatrix::identity() * regularization;
+        st.q_x = gradient.0[k] + coupling * cc;
+        st.q_u = gradient.1[k];
+        for i in 0..4 {
+            let unit = ControlVector::ith(i, 1.0);
+            st.rows.push(Row {
+                constant: x.controls[k][i] - c.lo,
+                x: StateVector::zeros(),
+                u: unit,
+            });
+            st.rows.push(Row {
+                constant: c.hi - x.controls[k][i],
+                x: StateVector::zeros(),
+                u: -unit,
+            });
+        }
+        st.rows.append(rows);
+        stages.push(st);
+        e_inv.push(inv);
+    }
+    let c_inv = lin
+        .terminal_jacobian
+        .try_inverse()
+        .unwrap_or_else(StateMatrix::identity);
+    let qp = OcpQp {
+        stages,
+        final_xx: hess.node[n] + StateMatrix::identity() * regularization,
+        final_x: gradient.0[n],
+        final_rows: Vec::new(),
+        initial: -offsets.initial,
+        terminal: Some(-c_inv * offsets.terminal),
+    };
+    (qp, e_inv)
+}
+
+/// The SQP step and the multipliers its QP gives.
+fn recover(
+    problem: &So3xr3Problem,
+    lin: &Linearization,
+    hess: &Hessian,
+    e_inv: &[StateMatrix],
+    sol: &riccati::OcpSolution,
+) -> (Direction, Multipliers) {
+    let n = problem.phases;
+    let mut y = Multipliers::zeros(n, lin.obstacles.len());
+    for (k, inv) in e_inv.iter().enumerate().take(n) {
+        // π of the rewritten QP plus Mᵀδ_k is the multiplier of the original dynamics rows.
+        let mut pi = sol.costate[k];
+        let correction = hess.coupling[k].transpose() * block3(&sol.x[k], ATT);
+        for i in 0..3 {
+            pi[ATT + i] += correction[i];
+        }
+        y.steps[k] = -inv.transpose() * pi;
+        let lam = &sol.row_multipliers[k];
+        for i in 0..4 {
+            y.lower[k][i] = lam.get(2 * i).copied().unwrap_or(0.0);
+            y.upper[k][i] = lam.get(2 * i + 1).copied().unwrap_or(0.0);
+        }
+    }
+    let c_inv_t = lin
+        .terminal_jacobian
+        .try_inverse()
+        .unwrap_or_else(StateMatrix::identity)
+        .transpose();
+    y.terminal = c_inv_t * sol.terminal_multiplier;
+    let mut seen = vec![8usize; n + 1];
+    for (i, row) in lin.obstacles.iter().enumerate() {
+        y.obstacles[i] = sol.row_multipliers[row.node][seen[row.node]];
+        seen[row.node] += 1;
+    }
+    (
+        Direction {
+            x: sol.x.clone(),
+            u: sol.u.clone(),
+        },
+        y,
+    )
+}
+
+/// The KKT residual at x with multipliers y: scaled stationarity (IPOPT's s_d with s_max = 100),
+/// primal infeasibility and complementarity, in the ∞-norm.
+fn kkt_residual(
+    problem: &So3xr3Problem,
+    c: &Constants,
+    x: &Trajectory,
+    lin: &Linearization,
+    y: &Multipliers,
+    gradient: &(Vec<StateVector>, Vec<ControlVector>),
+) -> (f64, f64) {
+    let n = problem.phases;
+    let mut gx = gradient.0.clone();
+    let mut gu = gradient.1.clone();
+    for k in 0..n {
+        let s = &lin.steps[k];
+        gx[k] += s.a.transpose() * y.steps[k];
+        gx[k + 1] += s.e.transpose() * y.steps[k];
+        gu[k] += s.b.transpose() * y.steps[k] - y.lower[k] + y.upper[k];
+    }
+    gx[n] += lin.terminal_jacobian.transpose() * y.terminal;
+    for (row, z) in lin.obstacles.iter().zip(&y.obstacles) {
+        let mut b = gx[row.node].fixed_rows_mut::<3>(POS);
+        b -= row.gradient * *z;
+    }
+    let mut stationarity = 0.0f64;
+    for g in &gx[1..] {
+        stationarity = stationarity.max(g.amax());
+    }
+    for g in &gu {
+        stationarity = stationarity.max(g.amax());
+    }
+    let s_d = (y.mean_magnitude().max(100.0)) / 100.0;
+    let mut primal = lin.terminal.amax().max(initial_residual(problem, x).amax());
+    for s in &lin.steps {
+        primal = primal.max(s.residual.amax());
+    }
+    let mut complementarity = 0.0f64;
+    for (row, z) in lin.obstacles.iter().zip(&y.obstacles) {
+        primal = primal.max(-row.value);
+        complementarity = complementarity.max((z * row.value).abs());
+    }
+    for k in 0..n {
+        for i in 0..4 {
+            let u = x.controls[k][i];
+            primal = primal.max(c.lo - u).max(u - c.hi);
+            complementarity = complementarity
+                .max((y.lower[k][i] * (u - c.lo)).abs())
+                .max((y.upper[k][i] * (c.hi - u)).abs());
+        }
+    }
+    (
+        (stationarity / s_d).max(primal).max(complementarity),
+        primal,
+    )
+}
+
+/// Solves the QP, growing the regularization δ until the Riccati recursion finds the Hessian positive
+/// definite on the dynamics' null space, as IPOPT corrects the inertia: δ = `first` (0: the exact
+/// Hessian), then a third of the previous iteration's δ (`last`; 1e-4 if none), then ×8 per failure.
+/// Returns the solution, E⁻¹ and the δ used.
+#[allow(clippy::too_many_arguments)]
+fn solve_regularized(
+    problem: &So3xr3Problem,
+    c: &Constants,
+    x: &Trajectory,
+    lin: &Linearization,
+    hess: &Hessian,
+    offsets: &Offsets,
+    gradient: &(Vec<StateVector>, Vec<ControlVector>),
+    (first, last): (f64, f64),
+    settings: &IpmSettings,
+) -> Result<(riccati::OcpSolution, Vec<StateMatrix>, f64), RiccatiError> {
+    let mut delta = first;
+    loop {
+        let (qp, e_inv) = build_qp(problem, c, x, lin, hess, offsets, gradient, delta);
+        match riccati::solve(&qp, settings) {
+            Ok(sol) => return Ok((sol, e_inv, delta)),
+            Err(RiccatiError::Indefinite { .. }) if delta < 1e8 => {
+                delta = match (delta == 0.0, last > 0.0) {
+                    (true, true) => (last / 3.0).max(1e-8),
+                    (true, false) => 1e-4,
+                    (false, _) => delta * 8.0,
+                };
+            }
+            Err(e) => return Err(e),
+        }
+    }
+}
+
+/// Initial multipliers of the equality constraints by least squares, min |∇f + Jᵀy|, as IPOPT
+/// computes them: the multipliers of the QP min ∇fᵀd + ½|d|² s.t. J d = 0 (one Riccati solve, no
+/// rows). They give the first QP the constraints' curvature; like IPOPT, estimates larger than 1000
+/// are dropped (zero multipliers instead).
+fn least_squares_multipliers(
+    problem: &So3xr3Problem,
+    c: &Constants,
+    x: &Trajectory,
+    objective: Objective,
+    settings: &IpmSettings,
+) -> Option<Multipliers> {
+    let n = problem.phases;
+    let mut lin = linearize(problem, c, x);
+    let rows = lin.obstacles.len();
+    lin.obstacles.clear();
+    let gradient = objective_gradient(objective, c.h, x);
+    let hess = Hessian {
+        node: vec![StateMatrix::identity(); n + 1],
+        cross: vec![CrossMatrix::zeros(); n],
+        control: vec![ControlMatrix::identity(); n],
+        coupling: vec![Matrix3::zeros(); n],
+    };
+    let offsets = Offsets {
+        initial: StateVector::zeros(),
+        steps: vec![StateVector::zeros(); n],
+        terminal: StateVector::zeros(),
+        obstacles: Vec::new(),
+    };
+    let (mut qp, e_inv) = build_qp(problem, c, x, &lin, &hess, &offsets, &gradient, 0.0);
+    for st in &mut qp.stages {
+        st.rows.clear();
+    }
+    let sol = riccati::solve(&qp, settings).ok()?;
+    let (_, mut y) = recover(problem, &lin, &hess, &e_inv, &sol);
+    y.obstacles = vec![0.0; rows];
+    (y.largest() <= 1e3).then_some(y)
+}
+
+/// Solves `problem` from the initial guess `initial` (which need not satisfy any constraint).
+pub fn solve(
+    problem: &So3xr3Problem,
+    objective: Objective,
+    initial: &Trajectory,
+    settings: &GroupSqpSettings,
+) -> GroupSqpResult {
+    let n = problem.phases;
+    let c = Constants::of(problem);
+    let mut x = initial.clone();
+    for u in &mut x.controls {
+        *u = u.map(|v| v.clamp(c.lo, c.hi));
+    }
+    let rows = obstacle_rows(problem, &x).len();
+    let mut y = least_squares_multipliers(problem, &c, &x, objective, &settings.qp)
+        .unwrap_or_else(|| Multipliers::zeros(n, rows));
+    let mut penalty = 1.0f64;
+    let mut last_delta = 0.0f64;
+    let mut iterations = Vec::new();
+    let mut qp_solves = 0u32;
+    let mut qp_iterations = 0u32;
+    let mut status = SqpStatus::MaxIterations;
+    let mut kkt = f64::INFINITY;
+    let mut history = std::collections::VecDeque::new();
+    let mut qp_error = None;
+    for _ in 0..settings.max_iterations {
+        let lin = linearize(problem, &c, &x);
+        let gradient = objective_gradient(objective, c.h, &x);
+        let (residual, primal) = kkt_residual(problem, &c, &x, &lin, &y, &gradient);
+        kkt = residual;
+        let f = problem.objective(&x, objective);
+        if kkt <= settings.tolerance
+            && primal <= settings.feasibility_tolerance.min(settings.tolerance)
+        {
+            status = SqpStatus::Solved;
+            break;
+        }
+        let hess = hessian(problem, &c, objective, &x, &y, &lin.obstacles);
+        let offsets = Offsets {
+            initial: initial_residual(problem, &x),
+            steps: lin.steps.iter().map(|s| s.residual).collect(),
+            terminal: lin.terminal,
+            obstacles: lin.obstacles.iter().map(|r| r.value).collect(),
+        };
+        let solved = solve_regularized(
+            problem,
+            &c,
+            &x,
+            &lin,
+            &hess,
+            &offsets,
+            &gradient,
+            (0.0, last_delta),
+            &settings.qp,
+        );
+        qp_solves += 1;
+        let (sol, e_inv, delta) = match solved {
+            Ok(s) => s,
+            Err(e) => {
+                status = SqpStatus::QpFailed;
+                qp_error = Some(e);
+                break;
+            }
+        };
+        qp_iterations += sol.iterations;
+        last_delta = delta;
+        let (d, y_qp) = recover(problem, &lin, &hess, &e_inv, &sol);
+        penalty = penalty.max(1.1 * y_qp.largest() + 1e-3);
+        // Merit φ = f + ν θ and its directional derivative along d (which satisfies the linearization).
+        let theta = infeasibility(problem, &c, &x);
+        let merit = f + penalty * theta;
+        // Nonmonotone reference for full steps (Grippo, Lampariello & Lucidi 1986): the largest merit
+        // of the last few iterates, so a full step hit by the Maratos effect is not cut back.
+        let reference = history
+            .iter()
+            .map(|(fh, th): &(f64, f64)| fh + penalty * th)
+            .fold(merit, f64::max);
+        let mut slope = -penalty * theta;
+        for (g, dx) in gradient.0.iter().zip(&d.x) {
+            slope += g.dot(dx);
+        }
+        for (g, du) in gradient.1.iter().zip(&d.u) {
+            slope += g.dot(du);
+        }
+        let merit_at = |t: &Trajectory| {
+            problem.objective(t, objective) + penalty * infeasibility(problem, &c, t)
+        };
+        // Decreases below the merit's rounding error count as decreases: at a solution the step and
+        // the predicted decrease are at the level of rounding.
+        let noise = 1e-13 * merit.abs().max(1.0);
+        let mut alpha = 1.0;
+        let mut accepted: Option<Trajectory> = None;
+        let mut soc = false;
+        let trial = retract(&x, &d, 1.0);
+        if merit_at(&trial) <= reference + settings.armijo * slope + noise {
+            accepted = Some(trial);
+        } else {
+            // Second-order correction: the constraints at x ⊕ d minus their linear prediction.
+            let mut corr = Offsets {
+                initial: initial_residual(problem, &trial) - d.x[0],
+                steps: Vec::with_capacity(n),
+                terminal: terminal_residual(problem, &trial) - lin.terminal_jacobian * d.x[n],
+                obstacles: Vec::new(),
+            };
+            for k in 0..n {
+                let s = &lin.steps[k];
+                corr.steps.push(
+                    step_residual(&c, &trial, k) - s.a * d.x[k] - s.b * d.u[k] - s.e * d.x[k + 1],
+                );
+            }
+            for (row, at) in lin.obstacles.iter().zip(obstacle_rows(problem, &trial)) {
+                corr.obstacles
+                    .push(at.value - row.gradient.dot(&block3(&d.x[row.node], POS)));
+            }
+            let corrected = solve_regularized(
+                problem,
+                &c,
+                &x,
+                &lin,
+                &hess,
+                &corr,
+                &gradient,
+                (delta, delta),
+                &settings.qp,
+            );
+            qp_solves += 1;
+            if let Ok((sol2, _, _)) = corrected {
+                qp_iterations += sol2.iterations;
+                let d2 = Direction {
+                    x: sol2.x,
+                    u: sol2.u,
+                };
+                let trial2 = retract(&x, &d2, 1.0);
+                if merit_at(&trial2) <= reference + settings.armijo * slope + noise {
+                    accepted = Some(trial2);
+                    soc = true;
+                }
+            }
+            if accepted.is_none() {
+                alpha = 0.5;
+                while alpha >= settings.min_step {
+                    let t = retract(&x, &d, alpha);
+                    if merit_at(&t) <= merit + settings.armijo * alpha * slope + noise {
+                        accepted = Some(t);
+                        break;
+                    }
+                    alpha *= 0.5;
+                }
+            }
+        }
+        iterations.push(SqpIteration {
+            objective: f,
+            constraint_violation: primal,
+            kkt_residual: kkt,
+            step: if accepted.is_some() { alpha } else { 0.0 },
+            qp_iterations: sol.iterations,
+            second_order_correction: soc,
+            elastic: false,
+            regularization: delta,
+        });
+        let Some(next) = accepted else {
+            status = SqpStatus::LineSearchFailed;
+            break;
+        };
+        history.push_back((f, theta));
+        if history.len() > settings.nonmonotone_memory {
+            history.pop_front();
+        }
+        x = next;
+        // The QP's multipliers in full: they do not depend on the step length along d.
+        y = y_qp;
+    }
+    let constraint_violation = flat_violation(problem, &x);
+    GroupSqpResult {
+        status,
+        objective: problem.objective(&x, objective),
+        constraint_violation,
+        kkt_residual: kkt,
+        trajectory: x,
+        iterations,
+        qp_solves,
+        qp_iterations,
+        qp_error,
+    }
+}
+
+/// The largest violation of the 9-entry transcription's equalities, the obstacle rows and the bounds.
+pub fn flat_violation(problem: &So3xr3Problem, x: &Trajectory) -> f64 {
+    let (lo, hi) = problem.control_bounds();
+    let mut v = problem
+        .equality_residuals(x)
+        .iter()
+        .fold(0.0f64, |a, r| a.max(r.abs()));
+    for g in problem.obstacle_margins(x) {
+        v = v.max(-g);
+    }
+    for u in &x.controls {
+        for i in 0..4 {
+            v = v.max(lo - u[i]).max(u[i] - hi);
+        }
+    }
+    v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// A trajectory near hover with random attitudes and rates, for derivative checks.
+    fn random_trajectory(problem: &So3xr3Problem, rng: &mut ChaCha8Rng) -> Trajectory {
+        let mut x = problem.initial_guess();
+        let mut r3 = |s: f64| {
+            Vector3::new(
+                rng.random_range(-s..s),
+                rng.random_range(-s..s),
+                rng.random_range(-s..s),
+            )
+        };
+        for k in 0..x.rotation.len() {
+            x.rotation[k] = cay(&r3(0.6));
+            x.position[k] += r3(0.5);
+            x.angular_velocity[k] = r3(1.0);
+            x.velocity[k] += r3(0.5);
+        }
+        for u in &mut x.controls {
+            *u += Vector4::new(0.3, -0.2, 0.1, 0.25);
+        }
+        x
+    }
+
+    fn small_problem() -> So3xr3Problem {
+        let mut p = So3xr3Problem::chapter3();
+        p.phases = 6;
+        p.duration = 0.9;
+        p
+    }
+
+    /// x ⊕ ε e_i on node `node` (i < 12) or control `node` (i ≥ 12).
+    fn perturbed(x: &Trajectory, node: usize, i: usize, eps: f64) -> Trajectory {
+        let mut d = Direction {
+            x: vec![StateVector::zeros(); x.rotation.len()],
+            u: vec![ControlVector::zeros(); x.controls.len()],
+        };
+        if i < 12 {
+            d.x[node][i] = eps;
+        } else {
+            d.u[node][i - 12] = eps;
+        }
+        retract(x, &d, 1.0)
+    }
+
+    #[test]
+    fn step_jacobians_match_central_differences_along_the_retraction() {
+        let p = small_problem();
+        let c = Constants::of(&p);
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let x = random_trajectory(&p, &mut rng);
+        let k = 2;
+        let lin = step_linearization(&c, &x, k);
+        let eps = 1e-6;
+        for (node, cols, jac) in [(k, 12, &lin.a), (k + 1, 12, &lin.e)] {
+            for i in 0..cols {
+                let fd = (step_residual(&c, &perturbed(&x, node, i, eps), k)
+                    - step_residual(&c, &perturbed(&x, node, i, -eps), k))
+                    / (2.0 * eps);
+                let err = (fd - jac.column(i)).amax();
+                assert!(err < 1e-6, "node {node} column {i}: {err}");
+            }
+        }
+        for i in 0..4 {
+            let fd = (step_residual(&c, &perturbed(&x, k, 12 + i, eps), k)
+                - step_residual(&c, &perturbed(&x, k, 12 + i, -eps), k))
+                / (2.0 * eps);
+            assert!((fd - lin.b.column(i)).amax() < 1e-6);
+        }
+        let tj = terminal_jacobian(&x);
+        let nn = p.phases;
+        for i in 0..12 {
+            let fd = (terminal_residual(&p, &perturbed(&x, nn, i, eps))
+                - terminal_residual(&p, &perturbed(&x, nn, i, -eps)))
+                / (2.0 * eps);
+            assert!((fd - tj.column(i)).amax() < 1e-6, "terminal column {i}");
+        }
+    }
+
+    /// The Lagrangian along the retraction, for the second-derivative check.
+    fn lagrangian(p: &So3xr3Problem, c: &Constants, x: &Trajectory, y: &Multipliers) -> f64 {
+        let mut l = p.energy(x) + y.terminal.dot(&terminal_residual(p, x));
+        for k in 0..p.phases {
+            l += y.steps[k].dot(&step_residual(c, x, k));
+        }
+        for (row, z) in obstacle_rows(p, x).iter().zip(&y.obstacles) {
+            l -= z * row.value;
+        }
+        l
+    }
+
+    #[test]
+    fn pulled_back_hessian_matches_second_differences() {
+        let p = small_problem();
+        let c = Constants::of(&p);
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let x = random_trajectory(&p, &mut rng);
+        let mut y = Multipliers::zeros(p.phases, p.obstacles.len() * (p.phases - 1));
+        for s in &mut y.steps {
+            *s = StateVector::from_fn(|_, _| rng.random_range(-2.0..2.0));
+        }
+        y.terminal = StateVector::from_fn(|_, _| rng.random_range(-2.0..2.0));
+        for z in &mut y.obstacles {
+            *z = rng.random_range(0.0..1.0);
+        }
+        let lin = linearize(&p, &c, &x);
+        let hs = hessian(&p, &c, Objective::Energy, &x, &y, &lin.obstacles);
+        // Variables of nodes 2, 3 and control 2: second differences of L along pairs of coordinates.
+        let eps = 1e-4;
+        let var = |slot: usize| -> (usize, usize) {
+            if slot < 12 {
+                (2, slot)
+            } else if slot < 24 {
+                (3, slot - 12)
+            } else {
+                (2, 12 + slot - 24)
+            }
+        };
+        let exact = |a: usize, b: usize| -> f64 {
+            let ((na, ia), (nb, ib)) = (var(a), var(b));
+            match (ia < 12, ib < 12) {
+                (true, true) if na == nb => hs.node[na][(ia, ib)],
+                (true, true) => {
+                    let (lo, hi, i_lo, i_hi) = if na < nb {
+                        (na, nb, ia, ib)
+                    } else {
+                        (nb, na, ib, ia)
+                    };
+                    assert_eq!(hi, lo + 1);
+                    if i_lo < 3 && i_hi < 3 {
+                        hs.coupling[lo][(i_lo, i_hi)]
+                    } else {
+                        0.0
+                    }
+                }
+                (false, true) if na == nb => hs.cross[na][(ia - 12, ib)],
+                (true, false) if na == nb => hs.cross[nb][(ib - 12, ia)],
+                (false, false) => hs.control[na][(ia - 12, ib - 12)],
+                _ => 0.0,
+            }
+        };
+        for a in 0..28 {
+            for b in a..28 {
+                let ((na, ia), (nb, ib)) = (var(a), var(b));
+                // One retraction of the combined direction: the pullback L(x ⊕ d) is what the QP models.
+                let both = |sa: f64, sb: f64| {
+                    let mut d = Direction {
+                        x: vec![StateVector::zeros(); x.rotation.len()],
+                        u: vec![ControlVector::zeros(); x.controls.len()],
+                    };
+                    for (node, i, sign) in [(na, ia, sa), (nb, ib, sb)] {
+                        if i < 12 {
+                            d.x[node][i] += sign * eps;
+                        } else {
+                            d.u[node][i - 12] += sign * eps;
+                        }
+                    }
+                    lagrangian(&p, &c, &retract(&x, &d, 1.0), &y)
+                };
+                let fd = (both(1.0, 1.0) - both(1.0, -1.0) - both(-1.0, 1.0) + both(-1.0, -1.0))
+                    / (4.0 * eps * eps);
+                let ex = exact(a, b);
+                assert!(
+                    (fd - ex).abs() < 2e-3 * (1.0 + ex.abs()),
+                    "H[{a}][{b}] (node {na} var {ia}, node {nb} var {ib}): fd {fd} exact {ex}"
+                );
+            }
+        }
+    }
+}

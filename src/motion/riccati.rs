@@ -1,0 +1,841 @@
+//! Stage-wise quadratic programs — the QPs of a trajectory optimizer — solved by a primal-dual
+//! interior-point method (Mehrotra's predictor–corrector) whose Newton systems are solved by a Riccati
+//! recursion, in O(N) per iteration instead of a sparse LDLᵀ of the whole KKT matrix (the approach of
+//! HPIPM: Frison & Diehl, "HPIPM: a high-performance quadratic programming framework for model
+//! predictive control", 2020). No Rust crate solves these QPs, so this one is written by hand.
+//!
+//!   min Σₖ ½ xₖᵀQₖxₖ + uₖᵀSₖxₖ + ½ uₖᵀRₖuₖ + qₖᵀxₖ + rₖᵀuₖ  +  ½ x_NᵀQ_N x_N + q_Nᵀx_N
+//!   s.t. x₀ = x̄₀,  xₖ₊₁ = Aₖxₖ + Bₖuₖ + cₖ,  x_N = x̄_N (optional),  rows: d + aᵀxₖ + bᵀuₖ ≥ 0.
+//!
+//! The fixed final state is handled exactly by a terminal multiplier ν: the backward recursion carries
+//! the value function's gradient as an affine function of ν and the forward pass gives x_N as one, so ν
+//! solves one NX×NX system per factorization. The Riccati recursion also checks the inertia: it needs
+//! Rₖ + BₖᵀPₖ₊₁Bₖ positive definite at every stage (the Hessian positive definite on the null space of
+//! the dynamics), and reports the first stage where it is not, so the caller can regularize.
+
+use nalgebra::{Cholesky, SMatrix, SVector};
+
+/// State dimension (attitude increment, position, angular velocity, velocity).
+pub const NX: usize = 12;
+/// Control dimension (four rotors).
+pub const NU: usize = 4;
+
+pub type StateVector = SVector<f64, NX>;
+pub type ControlVector = SVector<f64, NU>;
+pub type StateMatrix = SMatrix<f64, NX, NX>;
+pub type ControlMatrix = SMatrix<f64, NU, NU>;
+/// ∂x/∂u shaped (NX × NU).
+pub type InputMatrix = SMatrix<f64, NX, NU>;
+/// The u–x cross block of the Hessian (NU × NX).
+pub type CrossMatrix = SMatrix<f64, NU, NX>;
+
+/// One inequality row of a stage, feasible when `constant + x·xₖ + u·uₖ ≥ 0`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Row {
+    pub constant: f64,
+    pub x: StateVector,
+    pub u: ControlVector,
+}
+
+/// Stage k < N: its cost, dynamics to k + 1 and rows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Stage {
+    pub q_xx: StateMatrix,
+    pub q_ux: CrossMatrix,
+    pub q_uu: ControlMatrix,
+    pub q_x: StateVector,
+    pub q_u: ControlVector,
+    pub a: StateMatrix,
+    pub b: InputMatrix,
+    pub c: StateVector,
+    pub rows: Vec<Row>,
+}
+
+impl Stage {
+    /// A stage with zero cost, the given dynamics and no rows.
+    pub fn new(a: StateMatrix, b: InputMatrix, c: StateVector) -> Self {
+        Self {
+            q_xx: StateMatrix::zeros(),
+            q_ux: CrossMatrix::zeros(),
+            q_uu: ControlMatrix::zeros(),
+            q_x: StateVector::zeros(),
+            q_u: ControlVector::zeros(),
+            a,
+            b,
+            c,
+            rows: Vec::new(),
+        }
+    }
+}
+
+/// The QP: N stages, the final cost and rows (on x_N; their `u` parts must be zero), the initial state
+/// and optionally a fixed final state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OcpQp {
+    pub stages: Vec<Stage>,
+    pub final_xx: StateMatrix,
+    pub final_x: StateVector,
+    pub final_rows: Vec<Row>,
+    pub initial: StateVector,
+    pub terminal: Option<StateVector>,
+}
+
+/// Interior-point settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IpmSettings {
+    /// Tolerance on the stationarity (relative to the largest multiplier, when that exceeds 1), the
+    /// dynamics and row residuals and every complementarity product. Default 1e-9.
+    pub tolerance: f64,
+    /// Iterations. Default 60.
+    pub max_iterations: u32,
+    /// When the iterations run out, the best iterate is still returned if its residual is below
+    /// this (an inexact but useful QP step, as IPOPT's "acceptable" level). Default 1e-6.
+    pub acceptable_tolerance: f64,
+    /// Fraction of the step to the boundary. Default 0.995.
+    pub boundary_fraction: f64,
+    /// Weight ρ of the exact penalty ρ/2 |x_N − x̄_N|² added with a fixed final state: it leaves the
+    /// solution unchanged and makes the free-final-state recursion well posed. Default 1e3.
+    pub terminal_penalty: f64,
+}
+
+impl Default for IpmSettings {
+    fn default() -> Self {
+        Self {
+            tolerance: 1e-9,
+            max_iterations: 60,
+            acceptable_tolerance: 1e-6,
+            boundary_fraction: 0.995,
+            terminal_penalty: 1e3,
+        }
+    }
+}
+
+/// The solution with its multipliers, in the convention L = cost + Σ πₖᵀ(Aₖxₖ + Bₖuₖ + cₖ − xₖ₊₁)
+/// + νᵀ(x_N − x̄_N) − Σ λ·row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OcpSolution {
+    pub x: Vec<StateVector>,
+    pub u: Vec<ControlVector>,
+    /// πₖ multiplies the dynamics from stage k to k + 1 (N entries).
+    pub costate: Vec<StateVector>,
+    /// ν, zero without a fixed final state.
+    pub terminal_multiplier: StateVector,
+    /// λ per row, stage by stage, the final rows last.
+    pub row_multipliers: Vec<Vec<f64>>,
+    pub iterations: u32,
+}
+
+/// Why a QP was not solved.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum RiccatiError {
+    #[error("the Hessian is not positive definite on the dynamics' null space at stage {stage}")]
+    Indefinite { stage: usize },
+    #[error("the fixed final state is not reachable (singular terminal system)")]
+    Unreachable,
+    #[error(
+        "the interior point did not converge in {iterations} iterations (residual {residual:.1e})"
+    )]
+    NotConverged { iterations: u32, residual: f64 },
+}
+
+/// The factorized Newton system of one interior-point iteration.
+struct Factorization {
+    /// Value-function Hessians P₀…P_N.
+    p: Vec<StateMatrix>,
+    /// Cholesky factors of Rₖ + BₖᵀPₖ₊₁Bₖ.
+    chol: Vec<Cholesky<f64, nalgebra::Const<NU>>>,
+    /// Feedback gains K and Ŝ = S + BᵀPA.
+    gain: Vec<CrossMatrix>,
+    s_hat: Vec<CrossMatrix>,
+    /// Sensitivities to ν: Σₖ of the value gradient and the feedforward's K_ν,k.
+    sigma: Vec<StateMatrix>,
+    k_sigma: Vec<SMatrix<f64, NU, NX>>,
+    /// Cholesky factor of −∂x_N/∂ν = Σₖ (BₖᵀΣₖ₊₁)ᵀ R̂ₖ⁻¹ (BₖᵀΣₖ₊₁) (a controllability Gramian,
+    /// positive definite when the final state is reachable), with a fixed final state.
+    terminal: Option<Cholesky<f64, nalgebra::Const<NX>>>,
+}
+
+/// The barrier-augmented cost blocks of one stage.
+struct Blocks {
+    q_xx: StateMatrix,
+    q_ux: CrossMatrix,
+    q_uu: ControlMatrix,
+}
+
+fn factorize(
+    qp: &OcpQp,
+    blocks: &[Blocks],
+    final_xx: &StateMatrix,
+    rho: f64,
+) -> Result<Factorization, RiccatiError> {
+    let n = qp.stages.len();
+    let mut p = vec![StateMatrix::zeros(); n + 1];
+    let mut sigma = vec![StateMatrix::zeros(); n + 1];
+    p[n] = final_xx + StateMatrix::identity() * rho;
+    sigma[n] = StateMatrix::identity();
+    let mut chol = Vec::with_capacity(n);
+    let mut gain = vec![CrossMatrix::zeros(); n];
+    let mut s_hat = vec![CrossMatrix::zeros(); n];
+    let mut k_sigma = vec![SMatrix::<f64, NU, NX>::zeros(); n];
+    let mut gramian = StateMatrix::zeros();
+    for k in (0..n).rev() {
+        let st = &qp.stages[k];
+        let pb = p[k + 1] * st.b;
+        let r_hat = blocks[k].q_uu + st.b.transpose() * pb;
+        let r_hat = (r_hat + r_hat.transpose()) * 0.5;
+        let sh = blocks[k].q_ux + pb.transpose() * st.a;
+        let c = Cholesky::new(r_hat).ok_or(RiccatiError::Indefinite { stage: k })?;
+        let kk = -c.solve(&sh);
+        // Joseph form [I; K]ᵀ H [I; K] + (A + BK)ᵀP(A + BK): positive semi-definite in floating point
+        // even when barrier weights of active rows reach 1e12, where Q + AᵀPA − ŜᵀR̂⁻¹Ŝ is not.
+        let closed = st.a + st.b * kk;
+        let sk = blocks[k].q_ux.transpose() * kk;
+        let pk = blocks[k].q_xx
+            + sk
+            + sk.transpose()
+            + kk.transpose() * blocks[k].q_uu * kk
+            + closed.transpose() * p[k + 1] * closed;
+        p[k] = (pk + pk.transpose()) * 0.5;
+        if qp.terminal.is_some() {
+            let bs = st.b.transpose() * sigma[k + 1];
+            k_sigma[k] = -c.solve(&bs);
+            gramian -= bs.transpose() * k_sigma[k];
+            sigma[k] = closed.transpose() * sigma[k + 1];
+        }
+        gain[k] = kk;
+        s_hat[k] = sh;
+        chol.push(c);
+    }
+    chol.reverse();
+    let terminal = if qp.terminal.is_some() {
+        let g = (gramian + gramian.transpose()) * 0.5;
+        Some(Cholesky::new(g).ok_or(RiccatiError::Unreachable)?)
+    } else {
+        None
+    };
+    Ok(Factorization {
+        p,
+        chol,
+        gain,
+        s_hat,
+        sigma,
+        k_sigma,
+        terminal,
+    })
+}
+
+/// The solution of one equality-constrained LQ problem with the factorized Hessian: gradients g_x, g_u,
+/// dynamics offsets c, initial state e₀ and final state e_N. Returns (x, u, π, ν).
+#[allow(clippy::type_complexity, clippy::too_many_arguments)]
+fn solve_lq(
+    qp: &OcpQp,
+    f: &Factorization,
+    g_x: &[StateVector],
+    g_u: &[ControlVector],
+    offsets: &[StateVector],
+    e0: &StateVector,
+    e_n: Option<StateVector>,
+    rho: f64,
+) -> (
+    Vec<StateVector>,
+    Vec<ControlVector>,
+    Vec<StateVector>,
+    StateVector,
+) {
+    let n = qp.stages.len();
+    let mut pv = vec![StateVector::zeros(); n + 1];
+    pv[n] = g_x[n] - e_n.unwrap_or_default() * rho;
+    let mut feed = vec![ControlVector::zeros(); n];
+    for k in (0..n).rev() {
+        let st = &qp.stages[k];
+        let v = f.p[k + 1] * offsets[k] + pv[k + 1];
+        let r_hat = g_u[k] + st.b.transpose() * v;
+        let q_hat = g_x[k] + st.a.transpose() * v;
+        feed[k] = -f.chol[k].solve(&r_hat);
+        pv[k] = q_hat + f.s_hat[k].transpose() * feed[k];
+    }
+    let mut x = vec![StateVector::zeros(); n + 1];
+    let mut u = vec![ControlVector::zeros(); n];
+    x[0] = *e0;
+    for k in 0..n {
+        u[k] = f.gain[k] * x[k] + feed[k];
+        x[k + 1] = qp.stages[k].a * x[k] + qp.stages[k].b * u[k] + offsets[k];
+    }
+    let mut nu = StateVector::zeros();
+    if let (Some(target), Some(gramian)) = (e_n, &f.terminal) {
+        // x_N(ν) = x_N(0) − Gν: solve for the ν that reaches the target, then fly again with it.
+        nu = -gramian.solve(&(target - x[n]));
+        for k in 0..n {
+            u[k] = f.gain[k] * x[k] + feed[k] + f.k_sigma[k] * nu;
+            x[k + 1] = qp.stages[k].a * x[k] + qp.stages[k].b * u[k] + offsets[k];
+        }
+    }
+    let costate = (1..=n)
+        .map(|k| f.p[k] * x[k] + pv[k] + f.sigma[k] * nu)
+        .collect();
+    (x, u, costate, nu)
+}
+
+/// Whether a row involves the state and the control (bounds on u and rows on x are most rows; their
+/// zero parts are skipped in the O(NX²) updates).
+fn parts(row: &Row) -> (bool, bool) {
+    (
+        row.x.iter().any(|v| *v != 0.0),
+        row.u.iter().any(|v| *v != 0.0),
+    )
+}
+
+/// A row's value at (x, u).
+fn row_value(row: &Row, x: &StateVector, u: &ControlVector) -> f64 {
+    row.constant + row.x.dot(x) + row.u.dot(u)
+}
+
+/// Solves `qp` from the zero trajectory.
+pub fn solve(qp: &OcpQp, settings: &IpmSettings) -> Result<OcpSolution, RiccatiError> {
+    let n = qp.stages.len();
+    let rho = if qp.terminal.is_some() {
+        settings.terminal_penalty
+    } else {
+        0.0
+    };
+    let rows_of = |k: usize| -> &[Row] {
+        if k < n {
+            &qp.stages[k].rows
+        } else {
+            &qp.final_rows
+        }
+    };
+    let mut x = vec![StateVector::zeros(); n + 1];
+    let mut u = vec![ControlVector::zeros(); n];
+    x[0] = qp.initial;
+    let mut costate = vec![StateVector::zeros(); n];
+    let mut nu = StateVector::zeros();
+    // Slacks and multipliers, row by row: s = max(value, 1), λ = 1.
+    let mut s: Vec<Vec<f64>> = (0..=n)
+        .map(|k| {
+            let uk = if k < n { u[k] } else { ControlVector::zeros() };
+            rows_of(k)
+                .iter()
+                .map(|r| row_value(r, &x[k], &uk).max(1.0))
+                .collect()
+        })
+        .collect();
+    let mut lam: Vec<Vec<f64>> = s.iter().map(|v| vec![1.0; v.len()]).collect();
+    let m: usize = s.iter().map(Vec::len).sum();
+    let control = |u: &[ControlVector], k: usize| if k < n { u[k] } else { ControlVector::zeros() };
+    let mut residual = f64::INFINITY;
+    let mut best: Option<(f64, OcpSolution)> = None;
+    for iteration in 0..settings.max_iterations {
+        // Residuals of the current iterate.
+        let mut r_p: Vec<Vec<f64>> = Vec::with_capacity(n + 1);
+        for k in 0..=n {
+            let uk = control(&u, k);
+            r_p.push(
+                rows_of(k)
+                    .iter()
+                    .zip(&s[k])
+                    .map(|(r, sk)| row_value(r, &x[k], &uk) - sk)
+                    .collect(),
+            );
+        }
+        let gap: f64 = s
+            .iter()
+            .zip(&lam)
+            .flat_map(|(a, b)| a.iter().zip(b).map(|(p, q)| p * q))
+            .sum();
+        let mu = if m > 0 { gap / m as f64 } else { 0.0 };
+        // Termination asks every product sᵢλᵢ to be small, not only their mean.
+        let largest_product = s
+            .iter()
+            .zip(&lam)
+            .flat_map(|(a, b)| a.iter().zip(b).map(|(p, q)| p * q))
+            .fold(0.0f64, f64::max);
+        // Gradient of the cost minus the rows' multipliers, per stage.
+        let mut grad_x = vec![StateVector::zeros(); n + 1];
+        let mut grad_u = vec![ControlVector::zeros(); n];
+        for k in 0..n {
+            let st = &qp.stages[k];
+            grad_x[k] = st.q_xx * x[k] + st.q_ux.transpose() * u[k] + st.q_x;
+            grad_u[k] = st.q_ux * x[k] + st.q_uu * u[k] + st.q_u;
+        }
+        grad_x[n] = qp.final_xx * x[n] + qp.final_x;
+        for k in 0..=n {
+            for (r, l) in rows_of(k).iter().zip(&lam[k]) {
+                let (hx, hu) = parts(r);
+                if hx {
+                    grad_x[k] -= r.x * *l;
+                }
+                if hu && k < n {
+                    grad_u[k] -= r.u * *l;
+                }
+            }
+        }
+        // Convergence: stationarity at the free states and controls, dynamics, rows, gap.
+        let mut stationarity = 0.0f64;
+        let mut dynamics = 0.0f64;
+        for k in 0..n {
+            let st = &qp.stages[k];
+            let su = grad_u[k] + st.b.transpose() * costate[k];
+            stationarity = stationarity.max(su.amax());
+            if k > 0 {
+                let sx = grad_x[k] + st.a.transpose() * costate[k] - costate[k - 1];
+                stationarity = stationarity.max(sx.amax());
+            }
+            let d = st.a * x[k] + st.b * u[k] + st.c - x[k + 1];
+            dynamics = dynamics.max(d.amax());
+        }
+        if qp.terminal.is_none() && n > 0 {
+            stationarity = stationarity.max((grad_x[n] - costate[n - 1]).amax());
+        }
+        let terminal_error = qp.terminal.map_or(0.0, |t| (t - x[n]).amax());
+        let row_error = r_p.iter().flatten().fold(0.0f64, |acc, v| acc.max(v.abs()));
+        // Stationarity relative to the multipliers' size: it is a sum of terms that large, and
+        // rounding leaves residuals in proportion.
+        let scale = costate
+            .iter()
+            .map(|p| p.amax())
+            .chain(lam.iter().flatten().copied())
+            .fold(1.0 + nu.amax(), f64::max);
+        residual = (stationarity / scale)
+            .max(dynamics)
+            .max(terminal_error)
+            .max(row_error)
+            .max(largest_product);
+        let done = residual <= settings.tolerance && iteration > 0;
+        if done || (iteration > 0 && residual < best.as_ref().map_or(f64::INFINITY, |b| b.0)) {
+            let solution = OcpSolution {
+                x: x.clone(),
+                u: u.clone(),
+                costate: costate.clone(),
+                terminal_multiplier: nu,
+                row_multipliers: lam.clone(),
+                iterations: iteration,
+            };
+            if done {
+                return Ok(solution);
+            }
+            best = Some((residual, solution));
+        }
+        // Barrier-augmented Hessian blocks and the factorization shared by predictor and corrector.
+        let mut blocks: Vec<Blocks> = qp
+            .stages
+            .iter()
+            .map(|st| Blocks {
+                q_xx: st.q_xx,
+                q_ux: st.q_ux,
+                q_uu: st.q_uu,
+            })
+            .collect();
+        let mut final_xx = qp.final_xx;
+        for k in 0..=n {
+            for (i, r) in rows_of(k).iter().enumerate() {
+                let w = lam[k][i] / s[k][i];
+                let (hx, hu) = parts(r);
+                if k < n {
+                    let b = &mut blocks[k];
+                    if hx {
+                        b.q_xx += (r.x * w) * r.x.transpose();
+                    }
+                    if hx && hu {
+                        b.q_ux += (r.u * w) * r.x.transpose();
+                    }
+                    if hu {
+                        b.q_uu += (r.u * w) * r.u.transpose();
+                    }
+                } else if hx {
+                    final_xx += (r.x * w) * r.x.transpose();
+                }
+            }
+        }
+        let fac = factorize(qp, &blocks, &final_xx, rho)?;
+        let offsets: Vec<StateVector> = (0..n)
+            .map(|k| {
+                let st = &qp.stages[k];
+                st.a * x[k] + st.b * u[k] + st.c - x[k + 1]
+            })
+            .collect();
+        let e0 = qp.initial - x[0];
+        let e_n = qp.terminal.map(|t| t - x[n]);
+        // One Newton direction for complementarity target r_c (s∘λ − target): returns the steps.
+        let direction = |r_c: &[Vec<f64>]| {
+            let mut g_x = grad_x.clone();
+            let mut g_u = grad_u.clone();
+            for k in 0..=n {
+                for (i, r) in rows_of(k).iter().enumerate() {
+                    let extra = (r_c[k][i] + lam[k][i] * r_p[k][i]) / s[k][i];
+                    let (hx, hu) = parts(r);
+                    if hx {
+                        g_x[k] += r.x * extra;
+                    }
+                    if hu && k < n {
+                        g_u[k] += r.u * extra;
+                    }
+                }
+            }
+            let (mut dx, mut du, mut pi, mut nu_new) =
+                solve_lq(qp, &fac, &g_x, &g_u, &offsets, &e0, e_n, rho);
+            // One step of iterative refinement on the condensed system, with the same factorization.
+            let mut r_x = vec![StateVector::zeros(); n + 1];
+            let mut r_u = vec![ControlVector::zeros(); n];
+            let mut defect = vec![StateVector::zeros(); n];
+            for k in 0..n {
+                let (b, st) = (&blocks[k], &qp.stages[k]);
+                r_u[k] = b.q_uu * du[k] + b.q_ux * dx[k] + g_u[k] + st.b.transpose() * pi[k];
+                if k > 0 {
+                    r_x[k] = b.q_xx * dx[k]
+                        + b.q_ux.transpose() * du[k]
+                        + g_x[k]
+                        + st.a.transpose() * pi[k]
+                        - pi[k - 1];
+                }
+                defect[k] = st.a * dx[k] + st.b * du[k] + offsets[k] - dx[k + 1];
+            }
+            if n > 0 {
+                r_x[n] = final_xx * dx[n] + g_x[n] + nu_new - pi[n - 1]
+                    + e_n.map_or(StateVector::zeros(), |t| (dx[n] - t) * rho);
+            }
+            let (cx, cu, cpi, cnu) = solve_lq(
+                qp,
+                &fac,
+                &r_x,
+                &r_u,
+                &defect,
+                &StateVector::zeros(),
+                e_n.map(|t| t - dx[n]),
+                rho,
+            );
+            for k in 0..=n {
+                dx[k] += cx[k];
+                if k < n {
+                    du[k] += cu[k];
+                    pi[k] += cpi[k];
+                }
+            }
+            nu_new += cnu;
+            let mut ds: Vec<Vec<f64>> = Vec::with_capacity(n + 1);
+            let mut dl: Vec<Vec<f64>> = Vec::with_capacity(n + 1);
+            for k in 0..=n {
+                let duk = if k < n { du[k] } else { ControlVector::zeros() };
+                let (a, b): (Vec<f64>, Vec<f64>) = rows_of(k)
+                    .iter()
+                    .enumerate()
+                    .map(|(i, r)| {
+                        let dsi = r.x.dot(&dx[k]) + r.u.dot(&duk) + r_p[k][i];
+                        let dli = -(r_c[k][i] + lam[k][i] * dsi) / s[k][i];
+                        (dsi, dli)
+                    })
+                    .unzip();
+                ds.push(a);
+                dl.push(b);
+            }
+            // The costates from the stationarity of the full-step point in the states, backwards from
+            // the final one: the Riccati form π = Px + p loses digits once barrier weights are huge.
+            if n > 0 {
+                let mut pi = pi;
+                for k in (1..n).rev() {
+                    let st = &qp.stages[k];
+                    let (xk, uk) = (x[k] + dx[k], u[k] + du[k]);
+                    let mut g =
+                        st.q_xx * xk + st.q_ux.transpose() * uk + st.q_x + st.a.transpose() * pi[k];
+                    for (i, r) in st.rows.iter().enumerate() {
+                        if parts(r).0 {
+                            g -= r.x * (lam[k][i] + dl[k][i]);
+                        }
+                    }
+                    pi[k - 1] = g;
+                }
+                (dx, du, pi, nu_new, ds, dl)
+            } else {
+                (dx, du, pi, nu_new, ds, dl)
+            }
+        };
+        let max_step = |ds: &[Vec<f64>], dl: &[Vec<f64>]| {
+            let mut alpha = 1.0f64;
+            for k in 0..=n {
+                for i in 0..s[k].len() {
+                    if ds[k][i] < 0.0 {
+                        alpha = alpha.min(-s[k][i] / ds[k][i]);
+                    }
+                    if dl[k][i] < 0.0 {
+                        alpha = alpha.min(-lam[k][i] / dl[k][i]);
+                    }
+                }
+            }
+            alpha
+        };
+        let r_c_affine: Vec<Vec<f64>> = s
+            .iter()
+            .zip(&lam)
+            .map(|(a, b)| a.iter().zip(b).map(|(p, q)| p * q).collect())
+            .collect();
+        let mut step = direction(&r_c_affine);
+        if m > 0 {
+            let alpha = max_step(&step.4, &step.5);
+            let mut gap_affine = 0.0;
+            for k in 0..=n {
+                for i in 0..s[k].len() {
+                    gap_affine +=
+                        (s[k][i] + alpha * step.4[k][i]) * (lam[k][i] + alpha * step.5[k][i]);
+                }
+            }
+            let sigma_c = (gap_affine / gap).powi(3).clamp(0.0, 1.0);
+            // Centring never aims below a tenth of the tolerance: a smaller gap only inflates the
+            // barrier weights of the active rows and costs digits in the multipliers.
+            let target = (sigma_c * mu).max(0.1 * settings.tolerance);
+            let r_c: Vec<Vec<f64>> = (0..=n)
+                .map(|k| {
+                    (0..s[k].len())
+                        .map(|i| s[k][i] * lam[k][i] + step.4[k][i] * step.5[k][i] - target)
+                        .collect()
+                })
+                .collect();
+            step = direction(&r_c);
+        }
+        let (dx, du, pi, nu_new, ds, dl) = step;
+        let alpha = if m > 0 {
+            (settings.boundary_fraction * max_step(&ds, &dl)).min(1.0)
+        } else {
+            1.0
+        };
+        for k in 0..=n {
+            x[k] += dx[k] * alpha;
+            if k < n {
+                u[k] += du[k] * alpha;
+                costate[k] = costate[k] * (1.0 - alpha) + pi[k] * alpha;
+            }
+            for i in 0..s[k].len() {
+                s[k][i] += alpha * ds[k][i];
+                lam[k][i] += alpha * dl[k][i];
+            }
+        }
+        nu = nu * (1.0 - alpha) + nu_new * alpha;
+    }
+    match best {
+        Some((r, mut solution)) if r <= settings.acceptable_tolerance => {
+            solution.iterations = settings.max_iterations;
+            Ok(solution)
+        }
+        _ => Err(RiccatiError::NotConverged {
+            iterations: settings.max_iterations,
+            residual,
+        }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::motion::qp::{ClarabelQp, Qp, QpSolver};
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// A random stable-ish LQ problem with control bounds and state rows.
+    fn random_qp(rng: &mut ChaCha8Rng, n: usize, terminal: bool) -> OcpQp {
+        let mut stages = Vec::new();
+        for _ in 0..n {
+            let a =
+                StateMatrix::identity() + StateMatrix::from_fn(|_, _| rng.random_range(-0.1..0.1));
+            let b = InputMatrix::from_fn(|_, _| rng.random_range(-0.5..0.5));
+            let c = StateVector::from_fn(|_, _| rng.random_range(-0.05..0.05));
+            let mut st = Stage::new(a, b, c);
+            let lx = StateMatrix::from_fn(|_, _| rng.random_range(-0.3..0.3));
+            st.q_xx = lx * lx.transpose() + StateMatrix::identity() * 0.1;
+            st.q_uu = ControlMatrix::identity() * rng.random_range(0.5..2.0);
+            st.q_ux = CrossMatrix::from_fn(|_, _| rng.random_range(-0.01..0.01));
+            st.q_x = StateVector::from_fn(|_, _| rng.random_range(-1.0..1.0));
+            st.q_u = ControlVector::from_fn(|_, _| rng.random_range(-1.0..1.0));
+            for i in 0..NU {
+                let mut lo = ControlVector::zeros();
+                lo[i] = 1.0;
+                st.rows.push(Row {
+                    constant: 0.6,
+                    x: StateVector::zeros(),
+                    u: lo,
+                });
+                st.rows.push(Row {
+                    constant: 0.6,
+                    x: StateVector::zeros(),
+                    u: -lo,
+                });
+            }
+            let dir = StateVector::from_fn(|_, _| rng.random_range(-1.0..1.0));
+            st.rows.push(Row {
+                constant: 0.3,
+                x: dir,
+                u: ControlVector::zeros(),
+            });
+            stages.push(st);
+        }
+        OcpQp {
+            stages,
+            final_xx: StateMatrix::identity(),
+            final_x: StateVector::zeros(),
+            final_rows: Vec::new(),
+            initial: StateVector::from_fn(|_, _| rng.random_range(-0.2..0.2)),
+            terminal: terminal.then(|| StateVector::from_fn(|_, _| rng.random_range(-0.2..0.2))),
+        }
+    }
+
+    /// The same QP in Clarabel's sparse form over (x₀, u₀, x₁, …, x_N): the independent oracle.
+    fn clarabel_solution(qp: &OcpQp) -> (Vec<f64>, f64) {
+        let n = qp.stages.len();
+        let xi = |k: usize| k * (NX + NU);
+        let ui = |k: usize| k * (NX + NU) + NX;
+        let nv = n * (NX + NU) + NX;
+        let mut dense = Qp {
+            n: nv,
+            q: vec![0.0; nv],
+            ..Qp::default()
+        };
+        let push_p = |r: usize, c: usize, v: f64, p: &mut Vec<(usize, usize, f64)>| {
+            if r <= c && v != 0.0 {
+                p.push((r, c, v));
+            }
+        };
+        let mut p = Vec::new();
+        for (k, st) in qp.stages.iter().enumerate() {
+            for i in 0..NX {
+                for j in 0..NX {
+                    push_p(xi(k) + i, xi(k) + j, st.q_xx[(i, j)], &mut p);
+                }
+                dense.q[xi(k) + i] = st.q_x[i];
+            }
+            for i in 0..NU {
+                for j in 0..NU {
+                    push_p(ui(k) + i, ui(k) + j, st.q_uu[(i, j)], &mut p);
+                }
+                for j in 0..NX {
+                    push_p(xi(k) + j, ui(k) + i, st.q_ux[(i, j)], &mut p);
+                }
+                dense.q[ui(k) + i] = st.q_u[i];
+            }
+        }
+        for i in 0..NX {
+            for j in 0..NX {
+                push_p(xi(n) + i, xi(n) + j, qp.final_xx[(i, j)], &mut p);
+            }
+            dense.q[xi(n) + i] = qp.final_x[i];
+        }
+        dense.p = p;
+        let mut row = 0;
+        for i in 0..NX {
+            dense.a_eq.push((row, xi(0) + i, 1.0));
+            dense.b_eq.push(qp.initial[i]);
+            row += 1;
+        }
+        for (k, st) in qp.stages.iter().enumerate() {
+            for i in 0..NX {
+                dense.a_eq.push((row, xi(k + 1) + i, 1.0));
+                for j in 0..NX {
+                    dense.a_eq.push((row, xi(k) + j, -st.a[(i, j)]));
+                }
+                for j in 0..NU {
+                    dense.a_eq.push((row, ui(k) + j, -st.b[(i, j)]));
+                }
+                dense.b_eq.push(st.c[i]);
+                row += 1;
+            }
+        }
+        if let Some(t) = qp.terminal {
+            for i in 0..NX {
+                dense.a_eq.push((row, xi(n) + i, 1.0));
+                dense.b_eq.push(t[i]);
+                row += 1;
+            }
+        }
+        let mut irow = 0;
+        for (k, st) in qp.stages.iter().enumerate() {
+            for r in &st.rows {
+                for j in 0..NX {
+                    dense.a_in.push((irow, xi(k) + j, -r.x[j]));
+                }
+                for j in 0..NU {
+                    dense.a_in.push((irow, ui(k) + j, -r.u[j]));
+                }
+                dense.b_in.push(r.constant);
+                irow += 1;
+            }
+        }
+        let sol = ClarabelQp::default()
+            .solve(&dense)
+            .expect("clarabel solves");
+        (sol.x, sol.objective)
+    }
+
+    fn objective(qp: &OcpQp, s: &OcpSolution) -> f64 {
+        let mut f = 0.0;
+        for (k, st) in qp.stages.iter().enumerate() {
+            let (x, u) = (s.x[k], s.u[k]);
+            f += 0.5 * x.dot(&(st.q_xx * x))
+                + u.dot(&(st.q_ux * x))
+                + 0.5 * u.dot(&(st.q_uu * u))
+                + st.q_x.dot(&x)
+                + st.q_u.dot(&u);
+        }
+        let xn = s.x[qp.stages.len()];
+        f + 0.5 * xn.dot(&(qp.final_xx * xn)) + qp.final_x.dot(&xn)
+    }
+
+    #[test]
+    fn random_stage_wise_qps_match_clarabel() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        for case in 0..12 {
+            let terminal = case % 2 == 0;
+            let qp = random_qp(&mut rng, 20, terminal);
+            let ours = solve(&qp, &IpmSettings::default()).expect("solved");
+            let (theirs, f_theirs) = clarabel_solution(&qp);
+            let f_ours = objective(&qp, &ours);
+            assert!(
+                (f_ours - f_theirs).abs() <= 1e-6 * (1.0 + f_theirs.abs()),
+                "case {case}: {f_ours} vs {f_theirs}"
+            );
+            for k in 0..qp.stages.len() {
+                for i in 0..NU {
+                    let d = (ours.u[k][i] - theirs[k * (NX + NU) + NX + i]).abs();
+                    assert!(d < 1e-4, "case {case} u[{k}][{i}] differs by {d}");
+                }
+            }
+            assert!(
+                ours.iterations < 30,
+                "case {case}: {} iterations",
+                ours.iterations
+            );
+        }
+    }
+
+    #[test]
+    fn multipliers_satisfy_the_kkt_conditions() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let qp = random_qp(&mut rng, 15, true);
+        let s = solve(&qp, &IpmSettings::default()).expect("solved");
+        let n = qp.stages.len();
+        for k in 1..n {
+            let st = &qp.stages[k];
+            let mut g = st.q_xx * s.x[k]
+                + st.q_ux.transpose() * s.u[k]
+                + st.q_x
+                + st.a.transpose() * s.costate[k]
+                - s.costate[k - 1];
+            for (r, l) in st.rows.iter().zip(&s.row_multipliers[k]) {
+                g -= r.x * *l;
+            }
+            assert!(g.amax() < 1e-8, "stationarity at x[{k}]: {}", g.amax());
+        }
+        let g_n = qp.final_xx * s.x[n] + qp.final_x + s.terminal_multiplier - s.costate[n - 1];
+        assert!(g_n.amax() < 1e-7, "stationarity at x_N: {}", g_n.amax());
+        for lam in s.row_multipliers.iter().flatten() {
+            assert!(*lam >= 0.0);
+        }
+    }
+
+    #[test]
+    fn an_indefinite_stage_is_reported() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut qp = random_qp(&mut rng, 5, false);
+        qp.stages[2].q_uu = -ControlMatrix::identity() * 100.0;
+        assert_eq!(
+            solve(&qp, &IpmSettings::default()),
+            Err(RiccatiError::Indefinite { stage: 2 })
+        );
+    }
+}
