@@ -52,9 +52,10 @@ enum Command {
         #[arg(long)]
         no_reduce: bool,
     },
-    /// Run a benchmark suite (`ltl`, `lgvi`, `plan`, `bitrrt`, `run`) and print its table.
+    /// Run a benchmark suite (`ltl`, `lgvi`, `plan`, `bitrrt`, `dmoc`, `run`) and print its table.
     Bench {
-        /// Suite: `ltl`, `lgvi`, `plan`, `bitrrt` or `run` (the executive on the thesis mission).
+        /// Suite: `ltl`, `lgvi`, `plan`, `bitrrt`, `dmoc` (the chapter-3 problem) or `run` (the executive
+        /// on the thesis mission).
         suite: String,
         /// JSON instead of a table.
         #[arg(long)]

@@ -214,6 +214,21 @@ impl PlannerSettings {
         if self.dmoc.max_iterations == 0 {
             out.push((&["dmoc", "max_iterations"], "must be at least 1".into()));
         }
+        // Accepted by the format, not yet by the solver: refused here rather than silently ignored.
+        if self.dmoc.transcription == Transcription::Thesis {
+            out.push((
+                &["dmoc", "transcription"],
+                "the `thesis` SE(3) transcription is not implemented yet; use \"so3xr3\"".into(),
+            ));
+        }
+        if self.dmoc.free_final_time {
+            out.push((
+                &["dmoc", "free_final_time"],
+                "a free final time is not implemented yet; use false and set duration_s or \
+                 cruise_speed"
+                    .into(),
+            ));
+        }
         out
     }
 }

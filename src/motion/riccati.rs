@@ -88,6 +88,10 @@ pub struct IpmSettings {
     pub tolerance: f64,
     /// Iterations. Default 60.
     pub max_iterations: u32,
+    /// One step of iterative refinement per Newton direction once the mean complementarity gap is
+    /// below this: the barrier weights of the active rows (λ/s) then grow large enough to cost
+    /// digits. Default 1e-4.
+    pub refine_below_gap: f64,
     /// When the iterations run out, the best iterate is still returned if its residual is below
     /// this (an inexact but useful QP step, as IPOPT's "acceptable" level). Default 1e-6.
     pub acceptable_tolerance: f64,
@@ -103,6 +107,7 @@ impl Default for IpmSettings {
         Self {
             tolerance: 1e-9,
             max_iterations: 60,
+            refine_below_gap: 1e-4,
             acceptable_tolerance: 1e-6,
             boundary_fraction: 0.995,
             terminal_penalty: 1e3,
@@ -475,43 +480,45 @@ pub fn solve(qp: &OcpQp, settings: &IpmSettings) -> Result<OcpSolution, RiccatiE
             let (mut dx, mut du, mut pi, mut nu_new) =
                 solve_lq(qp, &fac, &g_x, &g_u, &offsets, &e0, e_n, rho);
             // One step of iterative refinement on the condensed system, with the same factorization.
-            let mut r_x = vec![StateVector::zeros(); n + 1];
-            let mut r_u = vec![ControlVector::zeros(); n];
-            let mut defect = vec![StateVector::zeros(); n];
-            for k in 0..n {
-                let (b, st) = (&blocks[k], &qp.stages[k]);
-                r_u[k] = b.q_uu * du[k] + b.q_ux * dx[k] + g_u[k] + st.b.transpose() * pi[k];
-                if k > 0 {
-                    r_x[k] = b.q_xx * dx[k]
-                        + b.q_ux.transpose() * du[k]
-                        + g_x[k]
-                        + st.a.transpose() * pi[k]
-                        - pi[k - 1];
+            if mu < settings.refine_below_gap {
+                let mut r_x = vec![StateVector::zeros(); n + 1];
+                let mut r_u = vec![ControlVector::zeros(); n];
+                let mut defect = vec![StateVector::zeros(); n];
+                for k in 0..n {
+                    let (b, st) = (&blocks[k], &qp.stages[k]);
+                    r_u[k] = b.q_uu * du[k] + b.q_ux * dx[k] + g_u[k] + st.b.transpose() * pi[k];
+                    if k > 0 {
+                        r_x[k] = b.q_xx * dx[k]
+                            + b.q_ux.transpose() * du[k]
+                            + g_x[k]
+                            + st.a.transpose() * pi[k]
+                            - pi[k - 1];
+                    }
+                    defect[k] = st.a * dx[k] + st.b * du[k] + offsets[k] - dx[k + 1];
                 }
-                defect[k] = st.a * dx[k] + st.b * du[k] + offsets[k] - dx[k + 1];
-            }
-            if n > 0 {
-                r_x[n] = final_xx * dx[n] + g_x[n] + nu_new - pi[n - 1]
-                    + e_n.map_or(StateVector::zeros(), |t| (dx[n] - t) * rho);
-            }
-            let (cx, cu, cpi, cnu) = solve_lq(
-                qp,
-                &fac,
-                &r_x,
-                &r_u,
-                &defect,
-                &StateVector::zeros(),
-                e_n.map(|t| t - dx[n]),
-                rho,
-            );
-            for k in 0..=n {
-                dx[k] += cx[k];
-                if k < n {
-                    du[k] += cu[k];
-                    pi[k] += cpi[k];
+                if n > 0 {
+                    r_x[n] = final_xx * dx[n] + g_x[n] + nu_new - pi[n - 1]
+                        + e_n.map_or(StateVector::zeros(), |t| (dx[n] - t) * rho);
                 }
+                let (cx, cu, cpi, cnu) = solve_lq(
+                    qp,
+                    &fac,
+                    &r_x,
+                    &r_u,
+                    &defect,
+                    &StateVector::zeros(),
+                    e_n.map(|t| t - dx[n]),
+                    rho,
+                );
+                for k in 0..=n {
+                    dx[k] += cx[k];
+                    if k < n {
+                        du[k] += cu[k];
+                        pi[k] += cpi[k];
+                    }
+                }
+                nu_new += cnu;
             }
-            nu_new += cnu;
             let mut ds: Vec<Vec<f64>> = Vec::with_capacity(n + 1);
             let mut dl: Vec<Vec<f64>> = Vec::with_capacity(n + 1);
             for k in 0..=n {
