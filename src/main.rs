@@ -169,6 +169,10 @@ enum Command {
         /// Clarabel with convexified Hessian blocks).
         #[arg(long, default_value = "riccati")]
         qp: String,
+        /// Keep the trajectory in balls of free space around a BiTRRT path instead of imposing the
+        /// obstacles (spheres only) as constraints: every obstacle shape, as the executive does.
+        #[arg(long)]
+        corridor: bool,
         /// With `--qp clarabel`: weight ρ of the step-local augmented-Lagrangian term added to each
         /// Hessian block before it is convexified (0: the exact blocks).
         #[arg(long, default_value_t = 10.0)]
@@ -232,6 +236,7 @@ fn main() -> ExitCode {
             json,
             output,
             qp,
+            corridor,
             augmentation,
         } => {
             let qp = match qp.as_str() {
@@ -270,6 +275,7 @@ fn main() -> ExitCode {
             };
             cli::dmoc::dmoc(
                 qp,
+                corridor,
                 &m,
                 to.as_deref(),
                 transcription,

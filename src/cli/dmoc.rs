@@ -16,6 +16,8 @@ use kestrel::motion::sqp::{self, SqpIteration, SqpSettings, SqpStatus};
 struct DmocReport {
     transcription: &'static str,
     qp_solver: &'static str,
+    /// Obstacles kept out by a corridor around a BiTRRT path instead of sphere constraints.
+    corridor: bool,
     objective_kind: &'static str,
     variables: usize,
     equalities: usize,
@@ -37,6 +39,109 @@ struct DmocReport {
 /// (default: the first region), past the mission's spherical obstacles.
 pub fn problem(mission: &Mission, to: Option<&str>) -> Result<So3xr3Problem, String> {
     let agent = mission.agents.first().ok_or("the mission has no agent")?;
+    let (start, goal) = problem_ends(mission, to)?;
+    let mut obstacles = Vec::new();
+    for o in &mission.world.obstacles {
+        match o.shape {
+            Shape::Sphere { center, radius } => obstacles.push(SphereObstacle {
+                center,
+                radius: radius + agent.safety_radius,
+            }),
+            _ => {
+                return Err(format!(
+                    "obstacle {} is a {}: the obstacle constraints are spheres; add --corridor to \
+                     keep the trajectory in free space around a BiTRRT path instead (any shape)",
+                    o.name,
+                    o.shape.kind()
+                ));
+            }
+        }
+    }
+    let settings = &mission.planner.dmoc;
+    let duration = settings
+        .duration_s
+        .unwrap_or_else(|| ((goal - start).norm() / settings.cruise_speed).max(1.0));
+    Ok(So3xr3Problem {
+        vehicle: agent.vehicle.clone(),
+        phases: settings.phases as usize,
+        duration,
+        start,
+        goal,
+        obstacles,
+        corridor: Vec::new(),
+    })
+}
+
+/// The problem of `mission` through a corridor: a BiTRRT path from its first agent's start to the
+/// centre of region `to`, then DMOC with the nodes kept in balls of free space around it (every
+/// obstacle shape, checked densely; see [`kestrel::motion::segment`]).
+fn corridor_solve(
+    mission: &Mission,
+    to: Option<&str>,
+    objective: Objective,
+) -> Result<(kestrel::motion::segment::SegmentSolution, f64), String> {
+    use kestrel::motion::bitrrt::{self, BitrrtOutcome, Space};
+    use kestrel::motion::segment::{self, SegmentOutcome, SegmentSettings};
+    use kestrel::motion::timing::TimingLimits;
+    let base = problem_ends(mission, to)?;
+    let agent = mission.agents.first().ok_or("the mission has no agent")?;
+    let tree = kestrel::world::octree::Octree::build(&mission.world, agent.safety_radius);
+    let space = Space::new(&mission.world, &tree, agent.safety_radius);
+    let started = Instant::now();
+    let limit = mission.planner.bitrrt.time_limit_s;
+    let path = match bitrrt::plan(
+        &space,
+        base.0,
+        base.1,
+        &mission.planner.bitrrt,
+        mission.planner.seed,
+        &|| started.elapsed().as_secs_f64() > limit,
+    ) {
+        BitrrtOutcome::Found(p) => p.smoothed,
+        BitrrtOutcome::NoPath { iterations, reason } => {
+            return Err(format!(
+                "no BiTRRT path within {iterations} iterations: {reason}"
+            ));
+        }
+        BitrrtOutcome::InvalidEndpoint { which } => {
+            return Err(format!("the {which} is not in free space"));
+        }
+    };
+    let d = &mission.planner.dmoc;
+    let settings = SegmentSettings {
+        step_s: d.step_s,
+        max_phases: d.phases as usize,
+        objective,
+        sqp: GroupSqpSettings {
+            tolerance: d.kkt_tolerance,
+            max_iterations: d.max_iterations,
+            ..GroupSqpSettings::default()
+        },
+        ..SegmentSettings::default()
+    };
+    let limits = TimingLimits {
+        max_speed: d.cruise_speed,
+        ..TimingLimits::default()
+    };
+    let solve_started = Instant::now();
+    match segment::plan(
+        &path,
+        &agent.vehicle,
+        &limits,
+        &|p| space.free_radius(p),
+        &settings,
+    ) {
+        SegmentOutcome::Solved(s) => Ok((*s, solve_started.elapsed().as_secs_f64())),
+        SegmentOutcome::Failed { reason, .. } => Err(reason),
+    }
+}
+
+/// The start of the mission's first agent and the centre of region `to` (default: the first).
+fn problem_ends(
+    mission: &Mission,
+    to: Option<&str>,
+) -> Result<(nalgebra::Vector3<f64>, nalgebra::Vector3<f64>), String> {
+    let agent = mission.agents.first().ok_or("the mission has no agent")?;
     let region = match to {
         Some(name) => mission
             .world
@@ -48,36 +153,7 @@ pub fn problem(mission: &Mission, to: Option<&str>) -> Result<So3xr3Problem, Str
             .first()
             .ok_or("the mission has no region")?,
     };
-    let mut obstacles = Vec::new();
-    for o in &mission.world.obstacles {
-        match o.shape {
-            Shape::Sphere { center, radius } => obstacles.push(SphereObstacle {
-                center,
-                radius: radius + agent.safety_radius,
-            }),
-            _ => {
-                return Err(format!(
-                    "obstacle {} is a {}: the so3xr3 transcription handles spheres only so far",
-                    o.name,
-                    o.shape.kind()
-                ));
-            }
-        }
-    }
-    let goal = region.shape.center();
-    let settings = &mission.planner.dmoc;
-    let duration = settings
-        .duration_s
-        .unwrap_or_else(|| ((goal - agent.start).norm() / settings.cruise_speed).max(1.0));
-    Ok(So3xr3Problem {
-        vehicle: agent.vehicle.clone(),
-        phases: settings.phases as usize,
-        duration,
-        start: agent.start,
-        goal,
-        obstacles,
-        corridor: Vec::new(),
-    })
+    Ok((agent.start, region.shape.center()))
 }
 
 /// Which SQP solves the problem.
@@ -100,8 +176,10 @@ struct Outcome {
     qp_solves: u32,
 }
 
+#[allow(clippy::too_many_arguments)]
 pub fn dmoc(
     qp: QpChoice,
+    corridor: bool,
     mission: &Mission,
     to: Option<&str>,
     transcription: Option<Transcription>,
@@ -118,15 +196,45 @@ pub fn dmoc(
         );
         return ExitCode::from(2);
     }
-    let problem = match problem(mission, to) {
-        Ok(p) => p,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(2);
+    if corridor && qp != QpChoice::Riccati {
+        eprintln!("error: --corridor needs --qp riccati");
+        return ExitCode::from(2);
+    }
+    let solved = if corridor {
+        match corridor_solve(mission, to, objective) {
+            Ok((s, seconds)) => Some((s, seconds)),
+            Err(e) => {
+                eprintln!("error: DMOC through the corridor failed: {e}");
+                return ExitCode::from(1);
+            }
         }
+    } else {
+        None
+    };
+    let problem = match &solved {
+        Some((s, _)) => s.problem.clone(),
+        None => match problem(mission, to) {
+            Ok(p) => p,
+            Err(e) => {
+                eprintln!("error: {e}");
+                return ExitCode::from(2);
+            }
+        },
     };
     let started = Instant::now();
     let result = match qp {
+        _ if solved.is_some() => {
+            let (s, _) = solved.clone().expect("checked above");
+            Outcome {
+                status: SqpStatus::Solved,
+                trajectory: s.trajectory,
+                objective: s.objective,
+                constraint_violation: s.constraint_violation,
+                kkt_residual: s.kkt_residual,
+                qp_solves: s.iterations.len() as u32,
+                iterations: s.iterations,
+            }
+        }
         QpChoice::Riccati => {
             let r = dmoc_group::solve(
                 &problem,
@@ -178,7 +286,9 @@ pub fn dmoc(
             }
         }
     };
-    let solve_time_s = started.elapsed().as_secs_f64();
+    let solve_time_s = solved
+        .as_ref()
+        .map_or_else(|| started.elapsed().as_secs_f64(), |(_, t)| *t);
     let d = problem.dimensions();
     let report = DmocReport {
         transcription: "so3xr3",
@@ -201,7 +311,15 @@ pub fn dmoc(
         constraint_violation: result.constraint_violation,
         kkt_residual: result.kkt_residual,
         status: result.status,
-        flown: problem.fly(&result.trajectory),
+        corridor,
+        flown: if corridor {
+            let agent_radius = mission.agents.first().map_or(0.0, |a| a.safety_radius);
+            let tree = kestrel::world::octree::Octree::build(&mission.world, agent_radius);
+            let space = kestrel::motion::bitrrt::Space::new(&mission.world, &tree, agent_radius);
+            problem.fly_with(&result.trajectory, &|p| space.clearance(p) + agent_radius)
+        } else {
+            problem.fly(&result.trajectory)
+        },
         convergence: result.iterations.clone(),
     };
     if let Some(path) = output

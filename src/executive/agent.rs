@@ -934,7 +934,7 @@ impl Runtime<'_> {
                         s.min_free_radius_m
                     )),
                 )?;
-                Ok(Some(Arc::new(s.motion)))
+                Ok(Some(Arc::new(s.motion.clone())))
             }
             SegmentOutcome::Failed { reason, .. } => {
                 let text = format!(

@@ -736,6 +736,17 @@ impl So3xr3Problem {
     /// feed-forward acceleration — then holding the goal for 2 s. Measures how well the optimized
     /// motion can be flown and whether it clears the obstacles when flown.
     pub fn fly(&self, x: &Trajectory) -> FlownCheck {
+        self.fly_with(x, &|p| {
+            self.obstacles
+                .iter()
+                .map(|o| (p - o.center).norm() - o.radius)
+                .fold(f64::INFINITY, f64::min)
+        })
+    }
+
+    /// [`So3xr3Problem::fly`] with the clearance of a point given by `clearance` (for worlds whose
+    /// obstacles are not the problem's spheres).
+    pub fn fly_with(&self, x: &Trajectory, clearance: &dyn Fn(&Vector3<f64>) -> f64) -> FlownCheck {
         let h = self.step();
         let n = self.phases;
         let mut vehicle = Vehicle::hovering(
@@ -780,9 +791,7 @@ impl So3xr3Problem {
             let p = vehicle.state().position;
             let error = (p - reference_at(vehicle.time()).position).norm();
             check.max_tracking_error_m = check.max_tracking_error_m.max(error);
-            for o in &self.obstacles {
-                check.min_clearance_m = check.min_clearance_m.min((p - o.center).norm() - o.radius);
-            }
+            check.min_clearance_m = check.min_clearance_m.min(clearance(&p));
             check.final_error_m = (p - self.goal).norm();
         }
         check

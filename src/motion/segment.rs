@@ -53,6 +53,9 @@ impl Default for SegmentSettings {
 pub struct SegmentSolution {
     pub motion: NodeMotion,
     pub controls: Vec<Vector4<f64>>,
+    /// The problem solved (its corridor included) and every state of the solution.
+    pub problem: So3xr3Problem,
+    pub trajectory: Trajectory,
     pub objective: f64,
     pub constraint_violation: f64,
     pub kkt_residual: f64,
@@ -64,7 +67,7 @@ pub struct SegmentSolution {
 /// What DMOC made of a segment.
 #[derive(Debug, Clone, PartialEq)]
 pub enum SegmentOutcome {
-    Solved(SegmentSolution),
+    Solved(Box<SegmentSolution>),
     /// No dynamically feasible trajectory in the corridor: the reason, and the SQP's iterations.
     Failed {
         reason: String,
@@ -231,15 +234,17 @@ pub fn plan(
             };
         }
     }
-    SegmentOutcome::Solved(SegmentSolution {
+    SegmentOutcome::Solved(Box::new(SegmentSolution {
         motion,
-        controls: result.trajectory.controls,
+        controls: result.trajectory.controls.clone(),
+        problem,
+        trajectory: result.trajectory,
         objective: result.objective,
         constraint_violation: result.constraint_violation,
         kkt_residual: result.kkt_residual,
         iterations: result.iterations,
         min_free_radius_m: min_free,
-    })
+    }))
 }
 
 #[cfg(test)]

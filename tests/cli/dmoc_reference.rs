@@ -434,3 +434,40 @@ fn the_on_group_sqp_converges_from_the_straight_line_to_a_verified_optimum() {
     assert_eq!(a.status, SqpStatus::Solved);
     assert!(a.constraint_violation <= 1e-8);
 }
+
+#[test]
+fn kestrel_dmoc_flies_a_box_world_through_a_corridor_and_refuses_it_without_one() {
+    let mission = crate::support::repo().join("missions/thesis_two_agents.toml");
+    let mission = mission.to_str().expect("utf-8 path");
+    let refused = crate::support::run(&["dmoc", mission]);
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("--corridor"));
+    let dir = tempfile::tempdir().expect("tempdir");
+    let rrd = dir.path().join("dmoc.rrd");
+    let out = crate::support::run_ok(&[
+        "dmoc",
+        mission,
+        "--corridor",
+        "--to",
+        "r4",
+        "--json",
+        "-o",
+        rrd.to_str().expect("utf-8 path"),
+    ]);
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    assert_eq!(report["status"], "solved", "{report:#}");
+    assert_eq!(report["corridor"], true);
+    assert!(report["constraint_violation"].as_f64().expect("violation") <= 1e-8);
+    let flown = &report["flown"];
+    assert!(
+        flown["min_clearance_m"].as_f64().expect("clearance") > 0.0,
+        "{report:#}"
+    );
+    assert!(flown["final_error_m"].as_f64().expect("final error") < 0.05);
+    let contents = crate::support::read_rrd(&rrd);
+    assert!(
+        contents
+            .recording_entities
+            .contains("/agents/uav1/dmoc/trajectory")
+    );
+}
