@@ -660,13 +660,15 @@ fn bench(suite: &str, json: bool, reps: usize) -> ExitCode {
             emit(&rows, json, || {
                 for r in &rows {
                     println!(
-                        "{:<7} {:?} in {} iterations ({} QP iterations): objective {:.9} (IPOPT {}), violation {:.1e}, KKT {:.1e}; {} runs: median {:.1} ms, p95 {:.1} ms, max {:.1} ms (IPOPT {} iterations, {:.0} ms)",
+                        "{:<6} {:<6} {:?} in {} iterations ({} QP iterations): objective {:.9} (IPOPT {}), violation {:.1e}, KKT {:.1e}; {} runs: median {:.1} ms, p95 {:.1} ms, max {:.1} ms (IPOPT {} iterations, {:.0} ms)",
+                        r.transcription,
                         r.objective_kind,
                         r.status,
                         r.iterations,
                         r.qp_iterations,
                         r.objective,
-                        r.ipopt_objective,
+                        r.ipopt_objective
+                            .map_or_else(|| "—".to_string(), |v| v.to_string()),
                         r.constraint_violation,
                         r.kkt_residual,
                         r.runs,

@@ -1,5 +1,5 @@
-//! `kestrel bench dmoc`: the chapter-3 `so3xr3` problem solved on the group (Riccati QPs) from the
-//! benchmark's straight-line guess, per objective, repeated; with the IPOPT reference alongside.
+//! `kestrel bench dmoc`: the chapter-3 problem solved on the group (Riccati QPs) from the benchmark's
+//! straight-line guess, per transcription and objective, repeated; with the IPOPT reference alongside.
 
 use std::time::Instant;
 
@@ -7,12 +7,13 @@ use serde::Serialize;
 
 use crate::mission::settings::Objective;
 use crate::motion::dmoc::So3xr3Problem;
-use crate::motion::dmoc_group::{self, GroupSqpSettings};
+use crate::motion::dmoc_group::{self, GroupSqpSettings, GroupTranscription};
 use crate::motion::sqp::SqpStatus;
 
-/// The figures of one objective.
+/// The figures of one case.
 #[derive(Debug, Clone, Serialize)]
 pub struct DmocRow {
+    pub transcription: &'static str,
     pub objective_kind: &'static str,
     pub runs: usize,
     pub status: SqpStatus,
@@ -24,8 +25,10 @@ pub struct DmocRow {
     pub median_s: f64,
     pub p95_s: f64,
     pub max_s: f64,
-    /// CasADi 3.8.2 + IPOPT 3.14 on this machine class (issue #7).
-    pub ipopt_objective: f64,
+    /// The reference: CasADi 3.8.2 + IPOPT 3.14 on this machine class for so3xr3 (issue #7); for
+    /// the thesis transcription the thesis's IPOPT 3.12 run (99 iterations, 3.264 s), which
+    /// published no objective (null).
+    pub ipopt_objective: Option<f64>,
     pub ipopt_iterations: usize,
     pub ipopt_median_s: f64,
 }
@@ -35,30 +38,62 @@ fn quantile(sorted: &[f64], q: f64) -> f64 {
     sorted[i.min(sorted.len() - 1)]
 }
 
+/// One case: its transcription and objective, with labels, and the reference figures.
+struct Case {
+    transcription: GroupTranscription,
+    label: &'static str,
+    objective: Objective,
+    name: &'static str,
+    reference: (Option<f64>, usize, f64),
+}
+
 pub fn run(reps: usize) -> Vec<DmocRow> {
     let problem = So3xr3Problem::chapter3();
     let guess = problem.initial_guess();
-    let settings = GroupSqpSettings::default();
     let reps = reps.max(1);
-    [
-        (Objective::Energy, "energy", 96.871437, 54, 0.35),
-        (Objective::Angvel, "angvel", 0.060845, 67, 0.47),
-    ]
-    .into_iter()
-    .map(
-        |(objective, name, ipopt_objective, ipopt_iterations, ipopt_median_s)| {
+    let cases = [
+        Case {
+            transcription: GroupTranscription::So3xr3,
+            label: "so3xr3",
+            objective: Objective::Energy,
+            name: "energy",
+            reference: (Some(96.871437), 54, 0.35),
+        },
+        Case {
+            transcription: GroupTranscription::So3xr3,
+            label: "so3xr3",
+            objective: Objective::Angvel,
+            name: "angvel",
+            reference: (Some(0.060845), 67, 0.47),
+        },
+        Case {
+            transcription: GroupTranscription::Thesis { linearized: false },
+            label: "thesis",
+            objective: Objective::Energy,
+            name: "energy",
+            reference: (None, 99, 3.264),
+        },
+    ];
+    cases
+        .into_iter()
+        .map(|case| {
+            let settings = GroupSqpSettings {
+                transcription: case.transcription,
+                ..GroupSqpSettings::default()
+            };
             let mut times = Vec::with_capacity(reps);
             let mut last = None;
             for _ in 0..reps {
                 let started = Instant::now();
-                let r = dmoc_group::solve(&problem, objective, &guess, &settings);
+                let r = dmoc_group::solve(&problem, case.objective, &guess, &settings);
                 times.push(started.elapsed().as_secs_f64());
                 last = Some(r);
             }
             times.sort_by(f64::total_cmp);
             let r = last.expect("at least one run");
             DmocRow {
-                objective_kind: name,
+                transcription: case.label,
+                objective_kind: case.name,
                 runs: reps,
                 status: r.status,
                 iterations: r.iterations.len(),
@@ -69,11 +104,10 @@ pub fn run(reps: usize) -> Vec<DmocRow> {
                 median_s: quantile(&times, 0.5),
                 p95_s: quantile(&times, 0.95),
                 max_s: quantile(&times, 1.0),
-                ipopt_objective,
-                ipopt_iterations,
-                ipopt_median_s,
+                ipopt_objective: case.reference.0,
+                ipopt_iterations: case.reference.1,
+                ipopt_median_s: case.reference.2,
             }
-        },
-    )
-    .collect()
+        })
+        .collect()
 }

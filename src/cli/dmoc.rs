@@ -8,7 +8,7 @@ use kestrel::geometry::shapes::Shape;
 use kestrel::mission::Mission;
 use kestrel::mission::settings::{Objective, Transcription};
 use kestrel::motion::dmoc::{Layout, So3xr3Nlp, So3xr3Problem, SphereObstacle, Trajectory};
-use kestrel::motion::dmoc_group::{self, GroupSqpSettings};
+use kestrel::motion::dmoc_group::{self, GroupSqpSettings, GroupTranscription};
 use kestrel::motion::sqp::{self, SqpIteration, SqpSettings, SqpStatus};
 
 /// The JSON of `kestrel dmoc --json`.
@@ -79,6 +79,7 @@ fn corridor_solve(
     mission: &Mission,
     to: Option<&str>,
     objective: Objective,
+    transcription: GroupTranscription,
 ) -> Result<(kestrel::motion::segment::SegmentSolution, f64), String> {
     use kestrel::motion::bitrrt::{self, BitrrtOutcome, Space};
     use kestrel::motion::segment::{self, SegmentOutcome, SegmentSettings};
@@ -115,6 +116,7 @@ fn corridor_solve(
         sqp: GroupSqpSettings {
             tolerance: d.kkt_tolerance,
             max_iterations: d.max_iterations,
+            transcription,
             ..GroupSqpSettings::default()
         },
         ..SegmentSettings::default()
@@ -190,9 +192,15 @@ pub fn dmoc(
     let settings = &mission.planner.dmoc;
     let transcription = transcription.unwrap_or(settings.transcription);
     let objective = objective.unwrap_or(settings.objective);
-    if transcription == Transcription::Thesis {
+    let form = match transcription {
+        Transcription::So3xr3 => GroupTranscription::So3xr3,
+        Transcription::Thesis => GroupTranscription::Thesis {
+            linearized: settings.linearized_xi,
+        },
+    };
+    if form != GroupTranscription::So3xr3 && qp != QpChoice::Riccati {
         eprintln!(
-            "error: the `thesis` SE(3) transcription is not implemented yet; use --transcription so3xr3"
+            "error: the `thesis` transcription is solved on the group only: use --qp riccati"
         );
         return ExitCode::from(2);
     }
@@ -201,7 +209,7 @@ pub fn dmoc(
         return ExitCode::from(2);
     }
     let solved = if corridor {
-        match corridor_solve(mission, to, objective) {
+        match corridor_solve(mission, to, objective, form) {
             Ok((s, seconds)) => Some((s, seconds)),
             Err(e) => {
                 eprintln!("error: DMOC through the corridor failed: {e}");
@@ -243,6 +251,7 @@ pub fn dmoc(
                 &GroupSqpSettings {
                     tolerance: settings.kkt_tolerance,
                     max_iterations: settings.max_iterations,
+                    transcription: form,
                     ..GroupSqpSettings::default()
                 },
             );
@@ -291,7 +300,11 @@ pub fn dmoc(
         .map_or_else(|| started.elapsed().as_secs_f64(), |(_, t)| *t);
     let d = problem.dimensions();
     let report = DmocReport {
-        transcription: "so3xr3",
+        transcription: match form {
+            GroupTranscription::So3xr3 => "so3xr3",
+            GroupTranscription::Thesis { linearized: false } => "thesis",
+            GroupTranscription::Thesis { linearized: true } => "thesis (Ξ linearized, eq 3.36)",
+        },
         qp_solver: match qp {
             QpChoice::Riccati => "riccati",
             QpChoice::Clarabel { .. } => "clarabel",

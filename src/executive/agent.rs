@@ -24,9 +24,10 @@ use crate::comm::services::{self, Bus, CommError, Limits, Role};
 use crate::dynamics::controller::Reference;
 use crate::dynamics::sim::{SimSettings, Vehicle};
 use crate::geometry::shapes::Shape;
+use crate::mission::settings::Transcription;
 use crate::mission::{Agent, Mission};
 use crate::motion::bitrrt::{self, BitrrtOutcome, Space};
-use crate::motion::dmoc_group::GroupSqpSettings;
+use crate::motion::dmoc_group::{GroupSqpSettings, GroupTranscription};
 use crate::motion::segment::{self, SegmentOutcome, SegmentSettings};
 use crate::motion::spacetime::{Occupancy, first_conflict};
 use crate::motion::timing::{NodeMotion, TimingLimits, Trajectory};
@@ -878,6 +879,12 @@ impl Runtime<'_> {
             sqp: GroupSqpSettings {
                 tolerance: d.segment_kkt_tolerance,
                 max_iterations: d.max_iterations,
+                transcription: match d.transcription {
+                    Transcription::So3xr3 => GroupTranscription::So3xr3,
+                    Transcription::Thesis => GroupTranscription::Thesis {
+                        linearized: d.linearized_xi,
+                    },
+                },
                 ..GroupSqpSettings::default()
             },
             ..SegmentSettings::default()

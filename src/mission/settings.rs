@@ -102,6 +102,9 @@ pub struct DmocSettings {
     pub transcription: Transcription,
     /// Default `energy`.
     pub objective: Objective,
+    /// With the `thesis` transcription, Ξ linearized as I − ½ ad_ξ (eq 3.36) instead of Ξ_cay
+    /// (eq 3.34). Default false.
+    pub linearized_xi: bool,
     /// Number of discretization phases N of `kestrel dmoc`, and the most an executive segment gets.
     /// Default 100.
     pub phases: u32,
@@ -128,6 +131,7 @@ impl Default for DmocSettings {
         Self {
             transcription: Transcription::So3xr3,
             objective: Objective::Energy,
+            linearized_xi: false,
             phases: 100,
             step_s: 0.1,
             duration_s: None,
@@ -215,12 +219,6 @@ impl PlannerSettings {
             out.push((&["dmoc", "max_iterations"], "must be at least 1".into()));
         }
         // Accepted by the format, not yet by the solver: refused here rather than silently ignored.
-        if self.dmoc.transcription == Transcription::Thesis {
-            out.push((
-                &["dmoc", "transcription"],
-                "the `thesis` SE(3) transcription is not implemented yet; use \"so3xr3\"".into(),
-            ));
-        }
         if self.dmoc.free_final_time {
             out.push((
                 &["dmoc", "free_final_time"],

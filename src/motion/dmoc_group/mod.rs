@@ -27,6 +27,19 @@ use crate::dynamics::quadrotor::G;
 use crate::geometry::lie::{cay, hat, vee};
 use crate::mission::settings::Objective;
 
+mod se3;
+
+/// Which equations the solver imposes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum GroupTranscription {
+    /// The so3xr3 benchmark form (ω_k, v_k on the interval before node k, v in the world frame).
+    #[default]
+    So3xr3,
+    /// The thesis's SE(3) form, eqs 3.30–3.31 (body twist of the interval after node k), with Ξ_cay
+    /// of eq 3.34 or, `linearized`, eq 3.36.
+    Thesis { linearized: bool },
+}
+
 /// Offsets of the state blocks in x_k = (δ, p, ω, v) and of the residual blocks of a step
 /// (momentum, rotation, velocity, position).
 const ATT: usize = 0;
@@ -58,6 +71,8 @@ pub struct GroupSqpSettings {
     pub nonmonotone_memory: usize,
     /// The QP solver's settings.
     pub qp: IpmSettings,
+    /// Default so3xr3.
+    pub transcription: GroupTranscription,
 }
 
 impl Default for GroupSqpSettings {
@@ -70,6 +85,7 @@ impl Default for GroupSqpSettings {
             min_step: 1e-8,
             nonmonotone_memory: 4,
             qp: IpmSettings::default(),
+            transcription: GroupTranscription::So3xr3,
         }
     }
 }
@@ -78,10 +94,12 @@ impl Default for GroupSqpSettings {
 #[derive(Debug, Clone, PartialEq)]
 pub struct GroupSqpResult {
     pub status: SqpStatus,
+    /// In the so3xr3 convention whichever the transcription ([`thesis_to_so3xr3`]).
     pub trajectory: Trajectory,
     pub objective: f64,
     /// Largest violation of the 9-entry (`so3xr3`) equalities, the obstacle rows and the bounds at
-    /// the result: the form the benchmark states, checked independently of the on-group equations.
+    /// the result: the form the benchmark states, checked independently of the on-group equations
+    /// (with the thesis transcription: of its equations on the group).
     pub constraint_violation: f64,
     pub kkt_residual: f64,
     pub iterations: Vec<SqpIteration>,
@@ -257,10 +275,11 @@ struct Constants {
     wrench: Matrix4<f64>,
     lo: f64,
     hi: f64,
+    form: GroupTranscription,
 }
 
 impl Constants {
-    fn of(problem: &So3xr3Problem) -> Self {
+    fn of(problem: &So3xr3Problem, form: GroupTranscription) -> Self {
         let (lo, hi) = problem.control_bounds();
         Self {
             h: problem.step(),
@@ -270,6 +289,7 @@ impl Constants {
             wrench: problem.vehicle.control_matrix() * CONTROL_SCALE,
             lo,
             hi,
+            form,
         }
     }
 
@@ -284,6 +304,9 @@ impl Constants {
 
 /// The residuals of step k on the group.
 fn step_residual(c: &Constants, x: &Trajectory, k: usize) -> StateVector {
+    if let GroupTranscription::Thesis { linearized } = c.form {
+        return se3::step_residual(c, x, k, linearized);
+    }
     let (h, m) = (c.h, c.m);
     let (w0, w1) = (x.angular_velocity[k], x.angular_velocity[k + 1]);
     let u = x.controls[k];
@@ -306,6 +329,9 @@ fn step_residual(c: &Constants, x: &Trajectory, k: usize) -> StateVector {
 }
 
 fn step_linearization(c: &Constants, x: &Trajectory, k: usize) -> StepLinearization {
+    if let GroupTranscription::Thesis { linearized } = c.form {
+        return se3::step_linearization(c, x, k, linearized);
+    }
     let (h, m) = (c.h, c.m);
     let (w0, w1) = (x.angular_velocity[k], x.angular_velocity[k + 1]);
     let u = x.controls[k];
@@ -495,6 +521,10 @@ fn hessian(
     let e3 = Vector3::z();
     for k in 0..n {
         let yk = &y.steps[k];
+        if let GroupTranscription::Thesis { linearized } = c.form {
+            se3::add_step_hessian(c, x, k, yk, linearized, &mut hs);
+            continue;
+        }
         // Momentum: μ'ᵀ(g(hω₁, Jω₁) − g(−hω₀, Jω₀)) with μ' = J⁻¹μ.
         let mu = c.j_inv * block3(yk, R_MOM);
         let h1 = momentum_hessian(&mu, &x.angular_velocity[k + 1], &c.j, h, 1.0);
@@ -831,8 +861,11 @@ pub fn solve(
     settings: &GroupSqpSettings,
 ) -> GroupSqpResult {
     let n = problem.phases;
-    let c = Constants::of(problem);
-    let mut x = initial.clone();
+    let c = Constants::of(problem, settings.transcription);
+    let mut x = match c.form {
+        GroupTranscription::So3xr3 => initial.clone(),
+        GroupTranscription::Thesis { .. } => so3xr3_to_thesis(initial),
+    };
     for u in &mut x.controls {
         *u = u.map(|v| v.clamp(c.lo, c.hi));
     }
@@ -848,7 +881,7 @@ pub fn solve(
     let mut kkt = f64::INFINITY;
     let mut history = std::collections::VecDeque::new();
     let mut qp_error = None;
-    for _ in 0..settings.max_iterations {
+    'major: for _ in 0..settings.max_iterations {
         let lin = linearize(problem, &c, &x);
         let gradient = objective_gradient(objective, c.h, &x);
         let (residual, primal) = kkt_residual(problem, &c, &x, &lin, &y, &gradient);
@@ -867,112 +900,125 @@ pub fn solve(
             terminal: lin.terminal,
             obstacles: lin.obstacles.iter().map(|r| r.value).collect(),
         };
-        let solved = solve_regularized(
-            problem,
-            &c,
-            &x,
-            &lin,
-            &hess,
-            &offsets,
-            &gradient,
-            (0.0, last_delta),
-            &settings.qp,
-        );
-        qp_solves += 1;
-        let (sol, e_inv, delta) = match solved {
-            Ok(s) => s,
-            Err(e) => {
-                status = SqpStatus::QpFailed;
-                qp_error = Some(e);
-                break;
-            }
-        };
-        qp_iterations += sol.iterations;
-        last_delta = delta;
-        let (d, y_qp) = recover(problem, &lin, &hess, &e_inv, &sol);
-        penalty = penalty.max(1.1 * y_qp.largest() + 1e-3);
-        // Merit φ = f + ν θ and its directional derivative along d (which satisfies the linearization).
-        let theta = infeasibility(problem, &c, &x);
-        let merit = f + penalty * theta;
-        // Nonmonotone reference for full steps (Grippo, Lampariello & Lucidi 1986): the largest merit
-        // of the last few iterates, so a full step hit by the Maratos effect is not cut back.
-        let reference = history
-            .iter()
-            .map(|(fh, th): &(f64, f64)| fh + penalty * th)
-            .fold(merit, f64::max);
-        let mut slope = -penalty * theta;
-        for (g, dx) in gradient.0.iter().zip(&d.x) {
-            slope += g.dot(dx);
-        }
-        for (g, du) in gradient.1.iter().zip(&d.u) {
-            slope += g.dot(du);
-        }
-        let merit_at = |t: &Trajectory| {
-            problem.objective(t, objective) + penalty * infeasibility(problem, &c, t)
-        };
-        // Decreases below the merit's rounding error count as decreases: at a solution the step and
-        // the predicted decrease are at the level of rounding.
-        let noise = 1e-13 * merit.abs().max(1.0);
-        let mut alpha = 1.0;
-        let mut accepted: Option<Trajectory> = None;
-        let mut soc = false;
-        let trial = retract(&x, &d, 1.0);
-        if merit_at(&trial) <= reference + settings.armijo * slope + noise {
-            accepted = Some(trial);
-        } else {
-            // Second-order correction: the constraints at x ⊕ d minus their linear prediction.
-            let mut corr = Offsets {
-                initial: initial_residual(problem, &trial) - d.x[0],
-                steps: Vec::with_capacity(n),
-                terminal: terminal_residual(problem, &trial) - lin.terminal_jacobian * d.x[n],
-                obstacles: Vec::new(),
-            };
-            for k in 0..n {
-                let s = &lin.steps[k];
-                corr.steps.push(
-                    step_residual(&c, &trial, k) - s.a * d.x[k] - s.b * d.u[k] - s.e * d.x[k + 1],
-                );
-            }
-            for (row, at) in lin.obstacles.iter().zip(obstacle_rows(problem, &trial)) {
-                corr.obstacles
-                    .push(at.value - row.gradient.dot(&block3(&d.x[row.node], POS)));
-            }
-            let corrected = solve_regularized(
+        // The exact Hessian first; if its step is cut below a tenth by the line search — a QP
+        // convex only through the barrier terms, whose step is poor — once more regularized.
+        let mut first = 0.0;
+        let (sol, delta, accepted, alpha, soc, y_qp, theta) = loop {
+            let solved = solve_regularized(
                 problem,
                 &c,
                 &x,
                 &lin,
                 &hess,
-                &corr,
+                &offsets,
                 &gradient,
-                (delta, delta),
+                (first, last_delta),
                 &settings.qp,
             );
             qp_solves += 1;
-            if let Ok((sol2, _, _)) = corrected {
-                qp_iterations += sol2.iterations;
-                let d2 = Direction {
-                    x: sol2.x,
-                    u: sol2.u,
+            let (sol, e_inv, delta) = match solved {
+                Ok(s) => s,
+                Err(e) => {
+                    status = SqpStatus::QpFailed;
+                    qp_error = Some(e);
+                    break 'major;
+                }
+            };
+            qp_iterations += sol.iterations;
+            last_delta = delta;
+            let (d, y_qp) = recover(problem, &lin, &hess, &e_inv, &sol);
+            penalty = penalty.max(1.1 * y_qp.largest() + 1e-3);
+            // Merit φ = f + ν θ and its directional derivative along d (which satisfies the linearization).
+            let theta = infeasibility(problem, &c, &x);
+            let merit = f + penalty * theta;
+            // Nonmonotone reference for full steps (Grippo, Lampariello & Lucidi 1986): the largest merit
+            // of the last few iterates, so a full step hit by the Maratos effect is not cut back.
+            let reference = history
+                .iter()
+                .map(|(fh, th): &(f64, f64)| fh + penalty * th)
+                .fold(merit, f64::max);
+            let mut slope = -penalty * theta;
+            for (g, dx) in gradient.0.iter().zip(&d.x) {
+                slope += g.dot(dx);
+            }
+            for (g, du) in gradient.1.iter().zip(&d.u) {
+                slope += g.dot(du);
+            }
+            let merit_at = |t: &Trajectory| {
+                problem.objective(t, objective) + penalty * infeasibility(problem, &c, t)
+            };
+            // Decreases below the merit's rounding error count as decreases: at a solution the step and
+            // the predicted decrease are at the level of rounding.
+            let noise = 1e-13 * merit.abs().max(1.0);
+            let mut alpha = 1.0;
+            let mut accepted: Option<Trajectory> = None;
+            let mut soc = false;
+            let trial = retract(&x, &d, 1.0);
+            if merit_at(&trial) <= reference + settings.armijo * slope + noise {
+                accepted = Some(trial);
+            } else {
+                // Second-order correction: the constraints at x ⊕ d minus their linear prediction.
+                let mut corr = Offsets {
+                    initial: initial_residual(problem, &trial) - d.x[0],
+                    steps: Vec::with_capacity(n),
+                    terminal: terminal_residual(problem, &trial) - lin.terminal_jacobian * d.x[n],
+                    obstacles: Vec::new(),
                 };
-                let trial2 = retract(&x, &d2, 1.0);
-                if merit_at(&trial2) <= reference + settings.armijo * slope + noise {
-                    accepted = Some(trial2);
-                    soc = true;
+                for k in 0..n {
+                    let s = &lin.steps[k];
+                    corr.steps.push(
+                        step_residual(&c, &trial, k)
+                            - s.a * d.x[k]
+                            - s.b * d.u[k]
+                            - s.e * d.x[k + 1],
+                    );
                 }
-            }
-            if accepted.is_none() {
-                alpha = 0.5;
-                while alpha >= settings.min_step {
-                    let t = retract(&x, &d, alpha);
-                    if merit_at(&t) <= merit + settings.armijo * alpha * slope + noise {
-                        accepted = Some(t);
-                        break;
+                for (row, at) in lin.obstacles.iter().zip(obstacle_rows(problem, &trial)) {
+                    corr.obstacles
+                        .push(at.value - row.gradient.dot(&block3(&d.x[row.node], POS)));
+                }
+                let corrected = solve_regularized(
+                    problem,
+                    &c,
+                    &x,
+                    &lin,
+                    &hess,
+                    &corr,
+                    &gradient,
+                    (delta, delta),
+                    &settings.qp,
+                );
+                qp_solves += 1;
+                if let Ok((sol2, _, _)) = corrected {
+                    qp_iterations += sol2.iterations;
+                    let d2 = Direction {
+                        x: sol2.x,
+                        u: sol2.u,
+                    };
+                    let trial2 = retract(&x, &d2, 1.0);
+                    if merit_at(&trial2) <= reference + settings.armijo * slope + noise {
+                        accepted = Some(trial2);
+                        soc = true;
                     }
-                    alpha *= 0.5;
+                }
+                if accepted.is_none() {
+                    alpha = 0.5;
+                    while alpha >= settings.min_step {
+                        let t = retract(&x, &d, alpha);
+                        if merit_at(&t) <= merit + settings.armijo * alpha * slope + noise {
+                            accepted = Some(t);
+                            break;
+                        }
+                        alpha *= 0.5;
+                    }
                 }
             }
-        }
+            if delta == 0.0 && first == 0.0 && accepted.as_ref().is_none_or(|_| alpha < 0.1) {
+                first = last_delta.max(1e-4);
+                continue;
+            }
+            break (sol, delta, accepted, alpha, soc, y_qp, theta);
+        };
         iterations.push(SqpIteration {
             objective: f,
             constraint_violation: primal,
@@ -995,7 +1041,15 @@ pub fn solve(
         // The QP's multipliers in full: they do not depend on the step length along d.
         y = y_qp;
     }
-    let constraint_violation = flat_violation(problem, &x);
+    let (constraint_violation, x) = match c.form {
+        GroupTranscription::So3xr3 => (flat_violation(problem, &x), x),
+        GroupTranscription::Thesis { .. } => {
+            let lin = linearize(problem, &c, &x);
+            let gradient = objective_gradient(objective, c.h, &x);
+            let (_, primal) = kkt_residual(problem, &c, &x, &lin, &y, &gradient);
+            (primal, thesis_to_so3xr3(c.h, &x))
+        }
+    };
     GroupSqpResult {
         status,
         objective: problem.objective(&x, objective),
@@ -1007,6 +1061,33 @@ pub fn solve(
         qp_iterations,
         qp_error,
     }
+}
+
+/// A trajectory in the so3xr3 convention (ω_k, v_k of the interval before node k, v in the world
+/// frame) as the thesis's (body twist of the interval after node k).
+pub fn so3xr3_to_thesis(x: &Trajectory) -> Trajectory {
+    let n = x.rotation.len() - 1;
+    let mut t = x.clone();
+    for k in 0..=n {
+        let after = (k + 1).min(n);
+        t.angular_velocity[k] = x.angular_velocity[after];
+        t.velocity[k] = x.rotation[k].transpose() * x.velocity[after];
+    }
+    t
+}
+
+/// The inverse convention change: the interval before node k + 1 carries the thesis's ω_k, and its
+/// world velocity is the displacement over the step.
+pub fn thesis_to_so3xr3(h: f64, x: &Trajectory) -> Trajectory {
+    let n = x.rotation.len() - 1;
+    let mut t = x.clone();
+    t.angular_velocity[0] = Vector3::zeros();
+    t.velocity[0] = Vector3::zeros();
+    for k in 0..n {
+        t.angular_velocity[k + 1] = x.angular_velocity[k];
+        t.velocity[k + 1] = (x.position[k + 1] - x.position[k]) / h;
+    }
+    t
 }
 
 /// The largest violation of the 9-entry transcription's equalities, the obstacle rows and the bounds.
@@ -1032,6 +1113,50 @@ mod tests {
     use super::*;
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn the_thesis_transcription_solves_chapter_3_and_its_controls_reproduce_its_states() {
+        let p = So3xr3Problem::chapter3();
+        for linearized in [false, true] {
+            let form = GroupTranscription::Thesis { linearized };
+            let settings = GroupSqpSettings {
+                transcription: form,
+                ..GroupSqpSettings::default()
+            };
+            let r = solve(&p, Objective::Energy, &p.initial_guess(), &settings);
+            assert_eq!(r.status, SqpStatus::Solved, "{form:?}");
+            assert!(
+                r.constraint_violation <= 1e-8 && r.kkt_residual <= 1e-8,
+                "{form:?}"
+            );
+            // The rotation update is the so3xr3 one (R_{k+1} = R_k cay(hω)): its 9-entry residuals
+            // vanish on the converted trajectory; the other equations differ between the forms.
+            let flat = p.equality_residuals(&r.trajectory);
+            for k in 0..p.phases {
+                let rot = flat[18 * k + 3..18 * k + 12]
+                    .iter()
+                    .fold(0.0f64, |a, v| a.max(v.abs()));
+                assert!(rot < 1e-9, "{form:?}: step {k} rotation residual {rot}");
+            }
+            let c = Constants::of(&p, form);
+            let thesis = so3xr3_to_thesis(&r.trajectory);
+            let again = se3::resimulate(&c, &thesis, linearized);
+            for k in 0..=p.phases {
+                let d = (again.position[k] - thesis.position[k]).amax();
+                assert!(d < 1e-8, "{form:?}: node {k} re-simulated {d} m away");
+            }
+            assert!(
+                (r.objective - 96.87).abs() < 0.05,
+                "{form:?}: {} (the so3xr3 optimum is 96.87)",
+                r.objective
+            );
+            let flown = p.fly(&r.trajectory);
+            assert!(
+                flown.max_tracking_error_m < 0.06 && flown.final_error_m < 0.01,
+                "{flown:?}"
+            );
+        }
+    }
 
     /// A trajectory near hover with random attitudes and rates, for derivative checks.
     fn random_trajectory(problem: &So3xr3Problem, rng: &mut ChaCha8Rng) -> Trajectory {
@@ -1078,8 +1203,21 @@ mod tests {
 
     #[test]
     fn step_jacobians_match_central_differences_along_the_retraction() {
+        for form in FORMS {
+            step_jacobians_match(form);
+        }
+    }
+
+    /// Both transcriptions; the thesis's with Ξ_cay and with its linearization.
+    const FORMS: [GroupTranscription; 3] = [
+        GroupTranscription::So3xr3,
+        GroupTranscription::Thesis { linearized: false },
+        GroupTranscription::Thesis { linearized: true },
+    ];
+
+    fn step_jacobians_match(form: GroupTranscription) {
         let p = small_problem();
-        let c = Constants::of(&p);
+        let c = Constants::of(&p, form);
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let x = random_trajectory(&p, &mut rng);
         let k = 2;
@@ -1091,14 +1229,17 @@ mod tests {
                     - step_residual(&c, &perturbed(&x, node, i, -eps), k))
                     / (2.0 * eps);
                 let err = (fd - jac.column(i)).amax();
-                assert!(err < 1e-6, "node {node} column {i}: {err}");
+                assert!(err < 1e-6, "{form:?}: node {node} column {i}: {err}");
             }
         }
         for i in 0..4 {
             let fd = (step_residual(&c, &perturbed(&x, k, 12 + i, eps), k)
                 - step_residual(&c, &perturbed(&x, k, 12 + i, -eps), k))
                 / (2.0 * eps);
-            assert!((fd - lin.b.column(i)).amax() < 1e-6);
+            assert!(
+                (fd - lin.b.column(i)).amax() < 1e-6,
+                "{form:?}: control {i}"
+            );
         }
         let tj = terminal_jacobian(&x);
         let nn = p.phases;
@@ -1124,8 +1265,14 @@ mod tests {
 
     #[test]
     fn pulled_back_hessian_matches_second_differences() {
+        for form in FORMS {
+            hessian_matches(form);
+        }
+    }
+
+    fn hessian_matches(form: GroupTranscription) {
         let p = small_problem();
-        let c = Constants::of(&p);
+        let c = Constants::of(&p, form);
         let mut rng = ChaCha8Rng::seed_from_u64(9);
         let x = random_trajectory(&p, &mut rng);
         let mut y = Multipliers::zeros(p.phases, p.obstacles.len() * (p.phases - 1));
@@ -1195,7 +1342,7 @@ mod tests {
                 let ex = exact(a, b);
                 assert!(
                     (fd - ex).abs() < 2e-3 * (1.0 + ex.abs()),
-                    "H[{a}][{b}] (node {na} var {ia}, node {nb} var {ib}): fd {fd} exact {ex}"
+                    "{form:?}: H[{a}][{b}] (node {na} var {ia}, node {nb} var {ib}): fd {fd} exact {ex}"
                 );
             }
         }
