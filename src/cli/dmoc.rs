@@ -9,6 +9,7 @@ use kestrel::mission::Mission;
 use kestrel::mission::settings::{Objective, Transcription};
 use kestrel::motion::dmoc::{Layout, So3xr3Nlp, So3xr3Problem, SphereObstacle, Trajectory};
 use kestrel::motion::dmoc_group::{self, GroupSqpSettings, GroupTranscription};
+use kestrel::motion::free_time::{self, FreeTimeSettings};
 use kestrel::motion::sqp::{self, SqpIteration, SqpSettings, SqpStatus};
 
 /// The JSON of `kestrel dmoc --json`.
@@ -18,6 +19,10 @@ struct DmocReport {
     qp_solver: &'static str,
     /// Obstacles kept out by a corridor around a BiTRRT path instead of sphere constraints.
     corridor: bool,
+    /// Final time T, s (optimized with `free_final_time`).
+    duration_s: f64,
+    /// With `free_final_time`: every J*(T) evaluated by the search.
+    final_time_search: Vec<kestrel::motion::free_time::Evaluation>,
     objective_kind: &'static str,
     variables: usize,
     equalities: usize,
@@ -230,6 +235,12 @@ pub fn dmoc(
         },
     };
     let started = Instant::now();
+    let mut duration_s = problem.duration;
+    let mut evaluations = Vec::new();
+    if settings.free_final_time && (corridor || qp != QpChoice::Riccati) {
+        eprintln!("error: free_final_time needs --qp riccati and no --corridor");
+        return ExitCode::from(2);
+    }
     let result = match qp {
         _ if solved.is_some() => {
             let (s, _) = solved.clone().expect("checked above");
@@ -244,17 +255,26 @@ pub fn dmoc(
             }
         }
         QpChoice::Riccati => {
-            let r = dmoc_group::solve(
-                &problem,
-                objective,
-                &problem.initial_guess(),
-                &GroupSqpSettings {
-                    tolerance: settings.kkt_tolerance,
-                    max_iterations: settings.max_iterations,
-                    transcription: form,
-                    ..GroupSqpSettings::default()
-                },
-            );
+            let sqp = GroupSqpSettings {
+                tolerance: settings.kkt_tolerance,
+                max_iterations: settings.max_iterations,
+                transcription: form,
+                ..GroupSqpSettings::default()
+            };
+            let r = if settings.free_final_time {
+                let free = free_time::solve(
+                    &problem,
+                    objective,
+                    &problem.initial_guess(),
+                    &sqp,
+                    &FreeTimeSettings::default(),
+                );
+                duration_s = free.duration_s;
+                evaluations = free.evaluations;
+                free.result
+            } else {
+                dmoc_group::solve(&problem, objective, &problem.initial_guess(), &sqp)
+            };
             Outcome {
                 status: r.status,
                 trajectory: r.trajectory,
@@ -325,6 +345,8 @@ pub fn dmoc(
         kkt_residual: result.kkt_residual,
         status: result.status,
         corridor,
+        duration_s,
+        final_time_search: evaluations,
         flown: if corridor {
             let agent_radius = mission.agents.first().map_or(0.0, |a| a.safety_radius);
             let tree = kestrel::world::octree::Octree::build(&mission.world, agent_radius);

@@ -281,6 +281,13 @@ impl Runtime<'_> {
     }
 
     fn run(&mut self, run_dir: &Path, parent: u32) -> Result<i32, AgentError> {
+        if self.mission.planner.dmoc.free_final_time {
+            self.warn(
+                "free_final_time applies to `kestrel dmoc`; executive segments keep the duration \
+                 of their minimum-jerk timing"
+                    .into(),
+            );
+        }
         let Some((prefix, suffix)) = self.plan.lasso() else {
             let why = format!(
                 "no plan: {}",

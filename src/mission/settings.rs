@@ -115,7 +115,8 @@ pub struct DmocSettings {
     pub duration_s: Option<f64>,
     /// Speed used to allot time to a segment, m/s. Default 1.
     pub cruise_speed: f64,
-    /// Let the final time be optimized (thesis eq 3.24). Default false.
+    /// Let the final time of `kestrel dmoc` be optimized (thesis eq 3.24), within half to twice the
+    /// nominal duration. Executive segments keep their timed duration. Default false.
     pub free_final_time: bool,
     /// Termination tolerance on the KKT residual of `kestrel dmoc`. Default 1e-8.
     pub kkt_tolerance: f64,
@@ -217,15 +218,6 @@ impl PlannerSettings {
         }
         if self.dmoc.max_iterations == 0 {
             out.push((&["dmoc", "max_iterations"], "must be at least 1".into()));
-        }
-        // Accepted by the format, not yet by the solver: refused here rather than silently ignored.
-        if self.dmoc.free_final_time {
-            out.push((
-                &["dmoc", "free_final_time"],
-                "a free final time is not implemented yet; use false and set duration_s or \
-                 cruise_speed"
-                    .into(),
-            ));
         }
         out
     }

@@ -1,6 +1,8 @@
 //! DMOC on SO(3) × R³ with the Cayley map — the `so3xr3` transcription of the chapter-3 benchmark
 //! (discrete Lagrange–d'Alembert–Pontryagin equations as equality constraints). This module holds the
-//! problem, its trajectory variables and their residuals; the SQP that solves it is still to come.
+//! problem, its trajectory variables, their residuals in the 9-entry form with exact derivatives (the
+//! nonlinear program [`So3xr3Nlp`] for the sparse SQP of [`super::sqp`]), the re-simulation and the
+//! flight check; [`super::dmoc_group`] solves the same problem with the attitude on the group.
 //!
 //! Nodes k = 0…N carry R_k, p_k, ω_k (body angular velocity on the interval before k) and v_k (world
 //! velocity); controls u_k, k < N, are the four squared rotor speeds scaled by 1e-7. Per step, 18

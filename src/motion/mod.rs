@@ -5,6 +5,7 @@ pub mod bitrrt;
 pub mod collocation;
 pub mod dmoc;
 pub mod dmoc_group;
+pub mod free_time;
 pub mod qp;
 pub mod riccati;
 pub mod segment;
