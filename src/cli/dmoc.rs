@@ -213,6 +213,12 @@ pub fn dmoc(
         eprintln!("error: --corridor needs --qp riccati");
         return ExitCode::from(2);
     }
+    if settings.free_final_time && (corridor || qp != QpChoice::Riccati) {
+        eprintln!(
+            "error: free_final_time (in [planner.dmoc]) needs --qp riccati and no --corridor"
+        );
+        return ExitCode::from(2);
+    }
     let solved = if corridor {
         match corridor_solve(mission, to, objective, form) {
             Ok((s, seconds)) => Some((s, seconds)),
@@ -224,7 +230,7 @@ pub fn dmoc(
     } else {
         None
     };
-    let problem = match &solved {
+    let mut problem = match &solved {
         Some((s, _)) => s.problem.clone(),
         None => match problem(mission, to) {
             Ok(p) => p,
@@ -237,13 +243,9 @@ pub fn dmoc(
     let started = Instant::now();
     let mut duration_s = problem.duration;
     let mut evaluations = Vec::new();
-    if settings.free_final_time && (corridor || qp != QpChoice::Riccati) {
-        eprintln!("error: free_final_time needs --qp riccati and no --corridor");
-        return ExitCode::from(2);
-    }
-    let result = match qp {
-        _ if solved.is_some() => {
-            let (s, _) = solved.clone().expect("checked above");
+    let result = match (&solved, qp) {
+        (Some((s, _)), _) => {
+            let s = s.clone();
             Outcome {
                 status: SqpStatus::Solved,
                 trajectory: s.trajectory,
@@ -254,7 +256,7 @@ pub fn dmoc(
                 iterations: s.iterations,
             }
         }
-        QpChoice::Riccati => {
+        (None, QpChoice::Riccati) => {
             let sqp = GroupSqpSettings {
                 tolerance: settings.kkt_tolerance,
                 max_iterations: settings.max_iterations,
@@ -285,7 +287,7 @@ pub fn dmoc(
                 qp_solves: r.qp_solves,
             }
         }
-        QpChoice::Clarabel { augmentation } => {
+        (None, QpChoice::Clarabel { augmentation }) => {
             let lay = Layout {
                 phases: problem.phases,
             };
@@ -315,6 +317,9 @@ pub fn dmoc(
             }
         }
     };
+    // The flight check and the recording use the final time solved for.
+    let nominal_duration = problem.duration;
+    problem.duration = duration_s;
     let solve_time_s = solved
         .as_ref()
         .map_or_else(|| started.elapsed().as_secs_f64(), |(_, t)| *t);
@@ -408,6 +413,14 @@ pub fn dmoc(
             report.flown.final_error_m,
             report.flown.min_clearance_m
         );
+        if !report.final_time_search.is_empty() {
+            println!(
+                "free final time: T* = {:.4} s after {} solves (nominal {:.4} s)",
+                report.duration_s,
+                report.final_time_search.len(),
+                nominal_duration
+            );
+        }
     }
     if result.status == SqpStatus::Solved {
         ExitCode::SUCCESS

@@ -471,3 +471,43 @@ fn kestrel_dmoc_flies_a_box_world_through_a_corridor_and_refuses_it_without_one(
             .contains("/agents/uav1/dmoc/trajectory")
     );
 }
+
+#[test]
+fn kestrel_dmoc_optimizes_the_final_time_and_flies_the_result_at_that_time() {
+    let repo = crate::support::repo();
+    let text =
+        std::fs::read_to_string(repo.join("missions/dmoc_two_obstacles.toml")).expect("mission");
+    let spec = repo.join("specs/reach_goal.ltl");
+    let text = text
+        .replace(
+            "task_file = \"../specs/reach_goal.ltl\"",
+            &format!("task_file = {:?}", spec.to_str().expect("utf-8 path")),
+        )
+        .replace(
+            "transcription = \"so3xr3\"",
+            "transcription = \"so3xr3\"\nfree_final_time = true",
+        );
+    assert!(text.contains("free_final_time = true"));
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mission = dir.path().join("free_time.toml");
+    std::fs::write(&mission, text).expect("write");
+    let out = crate::support::run_ok(&["dmoc", mission.to_str().expect("utf-8"), "--json"]);
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    assert_eq!(report["status"], "solved", "{report:#}");
+    let t = report["duration_s"].as_f64().expect("duration");
+    assert!(t > 2.9 && t < 5.8, "T* = {t}");
+    let nominal = report["final_time_search"][0]["objective"]
+        .as_f64()
+        .expect("first evaluation");
+    assert!(report["objective"].as_f64().expect("objective") < nominal);
+    // Flown at T*, not at the nominal 5.8 s: the vehicle tracks it and ends at the goal.
+    let flown = &report["flown"];
+    assert!(
+        flown["max_tracking_error_m"].as_f64().expect("tracking") < 0.3,
+        "{flown}"
+    );
+    assert!(
+        flown["final_error_m"].as_f64().expect("final") < 0.01,
+        "{flown}"
+    );
+}
