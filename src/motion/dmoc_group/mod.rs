@@ -1,17 +1,19 @@
-//! The `so3xr3` DMOC problem solved with the attitude kept on the group: each SQP step moves
-//! R_k ← R_k cay(δ_k) with δ_k ∈ R³ as the QP variable, and the rotation equation is written on the
-//! group as the three equations cay⁻¹(R_kᵀR_{k+1}) − h ω_{k+1} = 0. Same optimum as the 9-entry form
-//! (cay is a bijection onto rotations by less than π), 6 fewer variables and equations per node, and
-//! QPs with a stage-wise structure — x_k = (δ_k, p_k, ω_k, v_k), u_k — that [`super::riccati`] solves
-//! in O(N) per interior-point iteration.
+//! DMOC solved with the attitude kept on the group: each SQP step moves R_k ← R_k cay(δ_k) with
+//! δ_k ∈ R³ as the QP variable, and the rotation equation is written on the group as the three
+//! equations cay⁻¹(R_kᵀR_{k+1}) − h ω = 0. Same optimum as the 9-entry form (cay is a bijection onto
+//! rotations by less than π), 6 fewer variables and equations per node, and QPs with a stage-wise
+//! structure — x_k = (δ_k, p_k, ω_k, v_k), u_k — that [`super::riccati`] solves in O(N) per
+//! interior-point iteration. Two transcriptions share the machinery: the so3xr3 benchmark form (here)
+X
 //!
 //! The QP Hessian is the exact Hessian of the Lagrangian pulled back through the retraction (Newton's
 //! method on the manifold: Absil, Mahony & Sepulchre, "Optimization Algorithms on Matrix Manifolds",
 //! 2008, ch. 6), so convergence is quadratic near the solution. It is indefinite in places; the Riccati
 //! recursion detects when it is not positive definite on the null space of the dynamics and the step
 //! is then regularized by δI, grown until the recursion succeeds (IPOPT's inertia correction). The
-//! globalization is an ℓ1-merit backtracking line search along the retraction with a second-order
-//! correction (Nocedal & Wright, Numerical Optimization, §18.3–18.4).
+//! first multipliers are IPOPT's least-squares estimate. The globalization is an ℓ1-merit
+//! backtracking line search along the retraction with a second-order correction (Nocedal & Wright,
+//! Numerical Optimization, §18.3–18.4), full steps judged against the last few merits (nonmonotone).
 
 use nalgebra::{Matrix3, Matrix4, SMatrix, Vector3, Vector4};
 
