@@ -4,7 +4,7 @@
 //! rotations by less than π), 6 fewer variables and equations per node, and QPs with a stage-wise
 //! structure — x_k = (δ_k, p_k, ω_k, v_k), u_k — that [`super::riccati`] solves in O(N) per
 //! interior-point iteration. Two transcriptions share the machinery: the so3xr3 benchmark form (here)
-X
+//! and the thesis's SE(3) form of eqs 3.30–3.31 (the `se3` submodule).
 //!
 //! The QP Hessian is the exact Hessian of the Lagrangian pulled back through the retraction (Newton's
 //! method on the manifold: Absil, Mahony & Sepulchre, "Optimization Algorithms on Matrix Manifolds",
