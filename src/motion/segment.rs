@@ -312,6 +312,30 @@ mod tests {
     }
 
     #[test]
+    fn the_thesis_transcription_flies_the_same_segment() {
+        use crate::motion::dmoc_group::GroupTranscription;
+        let path = vec![
+            Vector3::new(0.0, 0.0, 1.0),
+            Vector3::new(2.0, -0.9, 1.0),
+            Vector3::new(4.0, 0.0, 1.5),
+        ];
+        let mut settings = SegmentSettings::default();
+        settings.sqp.transcription = GroupTranscription::Thesis { linearized: false };
+        let outcome = plan(
+            &path,
+            &QuadrotorParams::hummingbird(),
+            &TimingLimits::default(),
+            &free,
+            &settings,
+        );
+        let SegmentOutcome::Solved(s) = outcome else {
+            panic!("not solved: {outcome:?}");
+        };
+        assert!(s.constraint_violation < 1e-6 && s.min_free_radius_m > 0.0);
+        assert!((s.motion.at(s.motion.duration()).position - path[2]).norm() < 1e-6);
+    }
+
+    #[test]
     fn a_corridor_through_an_obstacle_is_refused() {
         let path = vec![Vector3::new(0.0, 0.4, 1.0), Vector3::new(4.0, 0.4, 1.0)];
         let outcome = plan(
