@@ -511,3 +511,35 @@ fn kestrel_dmoc_optimizes_the_final_time_and_flies_the_result_at_that_time() {
         "{flown}"
     );
 }
+
+#[test]
+fn the_angular_velocity_optimum_without_active_obstacles_is_found_and_certified() {
+    use kestrel::mission::settings::Objective;
+    use kestrel::motion::dmoc_group::{self, GroupSqpSettings};
+    use kestrel::motion::sqp::SqpStatus;
+    // With spheres too small to matter, the controls carry no cost and sit on their bounds: a
+    // degenerate optimum. IPOPT's 0.060845 (which keeps ≥ 1.7 m from the full spheres) is its value.
+    let mut problem = So3xr3Problem::chapter3();
+    for o in &mut problem.obstacles {
+        o.radius = 0.075;
+    }
+    let r = dmoc_group::solve(
+        &problem,
+        Objective::Angvel,
+        &problem.initial_guess(),
+        &GroupSqpSettings::default(),
+    );
+    assert_eq!(
+        r.status,
+        SqpStatus::Solved,
+        "{} iterations",
+        r.iterations.len()
+    );
+    assert!(
+        r.iterations.len() <= 40,
+        "{} iterations",
+        r.iterations.len()
+    );
+    assert!(r.constraint_violation <= 1e-8);
+    assert!((r.objective - 0.060845).abs() < 2e-6, "{}", r.objective);
+}

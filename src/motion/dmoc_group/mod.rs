@@ -876,6 +876,8 @@ pub fn solve(
         .unwrap_or_else(|| Multipliers::zeros(n, rows));
     let mut penalty = 1.0f64;
     let mut last_delta = 0.0f64;
+    // δ of the retry when the exact Hessian's step is too short (see below).
+    let mut proximal = 1e-4f64;
     let mut iterations = Vec::new();
     let mut qp_solves = 0u32;
     let mut qp_iterations = 0u32;
@@ -1016,8 +1018,18 @@ pub fn solve(
                 }
             }
             if delta == 0.0 && first == 0.0 && accepted.as_ref().is_none_or(|_| alpha < 0.1) {
-                first = last_delta.max(1e-4);
+                first = proximal.max(last_delta);
                 continue;
+            }
+            if first > 0.0 {
+                // Levenberg–Marquardt-like: a proximal δ that gave a full step is relaxed, one that
+                // did not is stiffened, so degenerate problems (controls without cost) still
+                // converge fast once near the solution.
+                proximal = if accepted.is_some() && alpha >= 1.0 {
+                    (first / 3.0).max(1e-10)
+                } else {
+                    first * 8.0
+                };
             }
             break (sol, delta, accepted, alpha, soc, y_qp, theta);
         };
