@@ -173,6 +173,11 @@ enum Command {
         /// obstacles (spheres only) as constraints: every obstacle shape, as the executive does.
         #[arg(long)]
         corridor: bool,
+        /// Solve at the spheres' full size straight from the initial guess. By default (with
+        /// `--qp riccati`) the spheres are first shrunk to 5 % of their radius and the solution
+        /// continued to full size, which finds better optima.
+        #[arg(long)]
+        direct: bool,
         /// With `--qp clarabel`: weight ρ of the step-local augmented-Lagrangian term added to each
         /// Hessian block before it is convexified (0: the exact blocks).
         #[arg(long, default_value_t = 10.0)]
@@ -237,6 +242,7 @@ fn main() -> ExitCode {
             output,
             qp,
             corridor,
+            direct,
             augmentation,
         } => {
             let qp = match qp.as_str() {
@@ -276,6 +282,7 @@ fn main() -> ExitCode {
             cli::dmoc::dmoc(
                 qp,
                 corridor,
+                direct,
                 &m,
                 to.as_deref(),
                 transcription,
@@ -660,9 +667,14 @@ fn bench(suite: &str, json: bool, reps: usize) -> ExitCode {
             emit(&rows, json, || {
                 for r in &rows {
                     println!(
-                        "{:<6} {:<6} {:?} in {} iterations ({} QP iterations): objective {:.9} (IPOPT {}), violation {:.1e}, KKT {:.1e}; {} runs: median {:.1} ms, p95 {:.1} ms, max {:.1} ms (IPOPT {} iterations, {:.0} ms)",
+                        "{:<6} {:<6}{} {:?} in {} iterations ({} QP iterations): objective {:.9} (IPOPT {}), violation {:.1e}, KKT {:.1e}; {} runs: median {:.1} ms, p95 {:.1} ms, max {:.1} ms (IPOPT {} iterations, {:.0} ms)",
                         r.transcription,
                         r.objective_kind,
+                        if r.continuation {
+                            " (continuation)"
+                        } else {
+                            ""
+                        },
                         r.status,
                         r.iterations,
                         r.qp_iterations,

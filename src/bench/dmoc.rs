@@ -14,6 +14,8 @@ use crate::motion::sqp::SqpStatus;
 #[derive(Debug, Clone, Serialize)]
 pub struct DmocRow {
     pub transcription: &'static str,
+    /// Solved by continuation in the obstacles' size (5 %, then 100 %).
+    pub continuation: bool,
     pub objective_kind: &'static str,
     pub runs: usize,
     pub status: SqpStatus,
@@ -40,6 +42,7 @@ fn quantile(sorted: &[f64], q: f64) -> f64 {
 
 /// One case: its transcription and objective, with labels, and the reference figures.
 struct Case {
+    continuation: bool,
     transcription: GroupTranscription,
     label: &'static str,
     objective: Objective,
@@ -53,6 +56,7 @@ pub fn run(reps: usize) -> Vec<DmocRow> {
     let reps = reps.max(1);
     let cases = [
         Case {
+            continuation: false,
             transcription: GroupTranscription::So3xr3,
             label: "so3xr3",
             objective: Objective::Energy,
@@ -60,6 +64,7 @@ pub fn run(reps: usize) -> Vec<DmocRow> {
             reference: (Some(96.871437), 54, 0.35),
         },
         Case {
+            continuation: false,
             transcription: GroupTranscription::So3xr3,
             label: "so3xr3",
             objective: Objective::Angvel,
@@ -67,11 +72,28 @@ pub fn run(reps: usize) -> Vec<DmocRow> {
             reference: (Some(0.060845), 67, 0.47),
         },
         Case {
+            continuation: false,
             transcription: GroupTranscription::Thesis { linearized: false },
             label: "thesis",
             objective: Objective::Energy,
             name: "energy",
             reference: (None, 99, 3.264),
+        },
+        Case {
+            continuation: true,
+            transcription: GroupTranscription::So3xr3,
+            label: "so3xr3",
+            objective: Objective::Energy,
+            name: "energy",
+            reference: (Some(96.871437), 54, 0.35),
+        },
+        Case {
+            continuation: true,
+            transcription: GroupTranscription::So3xr3,
+            label: "so3xr3",
+            objective: Objective::Angvel,
+            name: "angvel",
+            reference: (Some(0.060845), 67, 0.47),
         },
     ];
     cases
@@ -85,7 +107,17 @@ pub fn run(reps: usize) -> Vec<DmocRow> {
             let mut last = None;
             for _ in 0..reps {
                 let started = Instant::now();
-                let r = dmoc_group::solve(&problem, case.objective, &guess, &settings);
+                let r = if case.continuation {
+                    dmoc_group::solve_by_continuation(
+                        &problem,
+                        case.objective,
+                        &guess,
+                        &settings,
+                        &[0.05, 1.0],
+                    )
+                } else {
+                    dmoc_group::solve(&problem, case.objective, &guess, &settings)
+                };
                 times.push(started.elapsed().as_secs_f64());
                 last = Some(r);
             }
@@ -93,6 +125,7 @@ pub fn run(reps: usize) -> Vec<DmocRow> {
             let r = last.expect("at least one run");
             DmocRow {
                 transcription: case.label,
+                continuation: case.continuation,
                 objective_kind: case.name,
                 runs: reps,
                 status: r.status,

@@ -19,6 +19,8 @@ struct DmocReport {
     qp_solver: &'static str,
     /// Obstacles kept out by a corridor around a BiTRRT path instead of sphere constraints.
     corridor: bool,
+    /// Solved by continuation in the spheres' size (5 %, then full).
+    continuation: bool,
     /// Final time T, s (optimized with `free_final_time`).
     duration_s: f64,
     /// With `free_final_time`: every J*(T) evaluated by the search.
@@ -187,6 +189,7 @@ struct Outcome {
 pub fn dmoc(
     qp: QpChoice,
     corridor: bool,
+    direct: bool,
     mission: &Mission,
     to: Option<&str>,
     transcription: Option<Transcription>,
@@ -213,6 +216,8 @@ pub fn dmoc(
         eprintln!("error: --corridor needs --qp riccati");
         return ExitCode::from(2);
     }
+    // Continuation in the obstacles' size: the default for a plain on-group solve.
+    let continuation = !direct && !corridor && !settings.free_final_time && qp == QpChoice::Riccati;
     if settings.free_final_time && (corridor || qp != QpChoice::Riccati) {
         eprintln!(
             "error: free_final_time (in [planner.dmoc]) needs --qp riccati and no --corridor"
@@ -274,6 +279,14 @@ pub fn dmoc(
                 duration_s = free.duration_s;
                 evaluations = free.evaluations;
                 free.result
+            } else if continuation {
+                dmoc_group::solve_by_continuation(
+                    &problem,
+                    objective,
+                    &problem.initial_guess(),
+                    &sqp,
+                    &[0.05, 1.0],
+                )
             } else {
                 dmoc_group::solve(&problem, objective, &problem.initial_guess(), &sqp)
             };
@@ -350,6 +363,7 @@ pub fn dmoc(
         kkt_residual: result.kkt_residual,
         status: result.status,
         corridor,
+        continuation,
         duration_s,
         final_time_search: evaluations,
         flown: if corridor {

@@ -543,3 +543,44 @@ fn the_angular_velocity_optimum_without_active_obstacles_is_found_and_certified(
     assert!(r.constraint_violation <= 1e-8);
     assert!((r.objective - 0.060845).abs() < 2e-6, "{}", r.objective);
 }
+
+#[test]
+fn continuation_in_the_spheres_size_reaches_the_ipopt_optima() {
+    use kestrel::mission::settings::Objective;
+    use kestrel::motion::dmoc_group::{self, GroupSqpSettings};
+    use kestrel::motion::sqp::SqpStatus;
+    let problem = So3xr3Problem::chapter3();
+    for (objective, ipopt) in [
+        (Objective::Energy, 96.871437),
+        (Objective::Angvel, 0.060845),
+    ] {
+        let r = dmoc_group::solve_by_continuation(
+            &problem,
+            objective,
+            &problem.initial_guess(),
+            &GroupSqpSettings::default(),
+            &[0.05, 1.0],
+        );
+        assert_eq!(r.status, SqpStatus::Solved, "{objective:?}");
+        assert!(r.constraint_violation <= 1e-8 && r.kkt_residual <= 1e-8);
+        // IPOPT's figures have 6 decimals: the same optimum to all of them.
+        assert!(
+            (r.objective - ipopt).abs() < 5e-7,
+            "{objective:?}: {} vs IPOPT {ipopt}",
+            r.objective
+        );
+    }
+    // The energy optimum is IPOPT's own: above both spheres, as in the reference.
+    let r = dmoc_group::solve_by_continuation(
+        &problem,
+        Objective::Energy,
+        &problem.initial_guess(),
+        &GroupSqpSettings::default(),
+        &[0.05, 1.0],
+    );
+    let reference = load("dmoc_so3xr3_energy_ipopt.csv");
+    let worst = (0..=problem.phases)
+        .map(|k| (r.trajectory.position[k] - reference.position[k]).norm())
+        .fold(0.0f64, f64::max);
+    assert!(worst < 1e-4, "{worst} m from IPOPT's trajectory");
+}

@@ -1077,6 +1077,45 @@ pub fn solve(
     }
 }
 
+/// [`solve`] by continuation in the obstacles' size: first with every sphere's radius scaled by
+/// `scales[0]`, then each next scale from the previous solution, the last normally 1. Small spheres
+/// let the first solve find the path the objective prefers before the obstacles constrain it (on
+/// the chapter-3 angular-velocity objective this reaches IPOPT's optimum, where a direct solve
+/// stops at a worse local one). The iterations of every stage are concatenated.
+pub fn solve_by_continuation(
+    problem: &So3xr3Problem,
+    objective: Objective,
+    initial: &Trajectory,
+    settings: &GroupSqpSettings,
+    scales: &[f64],
+) -> GroupSqpResult {
+    let mut guess = initial.clone();
+    let mut iterations = Vec::new();
+    let (mut qp_solves, mut qp_iterations) = (0, 0);
+    let mut last = None;
+    for &scale in scales {
+        let mut stage = problem.clone();
+        for o in &mut stage.obstacles {
+            o.radius *= scale;
+        }
+        let r = solve(&stage, objective, &guess, settings);
+        iterations.extend(r.iterations.iter().copied());
+        qp_solves += r.qp_solves;
+        qp_iterations += r.qp_iterations;
+        guess = r.trajectory.clone();
+        let failed = r.status != SqpStatus::Solved;
+        last = Some(r);
+        if failed {
+            break;
+        }
+    }
+    let mut r = last.unwrap_or_else(|| solve(problem, objective, initial, settings));
+    r.iterations = iterations;
+    r.qp_solves = qp_solves;
+    r.qp_iterations = qp_iterations;
+    r
+}
+
 /// A trajectory in the so3xr3 convention (ω_k, v_k of the interval before node k, v in the world
 /// frame) as the thesis's (body twist of the interval after node k).
 pub fn so3xr3_to_thesis(x: &Trajectory) -> Trajectory {
