@@ -1093,12 +1093,22 @@ pub fn solve_by_continuation(
     let mut iterations = Vec::new();
     let (mut qp_solves, mut qp_iterations) = (0, 0);
     let mut last = None;
-    for &scale in scales {
+    for (i, &scale) in scales.iter().enumerate() {
         let mut stage = problem.clone();
         for o in &mut stage.obstacles {
             o.radius *= scale;
         }
-        let r = solve(&stage, objective, &guess, settings);
+        // The stages before the last only provide a starting point: solved to 1e-6.
+        let stage_settings = if i + 1 < scales.len() {
+            GroupSqpSettings {
+                tolerance: settings.tolerance.max(1e-6),
+                feasibility_tolerance: settings.feasibility_tolerance.max(1e-6),
+                ..*settings
+            }
+        } else {
+            *settings
+        };
+        let r = solve(&stage, objective, &guess, &stage_settings);
         iterations.extend(r.iterations.iter().copied());
         qp_solves += r.qp_solves;
         qp_iterations += r.qp_iterations;
