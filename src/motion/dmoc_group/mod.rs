@@ -228,6 +228,33 @@ fn cay_inv_variation(q: &Matrix3<f64>, e: &Matrix3<f64>) -> Vector3<f64> {
     (vee(e) - vee(q) * (e.trace() / s0)) * (4.0 / s0)
 }
 
+/// The Hessian in δ at zero of a function of R cay(δ) whose second-order part is linear in δ̂²/2:
+/// H_ij = f(ê_iê_j + ê_jê_i)/2, with `f` that linear map applied to the symmetrized product.
+fn second_order_in_attitude(f: impl Fn(&Matrix3<f64>) -> f64) -> Matrix3<f64> {
+    let e = basis();
+    Matrix3::from_fn(|i, j| f(&(e[i] * e[j] + e[j] * e[i])) * 0.5)
+}
+
+/// ∂/∂δ_k and ∂/∂δ_{k+1} of the rotation residual cay⁻¹(cay(−δ_k) Q cay(δ_{k+1})) at zero.
+fn rotation_jacobians(q: &Matrix3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
+    let e = basis();
+    (
+        Matrix3::from_columns(&e.map(|ei| cay_inv_variation(q, &(-ei * q)))),
+        Matrix3::from_columns(&e.map(|ei| cay_inv_variation(q, &(q * ei)))),
+    )
+}
+
+/// Adds the rotation equation's Hessian, multipliers `mu`, to nodes k and k + 1 and their coupling.
+fn add_rotation_hessian(hs: &mut Hessian, x: &Trajectory, k: usize, mu: &Vector3<f64>) {
+    let q = x.rotation[k].transpose() * x.rotation[k + 1];
+    let hr = rotation_hessian(&q, mu);
+    let mut b = hs.node[k].fixed_view_mut::<3, 3>(ATT, ATT);
+    b += hr.fixed_view::<3, 3>(0, 0);
+    let mut b = hs.node[k + 1].fixed_view_mut::<3, 3>(ATT, ATT);
+    b += hr.fixed_view::<3, 3>(3, 3);
+    hs.coupling[k] = hr.fixed_view::<3, 3>(0, 3).into_owned();
+}
+
 /// Hessian over (δ_k, δ_{k+1}) of μᵀ cay⁻¹(cay(−δ_k) Q cay(δ_{k+1})) at zero, Q = R_kᵀR_{k+1}: the
 /// second-order expansion of cay⁻¹ = 4 vee(M)/(1 + tr M) with cay(δ) = I + δ̂ + δ̂²/2 + O(|δ|³).
 fn rotation_hessian(q: &Matrix3<f64>, mu: &Vector3<f64>) -> SMatrix<f64, 6, 6> {
@@ -340,7 +367,6 @@ fn step_linearization(c: &Constants, x: &Trajectory, k: usize) -> StepLinearizat
     let thrust = c.thrust_row().dot(&u);
     let rk = x.rotation[k];
     let q = rk.transpose() * x.rotation[k + 1];
-    let e = basis();
     let mut a = StateMatrix::zeros();
     let mut b = InputMatrix::zeros();
     let mut ee = StateMatrix::zeros();
@@ -354,12 +380,9 @@ fn step_linearization(c: &Constants, x: &Trajectory, k: usize) -> StepLinearizat
     b.fixed_view_mut::<3, 4>(R_MOM, 0)
         .copy_from(&(-c.j_inv * c.torque_map() * h));
     // Rotation on the group.
-    for (i, ei) in e.iter().enumerate() {
-        let da = cay_inv_variation(&q, &(-ei * q));
-        let db = cay_inv_variation(&q, &(q * ei));
-        a.fixed_view_mut::<3, 1>(R_ROT, ATT + i).copy_from(&da);
-        ee.fixed_view_mut::<3, 1>(R_ROT, ATT + i).copy_from(&db);
-    }
+    let (da, db) = rotation_jacobians(&q);
+    a.fixed_view_mut::<3, 3>(R_ROT, ATT).copy_from(&da);
+    ee.fixed_view_mut::<3, 3>(R_ROT, ATT).copy_from(&db);
     ee.fixed_view_mut::<3, 3>(R_ROT, ANG)
         .copy_from(&(-Matrix3::identity() * h));
     // Velocity.
@@ -458,17 +481,16 @@ fn linearize(problem: &So3xr3Problem, c: &Constants, x: &Trajectory) -> Lineariz
     }
 }
 
-/// ℓ1 norm of the constraint violation θ(x): equalities, terminal conditions, obstacle rows.
-fn infeasibility(problem: &So3xr3Problem, c: &Constants, x: &Trajectory) -> f64 {
-    let mut theta =
-        terminal_residual(problem, x).abs().sum() + initial_residual(problem, x).abs().sum();
-    for k in 0..problem.phases {
-        theta += step_residual(c, x, k).abs().sum();
+/// Every constraint's residual at x.
+fn residuals(problem: &So3xr3Problem, c: &Constants, x: &Trajectory) -> Offsets {
+    Offsets {
+        initial: initial_residual(problem, x),
+        steps: (0..problem.phases)
+            .map(|k| step_residual(c, x, k))
+            .collect(),
+        terminal: terminal_residual(problem, x),
+        obstacles: obstacle_rows(problem, x).iter().map(|r| r.value).collect(),
     }
-    for row in obstacle_rows(problem, x) {
-        theta += (-row.value).max(0.0);
-    }
-    theta
 }
 
 /// The objective's gradient at node k (in x_k's layout) and at control k.
@@ -513,7 +535,6 @@ fn hessian(
 ) -> Hessian {
     let n = problem.phases;
     let h = c.h;
-    let e = basis();
     let mut hs = Hessian {
         node: vec![StateMatrix::zeros(); n + 1],
         cross: vec![CrossMatrix::zeros(); n],
@@ -535,25 +556,12 @@ fn hessian(
         b += h1;
         let mut b = hs.node[k].fixed_view_mut::<3, 3>(ANG, ANG);
         b -= h0;
-        // Rotation on the group.
-        let q = x.rotation[k].transpose() * x.rotation[k + 1];
-        let hr = rotation_hessian(&q, &block3(yk, R_ROT));
-        let mut b = hs.node[k].fixed_view_mut::<3, 3>(ATT, ATT);
-        b += hr.fixed_view::<3, 3>(0, 0);
-        let mut b = hs.node[k + 1].fixed_view_mut::<3, 3>(ATT, ATT);
-        b += hr.fixed_view::<3, 3>(3, 3);
-        hs.coupling[k] = hr.fixed_view::<3, 3>(0, 3).into_owned();
+        add_rotation_hessian(&mut hs, x, k, &block3(yk, R_ROT));
         // Velocity: −(h/m) μᵀ R_k cay(δ) e3 F(u).
         let mu = block3(yk, R_VEL);
         let rk = x.rotation[k];
         let thrust = c.thrust_row().dot(&x.controls[k]);
-        let mut att = Matrix3::zeros();
-        for i in 0..3 {
-            for j in 0..3 {
-                att[(i, j)] =
-                    -(h / c.m) * thrust * mu.dot(&(rk * (e[i] * e[j] + e[j] * e[i]) * e3)) * 0.5;
-            }
-        }
+        let att = second_order_in_attitude(|s| -(h / c.m) * thrust * mu.dot(&(rk * s * e3)));
         let mut b = hs.node[k].fixed_view_mut::<3, 3>(ATT, ATT);
         b += att;
         let lever = (rk * hat(&e3)).transpose() * mu * (h / c.m);
@@ -566,12 +574,7 @@ fn hessian(
     // Final attitude: μᵀ vee(R_N cay(δ)).
     let rn = x.rotation[n];
     let mu = block3(&y.terminal, ATT);
-    let mut att = Matrix3::zeros();
-    for i in 0..3 {
-        for j in 0..3 {
-            att[(i, j)] = mu.dot(&vee(&(rn * (e[i] * e[j] + e[j] * e[i])))) * 0.5;
-        }
-    }
+    let att = second_order_in_attitude(|s| mu.dot(&vee(&(rn * s))));
     let mut b = hs.node[n].fixed_view_mut::<3, 3>(ATT, ATT);
     b += att;
     // Obstacles and corridor balls: −z ∇²g on p.
@@ -603,6 +606,16 @@ struct Offsets {
     steps: Vec<StateVector>,
     terminal: StateVector,
     obstacles: Vec<f64>,
+}
+
+impl Offsets {
+    /// ℓ1 norm θ of the violation these residuals show: equalities, end conditions, rows.
+    fn l1_violation(&self) -> f64 {
+        self.initial.abs().sum()
+            + self.terminal.abs().sum()
+            + self.steps.iter().map(|r| r.abs().sum()).sum::<f64>()
+            + self.obstacles.iter().map(|g| (-g).max(0.0)).sum::<f64>()
+    }
 }
 
 /// The stage-wise QP of one iteration, with the explicit dynamics dx_{k+1} = −E⁻¹(A dx + B du + F)
@@ -904,10 +917,11 @@ pub fn solve(
             terminal: lin.terminal,
             obstacles: lin.obstacles.iter().map(|r| r.value).collect(),
         };
+        let theta = offsets.l1_violation();
         // The exact Hessian first; if its step is cut below a tenth by the line search — a QP
         // convex only through the barrier terms, whose step is poor — once more regularized.
         let mut first = 0.0;
-        let (sol, delta, accepted, alpha, soc, y_qp, theta) = loop {
+        let (sol, delta, accepted, alpha, soc, y_qp) = loop {
             let solved = solve_regularized(
                 problem,
                 &c,
@@ -933,7 +947,6 @@ pub fn solve(
             let (d, y_qp) = recover(problem, &lin, &hess, &e_inv, &sol);
             penalty = penalty.max(1.1 * y_qp.largest() + 1e-3);
             // Merit φ = f + ν θ and its directional derivative along d (which satisfies the linearization).
-            let theta = infeasibility(problem, &c, &x);
             let merit = f + penalty * theta;
             // Nonmonotone reference for full steps (Grippo, Lampariello & Lucidi 1986): the largest merit
             // of the last few iterates, so a full step hit by the Maratos effect is not cut back.
@@ -948,9 +961,10 @@ pub fn solve(
             for (g, du) in gradient.1.iter().zip(&d.u) {
                 slope += g.dot(du);
             }
-            let merit_at = |t: &Trajectory| {
-                problem.objective(t, objective) + penalty * infeasibility(problem, &c, t)
+            let merit_of = |t: &Trajectory, at: &Offsets| {
+                problem.objective(t, objective) + penalty * at.l1_violation()
             };
+            let merit_at = |t: &Trajectory| merit_of(t, &residuals(problem, &c, t));
             // Decreases below the merit's rounding error count as decreases: at a solution the step and
             // the predicted decrease are at the level of rounding.
             let noise = 1e-13 * merit.abs().max(1.0);
@@ -958,29 +972,27 @@ pub fn solve(
             let mut accepted: Option<Trajectory> = None;
             let mut soc = false;
             let trial = retract(&x, &d, 1.0);
-            if merit_at(&trial) <= reference + settings.armijo * slope + noise {
+            let at_trial = residuals(problem, &c, &trial);
+            if merit_of(&trial, &at_trial) <= reference + settings.armijo * slope + noise {
                 accepted = Some(trial);
             } else {
                 // Second-order correction: the constraints at x ⊕ d minus their linear prediction.
-                let mut corr = Offsets {
-                    initial: initial_residual(problem, &trial) - d.x[0],
-                    steps: Vec::with_capacity(n),
-                    terminal: terminal_residual(problem, &trial) - lin.terminal_jacobian * d.x[n],
-                    obstacles: Vec::new(),
+                let corr = Offsets {
+                    initial: at_trial.initial - d.x[0],
+                    steps: (0..n)
+                        .map(|k| {
+                            let s = &lin.steps[k];
+                            at_trial.steps[k] - s.a * d.x[k] - s.b * d.u[k] - s.e * d.x[k + 1]
+                        })
+                        .collect(),
+                    terminal: at_trial.terminal - lin.terminal_jacobian * d.x[n],
+                    obstacles: lin
+                        .obstacles
+                        .iter()
+                        .zip(&at_trial.obstacles)
+                        .map(|(row, g)| g - row.gradient.dot(&block3(&d.x[row.node], POS)))
+                        .collect(),
                 };
-                for k in 0..n {
-                    let s = &lin.steps[k];
-                    corr.steps.push(
-                        step_residual(&c, &trial, k)
-                            - s.a * d.x[k]
-                            - s.b * d.u[k]
-                            - s.e * d.x[k + 1],
-                    );
-                }
-                for (row, at) in lin.obstacles.iter().zip(obstacle_rows(problem, &trial)) {
-                    corr.obstacles
-                        .push(at.value - row.gradient.dot(&block3(&d.x[row.node], POS)));
-                }
                 let corrected = solve_regularized(
                     problem,
                     &c,
@@ -1031,7 +1043,7 @@ pub fn solve(
                     first * 8.0
                 };
             }
-            break (sol, delta, accepted, alpha, soc, y_qp, theta);
+            break (sol, delta, accepted, alpha, soc, y_qp);
         };
         iterations.push(SqpIteration {
             objective: f,

@@ -15,8 +15,8 @@
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
 use super::{
-    ANG, ATT, Constants, Hessian, POS, R_MOM, R_POS, R_ROT, R_VEL, StepLinearization, VEL, basis,
-    block3, cay_inv_variation, rotation_hessian,
+    ANG, ATT, Constants, Hessian, POS, R_MOM, R_POS, R_ROT, R_VEL, StepLinearization, VEL,
+    add_rotation_hessian, basis, block3, rotation_jacobians, second_order_in_attitude,
 };
 use crate::dynamics::quadrotor::G;
 use crate::geometry::lie::{dcay, hat, vee};
@@ -164,7 +164,6 @@ pub(super) fn step_linearization(
     let (w1, v1) = (x.angular_velocity[k + 1], x.velocity[k + 1]);
     let rk = x.rotation[k];
     let q = rk.transpose() * x.rotation[k + 1];
-    let e = basis();
     let mut a = StateMatrix::zeros();
     let mut b = InputMatrix::zeros();
     let mut ee = StateMatrix::zeros();
@@ -194,12 +193,9 @@ pub(super) fn step_linearization(
     ee.fixed_view_mut::<3, 3>(R_VEL, ATT)
         .copy_from(&(hat(&r) * (h * G)));
     // Rotation on the group.
-    for (i, ei) in e.iter().enumerate() {
-        a.fixed_view_mut::<3, 1>(R_ROT, ATT + i)
-            .copy_from(&cay_inv_variation(&q, &(-ei * q)));
-        ee.fixed_view_mut::<3, 1>(R_ROT, ATT + i)
-            .copy_from(&cay_inv_variation(&q, &(q * ei)));
-    }
+    let (da, db) = rotation_jacobians(&q);
+    a.fixed_view_mut::<3, 3>(R_ROT, ATT).copy_from(&da);
+    ee.fixed_view_mut::<3, 3>(R_ROT, ATT).copy_from(&db);
     a.fixed_view_mut::<3, 3>(R_ROT, ANG)
         .copy_from(&(-Matrix3::identity() * h));
     // Position: p_{k+1} − p_k − h R_k cay(δ) w.
@@ -246,22 +242,10 @@ pub(super) fn add_step_hessian(
     // Gravity: μ_lᵀ h g cay(−δ) r at node k + 1 (μ_l here unscaled: the term is outside M⁻¹).
     let mu_g = block3(yk, R_VEL);
     let r = x.rotation[k + 1].transpose() * Vector3::z();
-    let mut att = Matrix3::zeros();
-    for i in 0..3 {
-        for j in 0..3 {
-            att[(i, j)] = h * G * mu_g.dot(&((e[i] * e[j] + e[j] * e[i]) * r)) * 0.5;
-        }
-    }
+    let att = second_order_in_attitude(|s| h * G * mu_g.dot(&(s * r)));
     let mut blk = hs.node[k + 1].fixed_view_mut::<3, 3>(ATT, ATT);
     blk += att;
-    // Rotation on the group.
-    let q = x.rotation[k].transpose() * x.rotation[k + 1];
-    let hr = rotation_hessian(&q, &block3(yk, R_ROT));
-    let mut blk = hs.node[k].fixed_view_mut::<3, 3>(ATT, ATT);
-    blk += hr.fixed_view::<3, 3>(0, 0);
-    let mut blk = hs.node[k + 1].fixed_view_mut::<3, 3>(ATT, ATT);
-    blk += hr.fixed_view::<3, 3>(3, 3);
-    hs.coupling[k] = hr.fixed_view::<3, 3>(0, 3).into_owned();
+    add_rotation_hessian(hs, x, k, &block3(yk, R_ROT));
     // Position: ν·cay(δ)w(ω, v) with ν = −h R_kᵀ μ_p, all at node k.
     let nu = -(x.rotation[k].transpose() * block3(yk, R_POS)) * h;
     let (w, dw, dv, alpha, grad_alpha) = transport(h, &w0, &v0);
@@ -281,10 +265,10 @@ pub(super) fn add_step_hessian(
     blk += wv;
     let mut blk = node.fixed_view_mut::<3, 3>(VEL, ANG);
     blk += wv.transpose();
+    let mut blk = node.fixed_view_mut::<3, 3>(ATT, ATT);
+    blk += second_order_in_attitude(|s| nu.dot(&(s * w)));
     for i in 0..3 {
         for j in 0..3 {
-            let aa = nu.dot(&((e[i] * e[j] + e[j] * e[i]) * w)) * 0.5;
-            node[(ATT + i, ATT + j)] += aa;
             let aw = nu.dot(&(e[i] * dw.column(j)));
             node[(ATT + i, ANG + j)] += aw;
             node[(ANG + j, ATT + i)] += aw;
