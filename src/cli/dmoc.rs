@@ -7,7 +7,9 @@ use std::time::Instant;
 use kestrel::geometry::shapes::Shape;
 use kestrel::mission::Mission;
 use kestrel::mission::settings::{Objective, Transcription};
-use kestrel::motion::dmoc::{Layout, So3xr3Nlp, So3xr3Problem, SphereObstacle, Trajectory};
+use kestrel::motion::dmoc::{
+    FlownCheck, Layout, So3xr3Nlp, So3xr3Problem, SphereObstacle, Trajectory,
+};
 use kestrel::motion::dmoc_group::{self, GroupSqpSettings, GroupTranscription};
 use kestrel::motion::free_time::{self, FreeTimeSettings};
 use kestrel::motion::sqp::{self, SqpIteration, SqpSettings, SqpStatus};
@@ -38,7 +40,7 @@ struct DmocReport {
     kkt_residual: f64,
     status: SqpStatus,
     /// The result flown in the simulator with the geometric controller.
-    flown: kestrel::motion::dmoc::FlownCheck,
+    flown: FlownCheck,
     convergence: Vec<SqpIteration>,
 }
 
@@ -87,7 +89,7 @@ fn corridor_solve(
     to: Option<&str>,
     objective: Objective,
     transcription: GroupTranscription,
-) -> Result<(kestrel::motion::segment::SegmentSolution, f64), String> {
+) -> Result<(kestrel::motion::segment::SegmentSolution, f64, FlownCheck), String> {
     use kestrel::motion::bitrrt::{self, BitrrtOutcome, Space};
     use kestrel::motion::segment::{self, SegmentOutcome, SegmentSettings};
     use kestrel::motion::timing::TimingLimits;
@@ -140,7 +142,14 @@ fn corridor_solve(
         &|p| space.free_radius(p),
         &settings,
     ) {
-        SegmentOutcome::Solved(s) => Ok((*s, solve_started.elapsed().as_secs_f64())),
+        SegmentOutcome::Solved(s) => {
+            let seconds = solve_started.elapsed().as_secs_f64();
+            // Flown against the world's obstacles (the clearance of the centre to their surfaces).
+            let flown = s
+                .problem
+                .fly_with(&s.trajectory, &|p| space.clearance(p) + agent.safety_radius);
+            Ok((*s, seconds, flown))
+        }
         SegmentOutcome::Failed { reason, .. } => Err(reason),
     }
 }
@@ -226,7 +235,7 @@ pub fn dmoc(
     }
     let solved = if corridor {
         match corridor_solve(mission, to, objective, form) {
-            Ok((s, seconds)) => Some((s, seconds)),
+            Ok(solved) => Some(solved),
             Err(e) => {
                 eprintln!("error: DMOC through the corridor failed: {e}");
                 return ExitCode::from(1);
@@ -236,7 +245,7 @@ pub fn dmoc(
         None
     };
     let mut problem = match &solved {
-        Some((s, _)) => s.problem.clone(),
+        Some((s, _, _)) => s.problem.clone(),
         None => match problem(mission, to) {
             Ok(p) => p,
             Err(e) => {
@@ -249,7 +258,7 @@ pub fn dmoc(
     let mut duration_s = problem.duration;
     let mut evaluations = Vec::new();
     let result = match (&solved, qp) {
-        (Some((s, _)), _) => {
+        (Some((s, _, _)), _) => {
             let s = s.clone();
             Outcome {
                 status: SqpStatus::Solved,
@@ -257,7 +266,7 @@ pub fn dmoc(
                 objective: s.objective,
                 constraint_violation: s.constraint_violation,
                 kkt_residual: s.kkt_residual,
-                qp_solves: s.iterations.len() as u32,
+                qp_solves: s.qp_solves,
                 iterations: s.iterations,
             }
         }
@@ -335,7 +344,7 @@ pub fn dmoc(
     problem.duration = duration_s;
     let solve_time_s = solved
         .as_ref()
-        .map_or_else(|| started.elapsed().as_secs_f64(), |(_, t)| *t);
+        .map_or_else(|| started.elapsed().as_secs_f64(), |(_, t, _)| *t);
     let d = problem.dimensions();
     let report = DmocReport {
         transcription: match form {
@@ -366,13 +375,9 @@ pub fn dmoc(
         continuation,
         duration_s,
         final_time_search: evaluations,
-        flown: if corridor {
-            let agent_radius = mission.agents.first().map_or(0.0, |a| a.safety_radius);
-            let tree = kestrel::world::octree::Octree::build(&mission.world, agent_radius);
-            let space = kestrel::motion::bitrrt::Space::new(&mission.world, &tree, agent_radius);
-            problem.fly_with(&result.trajectory, &|p| space.clearance(p) + agent_radius)
-        } else {
-            problem.fly(&result.trajectory)
+        flown: match &solved {
+            Some((_, _, flown)) => *flown,
+            None => problem.fly(&result.trajectory),
         },
         convergence: result.iterations.clone(),
     };

@@ -60,6 +60,7 @@ pub struct SegmentSolution {
     pub constraint_violation: f64,
     pub kkt_residual: f64,
     pub iterations: Vec<SqpIteration>,
+    pub qp_solves: u32,
     /// Smallest free radius along the flown motion, m.
     pub min_free_radius_m: f64,
 }
@@ -243,6 +244,7 @@ pub fn plan(
         constraint_violation: result.constraint_violation,
         kkt_residual: result.kkt_residual,
         iterations: result.iterations,
+        qp_solves: result.qp_solves,
         min_free_radius_m: min_free,
     }))
 }
