@@ -93,11 +93,19 @@ pub fn solve(
             status: r.status,
             iterations: r.iterations.len(),
         });
+        // The best solved duration; until one solves, the first attempt (the nominal duration).
+        let better = match best {
+            None => true,
+            Some((_, b)) => {
+                r.status == SqpStatus::Solved
+                    && (b.status != SqpStatus::Solved || value < b.objective)
+            }
+        };
         if r.status == SqpStatus::Solved {
             warm = (r.trajectory.clone(), t);
-            if best.as_ref().is_none_or(|(_, b)| value < b.objective) {
-                *best = Some((t, r));
-            }
+        }
+        if better {
+            *best = Some((t, r));
         }
         value
     };
@@ -124,20 +132,11 @@ pub fn solve(
             fd = evaluate(d, &mut evaluations, &mut best);
         }
     }
-    match best {
-        Some((t, result)) => FreeTimeResult {
-            duration_s: t,
-            result,
-            evaluations,
-        },
-        None => {
-            let result = dmoc_group::solve(problem, objective, initial, settings);
-            FreeTimeResult {
-                duration_s: t0,
-                result,
-                evaluations,
-            }
-        }
+    let (duration_s, result) = best.expect("the nominal duration is always evaluated");
+    FreeTimeResult {
+        duration_s,
+        result,
+        evaluations,
     }
 }
 

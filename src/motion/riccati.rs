@@ -537,24 +537,19 @@ pub fn solve(qp: &OcpQp, settings: &IpmSettings) -> Result<OcpSolution, RiccatiE
             }
             // The costates from the stationarity of the full-step point in the states, backwards from
             // the final one: the Riccati form π = Px + p loses digits once barrier weights are huge.
-            if n > 0 {
-                let mut pi = pi;
-                for k in (1..n).rev() {
-                    let st = &qp.stages[k];
-                    let (xk, uk) = (x[k] + dx[k], u[k] + du[k]);
-                    let mut g =
-                        st.q_xx * xk + st.q_ux.transpose() * uk + st.q_x + st.a.transpose() * pi[k];
-                    for (i, r) in st.rows.iter().enumerate() {
-                        if parts(r).0 {
-                            g -= r.x * (lam[k][i] + dl[k][i]);
-                        }
+            for k in (1..n).rev() {
+                let st = &qp.stages[k];
+                let (xk, uk) = (x[k] + dx[k], u[k] + du[k]);
+                let mut g =
+                    st.q_xx * xk + st.q_ux.transpose() * uk + st.q_x + st.a.transpose() * pi[k];
+                for (i, r) in st.rows.iter().enumerate() {
+                    if parts(r).0 {
+                        g -= r.x * (lam[k][i] + dl[k][i]);
                     }
-                    pi[k - 1] = g;
                 }
-                (dx, du, pi, nu_new, ds, dl)
-            } else {
-                (dx, du, pi, nu_new, ds, dl)
+                pi[k - 1] = g;
             }
+            (dx, du, pi, nu_new, ds, dl)
         };
         let max_step = |ds: &[Vec<f64>], dl: &[Vec<f64>]| {
             let mut alpha = 1.0f64;
