@@ -2,17 +2,51 @@
 //! agents with tasks in Linear Temporal Logic; kestrel validates it, plans, flies it in simulation and
 //! records every step for the Rerun viewer.
 //!
-//! The algorithm modules (`ltl`, `world`, `plan`, `motion`, `dynamics`, `geometry`) are pure: no I/O, clock or global
-//! randomness. `mission` reads files at its edge; `record` writes recordings.
+//! # The house
+//!
+//! Each folder is one concern. The arrows point one way: the file format and the processes know the
+//! algorithms, never the reverse.
+//!
+//! | module | what it holds | what it may use |
+//! |---|---|---|
+//! | [`geometry`] | SO(3)/SE(3) (exp, log, Cayley, dexp/dcay), shapes and closed-form distances | — |
+//! | [`ltl`] | LTL syntax, parser, NNF, translation to Büchi automata, reductions, HOA, lasso semantics | — |
+//! | [`world`] | the world's shapes and regions, the octree, the finite transition system | `geometry` |
+//! | [`plan`] | the product with the automaton and its optimal lasso (prefix + β·suffix) | `ltl`, `world` |
+//! | [`path`] | BiTRRT in an agent's configuration space, and its settings | `geometry`, `world` |
+//! | [`trajectory`] | timed paths (minimum-jerk pieces, DMOC node motions, holds), space-time occupancy | — |
+//! | [`optim`] | QPs behind one interface (Clarabel), the sparse SQP, the stage-wise Riccati interior point, collocation | — |
+//! | [`dynamics`] | the quadrotor model, the LGVI, the geometric and PID controllers, the simulator | `geometry` |
+//! | [`dmoc`] | DMOC (ch. 3): problem and transcriptions, SQP on the group, free final time, segments, settings | `optim`, `trajectory`, `dynamics`, `geometry` |
+//! | [`settings`] | what every settings struct's `validate()` returns | — |
+//! | [`mission`] | the file format (spans), validation and diagnostics; composes the algorithms' settings | the algorithm modules |
+//! | [`scenario`] | mission → octree, transition system, automaton, plan; mission → DMOC problem | `mission` and the algorithms |
+//! | [`navigate`] | navigators behind the [`navigate::Navigator`] seam: pure state machines of an agent's decisions | `scenario`, the algorithms, `executive::protocol` |
+//! | [`comm`] | iceoryx2 services, message layouts (kinds as [`executive::protocol`] codes), role-typed buses | — |
+//! | [`record`] | Rerun recordings: writer, blueprints, scene, plans, flights | the algorithms' results |
+//! | [`executive`] | the coordinator, the agent shell around a navigator, the protocol, the report | everything above |
+//! | [`bench`] | the measurements behind `kestrel bench <suite>` | everything above |
+//!
+//! The algorithm modules (`geometry`, `ltl`, `world`, `plan`, `path`, `trajectory`, `optim`,
+//! `dynamics`, `dmoc`) are pure: no iceoryx2, Rerun, file system, clock or global randomness. They take
+//! inputs (a seed, a time step) and return values or outcome enums. Navigators are pure too: wall time
+//! reaches them only as a function the shell passes in. `mission` reads files at its edge, `record`
+//! writes recordings, `comm` and `executive` talk between processes.
 
 pub mod bench;
 pub mod comm;
+pub mod dmoc;
 pub mod dynamics;
 pub mod executive;
 pub mod geometry;
 pub mod ltl;
 pub mod mission;
-pub mod motion;
+pub mod navigate;
+pub mod optim;
+pub mod path;
 pub mod plan;
 pub mod record;
+pub mod scenario;
+pub mod settings;
+pub mod trajectory;
 pub mod world;

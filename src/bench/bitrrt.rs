@@ -7,7 +7,7 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::mission;
-use crate::motion::bitrrt::{BitrrtOutcome, Space, plan, resample, smooth, steering_range};
+use crate::path::bitrrt::{BitrrtOutcome, Space, plan, resample, smooth, steering_range};
 use crate::world::octree::Octree;
 
 #[derive(Debug, Clone, Serialize)]
@@ -72,7 +72,7 @@ pub fn run(missions_dir: &Path, runs: usize) -> Result<Vec<BitrrtRow>, mission::
         let space = Space::new(&m.world, &tree, agent.safety_radius);
         for cost in [true, false] {
             // The search runs without post-processing, which is timed on its own below.
-            let settings = crate::mission::settings::BitrrtSettings {
+            let settings = crate::path::bitrrt::settings::BitrrtSettings {
                 clearance_cost: cost,
                 smoothing: false,
                 ..m.planner.bitrrt.clone()

@@ -5,10 +5,10 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::mission::settings::Objective;
-use crate::motion::dmoc::So3xr3Problem;
-use crate::motion::dmoc_group::{self, GroupSqpSettings, GroupTranscription};
-use crate::motion::sqp::SqpStatus;
+use crate::dmoc::on_group::{self, GroupSqpSettings, GroupTranscription};
+use crate::dmoc::settings::Objective;
+use crate::dmoc::so3xr3::So3xr3Problem;
+use crate::optim::sqp::SqpStatus;
 
 /// The figures of one case.
 #[derive(Debug, Clone, Serialize)]
@@ -96,7 +96,7 @@ pub fn run(reps: usize) -> Vec<DmocRow> {
             for _ in 0..reps {
                 let started = Instant::now();
                 let r = if case.continuation {
-                    dmoc_group::solve_by_continuation(
+                    on_group::solve_by_continuation(
                         &problem,
                         case.objective,
                         &guess,
@@ -104,7 +104,7 @@ pub fn run(reps: usize) -> Vec<DmocRow> {
                         &[0.05, 1.0],
                     )
                 } else {
-                    dmoc_group::solve(&problem, case.objective, &guess, &settings)
+                    on_group::solve(&problem, case.objective, &guess, &settings)
                 };
                 times.push(started.elapsed().as_secs_f64());
                 last = Some(r);

@@ -7,7 +7,7 @@ use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
 
 use crate::dynamics::lgvi::{Lgvi, LgviSettings, rk4_step};
-use crate::dynamics::rigid_body::{BodyState, RigidBody, Wrench};
+use crate::dynamics::rigid_body::{Wrench, tumbling_body};
 
 /// The figures of one integrator.
 #[derive(Debug, Clone, Serialize)]
@@ -20,21 +20,6 @@ pub struct IntegratorRow {
     pub max_momentum_error: f64,
     pub max_orthogonality_error: f64,
     pub steps_per_s: f64,
-}
-
-/// The benchmark body: J = diag(1, 2.8, 3.2) kg·m², spun near its unstable intermediate axis.
-pub fn tumbling_body() -> (RigidBody, BodyState) {
-    let body = RigidBody {
-        mass: 1.0,
-        inertia: Matrix3::from_diagonal(&Vector3::new(1.0, 2.8, 3.2)),
-    };
-    let s = BodyState {
-        world_from_body: Matrix3::identity(),
-        angular_velocity: Vector3::new(0.1, 2.0, 0.1),
-        position: Vector3::zeros(),
-        velocity: Vector3::zeros(),
-    };
-    (body, s)
 }
 
 fn free(_: &Matrix3<f64>, _: &Vector3<f64>) -> Wrench {

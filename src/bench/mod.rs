@@ -2,7 +2,9 @@
 //! never in tests).
 
 pub mod bitrrt;
+pub mod collocation;
 pub mod dmoc;
 pub mod lgvi;
 pub mod ltl;
 pub mod plan;
+pub mod run;

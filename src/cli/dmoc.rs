@@ -1,18 +1,19 @@
 //! `kestrel dmoc`: one DMOC solve of a mission's first agent from its start to a region (thesis ch. 3).
 
-use std::path::Path;
-use std::process::ExitCode;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use kestrel::geometry::shapes::Shape;
-use kestrel::mission::Mission;
-use kestrel::mission::settings::{Objective, Transcription};
-use kestrel::motion::dmoc::{
-    FlownCheck, Layout, ShapeObstacle, So3xr3Nlp, So3xr3Problem, SphereObstacle, Trajectory,
+use kestrel::dmoc::free_time::{self, FreeTimeSettings};
+use kestrel::dmoc::on_group::{self, GroupTranscription};
+use kestrel::dmoc::settings::{Objective, Transcription};
+use kestrel::dmoc::so3xr3::{
+    DiscreteTrajectory, FlownCheck, So3xr3Nlp, So3xr3Problem, VariableLayout,
 };
-use kestrel::motion::dmoc_group::{self, GroupSqpSettings, GroupTranscription};
-use kestrel::motion::free_time::{self, FreeTimeSettings};
-use kestrel::motion::sqp::{self, SqpIteration, SqpSettings, SqpStatus};
+use kestrel::mission::Mission;
+use kestrel::optim::sqp::{self, SqpIteration, SqpSettings, SqpStatus};
+
+use super::input::load_mission;
+use super::status::{Status, usage_error};
 
 /// The JSON of `kestrel dmoc --json`.
 #[derive(serde::Serialize)]
@@ -26,7 +27,7 @@ struct DmocReport {
     /// Final time T, s (optimized with `free_final_time`).
     duration_s: f64,
     /// With `free_final_time`: every J*(T) evaluated by the search.
-    final_time_search: Vec<kestrel::motion::free_time::Evaluation>,
+    final_time_search: Vec<kestrel::dmoc::free_time::Evaluation>,
     objective_kind: &'static str,
     variables: usize,
     equalities: usize,
@@ -44,54 +45,19 @@ struct DmocReport {
     convergence: Vec<SqpIteration>,
 }
 
-/// The so3xr3 problem of `mission`: its first agent from its start to the centre of region `to`
-/// (default: the first region), past the mission's obstacles: spheres as |p − c|² ≥ r² rows, boxes and
-/// cylinders through their signed distance.
-pub fn problem(mission: &Mission, to: Option<&str>) -> Result<So3xr3Problem, String> {
-    let agent = mission.agents.first().ok_or("the mission has no agent")?;
-    let (start, goal) = problem_ends(mission, to)?;
-    let (mut obstacles, mut shaped) = (Vec::new(), Vec::new());
-    for o in &mission.world.obstacles {
-        match o.shape {
-            Shape::Sphere { center, radius } => obstacles.push(SphereObstacle {
-                center,
-                radius: radius + agent.safety_radius,
-            }),
-            shape => shaped.push(ShapeObstacle {
-                shape,
-                margin: agent.safety_radius,
-            }),
-        }
-    }
-    let settings = &mission.planner.dmoc;
-    let duration = settings
-        .duration_s
-        .unwrap_or_else(|| ((goal - start).norm() / settings.cruise_speed).max(1.0));
-    Ok(So3xr3Problem {
-        vehicle: agent.vehicle.clone(),
-        phases: settings.phases as usize,
-        duration,
-        start,
-        goal,
-        obstacles,
-        corridor: Vec::new(),
-        shaped,
-    })
-}
-
 /// The problem of `mission` through a corridor: a BiTRRT path from its first agent's start to the
 /// centre of region `to`, then DMOC with the nodes kept in balls of free space around it (every
-/// obstacle shape, checked densely; see [`kestrel::motion::segment`]).
+/// obstacle shape, checked densely; see [`kestrel::dmoc::segment`]).
 fn corridor_solve(
     mission: &Mission,
     to: Option<&str>,
     objective: Objective,
     transcription: GroupTranscription,
-) -> Result<(kestrel::motion::segment::SegmentSolution, f64, FlownCheck), String> {
-    use kestrel::motion::bitrrt::{self, BitrrtOutcome, Space};
-    use kestrel::motion::segment::{self, SegmentOutcome, SegmentSettings};
-    use kestrel::motion::timing::TimingLimits;
-    let base = problem_ends(mission, to)?;
+) -> Result<(kestrel::dmoc::segment::SegmentSolution, f64, FlownCheck), String> {
+    use kestrel::dmoc::segment::{self, SegmentOutcome};
+    use kestrel::path::bitrrt::{self, BitrrtOutcome, Space};
+    use kestrel::trajectory::timing::TimingLimits;
+    let base = kestrel::scenario::dmoc_ends(mission, to).map_err(|e| e.to_string())?;
     let agent = mission.agents.first().ok_or("the mission has no agent")?;
     let tree = kestrel::world::octree::Octree::build(&mission.world, agent.safety_radius);
     let space = Space::new(&mission.world, &tree, agent.safety_radius);
@@ -116,18 +82,7 @@ fn corridor_solve(
         }
     };
     let d = &mission.planner.dmoc;
-    let settings = SegmentSettings {
-        step_s: d.step_s,
-        max_phases: d.phases as usize,
-        objective,
-        sqp: GroupSqpSettings {
-            tolerance: d.kkt_tolerance,
-            max_iterations: d.max_iterations,
-            transcription,
-            ..GroupSqpSettings::default()
-        },
-        ..SegmentSettings::default()
-    };
+    let settings = d.segment_settings(objective, transcription, d.kkt_tolerance);
     let limits = TimingLimits {
         max_speed: d.cruise_speed,
         ..TimingLimits::default()
@@ -152,24 +107,79 @@ fn corridor_solve(
     }
 }
 
-/// The start of the mission's first agent and the centre of region `to` (default: the first).
-fn problem_ends(
-    mission: &Mission,
-    to: Option<&str>,
-) -> Result<(nalgebra::Vector3<f64>, nalgebra::Vector3<f64>), String> {
-    let agent = mission.agents.first().ok_or("the mission has no agent")?;
-    let region = match to {
-        Some(name) => mission
-            .world
-            .region(name)
-            .ok_or_else(|| format!("no region named {name}"))?,
-        None => mission
-            .world
-            .regions
-            .first()
-            .ok_or("the mission has no region")?,
+/// The QP solver of the SQP.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum QpKind {
+    /// On the group, stage-wise QPs by the Riccati interior point, exact Hessian.
+    Riccati,
+    /// The 9-entry form, sparse QPs by Clarabel with convexified Hessian blocks.
+    Clarabel,
+}
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Mission file (TOML).
+    mission: PathBuf,
+    /// The region to reach (default: the first).
+    #[arg(long)]
+    to: Option<String>,
+    /// The transcription (default: the mission's `[planner.dmoc]`).
+    #[arg(long, value_enum)]
+    transcription: Option<Transcription>,
+    /// The objective (default: the mission's).
+    #[arg(long, value_enum)]
+    objective: Option<Objective>,
+    /// Machine-readable output.
+    #[arg(long)]
+    json: bool,
+    /// Also record the trajectory, the vehicle's pose, rotor speeds and the convergence.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// QP solver of the SQP: `riccati` (attitude on the group, stage-wise QPs solved by a Riccati
+    /// interior point, exact Hessian) or `clarabel` (the 9-entry form, sparse QPs solved by
+    /// Clarabel with convexified Hessian blocks).
+    #[arg(long, value_enum, default_value_t = QpKind::Riccati)]
+    qp: QpKind,
+    /// Keep the trajectory in balls of free space around a BiTRRT path instead of imposing the
+    /// obstacles (spheres only) as constraints: every obstacle shape, as the executive does.
+    #[arg(long)]
+    corridor: bool,
+    /// Solve at the spheres' full size straight from the initial guess. By default (with
+    /// `--qp riccati`) the spheres are first shrunk to 5 % of their radius and the solution
+    /// continued to full size, which finds better optima.
+    #[arg(long)]
+    direct: bool,
+    /// With `--qp clarabel`: weight ρ of the step-local augmented-Lagrangian term added to each
+    /// Hessian block before it is convexified (0: the exact blocks).
+    #[arg(long, default_value_t = 10.0)]
+    augmentation: f64,
+}
+
+pub fn run(args: Args) -> Status {
+    if !(args.augmentation >= 0.0 && args.augmentation.is_finite()) {
+        return usage_error("--augmentation must be a finite number ≥ 0");
+    }
+    let qp = match args.qp {
+        QpKind::Riccati => QpChoice::Riccati,
+        QpKind::Clarabel => QpChoice::Clarabel {
+            augmentation: args.augmentation,
+        },
     };
-    Ok((agent.start, region.shape.center()))
+    let mission = match load_mission(&args.mission) {
+        Ok(m) => m,
+        Err(status) => return status,
+    };
+    solve(
+        qp,
+        args.corridor,
+        args.direct,
+        &mission,
+        args.to.as_deref(),
+        args.transcription,
+        args.objective,
+        args.json,
+        args.output.as_deref(),
+    )
 }
 
 /// Which SQP solves the problem.
@@ -184,7 +194,7 @@ pub enum QpChoice {
 /// What either solver returns, for the report and the recording.
 struct Outcome {
     status: SqpStatus,
-    trajectory: Trajectory,
+    trajectory: DiscreteTrajectory,
     objective: f64,
     constraint_violation: f64,
     kkt_residual: f64,
@@ -192,8 +202,8 @@ struct Outcome {
     qp_solves: u32,
 }
 
-impl From<dmoc_group::GroupSqpResult> for Outcome {
-    fn from(r: dmoc_group::GroupSqpResult) -> Self {
+impl From<on_group::GroupSqpResult> for Outcome {
+    fn from(r: on_group::GroupSqpResult) -> Self {
         Self {
             status: r.status,
             trajectory: r.trajectory,
@@ -207,7 +217,7 @@ impl From<dmoc_group::GroupSqpResult> for Outcome {
 }
 
 #[allow(clippy::too_many_arguments)]
-pub fn dmoc(
+fn solve(
     qp: QpChoice,
     corridor: bool,
     direct: bool,
@@ -217,25 +227,20 @@ pub fn dmoc(
     objective: Option<Objective>,
     json: bool,
     output: Option<&Path>,
-) -> ExitCode {
+) -> Status {
     let settings = &mission.planner.dmoc;
     let transcription = transcription.unwrap_or(settings.transcription);
     let objective = objective.unwrap_or(settings.objective);
-    let form = match transcription {
-        Transcription::So3xr3 => GroupTranscription::So3xr3,
-        Transcription::Thesis => GroupTranscription::Thesis {
-            linearized: settings.linearized_xi,
-        },
-    };
+    let form = settings.group_transcription(transcription);
     if form != GroupTranscription::So3xr3 && qp != QpChoice::Riccati {
         eprintln!(
             "error: the `thesis` transcription is solved on the group only: use --qp riccati"
         );
-        return ExitCode::from(2);
+        return Status::USAGE;
     }
     if corridor && qp != QpChoice::Riccati {
         eprintln!("error: --corridor needs --qp riccati");
-        return ExitCode::from(2);
+        return Status::USAGE;
     }
     // Continuation in the obstacles' size: the default for a plain on-group solve.
     let continuation = !direct && !corridor && !settings.free_final_time && qp == QpChoice::Riccati;
@@ -243,14 +248,14 @@ pub fn dmoc(
         eprintln!(
             "error: free_final_time (in [planner.dmoc]) needs --qp riccati and no --corridor"
         );
-        return ExitCode::from(2);
+        return Status::USAGE;
     }
     let solved = if corridor {
         match corridor_solve(mission, to, objective, form) {
             Ok(solved) => Some(solved),
             Err(e) => {
                 eprintln!("error: DMOC through the corridor failed: {e}");
-                return ExitCode::from(1);
+                return Status::FAILURE;
             }
         }
     } else {
@@ -258,11 +263,11 @@ pub fn dmoc(
     };
     let mut problem = match &solved {
         Some((s, _, _)) => s.problem.clone(),
-        None => match problem(mission, to) {
+        None => match kestrel::scenario::dmoc_problem(mission, to) {
             Ok(p) => p,
             Err(e) => {
                 eprintln!("error: {e}");
-                return ExitCode::from(2);
+                return Status::USAGE;
             }
         },
     };
@@ -272,7 +277,7 @@ pub fn dmoc(
              mission has boxes or cylinders: use the default --qp riccati (their signed distance), \
              or --corridor"
         );
-        return ExitCode::from(2);
+        return Status::USAGE;
     }
     let started = Instant::now();
     let mut duration_s = problem.duration;
@@ -280,12 +285,7 @@ pub fn dmoc(
     let result = match (&solved, qp) {
         (Some((s, _, _)), _) => s.sqp.clone().into(),
         (None, QpChoice::Riccati) => {
-            let sqp = GroupSqpSettings {
-                tolerance: settings.kkt_tolerance,
-                max_iterations: settings.max_iterations,
-                transcription: form,
-                ..GroupSqpSettings::default()
-            };
+            let sqp = settings.sqp_settings(form, settings.kkt_tolerance);
             let r = if settings.free_final_time {
                 let free = free_time::solve(
                     &problem,
@@ -298,7 +298,7 @@ pub fn dmoc(
                 evaluations = free.evaluations;
                 free.result
             } else if continuation {
-                dmoc_group::solve_by_continuation(
+                on_group::solve_by_continuation(
                     &problem,
                     objective,
                     &problem.initial_guess(),
@@ -306,12 +306,12 @@ pub fn dmoc(
                     &[0.05, 1.0],
                 )
             } else {
-                dmoc_group::solve(&problem, objective, &problem.initial_guess(), &sqp)
+                on_group::solve(&problem, objective, &problem.initial_guess(), &sqp)
             };
             r.into()
         }
         (None, QpChoice::Clarabel { augmentation }) => {
-            let lay = Layout {
+            let lay = VariableLayout {
                 phases: problem.phases,
             };
             let nlp = So3xr3Nlp {
@@ -385,7 +385,7 @@ pub fn dmoc(
         )
     {
         eprintln!("error: cannot write {}: {e}", path.display());
-        return ExitCode::from(2);
+        return Status::USAGE;
     }
     if json {
         println!(
@@ -436,9 +436,9 @@ pub fn dmoc(
         }
     }
     if result.status == SqpStatus::Solved {
-        ExitCode::SUCCESS
+        Status::SUCCESS
     } else {
-        ExitCode::from(1)
+        Status::FAILURE
     }
 }
 
@@ -447,7 +447,7 @@ pub fn dmoc(
 fn record(
     mission: &Mission,
     problem: &So3xr3Problem,
-    x: &kestrel::motion::dmoc::Trajectory,
+    x: &kestrel::dmoc::so3xr3::DiscreteTrajectory,
     iterations: &[SqpIteration],
     path: &Path,
 ) -> Result<(), kestrel::record::RecordError> {
@@ -547,7 +547,7 @@ fn record(
             rec.log_sim(
                 format!("agents/{agent}/rotors/{}", i + 1),
                 k as f64 * h,
-                &Scalars::single((u[i] * kestrel::motion::dmoc::CONTROL_SCALE).sqrt()),
+                &Scalars::single((u[i] * kestrel::dmoc::so3xr3::CONTROL_SCALE).sqrt()),
             )?;
         }
     }

@@ -1,6 +1,6 @@
 //! The messages agents and the coordinator exchange: fixed-size `#[repr(C)]` types with explicit
-//! iceoryx2 type names (every process must agree on the layout), kinds as `u32` codes with a Rust enum
-//! beside them, text in fixed byte buffers. Trajectories travel as slices of [`TrajectoryPoint`].
+//! iceoryx2 type names (every process must agree on the layout), kinds as `u32` codes (their meaning is
+//! [`crate::executive::protocol`]'s), text in fixed byte buffers. Trajectories travel as slices of [`TrajectoryPoint`].
 
 use iceoryx2::prelude::ZeroCopySend;
 
@@ -36,36 +36,6 @@ impl Text {
     }
 }
 
-macro_rules! codes {
-    ($(#[$meta:meta])* $name:ident { $($(#[$vmeta:meta])* $variant:ident = $code:expr),* $(,)? }) => {
-        $(#[$meta])*
-        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-        pub enum $name { $($(#[$vmeta])* $variant = $code),* }
-        impl $name {
-            pub fn from_code(code: u32) -> Option<Self> {
-                match code { $($code => Some(Self::$variant),)* _ => None }
-            }
-            pub fn code(self) -> u32 { self as u32 }
-        }
-    };
-}
-
-codes! {
-    /// What the coordinator asks of the agents.
-    CommandKind {
-        /// All agents are ready: start the clock.
-        Start = 1,
-        /// Advance the simulation to the end of tick `tick`.
-        Step = 2,
-        /// Agent `agent` may plan its next segment now (agents plan one at a time, in priority order).
-        Plan = 3,
-        /// Stop: finalize and exit (`text` says why).
-        Stop = 4,
-        /// Answer with a pong carrying `tick` (latency measurement).
-        Ping = 5,
-    }
-}
-
 /// Coordinator → agents.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
 #[repr(C)]
@@ -75,24 +45,6 @@ pub struct Command {
     pub agent: u32,
     pub tick: u64,
     pub text: Text,
-}
-
-codes! {
-    /// How an agent answers the coordinator.
-    ReplyKind {
-        /// Planning done, ready to fly.
-        Ready = 1,
-        /// Tick `tick` simulated.
-        Stepped = 2,
-        /// The planning turn of tick `tick` is over.
-        Planned = 3,
-        /// Answer to a ping.
-        Pong = 4,
-        /// The agent cannot go on (`text` says why) and is exiting.
-        Failed = 5,
-        /// The agent stopped on request.
-        Stopped = 6,
-    }
 }
 
 /// Agent → coordinator, the lockstep handshake.
@@ -108,29 +60,6 @@ pub struct Reply {
     /// For `Stepped`: 1 when the agent has finished its task and hovers.
     pub done: u32,
     pub text: Text,
-}
-
-codes! {
-    /// High-level messages (the thesis's HL-Comm).
-    HlKind {
-        /// One entry of the plan announcement: goal `index` of the prefix (`part` 0) or cycle (1).
-        PlanEntry = 1,
-        /// Flying to goal `index`.
-        Waypoint = 2,
-        /// Goal `index` reached.
-        Reached = 3,
-        ActionStart = 4,
-        ActionEnd = 5,
-        /// Büchi state(s) and cycles completed.
-        Progress = 6,
-        /// Task complete: hovering.
-        Done = 7,
-        Failed = 8,
-        /// Something the user should know (e.g. a fallback was taken).
-        Warning = 9,
-        /// Waiting for a conflict-free segment.
-        Waiting = 10,
-    }
 }
 
 /// Agent → everyone: what the agent is doing.
@@ -216,7 +145,5 @@ mod tests {
         let t = Text::new(&long);
         assert_eq!(t.as_str().len(), 96);
         assert_eq!(Text::new("grasp").as_str(), "grasp");
-        assert_eq!(CommandKind::from_code(3), Some(CommandKind::Plan));
-        assert_eq!(HlKind::from_code(99), None);
     }
 }

@@ -21,6 +21,10 @@ use super::messages::{
 pub enum CommError {
     #[error("iceoryx2: cannot {what}: {message}")]
     Setup { what: String, message: String },
+    #[error("iceoryx2: cannot {what}: {message}")]
+    Send { what: String, message: String },
+    #[error("iceoryx2: cannot receive {what}: {message}")]
+    Receive { what: String, message: String },
 }
 
 fn setup<T, E: std::fmt::Debug>(what: &str, r: Result<T, E>) -> Result<T, CommError> {
@@ -59,13 +63,6 @@ pub type TrajectorySubscriber = Subscriber<Ipc, [TrajectoryPoint], TrajectoryHea
 /// Most trajectory points a first loan holds (the publisher grows its memory in powers of two).
 const TRAJECTORY_POINTS: usize = 1024;
 
-/// How a process takes part in a run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Role {
-    Coordinator,
-    Agent(usize),
-}
-
 /// The sizes every service of a run is created and opened with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Limits {
@@ -86,197 +83,347 @@ fn pubsub_name(name: &str) -> Result<ServiceName, CommError> {
     )
 }
 
-/// The ports of one process.
-pub struct Bus {
-    pub node: Node<Ipc>,
-    pub limits: Limits,
-    pub command_pub: Option<CommandPublisher>,
-    pub command_sub: Option<CommandSubscriber>,
-    pub command_notifier: Option<Notifier<Ipc>>,
-    pub command_listener: Option<Listener<Ipc>>,
-    pub reply_pub: Option<ReplyPublisher>,
-    pub reply_sub: Option<ReplySubscriber>,
-    pub reply_notifier: Option<Notifier<Ipc>>,
-    pub reply_listener: Option<Listener<Ipc>>,
-    pub hl_pub: Option<HlPublisher>,
-    pub hl_sub: Option<HlSubscriber>,
-    pub state_pub: Option<StatePublisher>,
-    pub state_sub: Option<StateSubscriber>,
-    pub trajectory_pub: Option<TrajectoryPublisher>,
-    pub trajectory_sub: Option<TrajectorySubscriber>,
-    pub heartbeat_sub: Option<HeartbeatSubscriber>,
+/// The port factories of every service of a run, opened — or, by the coordinator, created — with
+/// the same settings in every process.
+struct Services {
+    command: PubSub<Command, ()>,
+    command_event: Event,
+    reply: PubSub<Reply, ()>,
+    reply_event: Event,
+    hl: PubSub<HlMessage, ()>,
+    state: PubSub<VehicleState, ()>,
+    heartbeat: PubSub<Heartbeat, ()>,
+    trajectory: PubSub<[TrajectoryPoint], TrajectoryHeader>,
 }
 
-/// Opens (or, for the coordinator, creates) every service of the run and the ports `role` uses.
-pub fn connect(config: &Config, limits: Limits, role: Role) -> Result<Bus, CommError> {
-    let node_name = match role {
-        Role::Coordinator => "coordinator".to_string(),
-        Role::Agent(i) => format!("agent-{i}"),
-    };
+type PubSub<T, H> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, H>;
+type Event = iceoryx2::service::port_factory::event::PortFactory<Ipc>;
+
+/// A node of this run named `name`, after removing what processes of the run that died (kill -9)
+/// left behind.
+fn run_node(config: &Config, name: &str) -> Result<Node<Ipc>, CommError> {
     let node = setup(
         "create a node",
         NodeBuilder::new()
-            .name(&setup("name a node", NodeName::new(&node_name))?)
+            .name(&setup("name a node", NodeName::new(name))?)
             .config(config)
             .create::<Ipc>(),
     )?;
-    // Stale resources of processes of this run that died (kill -9) are removed before anything opens.
     let _ = node.try_cleanup_dead_nodes();
-    let n = limits.agents;
-    let nodes = limits.nodes();
-    let coordinator = role == Role::Coordinator;
+    Ok(node)
+}
 
-    macro_rules! pubsub {
-        ($ty:ty, $name:expr, $pubs:expr, $subs:expr, $buffer:expr) => {{
+impl Services {
+    fn open(node: &Node<Ipc>, limits: Limits, create: bool) -> Result<Self, CommError> {
+        let n = limits.agents;
+        let nodes = limits.nodes();
+        macro_rules! pubsub {
+            ($ty:ty, $name:expr, $pubs:expr, $subs:expr, $buffer:expr) => {{
+                let b = node
+                    .service_builder(&pubsub_name($name)?)
+                    .publish_subscribe::<$ty>()
+                    .max_publishers($pubs)
+                    .max_subscribers($subs)
+                    .max_nodes(nodes)
+                    .subscriber_max_buffer_size($buffer)
+                    .history_size(0);
+                if create {
+                    setup(concat!("create service ", $name), b.create())?
+                } else {
+                    setup(concat!("open service ", $name), b.open())?
+                }
+            }};
+        }
+        macro_rules! event {
+            ($name:expr, $notifiers:expr, $listeners:expr) => {{
+                let b = node
+                    .service_builder(&pubsub_name($name)?)
+                    .event()
+                    .max_notifiers($notifiers)
+                    .max_listeners($listeners)
+                    .max_nodes(nodes);
+                if create {
+                    setup(concat!("create service ", $name), b.create())?
+                } else {
+                    setup(concat!("open service ", $name), b.open())?
+                }
+            }};
+        }
+        let command = pubsub!(Command, "command", 2, n + 1, 64);
+        let command_event = event!("command/event", 2, n + 1);
+        let reply = pubsub!(Reply, "reply", n + 1, 2, 16 * n + 16);
+        let reply_event = event!("reply/event", n + 1, 2);
+        let hl = pubsub!(HlMessage, "hl", n + 1, 2, 4096);
+        let state = pubsub!(VehicleState, "state", n + 1, n + 2, 16);
+        let heartbeat = heartbeat_service(node, limits, create)?;
+        let trajectory = {
             let b = node
-                .service_builder(&pubsub_name($name)?)
-                .publish_subscribe::<$ty>()
-                .max_publishers($pubs)
-                .max_subscribers($subs)
+                .service_builder(&pubsub_name("trajectory")?)
+                .publish_subscribe::<[TrajectoryPoint]>()
+                .user_header::<TrajectoryHeader>()
+                .max_publishers(n + 1)
+                .max_subscribers(n + 2)
                 .max_nodes(nodes)
-                .subscriber_max_buffer_size($buffer)
+                .subscriber_max_buffer_size(16)
                 .history_size(0);
-            if coordinator {
-                setup(concat!("create service ", $name), b.create())?
+            if create {
+                setup("create service trajectory", b.create())?
             } else {
-                setup(concat!("open service ", $name), b.open())?
+                setup("open service trajectory", b.open())?
             }
-        }};
+        };
+        Ok(Self {
+            command,
+            command_event,
+            reply,
+            reply_event,
+            hl,
+            state,
+            heartbeat,
+            trajectory,
+        })
     }
-    macro_rules! event {
-        ($name:expr, $notifiers:expr, $listeners:expr) => {{
-            let b = node
-                .service_builder(&pubsub_name($name)?)
-                .event()
-                .max_notifiers($notifiers)
-                .max_listeners($listeners)
-                .max_nodes(nodes);
-            if coordinator {
-                setup(concat!("create service ", $name), b.create())?
-            } else {
-                setup(concat!("open service ", $name), b.open())?
+}
+
+fn port<T, E: std::fmt::Debug>(what: &str, r: Result<T, E>) -> Result<T, CommError> {
+    setup(&format!("create the {what}"), r)
+}
+
+fn sent<T, E: std::fmt::Debug>(what: &str, r: Result<T, E>) -> Result<(), CommError> {
+    r.map(|_| ()).map_err(|e| CommError::Send {
+        what: what.to_string(),
+        message: format!("{e:?}"),
+    })
+}
+
+/// Every sample waiting on a subscriber, each read by `$read`; a receive error ends the drain and is
+/// returned after what came (sized and slice payloads have different sample types, hence a macro).
+macro_rules! drain {
+    ($what:expr, $sub:expr, |$sample:ident| $read:expr) => {{
+        let mut out = Vec::new();
+        loop {
+            match $sub.receive() {
+                Ok(Some($sample)) => out.push($read),
+                Ok(None) => break (out, None),
+                Err(e) => {
+                    let error = CommError::Receive {
+                        what: $what.to_string(),
+                        message: format!("{e:?}"),
+                    };
+                    break (out, Some(error));
+                }
             }
-        }};
+        }
+    }};
+}
+
+/// The coordinator's ports: it commands and listens.
+pub struct CoordinatorBus {
+    pub node: Node<Ipc>,
+    command_pub: CommandPublisher,
+    command_notifier: Notifier<Ipc>,
+    reply_sub: ReplySubscriber,
+    reply_listener: Listener<Ipc>,
+    hl_sub: HlSubscriber,
+    state_sub: StateSubscriber,
+    trajectory_sub: TrajectorySubscriber,
+    heartbeat_sub: HeartbeatSubscriber,
+}
+
+/// What was drained from one subscriber, and the error that ended the drain, if any.
+pub type Drained<T> = (Vec<T>, Option<CommError>);
+
+impl CoordinatorBus {
+    /// Creates every service of the run (before any agent is spawned) and the coordinator's ports.
+    pub fn create(config: &Config, limits: Limits) -> Result<Self, CommError> {
+        let node = run_node(config, "coordinator")?;
+        let s = Services::open(&node, limits, true)?;
+        Ok(Self {
+            command_pub: port("command publisher", s.command.publisher_builder().create())?,
+            command_notifier: port(
+                "command notifier",
+                s.command_event.notifier_builder().create(),
+            )?,
+            reply_sub: port("reply subscriber", s.reply.subscriber_builder().create())?,
+            reply_listener: port("reply listener", s.reply_event.listener_builder().create())?,
+            hl_sub: port("HL subscriber", s.hl.subscriber_builder().create())?,
+            state_sub: port("state subscriber", s.state.subscriber_builder().create())?,
+            trajectory_sub: port(
+                "trajectory subscriber",
+                s.trajectory.subscriber_builder().create(),
+            )?,
+            heartbeat_sub: port(
+                "heartbeat subscriber",
+                s.heartbeat.subscriber_builder().create(),
+            )?,
+            node,
+        })
     }
 
-    let command = pubsub!(Command, "command", 2, n + 1, 64);
-    let command_event = event!("command/event", 2, n + 1);
-    let reply = pubsub!(Reply, "reply", n + 1, 2, 16 * n + 16);
-    let reply_event = event!("reply/event", n + 1, 2);
-    let hl = pubsub!(HlMessage, "hl", n + 1, 2, 4096);
-    let state = pubsub!(VehicleState, "state", n + 1, n + 2, 16);
-    let heartbeat = heartbeat_service(&node, limits, coordinator)?;
-    let trajectory = {
-        let b = node
-            .service_builder(&pubsub_name("trajectory")?)
-            .publish_subscribe::<[TrajectoryPoint]>()
-            .user_header::<TrajectoryHeader>()
-            .max_publishers(n + 1)
-            .max_subscribers(n + 2)
-            .max_nodes(nodes)
-            .subscriber_max_buffer_size(16)
-            .history_size(0);
-        if coordinator {
-            setup("create service trajectory", b.create())?
-        } else {
-            setup("open service trajectory", b.open())?
-        }
-    };
+    /// Whether a termination signal (Ctrl-C, SIGTERM) arrived.
+    pub fn interrupted(&self) -> bool {
+        self.node.wait(Duration::ZERO).is_err()
+    }
 
-    let mut bus = Bus {
-        node,
-        limits,
-        command_pub: None,
-        command_sub: None,
-        command_notifier: None,
-        command_listener: None,
-        reply_pub: None,
-        reply_sub: None,
-        reply_notifier: None,
-        reply_listener: None,
-        hl_pub: None,
-        hl_sub: None,
-        state_pub: None,
-        state_sub: None,
-        trajectory_pub: None,
-        trajectory_sub: None,
-        heartbeat_sub: None,
-    };
-    match role {
-        Role::Coordinator => {
-            bus.command_pub = Some(setup(
-                "create the command publisher",
-                command.publisher_builder().create(),
-            )?);
-            bus.command_notifier = Some(setup(
-                "create the command notifier",
-                command_event.notifier_builder().create(),
-            )?);
-            bus.reply_sub = Some(setup(
-                "create the reply subscriber",
-                reply.subscriber_builder().create(),
-            )?);
-            bus.reply_listener = Some(setup(
-                "create the reply listener",
-                reply_event.listener_builder().create(),
-            )?);
-            bus.hl_sub = Some(setup(
-                "create the HL subscriber",
-                hl.subscriber_builder().create(),
-            )?);
-            bus.state_sub = Some(setup(
-                "create the state subscriber",
-                state.subscriber_builder().create(),
-            )?);
-            bus.trajectory_sub = Some(setup(
-                "create the trajectory subscriber",
-                trajectory.subscriber_builder().create(),
-            )?);
-            bus.heartbeat_sub = Some(setup(
-                "create the heartbeat subscriber",
-                heartbeat.subscriber_builder().create(),
-            )?);
-        }
-        Role::Agent(_) => {
-            bus.command_sub = Some(setup(
-                "create the command subscriber",
-                command.subscriber_builder().create(),
-            )?);
-            bus.command_listener = Some(setup(
-                "create the command listener",
-                command_event.listener_builder().create(),
-            )?);
-            bus.reply_pub = Some(setup(
-                "create the reply publisher",
-                reply.publisher_builder().create(),
-            )?);
-            bus.reply_notifier = Some(setup(
-                "create the reply notifier",
-                reply_event.notifier_builder().create(),
-            )?);
-            bus.hl_pub = Some(setup(
-                "create the HL publisher",
-                hl.publisher_builder().create(),
-            )?);
-            bus.state_pub = Some(setup(
-                "create the state publisher",
-                state.publisher_builder().create(),
-            )?);
-            bus.trajectory_pub = Some(setup(
-                "create the trajectory publisher",
-                trajectory
+    /// Sends a command to the agents and wakes them.
+    pub fn command(&self, command: Command) -> Result<(), CommError> {
+        sent("send a command", self.command_pub.send_copy(command))?;
+        sent("notify the agents", self.command_notifier.notify())
+    }
+
+    /// Waits until a reply is there (see [`wait_until`]).
+    pub fn wait_for_replies(&self, spin: Duration, timeout: Duration) {
+        wait_until(
+            &self.reply_listener,
+            || self.reply_sub.has_samples().unwrap_or(false),
+            spin,
+            timeout,
+        );
+    }
+
+    pub fn replies(&self) -> Drained<Reply> {
+        drain!("replies", self.reply_sub, |s| *s.payload())
+    }
+
+    pub fn hl_messages(&self) -> Drained<HlMessage> {
+        drain!("HL messages", self.hl_sub, |s| *s.payload())
+    }
+
+    pub fn states(&self) -> Drained<VehicleState> {
+        drain!("vehicle states", self.state_sub, |s| *s.payload())
+    }
+
+    pub fn heartbeats(&self) -> Drained<Heartbeat> {
+        drain!("heartbeats", self.heartbeat_sub, |s| *s.payload())
+    }
+
+    /// Every published trajectory waiting: its header, number of points and last time.
+    pub fn trajectories(&self) -> Drained<(TrajectoryHeader, usize, f64)> {
+        drain!("trajectories", self.trajectory_sub, |t| (
+            *t.user_header(),
+            t.payload().len(),
+            t.payload().last().map_or(0.0, |p| p.time),
+        ))
+    }
+
+    /// Removes the stale resources of the run's processes that died.
+    pub fn clean_dead_nodes(&self) {
+        let _ = self.node.try_cleanup_dead_nodes();
+    }
+}
+
+/// An agent's ports: it obeys, replies, announces and publishes.
+pub struct AgentBus {
+    pub node: Node<Ipc>,
+    command_sub: CommandSubscriber,
+    command_listener: Listener<Ipc>,
+    reply_pub: ReplyPublisher,
+    reply_notifier: Notifier<Ipc>,
+    hl_pub: HlPublisher,
+    state_pub: StatePublisher,
+    trajectory_pub: TrajectoryPublisher,
+    trajectory_sub: TrajectorySubscriber,
+}
+
+impl AgentBus {
+    /// Opens the run's services (created by the coordinator) and the ports of agent `agent`.
+    pub fn open(config: &Config, limits: Limits, agent: usize) -> Result<Self, CommError> {
+        let node = run_node(config, &format!("agent-{agent}"))?;
+        let s = Services::open(&node, limits, false)?;
+        Ok(Self {
+            command_sub: port(
+                "command subscriber",
+                s.command.subscriber_builder().create(),
+            )?,
+            command_listener: port(
+                "command listener",
+                s.command_event.listener_builder().create(),
+            )?,
+            reply_pub: port("reply publisher", s.reply.publisher_builder().create())?,
+            reply_notifier: port("reply notifier", s.reply_event.notifier_builder().create())?,
+            hl_pub: port("HL publisher", s.hl.publisher_builder().create())?,
+            state_pub: port("state publisher", s.state.publisher_builder().create())?,
+            trajectory_pub: port(
+                "trajectory publisher",
+                s.trajectory
                     .publisher_builder()
                     .initial_max_slice_len(TRAJECTORY_POINTS)
                     .allocation_strategy(AllocationStrategy::PowerOfTwo)
                     .create(),
-            )?);
-            bus.trajectory_sub = Some(setup(
-                "create the trajectory subscriber",
-                trajectory.subscriber_builder().create(),
-            )?);
-        }
+            )?,
+            trajectory_sub: port(
+                "trajectory subscriber",
+                s.trajectory.subscriber_builder().create(),
+            )?,
+            node,
+        })
     }
-    Ok(bus)
+
+    /// Whether a termination signal (Ctrl-C, SIGTERM) arrived.
+    pub fn interrupted(&self) -> bool {
+        self.node.wait(Duration::ZERO).is_err()
+    }
+
+    /// Waits until a command is there (see [`wait_until`]).
+    pub fn wait_for_commands(&self, spin: Duration, timeout: Duration) {
+        wait_until(
+            &self.command_listener,
+            || self.command_sub.has_samples().unwrap_or(false),
+            spin,
+            timeout,
+        );
+    }
+
+    /// The next command, if one is waiting.
+    pub fn receive_command(&self) -> Result<Option<Command>, CommError> {
+        self.command_sub
+            .receive()
+            .map(|s| s.map(|s| *s.payload()))
+            .map_err(|e| CommError::Receive {
+                what: "a command".into(),
+                message: format!("{e:?}"),
+            })
+    }
+
+    /// Replies to the coordinator and wakes it.
+    pub fn reply(&self, reply: Reply) -> Result<(), CommError> {
+        sent("send a reply", self.reply_pub.send_copy(reply))?;
+        sent("notify the coordinator", self.reply_notifier.notify())
+    }
+
+    pub fn announce(&self, message: HlMessage) -> Result<(), CommError> {
+        sent("send an HL message", self.hl_pub.send_copy(message))
+    }
+
+    pub fn publish_state(&self, state: VehicleState) -> Result<(), CommError> {
+        sent("publish the vehicle state", self.state_pub.send_copy(state))
+    }
+
+    /// Publishes a committed trajectory as one slice of timed points.
+    pub fn publish_trajectory(
+        &self,
+        header: TrajectoryHeader,
+        points: &[TrajectoryPoint],
+    ) -> Result<(), CommError> {
+        let what = "publish a trajectory";
+        let mut sample = self
+            .trajectory_pub
+            .loan_slice_uninit(points.len())
+            .map_err(|e| CommError::Send {
+                what: what.into(),
+                message: format!("{e:?}"),
+            })?;
+        *sample.user_header_mut() = header;
+        sent(what, sample.write_from_fn(|i| points[i]).send())
+    }
+
+    /// Every trajectory the agents published since the last call (this agent's own included).
+    pub fn trajectories(&self) -> Drained<(TrajectoryHeader, Vec<TrajectoryPoint>)> {
+        drain!("trajectories", self.trajectory_sub, |t| (
+            *t.user_header(),
+            t.payload().to_vec()
+        ))
+    }
 }
 
 /// The heartbeat service, created by the coordinator and opened by the agents' heartbeat threads
@@ -328,19 +475,12 @@ pub fn heartbeat_publisher(
     Ok((node, publisher))
 }
 
-/// Wakes every listener of an event (errors mean no listener is left, which the caller sees anyway).
-pub fn notify(notifier: &Option<Notifier<Ipc>>) {
-    if let Some(n) = notifier {
-        let _ = n.notify();
-    }
-}
-
 /// Waits until `ready()` (data is there) or `timeout` passes: first a short spin of at most `spin`
 /// that yields the processor on every turn (a reply usually comes within microseconds, and waking a
 /// process blocked on iceoryx2's socket-based event costs tens of them), then a blocking wait on the
 /// event `listener`. Pending events are drained either way.
-pub fn wait_until(
-    listener: &Option<Listener<Ipc>>,
+fn wait_until(
+    listener: &Listener<Ipc>,
     ready: impl Fn() -> bool,
     spin: Duration,
     timeout: Duration,
@@ -348,9 +488,7 @@ pub fn wait_until(
     let start = std::time::Instant::now();
     while start.elapsed() < spin {
         if ready() {
-            if let Some(l) = listener {
-                let _ = l.try_wait(|_| {});
-            }
+            let _ = listener.try_wait(|_| {});
             return;
         }
         std::thread::yield_now();
@@ -358,9 +496,7 @@ pub fn wait_until(
     if ready() {
         return;
     }
-    if let Some(l) = listener {
-        let _ = l.timed_wait(|_| {}, timeout);
-    }
+    let _ = listener.timed_wait(|_| {}, timeout);
 }
 
 /// Removes what is left of a run once none of its processes is alive: the stale resources of dead

@@ -146,7 +146,7 @@ mod tests {
 
     /// The benchmark's tumbling body, also translating.
     fn tumbling_body() -> (RigidBody, BodyState) {
-        let (body, mut s) = crate::bench::lgvi::tumbling_body();
+        let (body, mut s) = crate::dynamics::rigid_body::tumbling_body();
         s.velocity = Vector3::new(0.3, 0.0, 0.0);
         (body, s)
     }

@@ -89,3 +89,18 @@ impl BodyState {
         }
     }
 }
+
+/// The LGVI benchmark's body (`kestrel bench lgvi`): J = diag(1, 2.8, 3.2) kg·m², spun near its unstable intermediate axis.
+pub fn tumbling_body() -> (RigidBody, BodyState) {
+    let body = RigidBody {
+        mass: 1.0,
+        inertia: Matrix3::from_diagonal(&Vector3::new(1.0, 2.8, 3.2)),
+    };
+    let s = BodyState {
+        world_from_body: Matrix3::identity(),
+        angular_velocity: Vector3::new(0.1, 2.0, 0.1),
+        position: Vector3::zeros(),
+        velocity: Vector3::zeros(),
+    };
+    (body, s)
+}

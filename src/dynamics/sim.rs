@@ -222,7 +222,7 @@ impl Vehicle {
 }
 
 /// Reference maneuvers flown by `kestrel sim`, relative to a start position.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Maneuver {
     /// Hold the start position.
     Hover,
@@ -233,6 +233,15 @@ pub enum Maneuver {
 }
 
 impl Maneuver {
+    /// The name the command line and file names use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Maneuver::Hover => "hover",
+            Maneuver::Step => "step",
+            Maneuver::Figure8 => "figure8",
+        }
+    }
+
     /// The reference at time `t` for a vehicle started at `start` with heading `yaw`.
     pub fn reference(&self, start: &Vector3<f64>, yaw: f64, t: f64) -> Reference {
         match self {

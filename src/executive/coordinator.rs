@@ -15,11 +15,10 @@ use nalgebra::Vector3;
 use rerun::{TextDocument, TextLog};
 
 use super::RunSettings;
+use super::protocol::{CommandKind, HlKind, Phase, PlanPart, ReplyKind};
 use super::report::{AgentReport, AgentSummary, Report, strip_wall_clock};
-use crate::comm::messages::{
-    Command, CommandKind, HlKind, HlMessage, Reply, ReplyKind, Text, VehicleState,
-};
-use crate::comm::services::{self, Bus, CommError, Limits, Role};
+use crate::comm::messages::{Command, HlMessage, Reply, Text, VehicleState};
+use crate::comm::services::{self, CommError, CoordinatorBus, Limits};
 use crate::mission::Mission;
 use crate::record::blueprint::{Blueprint, Layout, ViewKind};
 use crate::record::scene::{log_world, world_view};
@@ -40,6 +39,17 @@ pub fn embedded_thesis_mission() -> String {
         "task_file = \"../specs/phi2.ltl\"",
         &format!("task = '{}'", phi2.trim()),
     )
+}
+
+/// The thesis mission, built into the binary (`kestrel run` without a mission flies it); `Err` says
+/// how many problems it has, which a test rules out.
+pub fn thesis_mission() -> Result<Mission, String> {
+    Mission::from_text(
+        "thesis_two_agents",
+        &embedded_thesis_mission(),
+        Path::new("."),
+    )
+    .map_err(|d| format!("the embedded mission is invalid ({} problems)", d.len()))
 }
 
 /// Failures of the run itself (not of a mission: those are in the report).
@@ -120,7 +130,7 @@ struct Metrics {
 struct Coordinator<'a> {
     args: &'a RunArgs,
     config: iceoryx2::config::Config,
-    bus: Bus,
+    bus: CoordinatorBus,
     rec: RrdWriter<std::io::BufWriter<std::fs::File>>,
     agents: Vec<AgentProcess>,
     metrics: Metrics,
@@ -277,7 +287,7 @@ pub fn run(args: &RunArgs) -> Result<RunOutcome, RunError> {
     let limits = Limits {
         agents: mission.agents.len(),
     };
-    let bus = services::connect(&config, limits, Role::Coordinator)?;
+    let bus = CoordinatorBus::create(&config, limits)?;
 
     let mut rec = RrdWriter::create(
         &run_dir.join("coordinator.rrd"),
@@ -368,7 +378,7 @@ impl<'a> Coordinator<'a> {
     fn new(
         args: &'a RunArgs,
         config: iceoryx2::config::Config,
-        bus: Bus,
+        bus: CoordinatorBus,
         rec: RrdWriter<std::io::BufWriter<std::fs::File>>,
         agents: Vec<AgentProcess>,
     ) -> Self {
@@ -446,28 +456,37 @@ impl<'a> Coordinator<'a> {
         }
     }
 
+    /// Sends a command; a transport failure is reported on standard error (the agents' missing
+    /// replies then end the run with a precise fault).
     fn send(&self, kind: CommandKind, agent: usize, text: &str) {
-        if let Some(p) = &self.bus.command_pub {
-            let _ = p.send_copy(Command {
-                kind: kind.code(),
-                agent: agent as u32,
-                tick: self.tick,
-                text: Text::new(text),
-            });
+        let sent = self.bus.command(Command {
+            kind: kind.code(),
+            agent: agent as u32,
+            tick: self.tick,
+            text: Text::new(text),
+        });
+        if let Err(e) = sent {
+            eprintln!("warning: {e}");
         }
-        services::notify(&self.bus.command_notifier);
+    }
+
+    /// What was drained from a subscriber; a receive error is reported on standard error.
+    fn received<T>(drained: services::Drained<T>) -> Vec<T> {
+        let (items, error) = drained;
+        if let Some(e) = error {
+            eprintln!("warning: {e}");
+        }
+        items
     }
 
     /// Liveness of every agent process: exit status, heartbeats, termination requests.
     fn supervise(&mut self) -> Result<(), Fault> {
-        if self.bus.node.wait(Duration::ZERO).is_err() {
+        if self.bus.interrupted() {
             return Err(Fault::Interrupted);
         }
-        if let Some(sub) = &self.bus.heartbeat_sub {
-            while let Ok(Some(h)) = sub.receive() {
-                if let Some(a) = self.agents.get_mut(h.agent as usize) {
-                    a.last_heartbeat = Instant::now();
-                }
+        for h in Self::received(self.bus.heartbeats()) {
+            if let Some(a) = self.agents.get_mut(h.agent as usize) {
+                a.last_heartbeat = Instant::now();
             }
         }
         let timeout = self.args.settings.heartbeat_timeout_s;
@@ -517,24 +536,11 @@ impl<'a> Coordinator<'a> {
                     what: format!("{what} within {:.0} s", deadline.as_secs_f64()),
                 });
             }
-            let replies = &self.bus.reply_sub;
-            services::wait_until(
-                &self.bus.reply_listener,
-                || {
-                    replies
-                        .as_ref()
-                        .is_some_and(|s| s.has_samples().unwrap_or(false))
-                },
+            self.bus.wait_for_replies(
                 Duration::from_micros(self.args.settings.spin_us),
                 Duration::from_millis(20),
             );
-            let mut replies = Vec::new();
-            if let Some(sub) = &self.bus.reply_sub {
-                while let Ok(Some(r)) = sub.receive() {
-                    replies.push(*r.payload());
-                }
-            }
-            for r in replies {
+            for r in Self::received(self.bus.replies()) {
                 if ReplyKind::from_code(r.kind) == Some(ReplyKind::Failed) {
                     return Err(Fault::AgentFailed {
                         agent: r.agent as usize,
@@ -666,35 +672,21 @@ impl<'a> Coordinator<'a> {
 
     /// Reads HL messages, states and trajectories; logs them in a deterministic order.
     fn drain_messages(&mut self) {
-        let mut hl: Vec<HlMessage> = Vec::new();
-        if let Some(sub) = &self.bus.hl_sub {
-            while let Ok(Some(m)) = sub.receive() {
-                hl.push(*m.payload());
-            }
-        }
+        let mut hl: Vec<HlMessage> = Self::received(self.bus.hl_messages());
         // Messages of different agents arrive interleaved arbitrarily; each agent's are in order.
         hl.sort_by_key(|m| m.agent);
         for m in &hl {
             self.log_hl(m);
         }
-        let mut states: Vec<VehicleState> = Vec::new();
-        if let Some(sub) = &self.bus.state_sub {
-            while let Ok(Some(s)) = sub.receive() {
-                states.push(*s.payload());
-            }
-        }
+        let mut states: Vec<VehicleState> = Self::received(self.bus.states());
         states.sort_by_key(|s| (s.tick, s.agent));
         for s in &states {
             self.observe_state(s);
         }
-        let mut published: Vec<(u32, u32, usize, f64)> = Vec::new();
-        if let Some(sub) = &self.bus.trajectory_sub {
-            while let Ok(Some(t)) = sub.receive() {
-                let h = *t.user_header();
-                let end = t.payload().last().map_or(0.0, |p| p.time);
-                published.push((h.agent, h.segment, t.payload().len(), end));
-            }
-        }
+        let mut published: Vec<(u32, u32, usize, f64)> = Self::received(self.bus.trajectories())
+            .into_iter()
+            .map(|(h, points, end)| (h.agent, h.segment, points, end))
+            .collect();
         published.sort_by_key(|p| (p.0, p.1));
         let t = self.tick as f64 * self.args.settings.tick_s;
         for (agent, segment, points, end) in published {
@@ -727,7 +719,7 @@ impl<'a> Coordinator<'a> {
                 "INFO",
                 format!(
                     "{name}: plan {} goal {}: {text} at ({:.2}, {:.2}, {:.2})",
-                    if m.part == 0 { "prefix" } else { "cycle" },
+                    PlanPart::from_code(m.part).map_or("?", PlanPart::name),
                     m.index,
                     p[0],
                     p[1],
@@ -806,14 +798,7 @@ impl<'a> Coordinator<'a> {
         }
         self.last_bar_update = Instant::now();
         for (i, bar) in self.bars.iter().enumerate() {
-            let phase = match self.metrics.phase[i] {
-                0 => "planning",
-                1 => "flying",
-                2 => "acting",
-                3 => "waiting",
-                4 => "done",
-                _ => "failed",
-            };
+            let phase = Phase::from_code(self.metrics.phase[i]).map_or("failed", Phase::name);
             bar.set_message(format!(
                 "{phase:<8} goal {:>3}  cycles {}  t = {sim_time:6.1} s",
                 self.metrics.goal[i], self.metrics.cycles[i]
@@ -853,7 +838,7 @@ impl<'a> Coordinator<'a> {
         }
         // Drain the last messages (the agents' Done/Failed), then clean up after dead processes.
         self.drain_messages();
-        let _ = self.bus.node.try_cleanup_dead_nodes();
+        self.bus.clean_dead_nodes();
         for b in &self.bars {
             b.finish_and_clear();
         }

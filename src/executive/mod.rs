@@ -1,10 +1,10 @@
-//! The mission executive: the coordinator (`kestrel run`), the agent runtime (`kestrel agent`), the
-//! runtime monitor, the itinerary of goals from a plan, and the run report.
+//! The mission executive, where the processes and their I/O live: the coordinator (`kestrel run`),
+//! the agent shell (`kestrel agent`) that runs a navigator, the protocol both sides speak, and the
+//! run report.
 
 pub mod agent;
 pub mod coordinator;
-pub mod itinerary;
-pub mod monitor;
+pub mod protocol;
 pub mod report;
 
 /// Settings of a run (command-line flags of `kestrel run`; passed on to every agent).

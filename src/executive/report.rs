@@ -36,8 +36,8 @@ pub struct VerdictSummary {
     pub letters: usize,
 }
 
-impl From<&super::monitor::Verdict> for VerdictSummary {
-    fn from(v: &super::monitor::Verdict) -> Self {
+impl From<&crate::navigate::monitor::Verdict> for VerdictSummary {
+    fn from(v: &crate::navigate::monitor::Verdict) -> Self {
         Self {
             prefix_ok: v.prefix_ok,
             automaton_accepts: v.automaton_accepts,

@@ -182,7 +182,7 @@ impl Validator<'_> {
             Some(p) => {
                 for (path, problem) in p.get_ref().validate() {
                     let mut key_path = vec!["planner"];
-                    key_path.extend_from_slice(path);
+                    key_path.extend_from_slice(&path);
                     let span =
                         spans::value_span(&self.source.text, &key_path).unwrap_or_else(|| p.span());
                     self.error(

@@ -7,7 +7,7 @@ use super::blueprint::{Blueprint, Layout, ViewKind};
 use super::rrd::{RecordError, RrdWriter};
 use super::scene::{AGENT_COLORS, rgba};
 use crate::ltl::BuchiAutomaton;
-use crate::plan::agent::{AgentPlan, PlanStep, waypoints};
+use crate::scenario::{AgentPlan, PlanStep, waypoints};
 use crate::world::octree::Octree;
 
 fn f32x3(v: &nalgebra::Vector3<f64>) -> [f32; 3] {
@@ -197,9 +197,9 @@ pub fn plan_blueprint(agents: &[String]) -> Blueprint {
 pub fn log_bitrrt<W: std::io::Write>(
     rec: &mut RrdWriter<W>,
     entity: &str,
-    path: &crate::motion::bitrrt::BitrrtPath,
+    path: &crate::path::bitrrt::BitrrtPath,
 ) -> Result<(), RecordError> {
-    let segments = |t: &crate::motion::bitrrt::Tree| -> Vec<Vec<[f32; 3]>> {
+    let segments = |t: &crate::path::bitrrt::Tree| -> Vec<Vec<[f32; 3]>> {
         t.edges()
             .iter()
             .map(|[a, b]| vec![f32x3(a), f32x3(b)])

@@ -5,9 +5,9 @@
 
 use nalgebra::{Matrix3, Vector3, Vector4};
 
-use kestrel::motion::dmoc::{So3xr3Problem, Trajectory};
+use kestrel::dmoc::so3xr3::{DiscreteTrajectory, So3xr3Problem};
 
-fn load(name: &str) -> Trajectory {
+fn load(name: &str) -> DiscreteTrajectory {
     let text = std::fs::read_to_string(
         crate::support::repo()
             .join("tests/data/reference")
@@ -17,7 +17,7 @@ fn load(name: &str) -> Trajectory {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().expect("header").split(',').collect();
     let col = |n: &str| header.iter().position(|h| *h == n).expect("column");
-    let mut t = Trajectory {
+    let mut t = DiscreteTrajectory {
         rotation: Vec::new(),
         position: Vec::new(),
         angular_velocity: Vec::new(),
@@ -117,15 +117,15 @@ fn the_ipopt_optima_satisfy_the_transcription() {
 
 #[test]
 fn the_analytic_jacobian_matches_central_differences() {
-    use kestrel::motion::dmoc::Layout;
+    use kestrel::dmoc::so3xr3::VariableLayout;
     let mut problem = So3xr3Problem::chapter3();
     problem.phases = 6;
-    let lay = Layout {
+    let lay = VariableLayout {
         phases: problem.phases,
     };
     // A generic point: the reference's first nodes, perturbed.
     let reference = load("dmoc_so3xr3_energy_ipopt.csv");
-    let mut z: Vec<f64> = lay.flatten(&Trajectory {
+    let mut z: Vec<f64> = lay.flatten(&DiscreteTrajectory {
         rotation: reference.rotation[..7].to_vec(),
         position: reference.position[..7].to_vec(),
         angular_velocity: reference.angular_velocity[..7].to_vec(),
@@ -161,16 +161,16 @@ fn the_analytic_jacobian_matches_central_differences() {
 
 #[test]
 fn the_analytic_lagrangian_hessian_matches_differences_of_the_jacobian() {
-    use kestrel::mission::settings::Objective;
-    use kestrel::motion::dmoc::{Layout, So3xr3Nlp};
-    use kestrel::motion::sqp::Nlp;
+    use kestrel::dmoc::settings::Objective;
+    use kestrel::dmoc::so3xr3::{So3xr3Nlp, VariableLayout};
+    use kestrel::optim::sqp::Nlp;
     let mut problem = So3xr3Problem::chapter3();
     problem.phases = 5;
-    let lay = Layout {
+    let lay = VariableLayout {
         phases: problem.phases,
     };
     let reference = load("dmoc_so3xr3_energy_ipopt.csv");
-    let mut z: Vec<f64> = lay.flatten(&Trajectory {
+    let mut z: Vec<f64> = lay.flatten(&DiscreteTrajectory {
         rotation: reference.rotation[40..46].to_vec(),
         position: reference.position[40..46].to_vec(),
         angular_velocity: reference.angular_velocity[40..46].to_vec(),
@@ -260,11 +260,11 @@ fn the_reference_controls_resimulated_reproduce_the_reference_states() {
 
 #[test]
 fn sqp_with_clarabel_heads_for_the_ipopt_optimum() {
-    use kestrel::mission::settings::Objective;
-    use kestrel::motion::dmoc::{Layout, So3xr3Nlp};
-    use kestrel::motion::sqp::{SqpSettings, SqpStatus, solve};
+    use kestrel::dmoc::settings::Objective;
+    use kestrel::dmoc::so3xr3::{So3xr3Nlp, VariableLayout};
+    use kestrel::optim::sqp::{SqpSettings, SqpStatus, solve};
     let problem = So3xr3Problem::chapter3();
-    let lay = Layout {
+    let lay = VariableLayout {
         phases: problem.phases,
     };
     let nlp = So3xr3Nlp {
@@ -332,7 +332,7 @@ fn the_ipopt_optimum_flies_in_the_simulator_close_to_its_plan() {
 }
 
 /// The position of the path's closest approach to each sphere, relative to its centre.
-fn closest_offsets(problem: &So3xr3Problem, t: &Trajectory) -> Vec<Vector3<f64>> {
+fn closest_offsets(problem: &So3xr3Problem, t: &DiscreteTrajectory) -> Vec<Vector3<f64>> {
     problem
         .obstacles
         .iter()
@@ -348,16 +348,16 @@ fn closest_offsets(problem: &So3xr3Problem, t: &Trajectory) -> Vec<Vector3<f64>>
 
 #[test]
 fn the_on_group_sqp_started_at_the_ipopt_optima_stays_there() {
-    use kestrel::mission::settings::Objective;
-    use kestrel::motion::dmoc_group::{self, GroupSqpSettings};
-    use kestrel::motion::sqp::SqpStatus;
+    use kestrel::dmoc::on_group::{self, GroupSqpSettings};
+    use kestrel::dmoc::settings::Objective;
+    use kestrel::optim::sqp::SqpStatus;
     let problem = So3xr3Problem::chapter3();
     for (name, objective, ipopt) in [
         ("dmoc_so3xr3_energy_ipopt.csv", Objective::Energy, 96.871437),
         ("dmoc_so3xr3_angvel_ipopt.csv", Objective::Angvel, 0.060845),
     ] {
         let reference = load(name);
-        let r = dmoc_group::solve(
+        let r = on_group::solve(
             &problem,
             objective,
             &reference,
@@ -385,11 +385,11 @@ fn the_on_group_sqp_started_at_the_ipopt_optima_stays_there() {
 
 #[test]
 fn the_on_group_sqp_converges_from_the_straight_line_to_a_verified_optimum() {
-    use kestrel::mission::settings::Objective;
-    use kestrel::motion::dmoc_group::{self, GroupSqpSettings, flat_violation};
-    use kestrel::motion::sqp::SqpStatus;
+    use kestrel::dmoc::on_group::{self, GroupSqpSettings, flat_violation};
+    use kestrel::dmoc::settings::Objective;
+    use kestrel::optim::sqp::SqpStatus;
     let problem = So3xr3Problem::chapter3();
-    let r = dmoc_group::solve(
+    let r = on_group::solve(
         &problem,
         Objective::Energy,
         &problem.initial_guess(),
@@ -425,7 +425,7 @@ fn the_on_group_sqp_converges_from_the_straight_line_to_a_verified_optimum() {
     let check = problem.fly(&r.trajectory);
     assert!(check.max_tracking_error_m < 0.05 && check.final_error_m < 0.01);
     // The angular-velocity objective converges too (to a local optimum above IPOPT's).
-    let a = dmoc_group::solve(
+    let a = on_group::solve(
         &problem,
         Objective::Angvel,
         &problem.initial_guess(),
@@ -439,11 +439,11 @@ fn the_on_group_sqp_converges_from_the_straight_line_to_a_verified_optimum() {
 /// closed form the rows use).
 #[test]
 fn dmoc_keeps_clear_of_a_box_and_a_cylinder_by_their_signed_distance() {
+    use kestrel::dmoc::on_group::{self, GroupSqpSettings};
+    use kestrel::dmoc::settings::Objective;
+    use kestrel::dmoc::so3xr3::ShapeObstacle;
     use kestrel::geometry::shapes::Shape;
-    use kestrel::mission::settings::Objective;
-    use kestrel::motion::dmoc::ShapeObstacle;
-    use kestrel::motion::dmoc_group::{self, GroupSqpSettings};
-    use kestrel::motion::sqp::SqpStatus;
+    use kestrel::optim::sqp::SqpStatus;
     let mission =
         kestrel::mission::load(&crate::support::repo().join("missions/dmoc_box_and_cylinder.toml"))
             .expect("mission");
@@ -467,7 +467,7 @@ fn dmoc_keeps_clear_of_a_box_and_a_cylinder_by_their_signed_distance() {
     for continuation in [false, true] {
         let settings = GroupSqpSettings::default();
         let r = if continuation {
-            dmoc_group::solve_by_continuation(
+            on_group::solve_by_continuation(
                 &problem,
                 Objective::Energy,
                 &problem.initial_guess(),
@@ -475,7 +475,7 @@ fn dmoc_keeps_clear_of_a_box_and_a_cylinder_by_their_signed_distance() {
                 &[0.05, 1.0],
             )
         } else {
-            dmoc_group::solve(
+            on_group::solve(
                 &problem,
                 Objective::Energy,
                 &problem.initial_guess(),
@@ -608,16 +608,16 @@ fn kestrel_dmoc_optimizes_the_final_time_and_flies_the_result_at_that_time() {
 
 #[test]
 fn the_angular_velocity_optimum_without_active_obstacles_is_found_and_certified() {
-    use kestrel::mission::settings::Objective;
-    use kestrel::motion::dmoc_group::{self, GroupSqpSettings};
-    use kestrel::motion::sqp::SqpStatus;
+    use kestrel::dmoc::on_group::{self, GroupSqpSettings};
+    use kestrel::dmoc::settings::Objective;
+    use kestrel::optim::sqp::SqpStatus;
     // With spheres too small to matter, the controls carry no cost and sit on their bounds: a
     // degenerate optimum. IPOPT's 0.060845 (which keeps ≥ 1.7 m from the full spheres) is its value.
     let mut problem = So3xr3Problem::chapter3();
     for o in &mut problem.obstacles {
         o.radius = 0.075;
     }
-    let r = dmoc_group::solve(
+    let r = on_group::solve(
         &problem,
         Objective::Angvel,
         &problem.initial_guess(),
@@ -640,15 +640,15 @@ fn the_angular_velocity_optimum_without_active_obstacles_is_found_and_certified(
 
 #[test]
 fn continuation_in_the_spheres_size_reaches_the_ipopt_optima() {
-    use kestrel::mission::settings::Objective;
-    use kestrel::motion::dmoc_group::{self, GroupSqpSettings};
-    use kestrel::motion::sqp::SqpStatus;
+    use kestrel::dmoc::on_group::{self, GroupSqpSettings};
+    use kestrel::dmoc::settings::Objective;
+    use kestrel::optim::sqp::SqpStatus;
     let problem = So3xr3Problem::chapter3();
     for (objective, ipopt) in [
         (Objective::Energy, 96.871437),
         (Objective::Angvel, 0.060845),
     ] {
-        let r = dmoc_group::solve_by_continuation(
+        let r = on_group::solve_by_continuation(
             &problem,
             objective,
             &problem.initial_guess(),
@@ -665,7 +665,7 @@ fn continuation_in_the_spheres_size_reaches_the_ipopt_optima() {
         );
     }
     // The energy optimum is IPOPT's own: above both spheres, as in the reference.
-    let r = dmoc_group::solve_by_continuation(
+    let r = on_group::solve_by_continuation(
         &problem,
         Objective::Energy,
         &problem.initial_guess(),

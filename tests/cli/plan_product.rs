@@ -270,11 +270,11 @@ fn the_thesis_mission_plans_deterministically_and_satisfies_both_tasks() {
         kestrel::mission::load(&crate::support::repo().join("missions/thesis_two_agents.toml"))
             .expect("valid");
     for agent in &mission.agents {
-        let a = kestrel::plan::agent::plan_agent(&mission, agent).expect("plans");
-        let b = kestrel::plan::agent::plan_agent(&mission, agent).expect("plans");
+        let a = kestrel::scenario::plan_agent(&mission, agent).expect("plans");
+        let b = kestrel::scenario::plan_agent(&mission, agent).expect("plans");
         assert_eq!(a.outcome, b.outcome, "deterministic");
         let (prefix, suffix) = a.lasso().expect("a plan");
-        fn props(s: &kestrel::plan::agent::PlanStep) -> Vec<&str> {
+        fn props(s: &kestrel::scenario::PlanStep) -> Vec<&str> {
             s.props.iter().map(String::as_str).collect()
         }
         let mut p: Vec<Vec<&str>> = prefix.iter().map(props).collect();
@@ -286,7 +286,7 @@ fn the_thesis_mission_plans_deterministically_and_satisfies_both_tasks() {
             "{}",
             agent.name
         );
-        assert!(!kestrel::plan::agent::waypoints(&prefix).is_empty());
+        assert!(!kestrel::scenario::waypoints(&prefix).is_empty());
     }
 }
 

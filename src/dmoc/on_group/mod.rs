@@ -2,7 +2,7 @@
 //! δ_k ∈ R³ as the QP variable, and the rotation equation is written on the group as the three
 //! equations cay⁻¹(R_kᵀR_{k+1}) − h ω = 0. Same optimum as the 9-entry form (cay is a bijection onto
 //! rotations by less than π), 6 fewer variables and equations per node, and QPs with a stage-wise
-//! structure — x_k = (δ_k, p_k, ω_k, v_k), u_k — that [`super::riccati`] solves in O(N) per
+//! structure — x_k = (δ_k, p_k, ω_k, v_k), u_k — that [`crate::optim::ocp_qp`] solves in O(N) per
 //! interior-point iteration. Two transcriptions share the machinery: the so3xr3 benchmark form (here)
 //! and the thesis's SE(3) form of eqs 3.30–3.31 (the `se3` submodule).
 //!
@@ -17,17 +17,17 @@
 
 use nalgebra::{Matrix3, Matrix4, SMatrix, Vector3, Vector4};
 
-use super::dmoc::{
-    CONTROL_SCALE, So3xr3Problem, Trajectory, dcay_inv_t_partials, momentum_hessian,
+use crate::dmoc::settings::Objective;
+use crate::dmoc::so3xr3::{
+    CONTROL_SCALE, DiscreteTrajectory, So3xr3Problem, dcay_inv_t_partials, momentum_hessian,
 };
-use super::riccati::{
+use crate::dynamics::quadrotor::G;
+use crate::geometry::lie::{cay, hat, vee};
+use crate::optim::ocp_qp::{
     self, ControlMatrix, ControlVector, CrossMatrix, InputMatrix, IpmSettings, OcpQp, RiccatiError,
     Row, Stage, StateMatrix, StateVector,
 };
-use super::sqp::{SqpIteration, SqpStatus};
-use crate::dynamics::quadrotor::G;
-use crate::geometry::lie::{cay, hat, vee};
-use crate::mission::settings::Objective;
+use crate::optim::sqp::{SqpIteration, SqpStatus};
 
 mod se3;
 
@@ -108,7 +108,7 @@ impl Default for GroupSqpSettings {
 pub struct GroupSqpResult {
     pub status: SqpStatus,
     /// In the so3xr3 convention whichever the transcription ([`thesis_to_so3xr3`]).
-    pub trajectory: Trajectory,
+    pub trajectory: DiscreteTrajectory,
     pub objective: f64,
     /// Largest violation of the 9-entry (`so3xr3`) equalities, the obstacle rows and the bounds at
     /// the result: the form the benchmark states, checked independently of the on-group equations
@@ -213,7 +213,7 @@ fn block3(v: &StateVector, at: usize) -> Vector3<f64> {
 }
 
 /// The retraction: R ← R cay(α δ), the rest additive.
-fn retract(x: &Trajectory, d: &Direction, alpha: f64) -> Trajectory {
+fn retract(x: &DiscreteTrajectory, d: &Direction, alpha: f64) -> DiscreteTrajectory {
     let mut y = x.clone();
     for k in 0..y.rotation.len() {
         let dk = &d.x[k];
@@ -256,7 +256,7 @@ fn rotation_jacobians(q: &Matrix3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
 }
 
 /// Adds the rotation equation's Hessian, multipliers `mu`, to nodes k and k + 1 and their coupling.
-fn add_rotation_hessian(hs: &mut Hessian, x: &Trajectory, k: usize, mu: &Vector3<f64>) {
+fn add_rotation_hessian(hs: &mut Hessian, x: &DiscreteTrajectory, k: usize, mu: &Vector3<f64>) {
     let q = x.rotation[k].transpose() * x.rotation[k + 1];
     let hr = rotation_hessian(&q, mu);
     let mut b = hs.node[k].fixed_view_mut::<3, 3>(ATT, ATT);
@@ -343,7 +343,7 @@ impl Constants {
 }
 
 /// The residuals of step k on the group.
-fn step_residual(c: &Constants, x: &Trajectory, k: usize) -> StateVector {
+fn step_residual(c: &Constants, x: &DiscreteTrajectory, k: usize) -> StateVector {
     if let GroupTranscription::Thesis { linearized } = c.form {
         return se3::step_residual(c, x, k, linearized);
     }
@@ -368,7 +368,7 @@ fn step_residual(c: &Constants, x: &Trajectory, k: usize) -> StateVector {
     r
 }
 
-fn step_linearization(c: &Constants, x: &Trajectory, k: usize) -> StepLinearization {
+fn step_linearization(c: &Constants, x: &DiscreteTrajectory, k: usize) -> StepLinearization {
     if let GroupTranscription::Thesis { linearized } = c.form {
         return se3::step_linearization(c, x, k, linearized);
     }
@@ -422,7 +422,7 @@ fn step_linearization(c: &Constants, x: &Trajectory, k: usize) -> StepLinearizat
 
 /// The initial conditions on the group: cay⁻¹(R_0) (zero at R_0 = I; its linearization
 /// R_0 cay(δ) = I is exact at δ = −cay⁻¹(R_0)), p_0 − start, ω_0, v_0 — the rest state at the start.
-fn initial_residual(problem: &So3xr3Problem, x: &Trajectory) -> StateVector {
+fn initial_residual(problem: &So3xr3Problem, x: &DiscreteTrajectory) -> StateVector {
     let mut t = StateVector::zeros();
     t.fixed_rows_mut::<3>(ATT)
         .copy_from(&crate::geometry::lie::cay_inv(&x.rotation[0]));
@@ -434,7 +434,7 @@ fn initial_residual(problem: &So3xr3Problem, x: &Trajectory) -> StateVector {
 }
 
 /// The final conditions: vee(skew R_N), p_N − goal, ω_N, v_N.
-fn terminal_residual(problem: &So3xr3Problem, x: &Trajectory) -> StateVector {
+fn terminal_residual(problem: &So3xr3Problem, x: &DiscreteTrajectory) -> StateVector {
     let n = problem.phases;
     let mut t = StateVector::zeros();
     t.fixed_rows_mut::<3>(ATT).copy_from(&vee(&x.rotation[n]));
@@ -445,7 +445,7 @@ fn terminal_residual(problem: &So3xr3Problem, x: &Trajectory) -> StateVector {
     t
 }
 
-fn terminal_jacobian(x: &Trajectory) -> StateMatrix {
+fn terminal_jacobian(x: &DiscreteTrajectory) -> StateMatrix {
     let rn = x.rotation[x.rotation.len() - 1];
     let e = basis();
     let mut c = StateMatrix::identity();
@@ -456,7 +456,7 @@ fn terminal_jacobian(x: &Trajectory) -> StateMatrix {
     c
 }
 
-fn obstacle_rows(problem: &So3xr3Problem, x: &Trajectory) -> Vec<ObstacleRow> {
+fn obstacle_rows(problem: &So3xr3Problem, x: &DiscreteTrajectory) -> Vec<ObstacleRow> {
     (1..problem.phases)
         .flat_map(|k| {
             problem.obstacles.iter().map(move |o| {
@@ -495,7 +495,7 @@ fn obstacle_rows(problem: &So3xr3Problem, x: &Trajectory) -> Vec<ObstacleRow> {
         .collect()
 }
 
-fn linearize(problem: &So3xr3Problem, c: &Constants, x: &Trajectory) -> Linearization {
+fn linearize(problem: &So3xr3Problem, c: &Constants, x: &DiscreteTrajectory) -> Linearization {
     Linearization {
         steps: (0..problem.phases)
             .map(|k| step_linearization(c, x, k))
@@ -507,7 +507,7 @@ fn linearize(problem: &So3xr3Problem, c: &Constants, x: &Trajectory) -> Lineariz
 }
 
 /// Every constraint's residual at x.
-fn residuals(problem: &So3xr3Problem, c: &Constants, x: &Trajectory) -> Offsets {
+fn residuals(problem: &So3xr3Problem, c: &Constants, x: &DiscreteTrajectory) -> Offsets {
     Offsets {
         initial: initial_residual(problem, x),
         steps: (0..problem.phases)
@@ -522,7 +522,7 @@ fn residuals(problem: &So3xr3Problem, c: &Constants, x: &Trajectory) -> Offsets 
 fn objective_gradient(
     objective: Objective,
     h: f64,
-    x: &Trajectory,
+    x: &DiscreteTrajectory,
 ) -> (Vec<StateVector>, Vec<ControlVector>) {
     let mut gx = vec![StateVector::zeros(); x.rotation.len()];
     let mut gu = vec![ControlVector::zeros(); x.controls.len()];
@@ -554,7 +554,7 @@ fn hessian(
     problem: &So3xr3Problem,
     c: &Constants,
     objective: Objective,
-    x: &Trajectory,
+    x: &DiscreteTrajectory,
     y: &Multipliers,
     obstacles: &[ObstacleRow],
 ) -> Hessian {
@@ -651,7 +651,7 @@ impl Offsets {
 fn build_qp(
     problem: &So3xr3Problem,
     c: &Constants,
-    x: &Trajectory,
+    x: &DiscreteTrajectory,
     lin: &Linearization,
     hess: &Hessian,
     offsets: &Offsets,
@@ -731,7 +731,7 @@ fn recover(
     lin: &Linearization,
     hess: &Hessian,
     e_inv: &[StateMatrix],
-    sol: &riccati::OcpSolution,
+    sol: &ocp_qp::OcpSolution,
 ) -> (Direction, Multipliers) {
     let n = problem.phases;
     let mut y = Multipliers::zeros(n, lin.obstacles.len());
@@ -774,7 +774,7 @@ fn recover(
 fn kkt_residual(
     problem: &So3xr3Problem,
     c: &Constants,
-    x: &Trajectory,
+    x: &DiscreteTrajectory,
     lin: &Linearization,
     y: &Multipliers,
     gradient: &(Vec<StateVector>, Vec<ControlVector>),
@@ -833,7 +833,7 @@ fn kkt_residual(
 fn solve_regularized(
     problem: &So3xr3Problem,
     c: &Constants,
-    x: &Trajectory,
+    x: &DiscreteTrajectory,
     lin: &Linearization,
     hess: &Hessian,
     offsets: &Offsets,
@@ -841,11 +841,11 @@ fn solve_regularized(
     (first, last): (f64, f64),
     elastic: Option<f64>,
     settings: &IpmSettings,
-) -> Result<(riccati::OcpSolution, Vec<StateMatrix>, f64), RiccatiError> {
+) -> Result<(ocp_qp::OcpSolution, Vec<StateMatrix>, f64), RiccatiError> {
     let mut delta = first;
     loop {
         let (qp, e_inv) = build_qp(problem, c, x, lin, hess, offsets, gradient, delta, elastic);
-        match riccati::solve(&qp, settings) {
+        match ocp_qp::solve(&qp, settings) {
             Ok(sol) => return Ok((sol, e_inv, delta)),
             Err(RiccatiError::Indefinite { .. }) if delta < 1e8 => {
                 delta = match (delta == 0.0, last > 0.0) {
@@ -866,7 +866,7 @@ fn solve_regularized(
 fn least_squares_multipliers(
     problem: &So3xr3Problem,
     c: &Constants,
-    x: &Trajectory,
+    x: &DiscreteTrajectory,
     objective: Objective,
     settings: &IpmSettings,
 ) -> Option<Multipliers> {
@@ -891,7 +891,7 @@ fn least_squares_multipliers(
     for st in &mut qp.stages {
         st.rows.clear();
     }
-    let sol = riccati::solve(&qp, settings).ok()?;
+    let sol = ocp_qp::solve(&qp, settings).ok()?;
     let (_, mut y) = recover(problem, &lin, &hess, &e_inv, &sol);
     y.obstacles = vec![0.0; rows];
     (y.largest() <= 1e3).then_some(y)
@@ -901,7 +901,7 @@ fn least_squares_multipliers(
 pub fn solve(
     problem: &So3xr3Problem,
     objective: Objective,
-    initial: &Trajectory,
+    initial: &DiscreteTrajectory,
     settings: &GroupSqpSettings,
 ) -> GroupSqpResult {
     let n = problem.phases;
@@ -1017,15 +1017,15 @@ pub fn solve(
             for (g, du) in gradient.1.iter().zip(&d.u) {
                 slope += g.dot(du);
             }
-            let merit_of = |t: &Trajectory, at: &Offsets| {
+            let merit_of = |t: &DiscreteTrajectory, at: &Offsets| {
                 problem.objective(t, objective) + penalty * at.l1_violation()
             };
-            let merit_at = |t: &Trajectory| merit_of(t, &residuals(problem, &c, t));
+            let merit_at = |t: &DiscreteTrajectory| merit_of(t, &residuals(problem, &c, t));
             // Decreases below the merit's rounding error count as decreases: at a solution the step and
             // the predicted decrease are at the level of rounding.
             let noise = 1e-13 * merit.abs().max(1.0);
             let mut alpha = 1.0;
-            let mut accepted: Option<Trajectory> = None;
+            let mut accepted: Option<DiscreteTrajectory> = None;
             let mut soc = false;
             let trial = retract(&x, &d, 1.0);
             let at_trial = residuals(problem, &c, &trial);
@@ -1171,7 +1171,7 @@ pub fn solve(
 pub fn solve_by_continuation(
     problem: &So3xr3Problem,
     objective: Objective,
-    initial: &Trajectory,
+    initial: &DiscreteTrajectory,
     settings: &GroupSqpSettings,
     scales: &[f64],
 ) -> GroupSqpResult {
@@ -1218,7 +1218,7 @@ pub fn solve_by_continuation(
 
 /// A trajectory in the so3xr3 convention (ω_k, v_k of the interval before node k, v in the world
 /// frame) as the thesis's (body twist of the interval after node k).
-pub fn so3xr3_to_thesis(x: &Trajectory) -> Trajectory {
+pub fn so3xr3_to_thesis(x: &DiscreteTrajectory) -> DiscreteTrajectory {
     let n = x.rotation.len() - 1;
     let mut t = x.clone();
     for k in 0..=n {
@@ -1231,7 +1231,7 @@ pub fn so3xr3_to_thesis(x: &Trajectory) -> Trajectory {
 
 /// The inverse convention change: the interval before node k + 1 carries the thesis's ω_k, and its
 /// world velocity is the displacement over the step.
-pub fn thesis_to_so3xr3(h: f64, x: &Trajectory) -> Trajectory {
+pub fn thesis_to_so3xr3(h: f64, x: &DiscreteTrajectory) -> DiscreteTrajectory {
     let n = x.rotation.len() - 1;
     let mut t = x.clone();
     t.angular_velocity[0] = Vector3::zeros();
@@ -1244,7 +1244,7 @@ pub fn thesis_to_so3xr3(h: f64, x: &Trajectory) -> Trajectory {
 }
 
 /// The largest violation of the 9-entry transcription's equalities, the obstacle rows and the bounds.
-pub fn flat_violation(problem: &So3xr3Problem, x: &Trajectory) -> f64 {
+pub fn flat_violation(problem: &So3xr3Problem, x: &DiscreteTrajectory) -> f64 {
     let (lo, hi) = problem.control_bounds();
     let mut v = problem
         .equality_residuals(x)
@@ -1268,7 +1268,7 @@ pub fn flat_violation(problem: &So3xr3Problem, x: &Trajectory) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::motion::dmoc::SphereObstacle;
+    use crate::dmoc::so3xr3::SphereObstacle;
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -1354,7 +1354,7 @@ mod tests {
         q.corridor = (1..q.phases)
             .map(|k| {
                 let s = k as f64 / q.phases as f64;
-                crate::motion::dmoc::CorridorBall {
+                crate::dmoc::so3xr3::CorridorBall {
                     node: k,
                     center: q.start + (q.goal - q.start) * s + side * (8.0 * s * (1.0 - s)),
                     radius: 0.3,
@@ -1385,7 +1385,7 @@ mod tests {
     }
 
     /// A trajectory near hover with random attitudes and rates, for derivative checks.
-    fn random_trajectory(problem: &So3xr3Problem, rng: &mut ChaCha8Rng) -> Trajectory {
+    fn random_trajectory(problem: &So3xr3Problem, rng: &mut ChaCha8Rng) -> DiscreteTrajectory {
         let mut x = problem.initial_guess();
         let mut r3 = |s: f64| {
             Vector3::new(
@@ -1414,7 +1414,7 @@ mod tests {
     }
 
     /// x ⊕ ε e_i on node `node` (i < 12) or control `node` (i ≥ 12).
-    fn perturbed(x: &Trajectory, node: usize, i: usize, eps: f64) -> Trajectory {
+    fn perturbed(x: &DiscreteTrajectory, node: usize, i: usize, eps: f64) -> DiscreteTrajectory {
         let mut d = Direction {
             x: vec![StateVector::zeros(); x.rotation.len()],
             u: vec![ControlVector::zeros(); x.controls.len()],
@@ -1478,7 +1478,12 @@ mod tests {
     }
 
     /// The Lagrangian along the retraction, for the second-derivative check.
-    fn lagrangian(p: &So3xr3Problem, c: &Constants, x: &Trajectory, y: &Multipliers) -> f64 {
+    fn lagrangian(
+        p: &So3xr3Problem,
+        c: &Constants,
+        x: &DiscreteTrajectory,
+        y: &Multipliers,
+    ) -> f64 {
         let mut l = p.energy(x) + y.terminal.dot(&terminal_residual(p, x));
         for k in 0..p.phases {
             l += y.steps[k].dot(&step_residual(c, x, k));

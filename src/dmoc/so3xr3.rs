@@ -1,8 +1,8 @@
 //! DMOC on SO(3) × R³ with the Cayley map — the `so3xr3` transcription of the chapter-3 benchmark
 //! (discrete Lagrange–d'Alembert–Pontryagin equations as equality constraints). This module holds the
 //! problem, its trajectory variables, their residuals in the 9-entry form with exact derivatives (the
-//! nonlinear program [`So3xr3Nlp`] for the sparse SQP of [`super::sqp`]), the re-simulation and the
-//! flight check; [`super::dmoc_group`] solves the same problem with the attitude on the group.
+//! nonlinear program [`So3xr3Nlp`] for the sparse SQP of [`crate::optim::sqp`]), the re-simulation and the
+//! flight check; [`super::on_group`] solves the same problem with the attitude on the group.
 //!
 //! Nodes k = 0…N carry R_k, p_k, ω_k (body angular velocity on the interval before k) and v_k (world
 //! velocity); controls u_k, k < N, are the four squared rotor speeds scaled by 1e-7. Per step, 18
@@ -11,13 +11,13 @@
 
 use nalgebra::{DMatrix, Matrix3, Vector3, Vector4};
 
-use super::sqp::{HessianBlock, Nlp};
+use crate::dmoc::settings::Objective;
 use crate::dynamics::controller::Reference;
 use crate::dynamics::quadrotor::{G, QuadrotorParams};
 use crate::dynamics::sim::{SimSettings, Vehicle};
 use crate::geometry::lie::{cay, dcay_inv, hat, vee};
 use crate::geometry::shapes::Shape;
-use crate::mission::settings::Objective;
+use crate::optim::sqp::{HessianBlock, Nlp};
 
 /// Scale of the controls: u = 1e-7 × squared rotor speed (rpm²), so hover is about 2.
 pub const CONTROL_SCALE: f64 = 1e7;
@@ -68,7 +68,7 @@ pub struct So3xr3Problem {
 
 /// Values of every variable.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Trajectory {
+pub struct DiscreteTrajectory {
     pub rotation: Vec<Matrix3<f64>>,
     pub position: Vec<Vector3<f64>>,
     pub angular_velocity: Vec<Vector3<f64>>,
@@ -80,11 +80,11 @@ pub struct Trajectory {
 /// Index of each variable in the flat vector: node k's R (9, column-major), p, ω, v at 18k…18k+17, then
 /// the controls at 18(N + 1) + 4k.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Layout {
+pub struct VariableLayout {
     pub phases: usize,
 }
 
-impl Layout {
+impl VariableLayout {
     /// R_k entry (row i, column j).
     pub fn rotation(&self, k: usize, i: usize, j: usize) -> usize {
         18 * k + 3 * j + i
@@ -109,7 +109,7 @@ impl Layout {
     }
 
     /// The trajectory as a flat vector.
-    pub fn flatten(&self, x: &Trajectory) -> Vec<f64> {
+    pub fn flatten(&self, x: &DiscreteTrajectory) -> Vec<f64> {
         let mut z = vec![0.0; self.len()];
         for k in 0..=self.phases {
             for j in 0..3 {
@@ -129,10 +129,10 @@ impl Layout {
         z
     }
 
-    /// The inverse of [`Layout::flatten`].
-    pub fn unflatten(&self, z: &[f64]) -> Trajectory {
+    /// The inverse of [`VariableLayout::flatten`].
+    pub fn unflatten(&self, z: &[f64]) -> DiscreteTrajectory {
         let v3 = |o: usize| Vector3::new(z[o], z[o + 1], z[o + 2]);
-        Trajectory {
+        DiscreteTrajectory {
             rotation: (0..=self.phases)
                 .map(|k| Matrix3::from_fn(|i, j| z[self.rotation(k, i, j)]))
                 .collect(),
@@ -283,7 +283,7 @@ impl So3xr3Problem {
     /// Every equality residual, in order: the 18 per step, the initial state (18), then the final
     /// position, angular velocity, velocity and attitude (vee of the skew part of R_N: 3 equations, not
     /// 9, which would make the constraints rank-deficient).
-    pub fn equality_residuals(&self, x: &Trajectory) -> Vec<f64> {
+    pub fn equality_residuals(&self, x: &DiscreteTrajectory) -> Vec<f64> {
         let h = self.step();
         let m = self.vehicle.mass;
         let j = Matrix3::from_diagonal(&self.vehicle.inertia);
@@ -318,14 +318,14 @@ impl So3xr3Problem {
     }
 
     /// The Jacobian of [`So3xr3Problem::equality_residuals`] as (row, column, value) triplets, exact and
-    /// analytic, in the variable order of [`Layout`]. The structure (which triplets, in which order)
+    /// analytic, in the variable order of [`VariableLayout`]. The structure (which triplets, in which order)
     /// does not depend on `x`: structural zeros are kept, so a solver can update values in place.
-    pub fn equality_jacobian(&self, x: &Trajectory) -> Vec<(usize, usize, f64)> {
+    pub fn equality_jacobian(&self, x: &DiscreteTrajectory) -> Vec<(usize, usize, f64)> {
         let h = self.step();
         let m = self.vehicle.mass;
         let j = Matrix3::from_diagonal(&self.vehicle.inertia);
         let j_inv = Matrix3::from_diagonal(&self.vehicle.inertia.map(|v| 1.0 / v));
-        let lay = Layout {
+        let lay = VariableLayout {
             phases: self.phases,
         };
         let (kt, km, l) = (
@@ -466,7 +466,7 @@ impl So3xr3Problem {
     }
 
     /// |p_k − c|² − r² at the interior nodes, per obstacle (≥ 0 when feasible).
-    pub fn obstacle_margins(&self, x: &Trajectory) -> Vec<f64> {
+    pub fn obstacle_margins(&self, x: &DiscreteTrajectory) -> Vec<f64> {
         (1..self.phases)
             .flat_map(|k| {
                 self.obstacles
@@ -482,7 +482,7 @@ impl So3xr3Problem {
     }
 
     /// sd(p_k) − margin at the interior nodes, per box or cylinder (≥ 0 when feasible).
-    pub fn shaped_margins(&self, x: &Trajectory) -> Vec<f64> {
+    pub fn shaped_margins(&self, x: &DiscreteTrajectory) -> Vec<f64> {
         (1..self.phases)
             .flat_map(|k| {
                 self.shaped
@@ -493,12 +493,12 @@ impl So3xr3Problem {
     }
 
     /// Control energy h Σ |u_k|².
-    pub fn energy(&self, x: &Trajectory) -> f64 {
+    pub fn energy(&self, x: &DiscreteTrajectory) -> f64 {
         self.step() * x.controls.iter().map(|u| u.norm_squared()).sum::<f64>()
     }
 
     /// Angular-velocity objective h Σ |ω_k|².
-    pub fn angular_velocity_cost(&self, x: &Trajectory) -> f64 {
+    pub fn angular_velocity_cost(&self, x: &DiscreteTrajectory) -> f64 {
         self.step()
             * x.angular_velocity
                 .iter()
@@ -507,7 +507,7 @@ impl So3xr3Problem {
     }
 
     /// The objective `which` at x.
-    pub fn objective(&self, x: &Trajectory, which: Objective) -> f64 {
+    pub fn objective(&self, x: &DiscreteTrajectory, which: Objective) -> f64 {
         match which {
             Objective::Energy => self.energy(x),
             Objective::Angvel => self.angular_velocity_cost(x),
@@ -516,8 +516,8 @@ impl So3xr3Problem {
 
     /// Jacobian of [`So3xr3Problem::obstacle_margins`]: 2(p_k − c)ᵀ on p_k, row (k − 1)·obstacles + j;
     /// then −2(p_node − c)ᵀ per corridor ball.
-    pub fn obstacle_jacobian(&self, x: &Trajectory) -> Vec<(usize, usize, f64)> {
-        let lay = Layout {
+    pub fn obstacle_jacobian(&self, x: &DiscreteTrajectory) -> Vec<(usize, usize, f64)> {
+        let lay = VariableLayout {
             phases: self.phases,
         };
         let mut t = Vec::new();
@@ -546,7 +546,7 @@ impl So3xr3Problem {
     /// analytic; every block keeps its structure for any x.
     pub fn lagrangian_hessian(
         &self,
-        x: &Trajectory,
+        x: &DiscreteTrajectory,
         y: &[f64],
         z: &[f64],
         which: Objective,
@@ -554,7 +554,7 @@ impl So3xr3Problem {
         let h = self.step();
         let m = self.vehicle.mass;
         let j = Matrix3::from_diagonal(&self.vehicle.inertia);
-        let lay = Layout {
+        let lay = VariableLayout {
             phases: self.phases,
         };
         let df = self.vehicle.thrust_coefficient * CONTROL_SCALE;
@@ -658,7 +658,7 @@ impl So3xr3Problem {
     /// negative curvature, so that clipping each block's negative eigenvalues discards far less.
     pub fn augmented_blocks(
         &self,
-        x: &Trajectory,
+        x: &DiscreteTrajectory,
         y: &[f64],
         z: &[f64],
         which: Objective,
@@ -666,7 +666,7 @@ impl So3xr3Problem {
     ) -> Vec<HessianBlock> {
         let exact = self.lagrangian_hessian(x, y, z, which);
         let n = self.phases;
-        let lay = Layout { phases: n };
+        let lay = VariableLayout { phases: n };
         let mut rows: Vec<Vec<(usize, f64)>> = vec![Vec::new(); 18 * n];
         for (r, c, v) in self.equality_jacobian(x) {
             if r < 18 * n {
@@ -719,11 +719,15 @@ impl So3xr3Problem {
     /// method on the implicit momentum equation dcay⁻¹(hω_{k+1})ᵀJω_{k+1} = dcay⁻¹(−hω_k)ᵀJω_k + hτ(u_k)
     /// (to 1e-14), then R_{k+1} = R_k cay(hω_{k+1}) and the explicit velocity and position updates. The
     /// independent check of an optimized trajectory: its states must be what its controls produce.
-    pub fn resimulate(&self, start: &Trajectory, controls: &[Vector4<f64>]) -> Trajectory {
+    pub fn resimulate(
+        &self,
+        start: &DiscreteTrajectory,
+        controls: &[Vector4<f64>],
+    ) -> DiscreteTrajectory {
         let h = self.step();
         let m = self.vehicle.mass;
         let j = Matrix3::from_diagonal(&self.vehicle.inertia);
-        let mut x = Trajectory {
+        let mut x = DiscreteTrajectory {
             rotation: vec![start.rotation[0]],
             position: vec![start.position[0]],
             angular_velocity: vec![start.angular_velocity[0]],
@@ -764,7 +768,7 @@ impl So3xr3Problem {
     /// interpolated between nodes, the discrete velocity v_{k+1} over step k and its difference as
     /// feed-forward acceleration — then holding the goal for 2 s. Measures how well the optimized
     /// motion can be flown and whether it clears the obstacles when flown.
-    pub fn fly(&self, x: &Trajectory) -> FlownCheck {
+    pub fn fly(&self, x: &DiscreteTrajectory) -> FlownCheck {
         self.fly_with(x, &|p| {
             self.shaped.iter().fold(
                 self.obstacles
@@ -778,7 +782,11 @@ impl So3xr3Problem {
 
     /// [`So3xr3Problem::fly`] with the clearance of a point given by `clearance` (for worlds whose
     /// obstacles are not the problem's spheres).
-    pub fn fly_with(&self, x: &Trajectory, clearance: &dyn Fn(&Vector3<f64>) -> f64) -> FlownCheck {
+    pub fn fly_with(
+        &self,
+        x: &DiscreteTrajectory,
+        clearance: &dyn Fn(&Vector3<f64>) -> f64,
+    ) -> FlownCheck {
         let h = self.step();
         let n = self.phases;
         let mut vehicle = Vehicle::hovering(
@@ -831,11 +839,11 @@ impl So3xr3Problem {
 
     /// The initial guess of the benchmark: the straight line at constant velocity, identity attitude,
     /// hover controls.
-    pub fn initial_guess(&self) -> Trajectory {
+    pub fn initial_guess(&self) -> DiscreteTrajectory {
         let n = self.phases;
         let hover = self.vehicle.hover_squared_speed() / CONTROL_SCALE;
         let velocity = (self.goal - self.start) / self.duration;
-        Trajectory {
+        DiscreteTrajectory {
             rotation: vec![Matrix3::identity(); n + 1],
             position: (0..=n)
                 .map(|k| self.start + (self.goal - self.start) * (k as f64 / n as f64))
@@ -847,7 +855,7 @@ impl So3xr3Problem {
     }
 }
 
-/// The transcription as a nonlinear program for [`super::sqp::solve`]: variables in [`Layout`] order,
+/// The transcription as a nonlinear program for [`crate::optim::sqp::solve`]: variables in [`VariableLayout`] order,
 /// the control bounds, the obstacle margins as inequalities.
 pub struct So3xr3Nlp<'a> {
     pub problem: &'a So3xr3Problem,
@@ -858,8 +866,8 @@ pub struct So3xr3Nlp<'a> {
 }
 
 impl So3xr3Nlp<'_> {
-    fn traj(&self, x: &[f64]) -> Trajectory {
-        Layout {
+    fn traj(&self, x: &[f64]) -> DiscreteTrajectory {
+        VariableLayout {
             phases: self.problem.phases,
         }
         .unflatten(x)
@@ -878,7 +886,7 @@ impl Nlp for So3xr3Nlp<'_> {
     }
     fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
         let n = self.variables();
-        let lay = Layout {
+        let lay = VariableLayout {
             phases: self.problem.phases,
         };
         let (lo, hi) = self.problem.control_bounds();
@@ -897,7 +905,7 @@ impl Nlp for So3xr3Nlp<'_> {
     }
     fn gradient(&self, x: &[f64]) -> Vec<f64> {
         let h = self.problem.step();
-        let lay = Layout {
+        let lay = VariableLayout {
             phases: self.problem.phases,
         };
         let mut g = vec![0.0; x.len()];

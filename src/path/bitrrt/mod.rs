@@ -15,249 +15,26 @@
 //! checked densely against the exact shapes. Post-processing shortcuts the path only where that keeps
 //! it valid and does not raise its cost, then smooths it the same way and resamples waypoints.
 
-use kiddo::{KdTree, SquaredEuclidean};
+pub mod settings;
+mod smoothing;
+mod space;
+mod tree;
+
+pub use settings::{BitrrtSettings, TransitionRule};
+pub use smoothing::{resample, smooth};
+use space::LENGTH_WEIGHT;
+pub use space::Space;
+pub use tree::Tree;
+
 use nalgebra::Vector3;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::geometry::shapes::Shape;
-use crate::mission::settings::{BitrrtSettings, TransitionRule};
 use crate::world::World;
-use crate::world::octree::Octree;
 
-/// Clearance offset of the state cost 1 / (clearance + 0.1), m.
-const COST_OFFSET: f64 = 0.1;
 /// Floor of the transition test's temperature (cost units): low enough to refuse any climb, high
 /// enough to warm back within a few hundred rejections instead of underflowing to a frozen zero.
 const MIN_TEMPERATURE: f64 = 1e-6;
-/// Weight of path length in the motion cost (OMPL's mechanical-work objective uses 1e-5).
-const LENGTH_WEIGHT: f64 = 1e-5;
-
-/// The configuration space of one agent: world, its octree, and its safety radius, with the obstacles'
-/// parry shapes built once.
-pub struct Space<'a> {
-    pub world: &'a World,
-    pub tree: &'a Octree,
-    pub safety_radius: f64,
-    shapes: Vec<(nalgebra::Isometry3<f64>, Box<dyn parry3d_f64::shape::Shape>)>,
-    /// Shapes the path must stay out of, with a margin (m): regions whose propositions would change
-    /// the task's trace if the agent crossed them.
-    keep_out: Vec<(Shape, f64)>,
-}
-
-impl<'a> Space<'a> {
-    pub fn new(world: &'a World, tree: &'a Octree, safety_radius: f64) -> Self {
-        Self {
-            world,
-            tree,
-            safety_radius,
-            shapes: world.obstacles.iter().map(|o| o.shape.parry()).collect(),
-            keep_out: Vec::new(),
-        }
-    }
-
-    /// The same space with `shapes` (each with its margin, m) also forbidden.
-    pub fn with_keep_out(mut self, shapes: Vec<(Shape, f64)>) -> Self {
-        self.keep_out = shapes;
-        self
-    }
-
-    fn outside_keep_out(&self, p: &Vector3<f64>) -> bool {
-        self.keep_out
-            .iter()
-            .all(|(shape, margin)| shape.signed_distance(p) > *margin)
-    }
-
-    /// Distance to the nearest obstacle inflated by the safety radius (exact), m.
-    pub fn clearance(&self, p: &Vector3<f64>) -> f64 {
-        self.world
-            .obstacles
-            .iter()
-            .map(|o| o.shape.signed_distance(p))
-            .fold(f64::INFINITY, f64::min)
-            - self.safety_radius
-    }
-
-    /// Radius of the ball of free space around `p` for the agent's centre, m: the clearance (which
-    /// accounts for the safety radius), the distance to every keep-out shape beyond its margin and to
-    /// the workspace's faces (which bound the centre, as for BiTRRT); negative outside free space.
-    pub fn free_radius(&self, p: &Vector3<f64>) -> f64 {
-        let b = &self.world.bounds;
-        let to_faces = (p - b.min).min().min((b.max - p).min());
-        self.keep_out
-            .iter()
-            .map(|(shape, margin)| shape.signed_distance(p) - margin)
-            .fold(self.clearance(p).min(to_faces), f64::min)
-    }
-
-    /// The state cost 1 / (clearance + 0.1), or 0 without a cost map.
-    pub fn cost(&self, p: &Vector3<f64>, with_cost: bool) -> f64 {
-        if with_cost {
-            1.0 / (self.clearance(p).max(0.0) + COST_OFFSET)
-        } else {
-            0.0
-        }
-    }
-
-    fn valid_state(&self, p: &Vector3<f64>) -> bool {
-        self.tree.is_free(p) && self.outside_keep_out(p)
-    }
-
-    /// The octree check (cheap, conservative at the resolution), then the exact narrow phase: the
-    /// segment keeps the safety radius from every obstacle near it.
-    fn valid_edge(&self, a: &Vector3<f64>, b: &Vector3<f64>) -> bool {
-        if !self.tree.segment_is_free(a, b) {
-            return false;
-        }
-        if !self.keep_out.is_empty() {
-            // Keep-out shapes are sampled at a quarter of the resolution, like the octree check.
-            let n = ((b - a).norm() / (self.tree.resolution / 4.0))
-                .ceil()
-                .max(1.0) as usize;
-            if !(0..=n).all(|i| self.outside_keep_out(&(a + (b - a) * (i as f64 / n as f64)))) {
-                return false;
-            }
-        }
-        let segment = parry3d_f64::shape::Segment::new(
-            nalgebra::Point3::from(*a),
-            nalgebra::Point3::from(*b),
-        );
-        let identity = nalgebra::Isometry3::identity();
-        let mid = (a + b) / 2.0;
-        let reach = (b - a).norm() / 2.0 + self.safety_radius;
-        self.shapes
-            .iter()
-            .zip(&self.world.obstacles)
-            .all(|((pose, shape), o)| {
-                // Broad phase: an obstacle farther from the midpoint than half the segment plus the radius
-                // cannot touch it; only the others get the exact segment distance.
-                o.shape.signed_distance(&mid) > reach
-                    || parry3d_f64::query::distance(pose, shape.as_ref(), &identity, &segment)
-                        .is_ok_and(|d| d > self.safety_radius)
-            })
-    }
-
-    /// The state cost integrated along `path`, sampled every `step` metres.
-    pub fn path_cost(&self, path: &[Vector3<f64>], step: f64) -> f64 {
-        path.windows(2)
-            .map(|w| {
-                let len = (w[1] - w[0]).norm();
-                let n = (len / step).ceil().max(1.0) as usize;
-                (0..n)
-                    .map(|i| {
-                        self.cost(
-                            &(w[0] + (w[1] - w[0]) * ((i as f64 + 0.5) / n as f64)),
-                            true,
-                        ) * len
-                            / n as f64
-                    })
-                    .sum::<f64>()
-            })
-            .sum()
-    }
-
-    /// OMPL's mechanical-work cost of `path` sampled every `step` metres: the sum of the positive state
-    /// cost increases plus 1e-5 × length (the objective OMPL's BiTRRT optimizes and reports).
-    pub fn mechanical_work(&self, path: &[Vector3<f64>], step: f64) -> f64 {
-        let mut work = 0.0;
-        let mut prev: Option<f64> = None;
-        for w in path.windows(2) {
-            let len = (w[1] - w[0]).norm();
-            let n = (len / step).ceil().max(1.0) as usize;
-            for i in 0..=n {
-                let c = self.cost(&(w[0] + (w[1] - w[0]) * (i as f64 / n as f64)), true);
-                if let Some(p) = prev {
-                    work += (c - p).max(0.0);
-                }
-                prev = Some(c);
-            }
-            work += LENGTH_WEIGHT * len;
-        }
-        work
-    }
-
-    /// The smallest exact clearance along `path`, sampled every `step` metres.
-    pub fn min_clearance(&self, path: &[Vector3<f64>], step: f64) -> f64 {
-        let mut best = f64::INFINITY;
-        for w in path.windows(2) {
-            let n = ((w[1] - w[0]).norm() / step).ceil().max(1.0) as usize;
-            for i in 0..=n {
-                best = best.min(self.clearance(&(w[0] + (w[1] - w[0]) * (i as f64 / n as f64))));
-            }
-        }
-        best
-    }
-}
-
-/// A tree grown by BiTRRT, with its own transition-test state: the two trees climb different parts of
-/// the cost map (in the wall world, opposite sides of the window), and one shared temperature, cooled
-/// by the uphill steps of either, kept the colder tree from ever warming enough to climb.
-#[derive(Debug, Clone)]
-pub struct Tree {
-    pub states: Vec<Vector3<f64>>,
-    pub costs: Vec<f64>,
-    pub parents: Vec<Option<usize>>,
-    /// k-d tree over the states (kiddo), for nearest-neighbour queries.
-    index: KdTree<f64, 3>,
-    /// The temperature of the transition test.
-    temperature: f64,
-    /// The smallest and largest state cost in the tree (the cost range that scales the cooling).
-    best_cost: f64,
-    worst_cost: f64,
-}
-
-impl Tree {
-    fn new(root: Vector3<f64>, cost: f64, temperature: f64) -> Self {
-        let mut t = Tree {
-            states: Vec::new(),
-            costs: Vec::new(),
-            parents: Vec::new(),
-            index: KdTree::new(),
-            temperature,
-            best_cost: cost,
-            worst_cost: cost,
-        };
-        t.add(root, cost, None);
-        t
-    }
-
-    fn add(&mut self, p: Vector3<f64>, cost: f64, parent: Option<usize>) -> usize {
-        let i = self.states.len();
-        self.best_cost = self.best_cost.min(cost);
-        self.worst_cost = self.worst_cost.max(cost);
-        self.states.push(p);
-        self.costs.push(cost);
-        self.parents.push(parent);
-        self.index.add(&[p.x, p.y, p.z], i as u64);
-        i
-    }
-
-    fn nearest(&self, p: &Vector3<f64>) -> usize {
-        self.index
-            .nearest_one::<SquaredEuclidean>(&[p.x, p.y, p.z])
-            .item as usize
-    }
-
-    /// The states from the root to `i`.
-    fn branch(&self, mut i: usize) -> Vec<Vector3<f64>> {
-        let mut out = vec![self.states[i]];
-        while let Some(p) = self.parents[i] {
-            out.push(self.states[p]);
-            i = p;
-        }
-        out.reverse();
-        out
-    }
-
-    /// Edges (parent, child) for drawing.
-    pub fn edges(&self) -> Vec<[Vector3<f64>; 2]> {
-        self.parents
-            .iter()
-            .enumerate()
-            .filter_map(|(i, p)| p.map(|p| [self.states[p], self.states[i]]))
-            .collect()
-    }
-}
 
 /// A found path.
 #[derive(Debug, Clone)]
@@ -618,75 +395,12 @@ fn finish(
     }))
 }
 
-/// Deterministic shortcutting (string pulling: each kept vertex joined to the farthest later vertex it
-/// reaches in sequence, if that does not raise the cost), then a few passes of midpoint smoothing under
-/// the same two conditions.
-pub fn smooth(space: &Space, path: &[Vector3<f64>], with_cost: bool) -> Vec<Vector3<f64>> {
-    let step = (space.tree.resolution / 2.0).min(0.05);
-    let cost = |p: &[Vector3<f64>]| {
-        if with_cost {
-            space.path_cost(p, step)
-        } else {
-            p.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
-        }
-    };
-    // String pulling: from each kept vertex, go as far along the path as a single valid,
-    // not-more-costly segment reaches (linear in the path length for typical paths). The cost of the
-    // path between two vertices comes from prefix sums over its edges.
-    let mut along = vec![0.0];
-    for w in path.windows(2) {
-        along.push(along[along.len() - 1] + cost(w));
-    }
-    let mut out = vec![path[0]];
-    let mut i = 0;
-    while i + 1 < path.len() {
-        let mut next = i + 1;
-        for j in i + 2..path.len() {
-            if space.valid_edge(&path[i], &path[j])
-                && cost(&[path[i], path[j]]) <= along[j] - along[i] + 1e-12
-            {
-                next = j;
-            } else {
-                break;
-            }
-        }
-        out.push(path[next]);
-        i = next;
-    }
-    for _ in 0..4 {
-        for k in 1..out.len().saturating_sub(1) {
-            let candidate = (out[k - 1] + out[k] * 2.0 + out[k + 1]) / 4.0;
-            let before = cost(&[out[k - 1], out[k], out[k + 1]]);
-            let after = cost(&[out[k - 1], candidate, out[k + 1]]);
-            if after < before
-                && space.valid_state(&candidate)
-                && space.valid_edge(&out[k - 1], &candidate)
-                && space.valid_edge(&candidate, &out[k + 1])
-            {
-                out[k] = candidate;
-            }
-        }
-    }
-    out
-}
-
-/// Points along `path` at most `spacing` apart, keeping every vertex.
-pub fn resample(path: &[Vector3<f64>], spacing: f64) -> Vec<Vector3<f64>> {
-    let mut out = vec![path[0]];
-    for w in path.windows(2) {
-        let n = ((w[1] - w[0]).norm() / spacing).ceil().max(1.0) as usize;
-        for i in 1..=n {
-            out.push(w[0] + (w[1] - w[0]) * (i as f64 / n as f64));
-        }
-    }
-    out
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::geometry::{Aabb, Shape};
     use crate::world::Obstacle;
+    use crate::world::octree::Octree;
 
     fn wall_world() -> World {
         let wall = |min: [f64; 3], max: [f64; 3]| Obstacle {

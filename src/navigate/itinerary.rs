@@ -6,7 +6,7 @@
 use nalgebra::Vector3;
 
 use crate::mission::Action;
-use crate::plan::agent::PlanStep;
+use crate::scenario::PlanStep;
 use crate::world::World;
 use crate::world::octree::Octree;
 
@@ -204,7 +204,7 @@ pub fn itinerary(
 mod tests {
     use super::*;
     use crate::mission::Mission;
-    use crate::plan::agent::plan_agent;
+    use crate::scenario::plan_agent;
 
     fn thesis() -> Mission {
         let text = crate::executive::coordinator::embedded_thesis_mission();

@@ -728,7 +728,7 @@ pub fn solve(qp: &OcpQp, settings: &IpmSettings) -> Result<OcpSolution, RiccatiE
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::motion::qp::{ClarabelQp, Qp, QpSolver};
+    use crate::optim::qp::{ClarabelQp, Qp, QpSolver};
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 

@@ -79,7 +79,7 @@ pub fn sliding_block(phases: usize, solver: &mut dyn QpSolver) -> Result<BlockSo
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::motion::qp::ClarabelQp;
+    use crate::optim::qp::ClarabelQp;
 
     #[test]
     fn matches_the_analytic_optimum_and_converges_at_second_order() {

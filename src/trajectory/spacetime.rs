@@ -92,7 +92,7 @@ pub fn first_conflict(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::motion::timing::TimingLimits;
+    use crate::trajectory::timing::TimingLimits;
 
     #[test]
     fn crossing_paths_conflict_unless_one_waits() {

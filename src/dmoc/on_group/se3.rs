@@ -18,10 +18,10 @@ use super::{
     ANG, ATT, Constants, Hessian, POS, R_MOM, R_POS, R_ROT, R_VEL, StepLinearization, VEL,
     add_rotation_hessian, basis, block3, rotation_jacobians, second_order_in_attitude,
 };
+use crate::dmoc::so3xr3::{DiscreteTrajectory, dcay_inv_t_partials, momentum_hessian};
 use crate::dynamics::quadrotor::G;
 use crate::geometry::lie::{dcay, hat, vee};
-use crate::motion::dmoc::{Trajectory, dcay_inv_t_partials, momentum_hessian};
-use crate::motion::riccati::{InputMatrix, StateMatrix, StateVector};
+use crate::optim::ocp_qp::{InputMatrix, StateMatrix, StateVector};
 
 /// g(x, y) = y + ½ x×y (+ ¼ x xᵀy unless linearized) and its partials in x and y.
 fn g_and_partials(
@@ -130,7 +130,12 @@ fn transport(
 }
 
 /// The 12 residuals of step k.
-pub(super) fn step_residual(c: &Constants, x: &Trajectory, k: usize, lin: bool) -> StateVector {
+pub(super) fn step_residual(
+    c: &Constants,
+    x: &DiscreteTrajectory,
+    k: usize,
+    lin: bool,
+) -> StateVector {
     let h = c.h;
     let (w0, v0) = (x.angular_velocity[k], x.velocity[k]);
     let (w1, v1) = (x.angular_velocity[k + 1], x.velocity[k + 1]);
@@ -155,7 +160,7 @@ pub(super) fn step_residual(c: &Constants, x: &Trajectory, k: usize, lin: bool) 
 
 pub(super) fn step_linearization(
     c: &Constants,
-    x: &Trajectory,
+    x: &DiscreteTrajectory,
     k: usize,
     lin: bool,
 ) -> StepLinearization {
@@ -221,7 +226,7 @@ pub(super) fn step_linearization(
 /// Adds step k's part of the pulled-back Lagrangian Hessian, multipliers `yk`.
 pub(super) fn add_step_hessian(
     c: &Constants,
-    x: &Trajectory,
+    x: &DiscreteTrajectory,
     k: usize,
     yk: &StateVector,
     lin: bool,
@@ -284,7 +289,7 @@ pub(super) fn add_step_hessian(
 /// momentum equation (3.31). The independent check of a solution: its states are what its controls
 /// produce.
 #[cfg(test)]
-pub(super) fn resimulate(c: &Constants, x: &Trajectory, lin: bool) -> Trajectory {
+pub(super) fn resimulate(c: &Constants, x: &DiscreteTrajectory, lin: bool) -> DiscreteTrajectory {
     use nalgebra::SVector;
     let h = c.h;
     let n = x.controls.len();

@@ -7,13 +7,13 @@
 
 use nalgebra::{Matrix3, Rotation3, Vector3, Vector4};
 
-use super::dmoc::{CONTROL_SCALE, CorridorBall, So3xr3Problem, Trajectory};
-use super::dmoc_group::{self, GroupSqpResult, GroupSqpSettings};
-use super::sqp::{SqpIteration, SqpStatus};
-use super::timing::{NodeMotion, TimingLimits, min_jerk_duration, min_jerk_profile};
+use super::on_group::{self, GroupSqpResult, GroupSqpSettings};
+use super::so3xr3::{CONTROL_SCALE, CorridorBall, DiscreteTrajectory, So3xr3Problem};
+use crate::dmoc::settings::Objective;
 use crate::dynamics::quadrotor::{G, QuadrotorParams};
 use crate::geometry::lie::cay_inv;
-use crate::mission::settings::Objective;
+use crate::optim::sqp::{SqpIteration, SqpStatus};
+use crate::trajectory::timing::{NodeMotion, TimingLimits, min_jerk_duration, min_jerk_profile};
 
 /// Settings of a segment's DMOC.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -108,7 +108,11 @@ impl<'a> ArcLength<'a> {
 
 /// The flat initial guess through `positions` (rest at both ends): velocities by differences, the
 /// attitude turning e3 to the needed thrust direction with zero yaw, equal rotor speeds.
-fn flat_guess(vehicle: &QuadrotorParams, h: f64, positions: Vec<Vector3<f64>>) -> Trajectory {
+fn flat_guess(
+    vehicle: &QuadrotorParams,
+    h: f64,
+    positions: Vec<Vector3<f64>>,
+) -> DiscreteTrajectory {
     let n = positions.len() - 1;
     let m = vehicle.mass;
     let mut velocity = vec![Vector3::zeros(); n + 1];
@@ -130,7 +134,7 @@ fn flat_guess(vehicle: &QuadrotorParams, h: f64, positions: Vec<Vector3<f64>>) -
     for k in 1..=n {
         angular_velocity[k] = cay_inv(&(rotation[k - 1].transpose() * rotation[k])) / h;
     }
-    Trajectory {
+    DiscreteTrajectory {
         rotation,
         position: positions,
         angular_velocity,
@@ -197,7 +201,7 @@ pub fn plan(
         shaped: Vec::new(),
     };
     let guess = flat_guess(vehicle, h, nodes);
-    let result = dmoc_group::solve(&problem, settings.objective, &guess, &settings.sqp);
+    let result = on_group::solve(&problem, settings.objective, &guess, &settings.sqp);
     if result.status != SqpStatus::Solved {
         return SegmentOutcome::Failed {
             reason: format!(
@@ -310,7 +314,7 @@ mod tests {
 
     #[test]
     fn the_thesis_transcription_flies_the_same_segment() {
-        use crate::motion::dmoc_group::GroupTranscription;
+        use crate::dmoc::on_group::GroupTranscription;
         let path = vec![
             Vector3::new(0.0, 0.0, 1.0),
             Vector3::new(2.0, -0.9, 1.0),

@@ -1,11 +1,15 @@
-//! Planning one agent of a mission: its configuration-space octree, transition system, automaton and
-//! optimal lasso, with the plan expressed as steps (leaf centre, propositions, action) and waypoints.
+//! From a mission to the algorithms' inputs, in one place for every command and the agent: an agent's
+//! configuration-space octree, transition system, automaton and optimal lasso (the plan as steps —
+//! leaf centre, propositions, action — and waypoints), and the chapter-3 DMOC problem of a mission.
+//! The algorithm modules never see the file format; this module is the one that maps it onto them.
 
 use nalgebra::Vector3;
 
-use super::product::{PlanOutcome, Step, plan};
+use crate::dmoc::so3xr3::{ShapeObstacle, So3xr3Problem, SphereObstacle};
+use crate::geometry::shapes::Shape;
 use crate::ltl::{BuchiAutomaton, TranslateError, TranslateOptions, translate};
 use crate::mission::{Agent, Mission};
+use crate::plan::product::{PlanOutcome, Step, plan};
 use crate::world::fts::{ActionSpec, Fts};
 use crate::world::octree::Octree;
 
@@ -166,4 +170,70 @@ pub fn plan_agent(mission: &Mission, agent: &Agent) -> Result<AgentPlan, Transla
     let mut p = prepare_agent(mission, agent)?;
     p.solve(mission.planner.suffix_weight);
     Ok(p)
+}
+
+/// Why a mission has no DMOC problem of the asked kind.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ScenarioError {
+    #[error("the mission has no agent")]
+    NoAgent,
+    #[error("the mission has no region")]
+    NoRegion,
+    #[error("no region named {0}")]
+    UnknownRegion(String),
+}
+
+/// The start of the mission's first agent and the centre of region `to` (default: the first).
+pub fn dmoc_ends(
+    mission: &Mission,
+    to: Option<&str>,
+) -> Result<(Vector3<f64>, Vector3<f64>), ScenarioError> {
+    let agent = mission.agents.first().ok_or(ScenarioError::NoAgent)?;
+    let region = match to {
+        Some(name) => mission
+            .world
+            .region(name)
+            .ok_or_else(|| ScenarioError::UnknownRegion(name.to_string()))?,
+        None => mission
+            .world
+            .regions
+            .first()
+            .ok_or(ScenarioError::NoRegion)?,
+    };
+    Ok((agent.start, region.shape.center()))
+}
+
+/// The so3xr3 problem of `mission`: its first agent from its start to the centre of region `to`
+/// (default: the first region), past the mission's obstacles: spheres as |p − c|² ≥ r² rows, boxes and
+/// cylinders through their signed distance.
+pub fn dmoc_problem(mission: &Mission, to: Option<&str>) -> Result<So3xr3Problem, ScenarioError> {
+    let agent = mission.agents.first().ok_or(ScenarioError::NoAgent)?;
+    let (start, goal) = dmoc_ends(mission, to)?;
+    let (mut obstacles, mut shaped) = (Vec::new(), Vec::new());
+    for o in &mission.world.obstacles {
+        match o.shape {
+            Shape::Sphere { center, radius } => obstacles.push(SphereObstacle {
+                center,
+                radius: radius + agent.safety_radius,
+            }),
+            shape => shaped.push(ShapeObstacle {
+                shape,
+                margin: agent.safety_radius,
+            }),
+        }
+    }
+    let settings = &mission.planner.dmoc;
+    let duration = settings
+        .duration_s
+        .unwrap_or_else(|| ((goal - start).norm() / settings.cruise_speed).max(1.0));
+    Ok(So3xr3Problem {
+        vehicle: agent.vehicle.clone(),
+        phases: settings.phases as usize,
+        duration,
+        start,
+        goal,
+        obstacles,
+        corridor: Vec::new(),
+        shaped,
+    })
 }

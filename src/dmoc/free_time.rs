@@ -3,10 +3,10 @@
 //! outer loop: the optimal objective J*(T) is minimized over T by golden-section search, each J*(T)
 //! a full solve warm-started from the previous optimum re-timed to T.
 
-use super::dmoc::{So3xr3Problem, Trajectory};
-use super::dmoc_group::{self, GroupSqpResult, GroupSqpSettings};
-use super::sqp::SqpStatus;
-use crate::mission::settings::Objective;
+use super::on_group::{self, GroupSqpResult, GroupSqpSettings};
+use super::so3xr3::{DiscreteTrajectory, So3xr3Problem};
+use crate::dmoc::settings::Objective;
+use crate::optim::sqp::SqpStatus;
 
 /// Settings of the search.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -47,7 +47,7 @@ pub struct FreeTimeResult {
 }
 
 /// `x` re-timed from `from` to `to` seconds: the same path, rates scaled by from/to.
-fn retime(x: &Trajectory, from: f64, to: f64) -> Trajectory {
+fn retime(x: &DiscreteTrajectory, from: f64, to: f64) -> DiscreteTrajectory {
     let s = from / to;
     let mut y = x.clone();
     for w in &mut y.angular_velocity {
@@ -64,7 +64,7 @@ fn retime(x: &Trajectory, from: f64, to: f64) -> Trajectory {
 pub fn solve(
     problem: &So3xr3Problem,
     objective: Objective,
-    initial: &Trajectory,
+    initial: &DiscreteTrajectory,
     settings: &GroupSqpSettings,
     search: &FreeTimeSettings,
 ) -> FreeTimeResult {
@@ -81,7 +81,7 @@ pub fn solve(
             ..problem.clone()
         };
         let guess = retime(&warm.0, warm.1, t);
-        let r = dmoc_group::solve(&p, objective, &guess, settings);
+        let r = on_group::solve(&p, objective, &guess, settings);
         let value = if r.status == SqpStatus::Solved {
             r.objective
         } else {
@@ -165,7 +165,7 @@ mod tests {
                 duration: r.duration_s * f,
                 ..p.clone()
             };
-            let other = dmoc_group::solve(&q, Objective::Energy, &p.initial_guess(), &settings);
+            let other = on_group::solve(&q, Objective::Energy, &p.initial_guess(), &settings);
             assert_eq!(other.status, SqpStatus::Solved);
             assert!(
                 other.objective >= r.result.objective - 1e-9,

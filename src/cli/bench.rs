@@ -1,0 +1,235 @@
+//! `kestrel bench <suite>`: one benchmark suite, its table or `--json`. The measurements live in the
+//! library's `bench` module; this file prints them.
+
+use std::path::Path;
+
+use super::output::emit;
+use super::status::{Status, usage_error};
+
+/// The benchmark suites.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Suite {
+    /// LTL → Büchi translation on formula families and `specs/`.
+    Ltl,
+    /// The Lie-group variational integrator against RK4 on a tumbling body.
+    Lgvi,
+    /// The product planner on generated pillar rooms.
+    Plan,
+    /// BiTRRT on the box and wall worlds, 300 seeds each.
+    Bitrrt,
+    /// DMOC on the chapter-3 problem, beside CasADi + IPOPT's figures.
+    Dmoc,
+    /// Trapezoidal collocation of the chapter-2 sliding block: errors and convergence order.
+    Collocation,
+    /// The executive on the thesis mission, with HL round trips.
+    Run,
+}
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// The suite to run.
+    #[arg(value_enum)]
+    suite: Suite,
+    /// JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Repetitions per case (the median is reported).
+    #[arg(long, default_value_t = 5)]
+    reps: usize,
+}
+
+pub fn run(args: Args) -> Status {
+    let (json, reps) = (args.json, args.reps);
+    match args.suite {
+        Suite::Run => {
+            let row = match kestrel::bench::run::run(reps) {
+                Ok(row) => row,
+                Err(e) => return usage_error(e),
+            };
+            let status = emit(&row, json, || {
+                println!(
+                    "{}: {} runs, {} — {:.1} s simulated in {:.2} s median wall ({:.0}× real time, min {:.0}×); \
+                 HL round trip {:.1} µs median, {:.1} µs p95 ({:.1} / {:.1} µs blocking only)",
+                    row.mission,
+                    row.runs,
+                    if row.all_ok { "all ok" } else { "FAILURES" },
+                    row.sim_time_s,
+                    row.wall_time_s_median,
+                    row.speed_vs_real_time_median,
+                    row.speed_vs_real_time_min,
+                    row.hl_round_trip_us_median,
+                    row.hl_round_trip_us_p95,
+                    row.hl_round_trip_us_blocking_median,
+                    row.hl_round_trip_us_blocking_p95
+                );
+            });
+            if !row.all_ok {
+                return Status::FAILURE;
+            }
+            status
+        }
+        Suite::Collocation => {
+            let rows = match kestrel::bench::collocation::run(reps) {
+                Ok(rows) => rows,
+                Err(e) => return usage_error(e),
+            };
+            emit(&rows, json, || {
+                let order =
+                    |o: Option<f64>| o.map_or_else(|| "—".to_string(), |o| format!("{o:.2}"));
+                println!(
+                    "{:>5} {:>14} {:>10} {:>6} {:>14} {:>6} {:>12} {:>6} {:>10} {:>9}",
+                    "N",
+                    "cost",
+                    "|J − 12|",
+                    "order",
+                    "interior |Δu|",
+                    "order",
+                    "end |Δu|",
+                    "order",
+                    "max |Δx|",
+                    "median ms"
+                );
+                for r in &rows {
+                    println!(
+                        "{:>5} {:>14.10} {:>10.3e} {:>6} {:>14.3e} {:>6} {:>12.3e} {:>6} {:>10.3e} {:>9.3}",
+                        r.phases,
+                        r.cost,
+                        r.cost_error,
+                        order(r.cost_order),
+                        r.interior_control_error,
+                        order(r.interior_control_order),
+                        r.end_control_error,
+                        order(r.end_control_order),
+                        r.position_error,
+                        r.median_s * 1e3
+                    );
+                }
+            })
+        }
+        Suite::Ltl => {
+            let rows = kestrel::bench::ltl::run(Path::new("specs"), reps);
+            emit(&rows, json, || {
+                println!(
+                    "{:<22} {:>4} {:>7} {:>8} {:>10}",
+                    "family", "n", "states", "edges", "median ms"
+                );
+                for r in &rows {
+                    let n = r.n.map_or_else(String::new, |n| n.to_string());
+                    println!(
+                        "{:<22} {:>4} {:>7} {:>8} {:>10.3}",
+                        r.family,
+                        n,
+                        r.states,
+                        r.edges,
+                        r.time_s * 1e3
+                    );
+                }
+                let dwyer: Vec<_> = rows.iter().filter(|r| r.family == "dwyer").collect();
+                println!(
+                    "dwyer patterns: {} formulas, {} states in total, {:.3} ms in total (medians)",
+                    dwyer.len(),
+                    dwyer.iter().map(|r| r.states).sum::<usize>(),
+                    dwyer.iter().map(|r| r.time_s).sum::<f64>() * 1e3
+                );
+            })
+        }
+        Suite::Bitrrt => {
+            let rows = match kestrel::bench::bitrrt::run(Path::new("missions"), 300) {
+                Ok(r) => r,
+                Err(e) => return usage_error(format!("{e} (run from the repository root)")),
+            };
+            emit(&rows, json, || {
+                for r in &rows {
+                    println!(
+                        "{:<12} cost={:<5} solved {}/{}  search median {:.3} ms  p95 {:.3} ms  max {:.3} ms  ({:.0} iterations)  smoothing {:.3} ms  length {:.2} m  path cost {:.3}  work {:.3}  clearance {:.3} m  collisions {}",
+                        r.world,
+                        r.cost,
+                        r.solved,
+                        r.runs,
+                        r.median_ms,
+                        r.p95_ms,
+                        r.max_ms,
+                        r.iterations,
+                        r.smoothing_median_ms,
+                        r.path_length,
+                        r.path_cost,
+                        r.mechanical_work,
+                        r.min_clearance,
+                        r.collisions
+                    );
+                }
+            })
+        }
+        Suite::Plan => {
+            let rows = kestrel::bench::plan::run(reps);
+            emit(&rows, json, || {
+                for r in &rows {
+                    println!(
+                        "{}: {} leaves, {} FTS nodes, product {} (explored {}), cost {:.2}, median {:.2} ms (max {:.2}), {:.1} MB ({:.0} B/state), lookup {:.0} ns",
+                        r.world,
+                        r.octree_leaves,
+                        r.fts_nodes,
+                        r.product_size,
+                        r.product_states,
+                        r.cost,
+                        r.median_s * 1e3,
+                        r.max_s * 1e3,
+                        r.memory_bytes as f64 / 1e6,
+                        r.bytes_per_product_state,
+                        r.lookup_ns
+                    );
+                }
+            })
+        }
+        Suite::Dmoc => {
+            let rows = kestrel::bench::dmoc::run(reps);
+            emit(&rows, json, || {
+                for r in &rows {
+                    println!(
+                        "{:<6} {:<6}{} {:?} in {} iterations ({} QP iterations): objective {:.9} (IPOPT {}), violation {:.1e}, KKT {:.1e}; {} runs: median {:.1} ms, p95 {:.1} ms, max {:.1} ms (IPOPT {} iterations, {:.0} ms)",
+                        r.transcription,
+                        r.objective_kind,
+                        if r.continuation {
+                            " (continuation)"
+                        } else {
+                            ""
+                        },
+                        r.status,
+                        r.iterations,
+                        r.qp_iterations,
+                        r.objective,
+                        r.ipopt_objective
+                            .map_or_else(|| "—".to_string(), |v| v.to_string()),
+                        r.constraint_violation,
+                        r.kkt_residual,
+                        r.runs,
+                        r.median_s * 1e3,
+                        r.p95_s * 1e3,
+                        r.max_s * 1e3,
+                        r.ipopt_iterations,
+                        r.ipopt_median_s * 1e3
+                    );
+                }
+            })
+        }
+        Suite::Lgvi => {
+            let rows = kestrel::bench::lgvi::run(1_000_000, 0.05);
+            emit(&rows, json, || {
+                for r in &rows {
+                    println!(
+                        "{:<5} {} steps of {} s: energy error max {:.3e} final {:.3e}, momentum error {:.3e}, \
+                         orthogonality error {:.3e}, {:.0} steps/s",
+                        r.integrator,
+                        r.steps,
+                        r.step_s,
+                        r.max_rel_energy_error,
+                        r.final_rel_energy_error,
+                        r.max_momentum_error,
+                        r.max_orthogonality_error,
+                        r.steps_per_s
+                    );
+                }
+            })
+        }
+    }
+}

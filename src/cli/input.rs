@@ -1,0 +1,88 @@
+//! What commands read: a mission file (diagnostics printed, the status when it is not valid), and the
+//! agent or region a command names in it.
+
+use std::io::IsTerminal;
+use std::path::Path;
+
+use kestrel::mission::{self, Agent, Checked, Diagnostic, Mission};
+use kestrel::world::Region;
+
+use super::status::{Status, usage_error};
+
+fn use_color() -> bool {
+    std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none()
+}
+
+/// Prints diagnostics on standard error, in colour on a terminal unless `NO_COLOR` is set.
+pub fn print_diagnostics(diagnostics: &[Diagnostic]) {
+    let color = use_color();
+    for d in diagnostics {
+        eprintln!("{}", d.render(color));
+    }
+}
+
+/// Loads a mission, printing its diagnostics; `Err` carries the exit status (1 invalid, 2 unreadable).
+pub fn load_mission(path: &Path) -> Result<Mission, Status> {
+    match mission::check_file(path) {
+        Ok(Checked {
+            mission: Some(m),
+            diagnostics,
+        }) => {
+            print_diagnostics(&diagnostics);
+            Ok(m)
+        }
+        Ok(Checked { diagnostics, .. }) => {
+            print_diagnostics(&diagnostics);
+            eprintln!(
+                "error: {} is not a valid mission (run `kestrel check` for details)",
+                path.display()
+            );
+            Err(Status::FAILURE)
+        }
+        Err(e) => Err(usage_error(e)),
+    }
+}
+
+/// The agent named `name` (default: the first) with its index, or a usage error listing the agents.
+pub fn find_agent<'m>(
+    mission: &'m Mission,
+    path: &Path,
+    name: Option<&str>,
+) -> Result<(usize, &'m Agent), Status> {
+    mission
+        .agents
+        .iter()
+        .enumerate()
+        .find(|(_, a)| name.is_none_or(|n| a.name == n))
+        .ok_or_else(|| {
+            let names: Vec<&str> = mission.agents.iter().map(|a| a.name.as_str()).collect();
+            usage_error(format!(
+                "no agent `{}` in {} (agents: {})",
+                name.unwrap_or(""),
+                path.display(),
+                names.join(", ")
+            ))
+        })
+}
+
+/// The region named `name` (default: the first), or a usage error listing the regions.
+pub fn find_region<'m>(mission: &'m Mission, name: Option<&str>) -> Result<&'m Region, Status> {
+    mission
+        .world
+        .regions
+        .iter()
+        .find(|r| name.is_none_or(|n| r.name == n))
+        .ok_or_else(|| {
+            let names: Vec<&str> = mission
+                .world
+                .regions
+                .iter()
+                .map(|r| r.name.as_str())
+                .collect();
+            usage_error(format!(
+                "no region `{}` (regions: {})",
+                name.unwrap_or(""),
+                names.join(", ")
+            ))
+        })
+}

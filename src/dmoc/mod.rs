@@ -1,0 +1,19 @@
+//! Discrete mechanics and optimal control of the quadrotor (thesis ch. 3): the problem and its
+//! transcriptions, the SQP that keeps the attitude on the Lie group (the solver `kestrel run` uses:
+//! a segment → `on_group` → `optim::ocp_qp`), the free final time, executive segments, and the
+//! settings of `[planner.dmoc]`.
+//!
+//! - `so3xr3`: the problem, its trajectory variables and the 9-entry form's residuals (the NLP that
+//!   `optim::sqp` solves with Clarabel); re-simulation and the flight check.
+//! - `on_group`: the same problem with R ← R cay(δ), stage-wise QPs for `optim::ocp_qp`; `on_group::se3`
+//!   the thesis's SE(3) transcription (eqs 3.30–3.31).
+//! - `free_time`: the final time optimized in an outer golden-section search (eq 3.24).
+//! - `segment`: one executive segment along a BiTRRT path, kept in balls of free space.
+
+pub mod free_time;
+pub mod on_group;
+pub mod segment;
+pub mod settings;
+pub mod so3xr3;
+
+pub use settings::{DmocSettings, Objective, Transcription};

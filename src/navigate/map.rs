@@ -1,0 +1,1129 @@
+//! The map-based navigator (thesis ch. 6): the agent's task planned at the high level over the
+//! octree's transition system (done when the navigator is made), then goal after goal — a BiTRRT path
+//! per goal, made dynamically feasible by DMOC (or timed with minimum-jerk pieces when DMOC fails),
+//! deconflicted against the trajectories the other agents published by delaying its start, or a wait
+//! when no delay helps — while the monitor reads the executed trace against the task's automaton.
+
+use std::sync::Arc;
+
+use nalgebra::Vector3;
+
+use super::itinerary::{Goal, Itinerary, Slot, itinerary, label_at};
+use super::monitor::Monitor;
+use super::{Event, Level, Navigator, Others, OwnState, Tally};
+use crate::dmoc::segment::{self, SegmentOutcome};
+use crate::executive::protocol::{HlKind, Phase, PlanPart};
+use crate::executive::{RunSettings, derive_seed};
+use crate::geometry::shapes::Shape;
+use crate::mission::{Agent, Mission};
+use crate::path::bitrrt::{self, BitrrtOutcome, Space};
+use crate::scenario::AgentPlan;
+use crate::trajectory::{NodeMotion, Occupancy, TimingLimits, Trajectory, first_conflict};
+
+/// Which part of the lasso a scheduled goal belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Part {
+    Prefix,
+    /// Flight `n` (0-based) of the suffix cycle; `last` marks its final goal.
+    Cycle {
+        n: u32,
+        first: bool,
+        last: bool,
+    },
+    /// Back to the start position once the cycles are flown.
+    Home,
+}
+
+impl Part {
+    fn protocol(self) -> PlanPart {
+        match self {
+            Part::Prefix => PlanPart::Prefix,
+            Part::Cycle { .. } => PlanPart::Cycle,
+            Part::Home => PlanPart::Home,
+        }
+    }
+
+    fn name(self) -> String {
+        match self {
+            Part::Prefix => "prefix".into(),
+            Part::Cycle { n, .. } => format!("cycle {}", n + 1),
+            Part::Home => "home".into(),
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+struct Scheduled {
+    goal: Goal,
+    part: Part,
+    /// Index within its part (for messages).
+    index: u32,
+}
+
+/// Where the navigator is, with what each phase waits for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum State {
+    /// Hovering; wants a planning turn.
+    NeedPlan,
+    /// Following the trajectory until `motion_end`.
+    Flying {
+        motion_end: f64,
+    },
+    /// Performing the goal's action until `until`.
+    Acting {
+        until: f64,
+    },
+    /// No conflict-free segment yet: hover until `until`, then ask again.
+    Waiting {
+        until: f64,
+    },
+    Done,
+    Failed,
+}
+
+/// BiTRRT paths tried per segment before DMOC gives way to the minimum-jerk polyline.
+const PATH_ATTEMPTS: u32 = 3;
+
+/// The path to goal `goal` planned when the others were at version `version`, and its DMOC motion.
+struct CachedPath {
+    goal: usize,
+    version: u64,
+    path: Vec<Vector3<f64>>,
+    dmoc: Option<Arc<NodeMotion>>,
+}
+
+/// A path to a goal and the shapes it was kept out of.
+type KeptOutPath = (Vec<Vector3<f64>>, Vec<(Shape, f64)>);
+
+/// The map-based navigator of agent `index` of a mission.
+pub struct MapNavigator<'m> {
+    mission: &'m Mission,
+    agent: &'m Agent,
+    index: usize,
+    settings: RunSettings,
+    plan: AgentPlan,
+    schedule: Vec<Scheduled>,
+    next: usize,
+    trajectory: Trajectory,
+    hold: Vector3<f64>,
+    state: State,
+    monitor: Monitor,
+    monitoring: bool,
+    segment: u32,
+    path_cache: Option<CachedPath>,
+    waiting_since: Option<f64>,
+    tally: Tally,
+    /// Wall-clock seconds since some origin, for the report's planning times only.
+    clock: Box<dyn Fn() -> f64 + 'm>,
+}
+
+impl<'m> MapNavigator<'m> {
+    /// The navigator of agent `index`, whose high-level plan `plan` is solved already.
+    pub fn new(
+        mission: &'m Mission,
+        index: usize,
+        plan: AgentPlan,
+        settings: RunSettings,
+        clock: Box<dyn Fn() -> f64 + 'm>,
+    ) -> Option<Self> {
+        let agent = mission.agents.get(index)?;
+        Some(Self {
+            mission,
+            agent,
+            index,
+            settings,
+            monitor: Monitor::new(plan.automaton.clone()),
+            plan,
+            schedule: Vec::new(),
+            next: 0,
+            trajectory: Trajectory::hold(agent.start, 0.0, 0.0),
+            hold: agent.start,
+            state: State::NeedPlan,
+            monitoring: true,
+            segment: 0,
+            path_cache: None,
+            waiting_since: None,
+            tally: Tally::default(),
+            clock,
+        })
+    }
+
+    /// The high-level plan the navigator flies.
+    pub fn plan(&self) -> &AgentPlan {
+        &self.plan
+    }
+
+    fn announce(
+        &self,
+        events: &mut Vec<Event>,
+        kind: HlKind,
+        s: Option<&Scheduled>,
+        position: Vector3<f64>,
+        text: String,
+    ) {
+        events.push(Event::Announce {
+            kind,
+            index: s.map_or(self.next as u32, |s| s.index),
+            part: s.map(|s| s.part.protocol()),
+            position,
+            text,
+        });
+    }
+
+    fn warn(&self, events: &mut Vec<Event>, text: String) {
+        events.push(Event::Warning {
+            index: self.next as u32,
+            position: self.hold,
+            text,
+        });
+    }
+
+    fn fail(&mut self, own: &OwnState, why: String, events: &mut Vec<Event>) {
+        if self.state == State::Failed {
+            return;
+        }
+        self.state = State::Failed;
+        self.announce(events, HlKind::Failed, None, self.hold, why.clone());
+        events.push(Event::Log {
+            entity: "warnings".into(),
+            level: Some(Level::Error),
+            text: why.clone(),
+        });
+        self.tally.failure = Some(why);
+        self.trajectory = Trajectory::hold(own.position, own.time, 0.0);
+    }
+
+    /// The current goal is complete: bookkeeping of cycles, then the next goal or done.
+    fn advance(&mut self, t: f64, events: &mut Vec<Event>) {
+        if let Some(Scheduled {
+            part: Part::Cycle { last: true, .. },
+            ..
+        }) = self.schedule.get(self.next)
+        {
+            self.monitor.end_cycle();
+            self.tally.cycles += 1;
+            let states = format!("{:?}", self.monitor.states());
+            events.push(Event::Announce {
+                kind: HlKind::Progress,
+                index: self.monitor.states().first().copied().unwrap_or(0) as u32,
+                part: Some(PlanPart::Cycle),
+                position: self.hold,
+                text: format!("cycle {} flown; Büchi states {states}", self.tally.cycles),
+            });
+        }
+        self.next += 1;
+        match self.schedule.get(self.next) {
+            Some(s) => {
+                match s.part {
+                    Part::Cycle { first: true, .. } => self.monitor.begin_cycle(),
+                    Part::Home => self.monitoring = false,
+                    _ => {}
+                }
+                self.state = State::NeedPlan;
+            }
+            None => {
+                self.monitoring = false;
+                self.state = State::Done;
+                let verdict = self.monitor.verdict(&self.agent.task.formula);
+                let text = format!(
+                    "done at t = {t:.2} s: task {}",
+                    if verdict.satisfied() {
+                        "satisfied"
+                    } else {
+                        "NOT satisfied"
+                    }
+                );
+                self.tally.verdict = Some(verdict);
+                self.announce(events, HlKind::Done, None, self.hold, text);
+            }
+        }
+    }
+
+    fn update_state(&mut self, own: &OwnState, events: &mut Vec<Event>) {
+        let (t, position) = (own.time, own.position);
+        match self.state {
+            State::Flying { motion_end } if t >= motion_end - 1e-9 => {
+                let Some(s) = self.schedule.get(self.next).cloned() else {
+                    return;
+                };
+                let error = (position - s.goal.position).norm();
+                if error <= self.settings.reach_tolerance_m {
+                    self.tally.goals_reached += 1;
+                    let label = s.goal.label.join(",");
+                    self.announce(events, HlKind::Reached, Some(&s), position, label);
+                    match &s.goal.action {
+                        Some((a, d)) => {
+                            self.announce(
+                                events,
+                                HlKind::ActionStart,
+                                Some(&s),
+                                position,
+                                a.clone(),
+                            );
+                            self.state = State::Acting { until: t + d };
+                        }
+                        None => self.advance(t, events),
+                    }
+                } else if t > motion_end + self.settings.reach_timeout_s {
+                    let why = format!(
+                        "goal {} not reached: {error:.3} m away {:.1} s after the trajectory ended",
+                        self.next, self.settings.reach_timeout_s
+                    );
+                    self.fail(own, why, events);
+                }
+            }
+            State::Acting { until } if t >= until - 1e-9 => {
+                if let Some(s) = self.schedule.get(self.next).cloned() {
+                    let name = s.goal.action.clone().map(|(a, _)| a).unwrap_or_default();
+                    self.announce(events, HlKind::ActionEnd, Some(&s), position, name);
+                }
+                self.advance(t, events);
+            }
+            State::Waiting { until } if t >= until - 1e-9 => self.state = State::NeedPlan,
+            _ => {}
+        }
+    }
+
+    fn observe(&mut self, own: &OwnState, events: &mut Vec<Event>) {
+        if !self.monitoring {
+            return;
+        }
+        let (t, position) = (own.time, own.position);
+        let mut props = label_at(&self.mission.world, &position).1;
+        if let (State::Acting { .. }, Some(s)) = (self.state, self.schedule.get(self.next))
+            && let Some((a, _)) = &s.goal.action
+        {
+            props.push(a.clone());
+        }
+        let Some(change) = self.monitor.observe(&props) else {
+            return;
+        };
+        events.push(Event::Log {
+            entity: "task/state".into(),
+            level: Some(if change.states.is_empty() {
+                Level::Error
+            } else {
+                Level::Info
+            }),
+            text: format!(
+                "read {{{}}} → states {:?}",
+                change.letter.join(", "),
+                change.states
+            ),
+        });
+        if change.states.is_empty() {
+            self.monitoring = false;
+            let why = format!(
+                "task violated at t = {t:.2} s: no run of the automaton reads {{{}}}",
+                change.letter.join(", ")
+            );
+            self.announce(events, HlKind::Failed, None, position, why.clone());
+            self.tally.failure = Some(why);
+        } else {
+            events.push(Event::Announce {
+                kind: HlKind::Progress,
+                index: change.states[0] as u32,
+                part: None,
+                position,
+                text: format!("{{{}}} → {:?}", change.letter.join(", "), change.states),
+            });
+        }
+    }
+
+    /// The path to goal `s` and its DMOC motion: from the cache while the others have not moved,
+    /// otherwise planned (up to [`PATH_ATTEMPTS`] BiTRRT paths until DMOC makes one feasible).
+    #[allow(clippy::type_complexity)]
+    fn path_and_motion(
+        &mut self,
+        s: &Scheduled,
+        others: &Others,
+        events: &mut Vec<Event>,
+    ) -> Result<(Vec<Vector3<f64>>, Option<Arc<NodeMotion>>), String> {
+        if let Some(c) = &self.path_cache
+            && c.goal == self.next
+            && c.version == others.version
+        {
+            return Ok((c.path.clone(), c.dmoc.clone()));
+        }
+        // When DMOC cannot make a path feasible (it grazes the edge of free space, where the corridor
+        // has no room), another BiTRRT path, from another seed, usually can be.
+        let mut attempt = 0;
+        let (path, dmoc) = loop {
+            let (p, keep_out) = self.path_to(&s.goal, others, attempt, events)?;
+            // A hover in place (an action at the goal just reached) needs no trajectory.
+            let length: f64 = p.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+            let last = attempt + 1 == PATH_ATTEMPTS;
+            let dmoc = if length > 1e-3 {
+                self.dmoc(&p, keep_out, last, events)
+            } else {
+                None
+            };
+            if dmoc.is_some() || length <= 1e-3 || last {
+                break (p, dmoc);
+            }
+            attempt += 1;
+        };
+        self.path_cache = Some(CachedPath {
+            goal: self.next,
+            version: others.version,
+            path: path.clone(),
+            dmoc: dmoc.clone(),
+        });
+        Ok((path, dmoc))
+    }
+
+    /// DMOC for the segment along `path` in the free space of the BiTRRT search that found it (keeping
+    /// out of `keep_out`); the solve is recorded. `None` when it fails: a warning on the `last` path
+    /// tried, before it an info line in the recording (and another path is planned).
+    fn dmoc(
+        &mut self,
+        path: &[Vector3<f64>],
+        keep_out: Vec<(Shape, f64)>,
+        last: bool,
+        events: &mut Vec<Event>,
+    ) -> Option<Arc<NodeMotion>> {
+        let d = &self.mission.planner.dmoc;
+        let settings = d.segment_settings(
+            d.objective,
+            d.group_transcription(d.transcription),
+            d.segment_kkt_tolerance,
+        );
+        let limits = TimingLimits {
+            max_speed: d.cruise_speed,
+            max_acceleration: self.settings.max_acceleration,
+        };
+        let space = Space::new(
+            &self.mission.world,
+            &self.plan.tree,
+            self.agent.safety_radius,
+        )
+        .with_keep_out(keep_out);
+        let started = (self.clock)();
+        let outcome = segment::plan(
+            path,
+            &self.agent.vehicle,
+            &limits,
+            &|p| space.free_radius(p),
+            &settings,
+        );
+        // Part of the low-level planning time, which the planning turn measures as a whole.
+        self.tally.dmoc_s += (self.clock)() - started;
+        let entity = format!("dmoc/{:03}", self.segment + 1);
+        let iterations = match &outcome {
+            SegmentOutcome::Solved(s) => &s.sqp.iterations,
+            SegmentOutcome::Failed { iterations, .. } => iterations,
+        };
+        events.push(Event::Convergence {
+            entity: format!("{entity}/kkt"),
+            kkt: iterations.iter().map(|it| it.kkt_residual).collect(),
+        });
+        let result = format!("{entity}/result");
+        match outcome {
+            SegmentOutcome::Solved(s) => {
+                events.push(Event::Log {
+                    entity: result,
+                    level: None,
+                    text: format!(
+                        "segment {}: DMOC solved in {} SQP iterations: {} nodes over {:.2} s, \
+                         energy {:.3}, violation {:.1e}, KKT {:.1e}, free space ≥ {:.3} m",
+                        self.segment + 1,
+                        s.sqp.iterations.len(),
+                        s.motion.positions.len(),
+                        s.motion.duration(),
+                        s.sqp.objective,
+                        s.sqp.constraint_violation,
+                        s.sqp.kkt_residual,
+                        s.min_free_radius_m
+                    ),
+                });
+                Some(Arc::new(s.motion.clone()))
+            }
+            SegmentOutcome::Failed { reason, .. } if !last => {
+                events.push(Event::Log {
+                    entity: result,
+                    level: Some(Level::Info),
+                    text: format!(
+                        "segment {}: DMOC failed ({reason}); planning another path",
+                        self.segment + 1
+                    ),
+                });
+                None
+            }
+            SegmentOutcome::Failed { reason, .. } => {
+                let text = format!(
+                    "segment {}: DMOC failed ({reason}) on {PATH_ATTEMPTS} paths; flying the \
+                     minimum-jerk path instead",
+                    self.segment + 1
+                );
+                events.push(Event::Log {
+                    entity: result,
+                    level: Some(Level::Warn),
+                    text: text.clone(),
+                });
+                self.warn(events, text);
+                None
+            }
+        }
+    }
+
+    /// The geometric path from the hover point to `goal`: BiTRRT, keeping out of every region that is
+    /// at neither end (crossing one would add letters the plan does not have).
+    /// Also returns the shapes the path was kept out of. `attempt` > 0 plans from another seed.
+    fn path_to(
+        &mut self,
+        goal: &Goal,
+        others: &Others,
+        attempt: u32,
+        events: &mut Vec<Event>,
+    ) -> Result<KeptOutPath, String> {
+        let from = self.hold;
+        if (goal.position - from).norm() < 1e-3 {
+            return Ok((vec![from, goal.position], Vec::new()));
+        }
+        let world = &self.mission.world;
+        let (here, _) = label_at(world, &from);
+        let regions: Vec<(Shape, f64)> = world
+            .regions
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| !here.contains(i) && !goal.regions.contains(i))
+            .map(|(_, r)| (r.shape, self.settings.keep_out_margin_m))
+            .collect();
+        // Where the other agents will rest (the end of what they published) is kept clear too, so
+        // the path goes around a hovering agent instead of waiting for it forever.
+        let resting: Vec<(Shape, f64)> = others
+            .published()
+            .filter(|o| o.agent != self.index)
+            .filter_map(|o| o.samples.last().map(|s| (o, s.1)))
+            .map(|(o, center)| {
+                (
+                    Shape::Sphere {
+                        center,
+                        radius: o.radius + self.agent.safety_radius,
+                    },
+                    self.settings.separation_margin_m,
+                )
+            })
+            .collect();
+        let seed = derive_seed(
+            self.mission.planner.seed,
+            &self.agent.name,
+            &if attempt == 0 {
+                format!("bitrrt-{}-{}", self.next, self.segment)
+            } else {
+                format!("bitrrt-{}-{}-{attempt}", self.next, self.segment)
+            },
+        );
+        let settings = &self.mission.planner.bitrrt;
+        let attempts = [
+            [regions.clone(), resting.clone()].concat(),
+            regions.clone(),
+            Vec::new(),
+        ];
+        let mut outcome = BitrrtOutcome::InvalidEndpoint { which: "start" };
+        let mut used = Vec::new();
+        for (k, keep_out) in attempts.into_iter().enumerate() {
+            let space = Space::new(world, &self.plan.tree, self.agent.safety_radius)
+                .with_keep_out(keep_out.clone());
+            outcome = bitrrt::plan(&space, from, goal.position, settings, seed, &|| false);
+            if let BitrrtOutcome::Found(_) = outcome {
+                used = keep_out;
+                if k == 2 && !regions.is_empty() {
+                    self.warn(
+                        events,
+                        format!(
+                            "segment {}: no path outside the other regions; flying through them",
+                            self.segment + 1
+                        ),
+                    );
+                }
+                break;
+            }
+        }
+        match outcome {
+            BitrrtOutcome::Found(path) => {
+                let smoothed = path.smoothed.clone();
+                events.push(Event::Bitrrt {
+                    entity: format!("bitrrt/{:03}", self.segment + 1),
+                    path,
+                });
+                Ok((smoothed, used))
+            }
+            BitrrtOutcome::NoPath { iterations, reason } => Err(format!(
+                "no path found to goal {} within {iterations} BiTRRT iterations: {reason}",
+                self.next
+            )),
+            BitrrtOutcome::InvalidEndpoint { which } => Err(format!(
+                "BiTRRT: the {which} of the segment to goal {} is not in free space",
+                self.next
+            )),
+        }
+    }
+}
+
+impl Navigator for MapNavigator<'_> {
+    fn start(&mut self, events: &mut Vec<Event>) -> Result<(), String> {
+        if self.mission.planner.dmoc.free_final_time {
+            self.warn(
+                events,
+                "free_final_time applies to `kestrel dmoc`; executive segments keep the duration \
+                 of their minimum-jerk timing"
+                    .into(),
+            );
+        }
+        let Some((prefix, suffix)) = self.plan.lasso() else {
+            let why = format!(
+                "no plan: {}",
+                self.plan
+                    .outcome
+                    .failure(&self.agent.name)
+                    .unwrap_or_default()
+            );
+            self.state = State::Failed;
+            self.announce(events, HlKind::Failed, None, self.hold, why.clone());
+            return Err(why);
+        };
+        let agents = &self.mission.agents;
+        let it = itinerary(
+            &self.mission.world,
+            &self.plan.tree,
+            &self.agent.start,
+            &prefix,
+            &suffix,
+            &self.agent.actions,
+            Slot {
+                index: self.index,
+                count: agents.len(),
+                separation: 2.0 * agents.iter().map(|a| a.safety_radius).fold(0.0, f64::max)
+                    + self.settings.separation_margin_m
+                    + 0.02,
+            },
+        );
+        self.schedule = schedule(&it, self.mission.planner.cycles, self.agent);
+        if let Some(home) = self.schedule.last_mut() {
+            (home.goal.regions, home.goal.label) = label_at(&self.mission.world, &self.agent.start);
+        }
+        if let Some(Scheduled {
+            part: Part::Cycle { first: true, .. },
+            ..
+        }) = self.schedule.first()
+        {
+            self.monitor.begin_cycle();
+        }
+        announce_plan(&it, events);
+        Ok(())
+    }
+
+    fn trajectory(&self) -> &Trajectory {
+        &self.trajectory
+    }
+
+    fn tick(&mut self, own: &OwnState, events: &mut Vec<Event>) {
+        self.update_state(own, events);
+        self.observe(own, events);
+    }
+
+    /// The next segment, deconflicted by the smallest start delay that clears every published
+    /// motion, or a wait (and after `max_wait_s` of waiting, a failure naming the blocker).
+    fn plan_turn(&mut self, own: &OwnState, others: &Others, events: &mut Vec<Event>) {
+        if self.state != State::NeedPlan {
+            return;
+        }
+        let Some(s) = self.schedule.get(self.next).cloned() else {
+            return;
+        };
+        let now = own.time;
+        let started = (self.clock)();
+        let planned = self.path_and_motion(&s, others, events);
+        self.tally.ll_planning_s += (self.clock)() - started;
+        let (path, dmoc) = match planned {
+            Ok(found) => found,
+            Err(why) => {
+                self.fail(own, why, events);
+                return;
+            }
+        };
+        let limits = TimingLimits {
+            max_speed: self.mission.planner.dmoc.cruise_speed,
+            max_acceleration: self.settings.max_acceleration,
+        };
+        let published: Vec<Occupancy> = others
+            .published()
+            .filter(|o| o.agent != self.index)
+            .cloned()
+            .collect();
+        let action = s.goal.action.as_ref().map_or(0.0, |(_, d)| *d);
+        let mut chosen = None;
+        for k in 0..=self.settings.max_delay_steps {
+            let delay = k as f64 * self.settings.delay_step_s;
+            let mut candidate = Trajectory::hold(self.hold, now, delay);
+            let motion = match &dmoc {
+                Some(m) => Trajectory::along(m.clone(), now + delay),
+                None => Trajectory::rest_to_rest(&path, now + delay, &limits),
+            };
+            let motion_end = motion.end_time().max(now + delay);
+            candidate.pieces.extend(motion.pieces);
+            let candidate = candidate.then_hold(action);
+            let conflict = first_conflict(
+                &candidate,
+                self.agent.safety_radius,
+                &published,
+                self.settings.separation_margin_m,
+                self.settings.tick_s,
+            );
+            match conflict {
+                None => {
+                    chosen = Some((candidate, motion_end));
+                    break;
+                }
+                Some(c) if k == self.settings.max_delay_steps => {
+                    let blocker = self.mission.agents[c.agent].name.clone();
+                    let waited = now - *self.waiting_since.get_or_insert(now);
+                    if waited > self.settings.max_wait_s {
+                        let why = format!(
+                            "no conflict-free segment to goal {} for {waited:.0} s: blocked by {blocker}",
+                            self.next
+                        );
+                        self.fail(own, why, events);
+                        return;
+                    }
+                    self.tally.waits += 1;
+                    let text = format!(
+                        "waiting for {blocker}: {:.2} m apart at t = {:.2} s",
+                        c.distance, c.time
+                    );
+                    self.announce(events, HlKind::Waiting, Some(&s), self.hold, text);
+                    self.state = State::Waiting {
+                        until: now + self.settings.retry_s,
+                    };
+                    return;
+                }
+                Some(_) => {}
+            }
+        }
+        let Some((trajectory, motion_end)) = chosen else {
+            return;
+        };
+        self.waiting_since = None;
+        self.segment += 1;
+        self.tally.segments += 1;
+        self.trajectory = trajectory;
+        self.hold = s.goal.position;
+        self.state = State::Flying { motion_end };
+        events.push(Event::Commit);
+        let text = format!("{} ({})", s.goal.label.join(","), s.part.name());
+        self.announce(events, HlKind::Waypoint, Some(&s), s.goal.position, text);
+        let entity = format!("dmoc/{:03}", self.segment);
+        events.push(Event::Polyline {
+            entity: format!("{entity}/trajectory"),
+            points: self
+                .trajectory
+                .sample(0.1)
+                .iter()
+                .map(|(_, p)| *p)
+                .collect(),
+        });
+        if dmoc.is_some() {
+            self.tally.dmoc_segments += 1;
+        }
+        events.push(Event::Log {
+            entity: format!("{entity}/flown"),
+            level: None,
+            text: format!(
+                "segment {}: {} ({:.2} m, {:.2} s including waits and actions)",
+                self.segment,
+                if dmoc.is_some() {
+                    "DMOC trajectory"
+                } else {
+                    "minimum-jerk fallback along the BiTRRT path"
+                },
+                self.trajectory.length(),
+                self.trajectory.end_time() - now
+            ),
+        });
+    }
+
+    fn abort(&mut self, own: &OwnState, why: String, events: &mut Vec<Event>) {
+        self.fail(own, why, events);
+    }
+
+    fn finish(&mut self, why: Option<&str>) {
+        if let Some(why) = why
+            && self.tally.failure.is_none()
+            && self.state != State::Done
+        {
+            self.tally.failure = Some(why.to_string());
+        }
+        if self.tally.verdict.is_none() {
+            self.tally.verdict = Some(self.monitor.verdict(&self.agent.task.formula));
+        }
+    }
+
+    fn phase(&self) -> Phase {
+        match self.state {
+            State::NeedPlan => Phase::NeedPlan,
+            State::Flying { .. } => Phase::Flying,
+            State::Acting { .. } => Phase::Acting,
+            State::Waiting { .. } => Phase::Waiting,
+            State::Done => Phase::Done,
+            State::Failed => Phase::Failed,
+        }
+    }
+
+    fn goal(&self) -> u32 {
+        self.next as u32
+    }
+
+    fn tally(&self) -> &Tally {
+        &self.tally
+    }
+}
+
+/// The plan's announcement: one entry per goal of the prefix and of the cycle.
+fn announce_plan(it: &Itinerary, events: &mut Vec<Event>) {
+    for (part, goals) in [(PlanPart::Prefix, &it.prefix), (PlanPart::Cycle, &it.cycle)] {
+        for (i, g) in goals.iter().enumerate() {
+            let text = match &g.action {
+                Some((a, d)) => format!("{} {a} {d} s", g.label.join(",")),
+                None => g.label.join(","),
+            };
+            events.push(Event::Announce {
+                kind: HlKind::PlanEntry,
+                index: i as u32,
+                part: Some(part),
+                position: g.position,
+                text,
+            });
+        }
+    }
+}
+
+/// The goals in flight order: the prefix, the cycle `cycles` times, then home.
+fn schedule(it: &Itinerary, cycles: u32, agent: &Agent) -> Vec<Scheduled> {
+    let mut out: Vec<Scheduled> = it
+        .prefix
+        .iter()
+        .enumerate()
+        .map(|(i, g)| Scheduled {
+            goal: g.clone(),
+            part: Part::Prefix,
+            index: i as u32,
+        })
+        .collect();
+    let n = it.cycle.len();
+    for c in 0..cycles {
+        for (i, g) in it.cycle.iter().enumerate() {
+            out.push(Scheduled {
+                goal: g.clone(),
+                part: Part::Cycle {
+                    n: c,
+                    first: i == 0,
+                    last: i + 1 == n,
+                },
+                index: i as u32,
+            });
+        }
+    }
+    out.push(Scheduled {
+        goal: Goal {
+            position: agent.start,
+            regions: Vec::new(),
+            label: Vec::new(),
+            action: None,
+            buchi: 0,
+        },
+        part: Part::Home,
+        index: 0,
+    });
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    //! The navigator's rules with a fake world of other agents: no processes, no simulator (the vehicle
+    //! follows its trajectory exactly), other agents as published occupancies.
+    use super::*;
+    use crate::scenario::plan_agent;
+
+    const ROOM: &str = r#"
+schema_version = 1
+name = "corridor"
+
+[world]
+bounds = { min = [0.0, 0.0, 0.0], max = [5.0, 2.0, 2.0] }
+resolution = 0.25
+
+[[world.regions]]
+name = "a"
+shape = "sphere"
+center = [4.0, 1.0, 1.0]
+radius = 0.3
+
+[planner]
+cycles = 1
+
+[[agents]]
+name = "uav1"
+start = [0.5, 1.0, 1.0]
+vehicle = "crazyflie"
+task = 'F a'
+safety_radius = 0.1
+
+[[agents]]
+name = "uav2"
+start = [4.5, 0.3, 0.3]
+vehicle = "crazyflie"
+task = 'F a'
+safety_radius = 0.1
+"#;
+
+    fn mission() -> Mission {
+        Mission::from_text("corridor", ROOM, std::path::Path::new(".")).expect("valid mission")
+    }
+
+    fn navigator(mission: &Mission, settings: RunSettings) -> MapNavigator<'_> {
+        let plan = plan_agent(mission, &mission.agents[0]).expect("plans");
+        let mut nav =
+            MapNavigator::new(mission, 0, plan, settings, Box::new(|| 0.0)).expect("agent 0");
+        let mut events = Vec::new();
+        nav.start(&mut events).expect("a plan");
+        assert!(
+            events.iter().any(|e| matches!(
+                e,
+                Event::Announce {
+                    kind: HlKind::PlanEntry,
+                    ..
+                }
+            )),
+            "the plan is announced"
+        );
+        nav
+    }
+
+    /// uav2 holding `at` from t = 0 until `until`, then resting in the far corner.
+    fn blocker(at: Vector3<f64>, until: f64) -> Occupancy {
+        let corner = Vector3::new(4.6, 0.25, 0.25);
+        Occupancy {
+            agent: 1,
+            radius: 0.1,
+            samples: vec![(0.0, at), (until, at), (until + 0.2, corner)],
+        }
+    }
+
+    /// Flies the navigator as the shell would, tick by tick, on its own trajectory exactly, with a
+    /// planning turn whenever it wants one; every event is returned.
+    fn fly(nav: &mut MapNavigator, others: &Others, from: f64, until: f64) -> Vec<Event> {
+        let tick = nav.settings.tick_s;
+        let mut events = Vec::new();
+        let mut k = (from / tick).round() as u64;
+        while (k as f64) * tick < until {
+            k += 1;
+            let t = k as f64 * tick;
+            let own = OwnState {
+                time: t,
+                position: nav.trajectory().at(t).position,
+            };
+            nav.tick(&own, &mut events);
+            if nav.phase() == Phase::NeedPlan {
+                nav.plan_turn(&own, others, &mut events);
+            }
+            if matches!(nav.phase(), Phase::Done | Phase::Failed) {
+                break;
+            }
+        }
+        events
+    }
+
+    fn at_start(nav: &MapNavigator) -> OwnState {
+        OwnState {
+            time: 0.0,
+            position: nav.agent.start,
+        }
+    }
+
+    /// The smallest distance between a trajectory and an occupancy, sampled every millisecond.
+    fn closest(trajectory: &Trajectory, other: &Occupancy) -> f64 {
+        let end = trajectory.end_time().max(other.end_time());
+        (0..=(end * 1000.0) as usize)
+            .map(|i| i as f64 * 1e-3)
+            .map(|t| (trajectory.at(t).position - other.position_at(t)).norm())
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    fn announced(events: &[Event], kind: HlKind) -> Vec<String> {
+        events
+            .iter()
+            .filter_map(|e| match e {
+                Event::Announce { kind: k, text, .. } if *k == kind => Some(text.clone()),
+                _ => None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_free_way_is_flown_at_once_to_the_end_of_the_task() {
+        let mission = mission();
+        let mut nav = navigator(&mission, RunSettings::default());
+        let others = Others::new(2);
+        let mut events = Vec::new();
+        nav.plan_turn(&at_start(&nav), &others, &mut events);
+        assert_eq!(nav.phase(), Phase::Flying);
+        assert!(events.iter().any(|e| matches!(e, Event::Commit)));
+        assert_eq!(announced(&events, HlKind::Waypoint).len(), 1);
+        // No delay: the vehicle is already on its way a quarter of a second in.
+        assert!((nav.trajectory().at(0.25).position - nav.agent.start).norm() > 1e-3);
+        let events = fly(&mut nav, &others, 0.0, 120.0);
+        assert_eq!(
+            nav.phase(),
+            Phase::Done,
+            "{:?}",
+            announced(&events, HlKind::Failed)
+        );
+        assert!(nav.tally().verdict.as_ref().is_some_and(|v| v.satisfied()));
+        assert_eq!(nav.tally().waits, 0);
+        assert!(nav.tally().goals_reached >= 2, "the region, then home");
+    }
+
+    #[test]
+    fn a_crossing_agent_delays_the_start_by_the_least_step_that_clears_it() {
+        let mission = mission();
+        let settings = RunSettings::default();
+        let (step, margin) = (settings.delay_step_s, settings.separation_margin_m);
+        let mut nav = navigator(&mission, settings);
+        let mut others = Others::new(2);
+        let other = blocker(Vector3::new(2.0, 1.0, 1.0), 3.0);
+        others.publish(other.clone());
+        let mut events = Vec::new();
+        nav.plan_turn(&at_start(&nav), &others, &mut events);
+        assert_eq!(nav.phase(), Phase::Flying, "a delay clears the crossing");
+        assert!(announced(&events, HlKind::Waiting).is_empty());
+        let needed = 0.2 + margin;
+        let flown = nav.trajectory().clone();
+        assert!(
+            closest(&flown, &other) >= needed - 1e-3,
+            "separation {} < {needed}",
+            closest(&flown, &other)
+        );
+        // The start is delayed by whole steps (the first piece is the hover before it), and one
+        // step less would not have been safe.
+        let delay = flown.pieces[0].duration;
+        assert_eq!(flown.pieces[0].from, flown.pieces[0].to);
+        assert!(delay >= step, "delay {delay} s");
+        assert!(((delay / step).round() * step - delay).abs() < 1e-9);
+        let mut earlier = flown.clone();
+        earlier.pieces[0].duration -= step;
+        for piece in &mut earlier.pieces[1..] {
+            piece.start -= step;
+        }
+        assert!(
+            closest(&earlier, &other) < needed,
+            "a delay of {} s would have done",
+            delay - step
+        );
+    }
+
+    #[test]
+    fn a_blocker_that_never_leaves_makes_it_wait_then_fail_naming_it() {
+        let mission = mission();
+        let settings = RunSettings {
+            max_wait_s: 2.0,
+            retry_s: 1.0,
+            ..RunSettings::default()
+        };
+        let mut nav = navigator(&mission, settings);
+        let mut others = Others::new(2);
+        // uav2 hovers for good on the goal itself.
+        let goal = nav.schedule[0].goal.position;
+        others.publish(Occupancy {
+            agent: 1,
+            radius: 0.1,
+            samples: vec![(0.0, goal)],
+        });
+        let mut events = Vec::new();
+        nav.plan_turn(&at_start(&nav), &others, &mut events);
+        assert_eq!(nav.phase(), Phase::Waiting);
+        let waiting = announced(&events, HlKind::Waiting);
+        assert_eq!(waiting.len(), 1);
+        assert!(waiting[0].starts_with("waiting for uav2"), "{waiting:?}");
+        let events = fly(&mut nav, &others, 0.0, 10.0);
+        assert_eq!(nav.phase(), Phase::Failed);
+        // Turns at t = 0, 1, 2 wait (waited 0, 1, 2 s ≤ 2 s); at t = 3 it has waited too long.
+        assert_eq!(nav.tally().waits, 3);
+        let failure = nav.tally().failure.clone().expect("a failure");
+        assert!(
+            failure.contains("blocked by uav2") && failure.contains("for 3 s"),
+            "{failure}"
+        );
+        assert_eq!(announced(&events, HlKind::Failed), vec![failure]);
+        // It hovers where it was, never having moved towards the blocker.
+        assert!((nav.trajectory().at(100.0).position - nav.agent.start).norm() < 1e-9);
+    }
+
+    #[test]
+    fn the_path_is_replanned_when_the_others_publish_and_reused_when_they_do_not() {
+        let mission = mission();
+        let settings = RunSettings {
+            max_wait_s: 100.0,
+            retry_s: 1.0,
+            ..RunSettings::default()
+        };
+        let mut nav = navigator(&mission, settings);
+        let mut others = Others::new(2);
+        let goal = nav.schedule[0].goal.position;
+        others.publish(blocker(goal, 1000.0));
+        let searches = |events: &[Event]| {
+            events
+                .iter()
+                .filter(|e| matches!(e, Event::Bitrrt { .. }))
+                .count()
+        };
+        let mut first = Vec::new();
+        nav.plan_turn(&at_start(&nav), &others, &mut first);
+        assert_eq!(nav.phase(), Phase::Waiting);
+        assert_eq!(searches(&first), 1, "planned once");
+        // Nothing new published: the next turn reuses the path (no new search, no new DMOC solve).
+        let again = fly(&mut nav, &others, 0.0, 1.01);
+        assert_eq!(nav.tally().waits, 2);
+        assert_eq!(searches(&again), 0, "the cached path is reused");
+        assert!(!again.iter().any(|e| matches!(e, Event::Convergence { .. })));
+        // uav2 publishes that it leaves the goal at once: the path is planned anew and flown.
+        others.publish(blocker(goal, 0.5));
+        let after = fly(&mut nav, &others, 1.02, 2.1);
+        assert_eq!(searches(&after), 1, "replanned after the publication");
+        assert_eq!(nav.phase(), Phase::Flying);
+    }
+
+    #[test]
+    fn a_goal_not_reached_in_time_fails_the_navigator() {
+        let mission = mission();
+        let settings = RunSettings::default();
+        let timeout = settings.reach_timeout_s;
+        let mut nav = navigator(&mission, settings);
+        let others = Others::new(2);
+        let mut events = Vec::new();
+        nav.plan_turn(&at_start(&nav), &others, &mut events);
+        let end = nav.trajectory().end_time();
+        // The vehicle never leaves its start (a stuck motor, say).
+        let mut events = Vec::new();
+        let mut t = 0.0;
+        while nav.phase() == Phase::Flying && t < end + timeout + 1.0 {
+            t += 0.02;
+            let own = OwnState {
+                time: t,
+                position: nav.agent.start,
+            };
+            nav.tick(&own, &mut events);
+        }
+        assert_eq!(nav.phase(), Phase::Failed);
+        assert!(t > end + timeout, "not before the timeout: {t} s");
+        let failure = nav.tally().failure.clone().expect("a failure");
+        assert!(failure.starts_with("goal 0 not reached"), "{failure}");
+        assert!(events.iter().any(|e| matches!(
+            e,
+            Event::Log {
+                level: Some(Level::Error),
+                ..
+            }
+        )));
+    }
+}

@@ -1,0 +1,163 @@
+//! The navigator seam: what an agent decides, apart from how its process talks and records. A
+//! navigator is a pure state machine — it is given simulated time, its own vehicle's state and what the
+//! other agents published, and returns the motion to fly and the [`Event`]s to announce or record. It
+//! never touches iceoryx2, Rerun, files or the clock (wall time, for the report's planning times, comes
+//! in as a function); the agent shell (`executive::agent`) turns its events into HL messages and
+//! recording entries, steps the simulator along its trajectory and publishes it.
+//!
+//! - `map`: the map-based navigator of chapter 6 (HL plan → BiTRRT → DMOC → tracking), with its
+//!   `itinerary` of goals and the Büchi `monitor` of the executed trace.
+
+pub mod itinerary;
+pub mod map;
+pub mod monitor;
+
+use nalgebra::Vector3;
+
+use crate::executive::protocol::{HlKind, Phase, PlanPart};
+use crate::path::bitrrt::BitrrtPath;
+use crate::trajectory::{Occupancy, Trajectory};
+
+pub use map::MapNavigator;
+pub use monitor::Verdict;
+
+/// A navigator's own vehicle after a tick of the simulator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OwnState {
+    /// Simulated time, s.
+    pub time: f64,
+    /// Position of the body, world frame, m.
+    pub position: Vector3<f64>,
+}
+
+/// What the other agents published: their committed motions (by agent index; `None` before an
+/// agent's first) and a version bumped on every publication, so a navigator can tell that they moved.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Others {
+    pub occupancy: Vec<Option<Occupancy>>,
+    pub version: u64,
+}
+
+impl Others {
+    /// No publication yet from any of `agents` agents.
+    pub fn new(agents: usize) -> Self {
+        Self {
+            occupancy: vec![None; agents],
+            version: 0,
+        }
+    }
+
+    /// Records agent `agent`'s newly published motion.
+    pub fn publish(&mut self, occupancy: Occupancy) {
+        if let Some(slot) = self.occupancy.get_mut(occupancy.agent) {
+            *slot = Some(occupancy);
+            self.version += 1;
+        }
+    }
+
+    /// Every motion published so far.
+    pub fn published(&self) -> impl Iterator<Item = &Occupancy> {
+        self.occupancy.iter().flatten()
+    }
+}
+
+/// How loud a recorded line is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Level {
+    Info,
+    Warn,
+    Error,
+}
+
+/// Something the shell announces or records for a navigator, at the simulated time of the call that
+/// produced it, in the order produced. Entities are relative to the agent's `agents/<name>/`.
+#[derive(Debug, Clone)]
+pub enum Event {
+    /// An HL message: its kind, the goal index within its part of the plan, the part (none for messages
+    /// about the whole agent), where, and a line of text.
+    Announce {
+        kind: HlKind,
+        index: u32,
+        part: Option<PlanPart>,
+        position: Vector3<f64>,
+        text: String,
+    },
+    /// Something the user should see: an HL warning about goal `index` and a warning in the
+    /// recording; the report lists it once.
+    Warning {
+        index: u32,
+        position: Vector3<f64>,
+        text: String,
+    },
+    /// A line in the recording on `entity`, with a level or without one.
+    Log {
+        entity: String,
+        level: Option<Level>,
+        text: String,
+    },
+    /// The trees and paths of a BiTRRT search, recorded under `entity`.
+    Bitrrt {
+        entity: String,
+        path: Box<BitrrtPath>,
+    },
+    /// The KKT residual of each SQP iteration of a DMOC solve, recorded under `entity` on the
+    /// `sqp_iteration` timeline.
+    Convergence { entity: String, kkt: Vec<f64> },
+    /// A polyline recorded once (not on a timeline) under `entity`.
+    Polyline {
+        entity: String,
+        points: Vec<Vector3<f64>>,
+    },
+    /// The navigator committed to a new trajectory: publish it for the others.
+    Commit,
+}
+
+/// What a navigator counts for the run report.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Tally {
+    /// The monitor's verdict on the executed trace, once given.
+    pub verdict: Option<Verdict>,
+    pub cycles: u32,
+    pub goals_reached: u32,
+    pub segments: u32,
+    /// Segments flown on a DMOC trajectory.
+    pub dmoc_segments: u32,
+    /// Wall time of low-level planning, and of the DMOC part of it, s.
+    pub ll_planning_s: f64,
+    pub dmoc_s: f64,
+    /// Planning turns that found no conflict-free segment and waited.
+    pub waits: u32,
+    /// Why the navigator failed, if it did.
+    pub failure: Option<String>,
+}
+
+/// An agent's decisions, run by the agent shell: `start` once, then per lockstep tick `tick` after
+/// the simulator stepped, and `plan_turn` whenever the coordinator grants this agent its turn.
+pub trait Navigator {
+    /// Before the first tick: announces the plan; `Err` says why there is none (the agent fails
+    /// before it starts).
+    fn start(&mut self, events: &mut Vec<Event>) -> Result<(), String>;
+
+    /// The motion to fly: the simulator tracks it, the others plan around it.
+    fn trajectory(&self) -> &Trajectory;
+
+    /// After the simulator reached `own.time`: phase changes (a goal reached, an action over) and
+    /// monitoring of the executed trace.
+    fn tick(&mut self, own: &OwnState, events: &mut Vec<Event>);
+
+    /// This agent's planning turn, with what the other agents published.
+    fn plan_turn(&mut self, own: &OwnState, others: &Others, events: &mut Vec<Event>);
+
+    /// Stops the navigator for a reason outside it (the simulator failed): it fails and hovers.
+    fn abort(&mut self, own: &OwnState, why: String, events: &mut Vec<Event>);
+
+    /// The run is over (`why`: an interruption, the coordinator gone): the verdict, if not given yet.
+    fn finish(&mut self, why: Option<&str>);
+
+    fn phase(&self) -> Phase;
+
+    /// The index of the goal being flown, for the state messages.
+    fn goal(&self) -> u32;
+
+    fn tally(&self) -> &Tally;
+}
