@@ -3,6 +3,7 @@
 
 pub mod bitrrt;
 pub mod collocation;
+pub mod coordination;
 pub mod dmoc;
 pub mod lgvi;
 pub mod ltl;

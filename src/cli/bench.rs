@@ -21,6 +21,8 @@ pub enum Suite {
     Dmoc,
     /// Trapezoidal collocation of the chapter-2 sliding block: errors and convergence order.
     Collocation,
+    /// Seeded random multi-agent missions flown end to end: deadlocks, yields, waits, separation.
+    Coordination,
     /// The executive on the thesis mission, with HL round trips.
     Run,
 }
@@ -36,6 +38,14 @@ pub struct Args {
     /// Repetitions per case (the median is reported).
     #[arg(long, default_value_t = 5)]
     reps: usize,
+    /// `coordination`: how many random missions, and the seed of the first.
+    #[arg(long, default_value_t = 200)]
+    missions: usize,
+    #[arg(long, default_value_t = 0)]
+    first_seed: u64,
+    /// `coordination`: keep every mission flown in this folder (to fly one again with `kestrel run`).
+    #[arg(long)]
+    save: Option<std::path::PathBuf>,
 }
 
 pub fn run(args: Args) -> Status {
@@ -67,6 +77,50 @@ pub fn run(args: Args) -> Status {
                 return Status::FAILURE;
             }
             status
+        }
+        Suite::Coordination => {
+            let bench = match kestrel::bench::coordination::run(
+                args.missions,
+                args.first_seed,
+                args.save.as_deref(),
+            ) {
+                Ok(bench) => bench,
+                Err(e) => return usage_error(e),
+            };
+            emit(&bench, json, || {
+                for r in &bench.runs {
+                    println!(
+                        "seed {:>4}: {} agents, {} satisfied, {} deadlocks, {} waits, {} yields, {:.1} s lost, makespan {:.1} s, separation {:.3} m (needs {:.3}){}",
+                        r.seed,
+                        r.agents,
+                        r.satisfied,
+                        r.deadlocks,
+                        r.waits,
+                        r.yields,
+                        r.lost_s,
+                        r.makespan_s,
+                        r.min_separation_m,
+                        r.required_separation_m,
+                        if r.failures.is_empty() {
+                            String::new()
+                        } else {
+                            format!(": {}", r.failures.join("; "))
+                        }
+                    );
+                }
+                println!(
+                    "{} missions: {} with every task satisfied, {} deadlocks, {} separation violations, {} yields, {} waits; median time lost {:.1} s, median makespan {:.1} s; {:.1} s wall",
+                    bench.missions,
+                    bench.all_satisfied,
+                    bench.deadlocks,
+                    bench.separation_violations,
+                    bench.yields,
+                    bench.waits,
+                    bench.lost_s_median,
+                    bench.makespan_s_median,
+                    bench.wall_s
+                );
+            })
         }
         Suite::Collocation => {
             let rows = match kestrel::bench::collocation::run(reps) {

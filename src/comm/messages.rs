@@ -115,13 +115,15 @@ pub struct VehicleState {
     pub cycles: u32,
 }
 
-/// User header of a trajectory slice: whose and which segment.
+/// User header of a trajectory slice: whose, which segment, and whether it is committed (0) or an
+/// intent (1: what the agent would fly but waits for).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
 #[repr(C)]
 #[type_name("kestrel::TrajectoryHeader")]
 pub struct TrajectoryHeader {
     pub agent: u32,
     pub segment: u32,
+    pub intent: u32,
 }
 
 /// One point of a published trajectory (a segment, then the hover at its end).

@@ -145,6 +145,8 @@ pub fn run_agent(args: &AgentArgs) -> Result<i32, AgentError> {
         dmoc_segments: 0,
         dmoc_s: 0.0,
         waits: 0,
+        yields: 0,
+        lost_s: 0.0,
         warnings: Vec::new(),
         failure: None,
         pid: std::process::id(),
@@ -373,6 +375,15 @@ impl Shell<'_> {
                     )?;
                 }
                 Event::Commit => self.publish_trajectory(),
+                Event::Intent { trajectory } => {
+                    let header = TrajectoryHeader {
+                        agent: self.index as u32,
+                        segment: self.navigator.tally().segments,
+                        intent: 1,
+                    };
+                    let points = self.occupancy_points(&trajectory);
+                    self.report(self.bus.publish_trajectory(header, &points));
+                }
             }
         }
         Ok(())
@@ -406,7 +417,8 @@ impl Shell<'_> {
             self.last_position = s.state.position;
         }
         let own = self.own();
-        self.navigator.tick(&own, &mut events);
+        self.drain_trajectories();
+        self.navigator.tick(&own, &self.others, &mut events);
         self.handle(events)?;
         self.publish_state();
         let reference = self.navigator.trajectory().at(own.time).position;
@@ -443,8 +455,18 @@ impl Shell<'_> {
 
     /// Publishes the navigator's trajectory from now on (the others plan around it).
     fn publish_trajectory(&mut self) {
+        let points = self.occupancy_points(self.navigator.trajectory());
+        let header = TrajectoryHeader {
+            agent: self.index as u32,
+            segment: self.navigator.tally().segments,
+            intent: 0,
+        };
+        self.report(self.bus.publish_trajectory(header, &points));
+    }
+
+    /// `trajectory` from now on, every `occupancy_dt_s` and at its end.
+    fn occupancy_points(&self, trajectory: &crate::trajectory::Trajectory) -> Vec<TrajectoryPoint> {
         let now = self.vehicle.time();
-        let trajectory = self.navigator.trajectory();
         let mut points: Vec<TrajectoryPoint> = Vec::new();
         let end = trajectory.end_time().max(now);
         let mut t = now;
@@ -459,11 +481,7 @@ impl Shell<'_> {
             }
             t = (t + self.settings.occupancy_dt_s).min(end);
         }
-        let header = TrajectoryHeader {
-            agent: self.index as u32,
-            segment: self.navigator.tally().segments,
-        };
-        self.report(self.bus.publish_trajectory(header, &points));
+        points
     }
 
     /// Reads what the other agents published since the last turn.
@@ -474,14 +492,19 @@ impl Shell<'_> {
             if agent == self.index || agent >= self.mission.agents.len() {
                 continue;
             }
-            self.others.publish(Occupancy {
+            let occupancy = Occupancy {
                 agent,
                 radius: self.mission.agents[agent].safety_radius,
                 samples: points
                     .iter()
                     .map(|p| (p.time, Vector3::from(p.position)))
                     .collect(),
-            });
+            };
+            if header.intent == 1 {
+                self.others.publish_intent(occupancy);
+            } else {
+                self.others.publish(occupancy);
+            }
         }
         if let Some(e) = error {
             self.report(Err(e));
@@ -501,6 +524,8 @@ impl Shell<'_> {
         self.summary.dmoc_segments = tally.dmoc_segments;
         self.summary.dmoc_s = tally.dmoc_s;
         self.summary.waits = tally.waits;
+        self.summary.yields = tally.yields;
+        self.summary.lost_s = tally.lost_s;
         self.summary.failure = tally.failure.clone();
         let path = run_dir.join(format!("{}.json", self.agent.name));
         let text = serde_json::to_string_pretty(&self.summary).unwrap_or_default();

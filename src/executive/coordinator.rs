@@ -683,19 +683,25 @@ impl<'a> Coordinator<'a> {
         for s in &states {
             self.observe_state(s);
         }
-        let mut published: Vec<(u32, u32, usize, f64)> = Self::received(self.bus.trajectories())
-            .into_iter()
-            .map(|(h, points, end)| (h.agent, h.segment, points, end))
-            .collect();
-        published.sort_by_key(|p| (p.0, p.1));
+        let mut published: Vec<(u32, u32, u32, usize, f64)> =
+            Self::received(self.bus.trajectories())
+                .into_iter()
+                .map(|(h, points, end)| (h.agent, h.segment, h.intent, points, end))
+                .collect();
+        published.sort_by_key(|p| (p.0, p.1, p.2));
         let t = self.tick as f64 * self.args.settings.tick_s;
-        for (agent, segment, points, end) in published {
+        for (agent, segment, intent, points, end) in published {
             let name = self.agent_name(agent as usize);
+            let what = if intent == 1 {
+                "intent after trajectory"
+            } else {
+                "trajectory"
+            };
             let _ = self.rec.log_sim(
                 "messages/ll",
                 t,
                 &TextLog::new(format!(
-                    "{name}: trajectory {segment} published ({points} points, until t = {end:.2} s)"
+                    "{name}: {what} {segment} published ({points} points, until t = {end:.2} s)"
                 ))
                 .with_level("DEBUG"),
             );
@@ -747,6 +753,7 @@ impl<'a> Coordinator<'a> {
             }
             Some(HlKind::Warning) => ("WARN", format!("{name}: {text}")),
             Some(HlKind::Waiting) => ("WARN", format!("{name}: {text}")),
+            Some(HlKind::Yielding) => ("INFO", format!("{name}: {text}")),
             None => (
                 "DEBUG",
                 format!("{name}: message of unknown kind {}", m.kind),
@@ -875,6 +882,8 @@ impl<'a> Coordinator<'a> {
                 dmoc_segments: 0,
                 dmoc_s: 0.0,
                 waits: 0,
+                yields: 0,
+                lost_s: 0.0,
                 warnings: Vec::new(),
                 failure: Some("the agent left no summary".into()),
                 pid,

@@ -70,6 +70,8 @@ codes! {
         Warning = 9,
         /// Waiting for a conflict-free segment.
         Waiting = 10,
+        /// Moving aside for another agent whose way it blocks.
+        Yielding = 11,
     }
 }
 

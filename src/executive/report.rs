@@ -22,6 +22,12 @@ pub struct AgentSummary {
     /// Wall time spent in DMOC (part of `ll_planning_s`), s.
     pub dmoc_s: f64,
     pub waits: u32,
+    /// Times the agent moved aside for another one.
+    #[serde(default)]
+    pub yields: u32,
+    /// Simulated time lost to the others (waits and start delays), s.
+    #[serde(default)]
+    pub lost_s: f64,
     pub warnings: Vec<String>,
     pub failure: Option<String>,
     pub pid: u32,
@@ -109,8 +115,8 @@ impl Report {
             s.push_str(&format!(
                 "  {:<10} {}  task {}\n             cycles {}, {:.2} m flown, energy {:.1}, \
                  separation ≥ {} (needs {:.3}), clearance ≥ {} (needs {:.3})\n             \
-                 planning: HL {:.3} s, LL {:.3} s over {} segments ({} by DMOC, {:.3} s), {} waits; \
-                 pid {}, {}\n",
+                 planning: HL {:.3} s, LL {:.3} s over {} segments ({} by DMOC, {:.3} s)\n             \
+                 coordination: {} waits, {} yields, {:.1} s lost; pid {}, {}\n",
                 a.agent.name,
                 if a.agent.satisfied {
                     "satisfied    "
@@ -131,6 +137,8 @@ impl Report {
                 a.agent.dmoc_segments,
                 a.agent.dmoc_s,
                 a.agent.waits,
+                a.agent.yields,
+                a.agent.lost_s,
                 a.agent.pid,
                 a.exit
             ));

@@ -111,6 +111,18 @@ fn settle(
     p
 }
 
+/// The regions of a plan step, from the plan's label rather than the leaf centre: a region smaller
+/// than a leaf labels the leaf holding its centre, whose centre may lie outside it.
+fn plan_regions(world: &World, s: &PlanStep) -> Vec<usize> {
+    world
+        .regions
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| s.props.contains(&r.name))
+        .map(|(i, _)| i)
+        .collect()
+}
+
 fn goals(
     world: &World,
     tree: &Octree,
@@ -122,15 +134,7 @@ fn goals(
     let mut out: Vec<Goal> = Vec::new();
     for s in steps {
         let p = Vector3::from(s.position);
-        // The regions come from the plan's label, not from the leaf centre: a region smaller than a
-        // leaf labels the leaf holding its centre, whose centre may lie outside it.
-        let regions: Vec<usize> = world
-            .regions
-            .iter()
-            .enumerate()
-            .filter(|(_, r)| s.props.contains(&r.name))
-            .map(|(i, _)| i)
-            .collect();
+        let regions = plan_regions(world, s);
         let label = label_of(world, &regions);
         let action = s.action.as_ref().map(|a| {
             let duration = actions
@@ -181,15 +185,16 @@ pub fn itinerary(
     let mut cycle = goals(world, tree, suffix, actions, end_label, slot);
     // A cycle must move or act; a cycle of pure transit (possible only for tasks without actions or
     // regions in their recurrence) is flown through its last step.
+    // Its goal is settled in the plan's regions like any other: the leaf centre of a region smaller
+    // than a leaf may lie outside the region, and agents sharing the region need their own slots.
     if cycle.is_empty()
         && let Some(s) = suffix.last()
     {
-        let p = Vector3::from(s.position);
-        let (regions, label) = label_at(world, &p);
+        let regions = plan_regions(world, s);
         cycle.push(Goal {
-            position: p,
+            position: settle(world, tree, Vector3::from(s.position), &regions, slot),
+            label: label_of(world, &regions),
             regions,
-            label,
             action: None,
             buchi: s.buchi,
         });

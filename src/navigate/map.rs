@@ -84,9 +84,26 @@ enum State {
 /// BiTRRT paths tried per segment before DMOC gives way to the minimum-jerk polyline.
 const PATH_ATTEMPTS: u32 = 3;
 
-/// The path to goal `goal` planned when the others were at version `version`, and its DMOC motion.
+/// A move aside for another agent: the spot, and whether the agent was done before it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Parking {
+    spot: Vector3<f64>,
+    was_done: bool,
+}
+
+/// How far around its hover point an agent looks for a parking spot, m, and the lattice spacing of
+/// the candidates, m.
+const PARKING_REACH_M: f64 = 3.0;
+const PARKING_STEP_M: f64 = 0.2;
+/// Room kept between a parking spot and every motion the others published or intend, beyond their
+/// separation, m.
+const PARKING_SLACK_M: f64 = 0.15;
+
+/// The path to goal `goal` (at `position`) planned when the others were at version `version`, and
+/// its DMOC motion.
 struct CachedPath {
     goal: usize,
+    position: Vector3<f64>,
     version: u64,
     path: Vec<Vector3<f64>>,
     dmoc: Option<Arc<NodeMotion>>,
@@ -112,6 +129,8 @@ pub struct MapNavigator<'m> {
     segment: u32,
     path_cache: Option<CachedPath>,
     waiting_since: Option<f64>,
+    /// Where the agent moves aside to, while it does.
+    parking: Option<Parking>,
     tally: Tally,
     /// Wall-clock seconds since some origin, for the report's planning times only.
     clock: Box<dyn Fn() -> f64 + 'm>,
@@ -143,6 +162,7 @@ impl<'m> MapNavigator<'m> {
             segment: 0,
             path_cache: None,
             waiting_since: None,
+            parking: None,
             tally: Tally::default(),
             clock,
         })
@@ -242,6 +262,24 @@ impl<'m> MapNavigator<'m> {
     fn update_state(&mut self, own: &OwnState, events: &mut Vec<Event>) {
         let (t, position) = (own.time, own.position);
         match self.state {
+            State::Flying { motion_end } if t >= motion_end - 1e-9 && self.parking.is_some() => {
+                let Some(parking) = self.parking else { return };
+                let error = (position - parking.spot).norm();
+                if error <= self.settings.reach_tolerance_m {
+                    self.parking = None;
+                    self.state = if parking.was_done {
+                        State::Done
+                    } else {
+                        State::NeedPlan
+                    };
+                } else if t > motion_end + self.settings.reach_timeout_s {
+                    let why = format!(
+                        "parking spot not reached: {error:.3} m away {:.1} s after the trajectory ended",
+                        self.settings.reach_timeout_s
+                    );
+                    self.fail(own, why, events);
+                }
+            }
             State::Flying { motion_end } if t >= motion_end - 1e-9 => {
                 let Some(s) = self.schedule.get(self.next).cloned() else {
                     return;
@@ -330,6 +368,90 @@ impl<'m> MapNavigator<'m> {
         }
     }
 
+    /// Moves aside when another agent's intent runs through this agent's hover point and this agent
+    /// is idle (done), or waits itself and the other has priority (a lower index): a parking spot
+    /// off every region and clear of every motion the others published or intend, then a planning
+    /// turn to fly there. A waiting agent resumes its goal from the spot; a done one stays.
+    fn consider_yielding(&mut self, own: &OwnState, others: &Others, events: &mut Vec<Event>) {
+        let done = self.state == State::Done;
+        if self.parking.is_some() || !(done || matches!(self.state, State::Waiting { .. })) {
+            return;
+        }
+        let (radius, margin) = (self.agent.safety_radius, self.settings.separation_margin_m);
+        let blocked = others
+            .intents
+            .iter()
+            .flatten()
+            .filter(|o| o.agent != self.index && (done || o.agent < self.index))
+            .find(|o| {
+                o.samples
+                    .iter()
+                    .any(|(_, p)| (p - own.position).norm() < radius + o.radius + margin)
+            });
+        let Some(requester) = blocked.map(|o| o.agent) else {
+            return;
+        };
+        let Some(spot) = self.parking_spot(own, others) else {
+            return;
+        };
+        self.parking = Some(Parking {
+            spot,
+            was_done: done,
+        });
+        self.state = State::NeedPlan;
+        self.tally.yields += 1;
+        let text = format!(
+            "yielding to {}: moving aside to ({:.2}, {:.2}, {:.2})",
+            self.mission.agents[requester].name, spot.x, spot.y, spot.z
+        );
+        self.announce(events, HlKind::Yielding, None, own.position, text);
+    }
+
+    /// The nearest point of a lattice around the agent that is free (off obstacles, regions and the
+    /// world's faces) and clear of everything the others published or intend to fly.
+    fn parking_spot(&self, own: &OwnState, others: &Others) -> Option<Vector3<f64>> {
+        let world = &self.mission.world;
+        let regions: Vec<(Shape, f64)> = world
+            .regions
+            .iter()
+            .map(|r| (r.shape, self.settings.keep_out_margin_m))
+            .collect();
+        let space =
+            Space::new(world, &self.plan.tree, self.agent.safety_radius).with_keep_out(regions);
+        let motions: Vec<&Occupancy> = others
+            .published()
+            .chain(others.intents.iter().flatten())
+            .filter(|o| o.agent != self.index)
+            .collect();
+        let clear = |p: &Vector3<f64>| {
+            motions.iter().all(|o| {
+                let needed = self.agent.safety_radius
+                    + o.radius
+                    + self.settings.separation_margin_m
+                    + PARKING_SLACK_M;
+                o.samples.iter().all(|(_, q)| (q - p).norm() >= needed)
+            })
+        };
+        let n = (PARKING_REACH_M / PARKING_STEP_M).round() as i32;
+        let mut candidates: Vec<(f64, Vector3<f64>)> = Vec::new();
+        for i in -n..=n {
+            for j in -n..=n {
+                for k in -n..=n {
+                    let offset =
+                        Vector3::new(f64::from(i), f64::from(j), f64::from(k)) * PARKING_STEP_M;
+                    let p = own.position + offset;
+                    candidates.push((offset.norm(), p));
+                }
+            }
+        }
+        // Stable: equal distances keep the lattice order, so the choice is deterministic.
+        candidates.sort_by(|a, b| a.0.total_cmp(&b.0));
+        candidates
+            .into_iter()
+            .map(|(_, p)| p)
+            .find(|p| space.free_radius(p) >= 0.05 && clear(p))
+    }
+
     /// The path to goal `s` and its DMOC motion: from the cache while the others have not moved,
     /// otherwise planned (up to [`PATH_ATTEMPTS`] BiTRRT paths until DMOC makes one feasible).
     #[allow(clippy::type_complexity)]
@@ -341,6 +463,7 @@ impl<'m> MapNavigator<'m> {
     ) -> Result<(Vec<Vector3<f64>>, Option<Arc<NodeMotion>>), String> {
         if let Some(c) = &self.path_cache
             && c.goal == self.next
+            && c.position == s.goal.position
             && c.version == others.version
         {
             return Ok((c.path.clone(), c.dmoc.clone()));
@@ -365,6 +488,7 @@ impl<'m> MapNavigator<'m> {
         };
         self.path_cache = Some(CachedPath {
             goal: self.next,
+            position: s.goal.position,
             version: others.version,
             path: path.clone(),
             dmoc: dmoc.clone(),
@@ -618,9 +742,10 @@ impl Navigator for MapNavigator<'_> {
         &self.trajectory
     }
 
-    fn tick(&mut self, own: &OwnState, events: &mut Vec<Event>) {
+    fn tick(&mut self, own: &OwnState, others: &Others, events: &mut Vec<Event>) {
         self.update_state(own, events);
         self.observe(own, events);
+        self.consider_yielding(own, others, events);
     }
 
     /// The next segment, deconflicted by the smallest start delay that clears every published
@@ -629,9 +754,39 @@ impl Navigator for MapNavigator<'_> {
         if self.state != State::NeedPlan {
             return;
         }
-        let Some(s) = self.schedule.get(self.next).cloned() else {
+        let home = Scheduled {
+            goal: self.schedule.last().map_or_else(
+                || Goal {
+                    position: self.agent.start,
+                    regions: Vec::new(),
+                    label: Vec::new(),
+                    action: None,
+                    buchi: 0,
+                },
+                |h| h.goal.clone(),
+            ),
+            part: Part::Home,
+            index: 0,
+        };
+        // A done agent that moves aside has no goal left: its errand counts as part of going home.
+        let Some(mut s) = self
+            .schedule
+            .get(self.next)
+            .cloned()
+            .or(self.parking.map(|_| home))
+        else {
             return;
         };
+        if let Some(parking) = self.parking {
+            let (regions, label) = label_at(&self.mission.world, &parking.spot);
+            s.goal = Goal {
+                position: parking.spot,
+                regions,
+                label,
+                action: None,
+                buchi: s.goal.buchi,
+            };
+        }
         let now = own.time;
         let started = (self.clock)();
         let planned = self.path_and_motion(&s, others, events);
@@ -654,6 +809,7 @@ impl Navigator for MapNavigator<'_> {
             .collect();
         let action = s.goal.action.as_ref().map_or(0.0, |(_, d)| *d);
         let mut chosen = None;
+        let mut undelayed = None;
         for k in 0..=self.settings.max_delay_steps {
             let delay = k as f64 * self.settings.delay_step_s;
             let mut candidate = Trajectory::hold(self.hold, now, delay);
@@ -664,6 +820,9 @@ impl Navigator for MapNavigator<'_> {
             let motion_end = motion.end_time().max(now + delay);
             candidate.pieces.extend(motion.pieces);
             let candidate = candidate.then_hold(action);
+            if k == 0 {
+                undelayed = Some(candidate.clone());
+            }
             let conflict = first_conflict(
                 &candidate,
                 self.agent.safety_radius,
@@ -673,13 +832,14 @@ impl Navigator for MapNavigator<'_> {
             );
             match conflict {
                 None => {
-                    chosen = Some((candidate, motion_end));
+                    chosen = Some((candidate, motion_end, delay));
                     break;
                 }
                 Some(c) if k == self.settings.max_delay_steps => {
                     let blocker = self.mission.agents[c.agent].name.clone();
                     let waited = now - *self.waiting_since.get_or_insert(now);
                     if waited > self.settings.max_wait_s {
+                        self.tally.lost_s += waited;
                         let why = format!(
                             "no conflict-free segment to goal {} for {waited:.0} s: blocked by {blocker}",
                             self.next
@@ -693,6 +853,9 @@ impl Navigator for MapNavigator<'_> {
                         c.distance, c.time
                     );
                     self.announce(events, HlKind::Waiting, Some(&s), self.hold, text);
+                    if let Some(trajectory) = undelayed.take() {
+                        events.push(Event::Intent { trajectory });
+                    }
                     self.state = State::Waiting {
                         until: now + self.settings.retry_s,
                     };
@@ -701,9 +864,10 @@ impl Navigator for MapNavigator<'_> {
                 Some(_) => {}
             }
         }
-        let Some((trajectory, motion_end)) = chosen else {
+        let Some((trajectory, motion_end, delay)) = chosen else {
             return;
         };
+        self.tally.lost_s += delay + self.waiting_since.map_or(0.0, |since| now - since);
         self.waiting_since = None;
         self.segment += 1;
         self.tally.segments += 1;
@@ -711,7 +875,10 @@ impl Navigator for MapNavigator<'_> {
         self.hold = s.goal.position;
         self.state = State::Flying { motion_end };
         events.push(Event::Commit);
-        let text = format!("{} ({})", s.goal.label.join(","), s.part.name());
+        let text = match self.parking {
+            Some(_) => format!("a parking spot ({})", s.part.name()),
+            None => format!("{} ({})", s.goal.label.join(","), s.part.name()),
+        };
         self.announce(events, HlKind::Waypoint, Some(&s), s.goal.position, text);
         let entity = format!("dmoc/{:03}", self.segment);
         events.push(Event::Polyline {
@@ -923,7 +1090,7 @@ safety_radius = 0.1
                 time: t,
                 position: nav.trajectory().at(t).position,
             };
-            nav.tick(&own, &mut events);
+            nav.tick(&own, others, &mut events);
             if nav.phase() == Phase::NeedPlan {
                 nav.plan_turn(&own, others, &mut events);
             }
@@ -1112,7 +1279,7 @@ safety_radius = 0.1
                 time: t,
                 position: nav.agent.start,
             };
-            nav.tick(&own, &mut events);
+            nav.tick(&own, &others, &mut events);
         }
         assert_eq!(nav.phase(), Phase::Failed);
         assert!(t > end + timeout, "not before the timeout: {t} s");

@@ -31,10 +31,12 @@ pub struct OwnState {
 }
 
 /// What the other agents published: their committed motions (by agent index; `None` before an
-/// agent's first) and a version bumped on every publication, so a navigator can tell that they moved.
+/// agent's first), a version bumped on every commitment, so a navigator can tell that they moved, and
+/// their intents — the motion an agent would fly but waits for, because someone is in its way.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Others {
     pub occupancy: Vec<Option<Occupancy>>,
+    pub intents: Vec<Option<Occupancy>>,
     pub version: u64,
 }
 
@@ -43,15 +45,26 @@ impl Others {
     pub fn new(agents: usize) -> Self {
         Self {
             occupancy: vec![None; agents],
+            intents: vec![None; agents],
             version: 0,
         }
     }
 
-    /// Records agent `agent`'s newly published motion.
+    /// Records agent `agent`'s newly committed motion (which ends its intent).
     pub fn publish(&mut self, occupancy: Occupancy) {
+        if let Some(intent) = self.intents.get_mut(occupancy.agent) {
+            *intent = None;
+        }
         if let Some(slot) = self.occupancy.get_mut(occupancy.agent) {
             *slot = Some(occupancy);
             self.version += 1;
+        }
+    }
+
+    /// Records the motion agent `agent` waits to fly.
+    pub fn publish_intent(&mut self, intent: Occupancy) {
+        if let Some(slot) = self.intents.get_mut(intent.agent) {
+            *slot = Some(intent);
         }
     }
 
@@ -110,6 +123,9 @@ pub enum Event {
     },
     /// The navigator committed to a new trajectory: publish it for the others.
     Commit,
+    /// The navigator waits to fly `trajectory`: publish it as its intent, so that idle agents in its
+    /// way can move aside.
+    Intent { trajectory: Trajectory },
 }
 
 /// What a navigator counts for the run report.
@@ -127,6 +143,10 @@ pub struct Tally {
     pub dmoc_s: f64,
     /// Planning turns that found no conflict-free segment and waited.
     pub waits: u32,
+    /// Times the agent moved aside for another one.
+    pub yields: u32,
+    /// Simulated time lost to the others: waiting for a conflict-free segment and start delays, s.
+    pub lost_s: f64,
     /// Why the navigator failed, if it did.
     pub failure: Option<String>,
 }
@@ -141,9 +161,9 @@ pub trait Navigator {
     /// The motion to fly: the simulator tracks it, the others plan around it.
     fn trajectory(&self) -> &Trajectory;
 
-    /// After the simulator reached `own.time`: phase changes (a goal reached, an action over) and
-    /// monitoring of the executed trace.
-    fn tick(&mut self, own: &OwnState, events: &mut Vec<Event>);
+    /// After the simulator reached `own.time`: phase changes (a goal reached, an action over),
+    /// monitoring of the executed trace, and moving aside for another agent whose intent is blocked.
+    fn tick(&mut self, own: &OwnState, others: &Others, events: &mut Vec<Event>);
 
     /// This agent's planning turn, with what the other agents published.
     fn plan_turn(&mut self, own: &OwnState, others: &Others, events: &mut Vec<Event>);

@@ -2,6 +2,7 @@
 //! scenario (each test binary links Rerun: link time matters).
 
 mod check_corpus;
+mod coordination;
 mod dmoc_reference;
 mod fuzz_inputs;
 mod ltl_semantics;

@@ -10,7 +10,7 @@ use serde_json::Value;
 
 use crate::support::{before_footer, kestrel, read_rrd, repo};
 
-fn mission(name: &str) -> String {
+pub(crate) fn mission(name: &str) -> String {
     repo()
         .join("missions")
         .join(name)
@@ -20,7 +20,7 @@ fn mission(name: &str) -> String {
 }
 
 /// Runs `kestrel run MISSION --out DIR ...` to the end; returns (exit code, report, wall time).
-fn run_to_end(mission: &str, out: &Path, extra: &[&str]) -> (i32, Value, Duration) {
+pub(crate) fn run_to_end(mission: &str, out: &Path, extra: &[&str]) -> (i32, Value, Duration) {
     let started = Instant::now();
     let output = kestrel()
         .args([
@@ -57,7 +57,7 @@ fn process_alive(pid: u64) -> bool {
 }
 
 /// Nothing of the run is left: no process, no iceoryx2 file with the run's prefix.
-fn assert_released(report: &Value) {
+pub(crate) fn assert_released(report: &Value) {
     for a in report["agents"].as_array().expect("agents") {
         let pid = a["pid"].as_u64().expect("pid");
         assert!(!process_alive(pid), "agent process {pid} is still running");

@@ -1,0 +1,113 @@
+//! Agents that contend for the same space: the shipped contention missions end to end, and seeded
+//! random missions in the style users write. Safety (separation, clearance) and liveness (every task
+//! satisfied, no cycle of waits) must both hold.
+
+use serde_json::Value;
+
+use crate::run_mission::{assert_released, mission, run_to_end};
+
+/// Asserts that every agent of `report` satisfied its task at its separation and clearance, with
+/// no failure; returns the agents.
+fn assert_live_and_safe(name: &str, code: i32, report: &Value) -> Vec<Value> {
+    assert_eq!(code, 0, "{name}: {report:#}");
+    assert_eq!(report["ok"], true, "{name}: {report:#}");
+    assert_eq!(
+        report["failures"].as_array().map(Vec::len),
+        Some(0),
+        "{name}"
+    );
+    let agents = report["agents"].as_array().expect("agents").clone();
+    for a in &agents {
+        let agent = a["name"].as_str().expect("name");
+        assert_eq!(a["satisfied"], true, "{name}/{agent}: {a:#}");
+        let separation = a["min_separation_m"].as_f64().expect("separation");
+        let required = a["required_separation_m"].as_f64().expect("required");
+        assert!(
+            separation >= required,
+            "{name}/{agent}: {separation} < {required}"
+        );
+        // JSON has no infinity: a world without obstacles reports its clearance as null.
+        let clearance = a["min_clearance_m"].as_f64().unwrap_or(f64::INFINITY);
+        let radius = a["safety_radius_m"].as_f64().expect("radius");
+        assert!(
+            clearance >= radius,
+            "{name}/{agent}: clearance {clearance} < {radius}"
+        );
+    }
+    agents
+}
+
+fn count(agents: &[Value], key: &str) -> u64 {
+    agents.iter().map(|a| a[key].as_u64().expect(key)).sum()
+}
+
+#[test]
+fn contention_missions_end_with_every_task_satisfied_by_yielding_and_waiting() {
+    // (mission, agents, whether someone must move aside): without yielding, the swap, the corridor
+    // and the ring end in a cycle of waits ("blocked by"). The shared dock has its own test.
+    let dir = tempfile::tempdir().expect("tempdir");
+    for (name, n, must_yield) in [
+        ("contention_swap_gap.toml", 2, true),
+        ("contention_home_in_corridor.toml", 2, true),
+        ("contention_ring.toml", 3, true),
+        ("contention_same_action_region.toml", 2, false),
+    ] {
+        let out = dir.path().join(name);
+        let (code, report, _) = run_to_end(&mission(name), &out, &[]);
+        let agents = assert_live_and_safe(name, code, &report);
+        assert_eq!(agents.len(), n, "{name}");
+        if must_yield {
+            assert!(
+                count(&agents, "yields") >= 1,
+                "{name}: nobody yielded: {report:#}"
+            );
+        }
+        // The time lost to the others is reported, and is there whenever someone waited.
+        for a in &agents {
+            let lost = a["lost_s"].as_f64().expect("lost_s");
+            assert!(lost >= 0.0);
+            if a["waits"].as_u64() > Some(0) {
+                assert!(lost > 0.0, "{name}: {a:#}");
+            }
+        }
+        assert_released(&report);
+    }
+}
+
+#[test]
+fn the_shared_dock_is_visited_in_turns_by_all_four_agents() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("dock");
+    let name = "contention_shared_dock.toml";
+    let (code, report, _) = run_to_end(&mission(name), &out, &[]);
+    let agents = assert_live_and_safe(name, code, &report);
+    for a in &agents {
+        assert_eq!(a["cycles"], 2, "{a:#}");
+    }
+    // They could not all be there at once: some waited their turn.
+    assert!(count(&agents, "waits") >= 1, "{report:#}");
+}
+
+#[test]
+fn random_missions_never_deadlock_nor_lose_separation() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    for seed in 0..30 {
+        let generated = kestrel::bench::coordination::random_mission(seed);
+        let file = dir.path().join(format!("{}.toml", generated.name));
+        std::fs::write(&file, &generated.text).expect("write the mission");
+        let out = dir.path().join(&generated.name);
+        let (code, report, _) = run_to_end(file.to_str().expect("utf-8"), &out, &[]);
+        let failures: Vec<&str> = report["failures"]
+            .as_array()
+            .expect("failures")
+            .iter()
+            .filter_map(Value::as_str)
+            .collect();
+        assert!(
+            !failures.iter().any(|f| f.contains("blocked by")),
+            "seed {seed} deadlocked: {failures:?}\n{}",
+            generated.text
+        );
+        assert_live_and_safe(&generated.name, code, &report);
+    }
+}
