@@ -146,6 +146,68 @@ fn draw(seed: u64, rng: &mut ChaCha8Rng) -> Option<GeneratedMission> {
     Some(GeneratedMission { name, text })
 }
 
+/// The fleet hall: 20 m × 20 m × 3 m with a 4 × 4 grid of pillars, 12 regions between them, and `n`
+/// agents starting in a row across the hall, each patrolling two regions (`G F ri & G F rj`) once.
+pub fn fleet_hall(n: usize) -> GeneratedMission {
+    let name = format!("fleet_hall_{n}");
+    let mut text = format!(
+        "schema_version = 1\nname = \"{name}\"\ndescription = \"{n} agents patrolling two regions \
+         each in a 20 m x 20 m hall with a grid of 16 pillars.\"\n\n[world]\nbounds = {{ min = \
+         [0.0, 0.0, 0.0], max = [20.0, 20.0, 3.0] }}\nresolution = 0.2\n"
+    );
+    for i in 0..4 {
+        for j in 0..4 {
+            let _ = writeln!(
+                text,
+                "\n[[world.obstacles]]\nname = \"pillar{}\"\nshape = \"cylinder\"\ncenter = [{:.1}, \
+                 {:.1}, 1.5]\nradius = 0.3\nheight = 3.0",
+                4 * i + j,
+                f64::from(4 + 4 * i),
+                f64::from(4 + 4 * j)
+            );
+        }
+    }
+    let spots = [
+        (2, 6),
+        (2, 10),
+        (2, 14),
+        (6, 2),
+        (10, 2),
+        (14, 2),
+        (18, 6),
+        (18, 10),
+        (18, 14),
+        (6, 18),
+        (10, 18),
+        (14, 18),
+    ];
+    for (r, (x, y)) in spots.iter().enumerate() {
+        let _ = writeln!(
+            text,
+            "\n[[world.regions]]\nname = \"r{r}\"\nshape = \"sphere\"\ncenter = [{:.1}, {:.1}, 1.5]\n\
+             radius = 0.4",
+            f64::from(*x),
+            f64::from(*y)
+        );
+    }
+    let _ = writeln!(text, "\n[planner]\ncycles = 1");
+    for a in 0..n {
+        let x = 1.0 + 18.0 * a as f64 / (n.max(2) - 1) as f64;
+        let i = a % 12;
+        let mut j = (5 * a + 3) % 12;
+        if j == i {
+            j = (j + 1) % 12;
+        }
+        let _ = writeln!(
+            text,
+            "\n[[agents]]\nname = \"uav{}\"\nstart = [{x:.2}, 10.0, 0.5]\nvehicle = \"crazyflie\"\n\
+             task = 'G F r{i} & G F r{j}'\nsafety_radius = 0.1",
+            a + 1
+        );
+    }
+    GeneratedMission { name, text }
+}
+
 fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
@@ -169,6 +231,25 @@ pub struct CoordinationRun {
     pub failures: Vec<String>,
 }
 
+/// One fleet hall flown.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct FleetRun {
+    pub agents: usize,
+    pub satisfied: usize,
+    pub deadlocks: usize,
+    pub waits: u32,
+    pub yields: u32,
+    pub makespan_s: f64,
+    pub speed_vs_real_time: f64,
+    /// High-level planning per agent (each in its own process, concurrently), s: median and max.
+    pub hl_planning_s_median: f64,
+    pub hl_planning_s_max: f64,
+    /// Low-level planning per agent over the whole run, s: median.
+    pub ll_planning_s_median: f64,
+    pub min_separation_m: f64,
+    pub required_separation_m: f64,
+}
+
 /// The whole benchmark: the runs and their summary.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct CoordinationBench {
@@ -182,13 +263,49 @@ pub struct CoordinationBench {
     pub makespan_s_median: f64,
     pub wall_s: f64,
     pub runs: Vec<CoordinationRun>,
+    pub fleet: Vec<FleetRun>,
 }
 
-/// Flies `missions` random missions from seed `first_seed` on, each in its own run folder under the
-/// system's temporary folder (removed afterwards); with `save`, each mission file is kept there.
+/// Writes `generated` under `base`, flies it there (the agents load it from the file, as in any run)
+/// and returns its report; with `save`, the mission file is kept in that folder too.
+fn fly(
+    generated: &GeneratedMission,
+    base: &Path,
+    save: Option<&Path>,
+) -> Result<crate::executive::report::Report, String> {
+    let mission = Mission::from_text(&generated.name, &generated.text, Path::new("."))
+        .map_err(|d| format!("{} is invalid ({} problems)", generated.name, d.len()))?;
+    let file = base.join(format!("{}.toml", generated.name));
+    std::fs::create_dir_all(base)
+        .and_then(|()| std::fs::write(&file, &generated.text))
+        .map_err(|e| format!("cannot write {}: {e}", file.display()))?;
+    let args = RunArgs {
+        mission_path: Some(file.clone()),
+        mission,
+        out: Some(base.join(&generated.name)),
+        recording_id: None,
+        settings: RunSettings::default(),
+        progress: false,
+    };
+    let outcome = coordinator::run(&args).map_err(|e| e.to_string())?;
+    let _ = std::fs::remove_dir_all(base.join(&generated.name));
+    if let Some(dir) = save {
+        let kept = dir.join(format!("{}.toml", generated.name));
+        std::fs::create_dir_all(dir)
+            .and_then(|()| std::fs::copy(&file, &kept))
+            .map_err(|e| format!("cannot write {}: {e}", kept.display()))?;
+    }
+    let _ = std::fs::remove_file(&file);
+    Ok(outcome.report)
+}
+
+/// Flies `missions` random missions from seed `first_seed` on, then the fleet hall with each of
+/// `fleet` agents, each in its own run folder under the system's temporary folder (removed
+/// afterwards); with `save`, each mission file is kept there.
 pub fn run(
     missions: usize,
     first_seed: u64,
+    fleet: &[usize],
     save: Option<&Path>,
 ) -> Result<CoordinationBench, String> {
     let base =
@@ -196,38 +313,37 @@ pub fn run(
     let started = std::time::Instant::now();
     let mut runs = Vec::new();
     for seed in first_seed..first_seed + missions as u64 {
-        let generated = random_mission(seed);
-        let mission = Mission::from_text(&generated.name, &generated.text, Path::new("."))
-            .map_err(|d| format!("generated mission {seed} is invalid ({} problems)", d.len()))?;
-        // The agents load the mission from a file, as they do in any run.
-        let file = base.join(format!("{}.toml", generated.name));
-        std::fs::create_dir_all(&base)
-            .and_then(|()| std::fs::write(&file, &generated.text))
-            .map_err(|e| format!("cannot write {}: {e}", file.display()))?;
-        let args = RunArgs {
-            mission_path: Some(file.clone()),
-            mission,
-            out: Some(base.join(&generated.name)),
-            recording_id: None,
-            settings: RunSettings::default(),
-            progress: false,
-        };
-        let outcome = coordinator::run(&args).map_err(|e| e.to_string())?;
-        runs.push(summarize(seed, &outcome.report));
-        let _ = std::fs::remove_dir_all(base.join(&generated.name));
-        if let Some(dir) = save {
-            let kept = dir.join(format!("{}.toml", generated.name));
-            std::fs::create_dir_all(dir)
-                .and_then(|()| std::fs::copy(&file, &kept))
-                .map_err(|e| format!("cannot write {}: {e}", kept.display()))?;
-        }
-        let _ = std::fs::remove_file(&file);
+        let report = fly(&random_mission(seed), &base, save)?;
+        runs.push(summarize(seed, &report));
     }
-    let _ = std::fs::remove_dir_all(&base);
     let median = |mut v: Vec<f64>| {
         v.sort_by(f64::total_cmp);
         v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
     };
+    let mut fleets = Vec::new();
+    for &n in fleet {
+        let report = fly(&fleet_hall(n), &base, save)?;
+        let summary = summarize(0, &report);
+        let agents = &report.agents;
+        fleets.push(FleetRun {
+            agents: n,
+            satisfied: summary.satisfied,
+            deadlocks: summary.deadlocks,
+            waits: summary.waits,
+            yields: summary.yields,
+            makespan_s: report.sim_time_s,
+            speed_vs_real_time: report.speed_vs_real_time,
+            hl_planning_s_median: median(agents.iter().map(|a| a.agent.hl_planning_s).collect()),
+            hl_planning_s_max: agents
+                .iter()
+                .map(|a| a.agent.hl_planning_s)
+                .fold(0.0, f64::max),
+            ll_planning_s_median: median(agents.iter().map(|a| a.agent.ll_planning_s).collect()),
+            min_separation_m: summary.min_separation_m,
+            required_separation_m: summary.required_separation_m,
+        });
+    }
+    let _ = std::fs::remove_dir_all(&base);
     Ok(CoordinationBench {
         missions: runs.len(),
         all_satisfied: runs.iter().filter(|r| r.satisfied == r.agents).count(),
@@ -242,6 +358,7 @@ pub fn run(
         makespan_s_median: median(runs.iter().map(|r| r.makespan_s).collect()),
         wall_s: started.elapsed().as_secs_f64(),
         runs,
+        fleet: fleets,
     })
 }
 
@@ -277,6 +394,21 @@ pub fn summarize(seed: u64, report: &crate::executive::report::Report) -> Coordi
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_shipped_fleet_missions_are_the_generated_halls() {
+        for n in [8, 16] {
+            let hall = fleet_hall(n);
+            let path = format!("{}/missions/{}.toml", env!("CARGO_MANIFEST_DIR"), hall.name);
+            let shipped = std::fs::read_to_string(&path).expect("shipped");
+            assert_eq!(shipped, hall.text, "{path} is `fleet_hall({n})`");
+            let mission =
+                Mission::from_text(&hall.name, &hall.text, Path::new(".")).expect("valid");
+            assert_eq!(mission.agents.len(), n);
+            assert_eq!(mission.world.obstacles.len(), 16);
+            assert_eq!(mission.world.regions.len(), 12);
+        }
+    }
 
     #[test]
     fn generated_missions_are_valid_and_reproducible() {

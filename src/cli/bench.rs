@@ -43,6 +43,9 @@ pub struct Args {
     missions: usize,
     #[arg(long, default_value_t = 0)]
     first_seed: u64,
+    /// `coordination`: the fleet halls flown after the random missions, by number of agents.
+    #[arg(long, value_delimiter = ',', default_values_t = [8, 16, 32])]
+    fleet: Vec<usize>,
     /// `coordination`: keep every mission flown in this folder (to fly one again with `kestrel run`).
     #[arg(long)]
     save: Option<std::path::PathBuf>,
@@ -82,6 +85,7 @@ pub fn run(args: Args) -> Status {
             let bench = match kestrel::bench::coordination::run(
                 args.missions,
                 args.first_seed,
+                &args.fleet,
                 args.save.as_deref(),
             ) {
                 Ok(bench) => bench,
@@ -106,6 +110,23 @@ pub fn run(args: Args) -> Status {
                         } else {
                             format!(": {}", r.failures.join("; "))
                         }
+                    );
+                }
+                for f in &bench.fleet {
+                    println!(
+                        "fleet hall, {} agents: {} satisfied, {} deadlocks, {} waits, {} yields, makespan {:.1} s at {:.1}× real time; HL planning {:.3} s median, {:.3} s max per agent; LL {:.2} s median; separation {:.3} m (needs {:.3})",
+                        f.agents,
+                        f.satisfied,
+                        f.deadlocks,
+                        f.waits,
+                        f.yields,
+                        f.makespan_s,
+                        f.speed_vs_real_time,
+                        f.hl_planning_s_median,
+                        f.hl_planning_s_max,
+                        f.ll_planning_s_median,
+                        f.min_separation_m,
+                        f.required_separation_m
                     );
                 }
                 println!(

@@ -89,6 +89,22 @@ fn the_shared_dock_is_visited_in_turns_by_all_four_agents() {
 }
 
 #[test]
+fn fleets_of_8_and_16_agents_patrol_the_pillared_hall_to_the_end() {
+    // Before yielding, 16 agents in this hall ended with no task satisfied: a ring of "blocked by".
+    let dir = tempfile::tempdir().expect("tempdir");
+    for (name, n) in [("fleet_hall_8.toml", 8), ("fleet_hall_16.toml", 16)] {
+        let out = dir.path().join(name);
+        let (code, report, _) = run_to_end(&mission(name), &out, &[]);
+        let agents = assert_live_and_safe(name, code, &report);
+        assert_eq!(agents.len(), n);
+        for a in &agents {
+            assert_eq!(a["cycles"], 1, "{name}: {a:#}");
+        }
+        assert_released(&report);
+    }
+}
+
+#[test]
 fn random_missions_never_deadlock_nor_lose_separation() {
     let dir = tempfile::tempdir().expect("tempdir");
     for seed in 0..30 {
