@@ -275,6 +275,7 @@ fn fly(
 ) -> Result<crate::executive::report::Report, String> {
     let mission = Mission::from_text(&generated.name, &generated.text, Path::new("."))
         .map_err(|d| format!("{} is invalid ({} problems)", generated.name, d.len()))?;
+    let agents = mission.agents.len();
     let file = base.join(format!("{}.toml", generated.name));
     std::fs::create_dir_all(base)
         .and_then(|()| std::fs::write(&file, &generated.text))
@@ -284,7 +285,12 @@ fn fly(
         mission,
         out: Some(base.join(&generated.name)),
         recording_id: None,
-        settings: RunSettings::default(),
+        settings: RunSettings {
+            // Dozens of agent processes planning at once on a few cores can starve a heartbeat
+            // thread past the default second; give each eight agents a second.
+            heartbeat_timeout_s: (agents as f64 / 8.0).max(1.0),
+            ..RunSettings::default()
+        },
         progress: false,
     };
     let outcome = coordinator::run(&args).map_err(|e| e.to_string())?;

@@ -78,6 +78,8 @@ pub struct HlMessage {
     pub part: u32,
     /// m.
     pub position: [f64; 3],
+    /// The agent the message is about (for `Waiting`, the one in the way); `u32::MAX` for none.
+    pub other: u32,
     pub text: Text,
 }
 

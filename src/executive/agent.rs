@@ -258,6 +258,13 @@ impl Shell<'_> {
                         self.reply(ReplyKind::Stopped, command.tick, false, true, "");
                         return Ok(code);
                     }
+                    Some(CommandKind::Yield) if command.agent as usize == self.index => {
+                        self.drain_trajectories();
+                        let own = self.own();
+                        let mut events = Vec::new();
+                        self.navigator.yield_now(&own, &self.others, &mut events);
+                        self.handle(events)?;
+                    }
                     Some(CommandKind::Ping) if command.agent as usize == self.index => {
                         self.reply(ReplyKind::Pong, command.tick, false, false, "")
                     }
@@ -296,7 +303,15 @@ impl Shell<'_> {
         }));
     }
 
-    fn hl(&self, kind: HlKind, index: u32, part: u32, position: Vector3<f64>, text: &str) {
+    fn hl(
+        &self,
+        kind: HlKind,
+        index: u32,
+        part: u32,
+        position: Vector3<f64>,
+        text: &str,
+        other: Option<usize>,
+    ) {
         self.report(self.bus.announce(HlMessage {
             kind: kind.code(),
             agent: self.index as u32,
@@ -305,6 +320,7 @@ impl Shell<'_> {
             index,
             part,
             position: [position.x, position.y, position.z],
+            other: other.map_or(u32::MAX, |o| o as u32),
             text: Text::new(text),
         }));
     }
@@ -322,13 +338,21 @@ impl Shell<'_> {
                     part,
                     position,
                     text,
-                } => self.hl(kind, index, part.map_or(0, |p| p.code()), position, &text),
+                    other,
+                } => self.hl(
+                    kind,
+                    index,
+                    part.map_or(0, |p| p.code()),
+                    position,
+                    &text,
+                    other,
+                ),
                 Event::Warning {
                     index,
                     position,
                     text,
                 } => {
-                    self.hl(HlKind::Warning, index, 0, position, &text);
+                    self.hl(HlKind::Warning, index, 0, position, &text, None);
                     self.rec.log_sim(
                         entity("warnings"),
                         t,

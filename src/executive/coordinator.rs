@@ -52,6 +52,38 @@ pub fn thesis_mission() -> Result<Mission, String> {
     .map_err(|d| format!("the embedded mission is invalid ({} problems)", d.len()))
 }
 
+/// A cycle of the wait-for graph (`waits_for[i]`: whom agent i waits for), starting at its agent of
+/// lowest index; the first such cycle by that index.
+pub fn wait_cycle(waits_for: &[Option<usize>]) -> Option<Vec<usize>> {
+    let mut best: Option<Vec<usize>> = None;
+    for start in 0..waits_for.len() {
+        // Follow the edges until one leads back into the walk (a cycle) or out of the graph.
+        let mut path = vec![start];
+        let mut at = start;
+        while let Some(next) = waits_for.get(at).copied().flatten() {
+            if let Some(k) = path.iter().position(|&p| p == next) {
+                let mut cycle = path[k..].to_vec();
+                let lowest = cycle
+                    .iter()
+                    .enumerate()
+                    .min_by_key(|(_, a)| **a)
+                    .map_or(0, |(i, _)| i);
+                cycle.rotate_left(lowest);
+                if best.as_ref().is_none_or(|b| cycle[0] < b[0]) {
+                    best = Some(cycle);
+                }
+                break;
+            }
+            if next >= waits_for.len() {
+                break;
+            }
+            path.push(next);
+            at = next;
+        }
+    }
+    best
+}
+
 /// Failures of the run itself (not of a mission: those are in the report).
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
@@ -135,6 +167,10 @@ struct Coordinator<'a> {
     agents: Vec<AgentProcess>,
     metrics: Metrics,
     failures: Vec<String>,
+    /// Whom each agent waits for (from its last HL message about waiting), the wait-for graph.
+    waits_for: Vec<Option<usize>>,
+    /// Every cycle of waits found and broken, as the report states it.
+    deadlocks: Vec<String>,
     tick: u64,
     bars: Vec<ProgressBar>,
     _multi: Option<MultiProgress>,
@@ -420,6 +456,8 @@ impl<'a> Coordinator<'a> {
                 cycles: vec![0; n],
             },
             failures: Vec::new(),
+            waits_for: vec![None; n],
+            deadlocks: Vec::new(),
             tick: 0,
             bars,
             _multi: multi,
@@ -600,6 +638,7 @@ impl<'a> Coordinator<'a> {
                 |_| stepped.iter().position(|s| !s.get()),
             )?;
             self.drain_messages();
+            self.break_wait_cycle();
             for i in (0..n).filter(|&i| wants[i].get()) {
                 self.send(CommandKind::Plan, i, "");
                 let planned = Cell::new(false);
@@ -716,8 +755,54 @@ impl<'a> Coordinator<'a> {
             .map_or_else(|| format!("agent {i}"), |a| a.name.clone())
     }
 
+    /// The backstop of coordination: a cycle in the wait-for graph is broken by telling its agent of
+    /// lowest priority (the latest in the mission) to move aside, logged where the user sees it.
+    fn break_wait_cycle(&mut self) {
+        let Some(cycle) = wait_cycle(&self.waits_for) else {
+            return;
+        };
+        let Some(&last) = cycle.iter().max() else {
+            return;
+        };
+        let names: Vec<String> = cycle
+            .iter()
+            .chain(cycle.first())
+            .map(|&i| self.agent_name(i))
+            .collect();
+        let text = format!(
+            "cycle of waits {} at t = {:.2} s: {} moves aside",
+            names.join(" → "),
+            self.tick as f64 * self.args.settings.tick_s,
+            self.agent_name(last)
+        );
+        let t = self.tick as f64 * self.args.settings.tick_s;
+        let logged = self.rec.log_sim(
+            "messages/coordination",
+            t,
+            &TextLog::new(text.clone()).with_level("WARN"),
+        );
+        if let Err(e) = logged {
+            eprintln!("warning: cannot record the cycle of waits: {e}");
+        }
+        self.deadlocks.push(text.clone());
+        // It is no longer waiting for anyone until it says so again.
+        self.waits_for[last] = None;
+        self.send(CommandKind::Yield, last, &text);
+    }
+
     fn log_hl(&mut self, m: &HlMessage) {
         let name = self.agent_name(m.agent as usize);
+        if let Some(slot) = self.waits_for.get_mut(m.agent as usize) {
+            match HlKind::from_code(m.kind) {
+                Some(HlKind::Waiting) => {
+                    *slot = (m.other != u32::MAX).then_some(m.other as usize);
+                }
+                Some(HlKind::Waypoint | HlKind::Yielding | HlKind::Done | HlKind::Failed) => {
+                    *slot = None
+                }
+                _ => {}
+            }
+        }
         let p = m.position;
         let text = m.text.as_str();
         let (level, line) = match HlKind::from_code(m.kind) {
@@ -937,6 +1022,7 @@ impl<'a> Coordinator<'a> {
             ticks: self.tick,
             hl_round_trip_us: self.round_trip_us,
             failures,
+            deadlocks: self.deadlocks.clone(),
             agents,
         };
         if !report.ok && code == 0 {
@@ -985,6 +1071,35 @@ fn exit_text(status: &std::process::ExitStatus) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_wait_for_graph_yields_its_cycles_from_their_lowest_agent() {
+        assert_eq!(wait_cycle(&[None, None]), None);
+        assert_eq!(wait_cycle(&[Some(1), None]), None, "a chain is no cycle");
+        assert_eq!(wait_cycle(&[Some(1), Some(0)]), Some(vec![0, 1]));
+        // 3 → 1 → 2 → 3, with 0 waiting on the ring from outside.
+        assert_eq!(
+            wait_cycle(&[Some(3), Some(2), Some(3), Some(1)]),
+            Some(vec![1, 2, 3])
+        );
+        // Two cycles: the one holding the lower index comes first.
+        assert_eq!(
+            wait_cycle(&[None, None, Some(3), Some(2), Some(1), Some(4)]),
+            Some(vec![2, 3])
+        );
+        // Indices past the graph (an unknown agent) end a walk.
+        assert_eq!(wait_cycle(&[Some(7), Some(0)]), None);
+        // Every ring of n agents is found whatever its order.
+        for n in 2..8 {
+            let ring: Vec<Option<usize>> = (0..n).map(|i| Some((i * 3 + 1) % n)).collect();
+            if let Some(c) = wait_cycle(&ring) {
+                for w in c.windows(2) {
+                    assert_eq!(ring[w[0]], Some(w[1]));
+                }
+                assert_eq!(ring[*c.last().expect("nonempty")], Some(c[0]));
+            }
+        }
+    }
 
     #[test]
     fn the_embedded_mission_loads_with_its_task_inlined() {

@@ -29,6 +29,8 @@ codes! {
         Stop = 4,
         /// Answer with a pong carrying `tick` (latency measurement).
         Ping = 5,
+        /// Agent `agent` moves aside now: it is part of a cycle of waits (`text` names it).
+        Yield = 6,
     }
 }
 

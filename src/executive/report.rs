@@ -90,6 +90,9 @@ pub struct Report {
     pub hl_round_trip_us: Option<[f64; 2]>,
     /// Why the run failed, when it did.
     pub failures: Vec<String>,
+    /// Cycles of waits the coordinator found and broke (by telling one agent to move aside).
+    #[serde(default)]
+    pub deadlocks: Vec<String>,
     pub agents: Vec<AgentReport>,
 }
 
@@ -148,6 +151,9 @@ impl Report {
             for w in &a.agent.warnings {
                 s.push_str(&format!("             warning: {w}\n"));
             }
+        }
+        for d in &self.deadlocks {
+            s.push_str(&format!("  deadlock broken: {d}\n"));
         }
         for f in &self.failures {
             s.push_str(&format!("  failure: {f}\n"));

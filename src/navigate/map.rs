@@ -187,6 +187,7 @@ impl<'m> MapNavigator<'m> {
             part: s.map(|s| s.part.protocol()),
             position,
             text,
+            other: None,
         });
     }
 
@@ -229,6 +230,7 @@ impl<'m> MapNavigator<'m> {
                 part: Some(PlanPart::Cycle),
                 position: self.hold,
                 text: format!("cycle {} flown; Büchi states {states}", self.tally.cycles),
+                other: None,
             });
         }
         self.next += 1;
@@ -364,6 +366,7 @@ impl<'m> MapNavigator<'m> {
                 part: None,
                 position,
                 text: format!("{{{}}} → {:?}", change.letter.join(", "), change.states),
+                other: None,
             });
         }
     }
@@ -388,23 +391,35 @@ impl<'m> MapNavigator<'m> {
                     .iter()
                     .any(|(_, p)| (p - own.position).norm() < radius + o.radius + margin)
             });
-        let Some(requester) = blocked.map(|o| o.agent) else {
-            return;
-        };
+        if let Some(requester) = blocked.map(|o| o.agent) {
+            let whom = self.mission.agents[requester].name.clone();
+            self.move_aside(own, others, &format!("yielding to {whom}"), events);
+        }
+    }
+
+    /// Starts a move to the nearest parking spot, if there is one; returns whether it did.
+    fn move_aside(
+        &mut self,
+        own: &OwnState,
+        others: &Others,
+        why: &str,
+        events: &mut Vec<Event>,
+    ) -> bool {
         let Some(spot) = self.parking_spot(own, others) else {
-            return;
+            return false;
         };
         self.parking = Some(Parking {
             spot,
-            was_done: done,
+            was_done: self.state == State::Done,
         });
         self.state = State::NeedPlan;
         self.tally.yields += 1;
         let text = format!(
-            "yielding to {}: moving aside to ({:.2}, {:.2}, {:.2})",
-            self.mission.agents[requester].name, spot.x, spot.y, spot.z
+            "{why}: moving aside to ({:.2}, {:.2}, {:.2})",
+            spot.x, spot.y, spot.z
         );
         self.announce(events, HlKind::Yielding, None, own.position, text);
+        true
     }
 
     /// The nearest point of a lattice around the agent that is free (off obstacles, regions and the
@@ -852,7 +867,14 @@ impl Navigator for MapNavigator<'_> {
                         "waiting for {blocker}: {:.2} m apart at t = {:.2} s",
                         c.distance, c.time
                     );
-                    self.announce(events, HlKind::Waiting, Some(&s), self.hold, text);
+                    events.push(Event::Announce {
+                        kind: HlKind::Waiting,
+                        index: s.index,
+                        part: Some(s.part.protocol()),
+                        position: self.hold,
+                        text,
+                        other: Some(c.agent),
+                    });
                     if let Some(trajectory) = undelayed.take() {
                         events.push(Event::Intent { trajectory });
                     }
@@ -910,6 +932,12 @@ impl Navigator for MapNavigator<'_> {
         });
     }
 
+    fn yield_now(&mut self, own: &OwnState, others: &Others, events: &mut Vec<Event>) -> bool {
+        let idle = matches!(self.state, State::Done | State::Waiting { .. });
+        idle && self.parking.is_none()
+            && self.move_aside(own, others, "breaking a cycle of waits", events)
+    }
+
     fn abort(&mut self, own: &OwnState, why: String, events: &mut Vec<Event>) {
         self.fail(own, why, events);
     }
@@ -960,6 +988,7 @@ fn announce_plan(it: &Itinerary, events: &mut Vec<Event>) {
                 part: Some(part),
                 position: g.position,
                 text,
+                other: None,
             });
         }
     }
@@ -1258,6 +1287,54 @@ safety_radius = 0.1
         let after = fly(&mut nav, &others, 1.02, 2.1);
         assert_eq!(searches(&after), 1, "replanned after the publication");
         assert_eq!(nav.phase(), Phase::Flying);
+    }
+
+    #[test]
+    fn a_waiting_agent_told_to_yield_parks_clear_of_the_others_then_resumes_its_goal() {
+        let mission = mission();
+        let settings = RunSettings {
+            max_wait_s: 100.0,
+            ..RunSettings::default()
+        };
+        let needed = 0.2 + settings.separation_margin_m + PARKING_SLACK_M;
+        let mut nav = navigator(&mission, settings);
+        let mut others = Others::new(2);
+        let goal = nav.schedule[0].goal.position;
+        let blocker = Occupancy {
+            agent: 1,
+            radius: 0.1,
+            samples: vec![(0.0, goal)],
+        };
+        others.publish(blocker.clone());
+        let mut events = Vec::new();
+        let own = at_start(&nav);
+        // Only a waiting (or done) agent moves aside.
+        assert!(!nav.yield_now(&own, &others, &mut events));
+        nav.plan_turn(&own, &others, &mut events);
+        assert_eq!(nav.phase(), Phase::Waiting);
+        let mut events = Vec::new();
+        assert!(nav.yield_now(&own, &others, &mut events));
+        assert_eq!(nav.phase(), Phase::NeedPlan);
+        assert_eq!(nav.tally().yields, 1);
+        let yielding = announced(&events, HlKind::Yielding);
+        assert_eq!(yielding.len(), 1, "{events:?}");
+        assert!(
+            yielding[0].starts_with("breaking a cycle of waits"),
+            "{yielding:?}"
+        );
+        let spot = nav.parking.expect("a parking spot").spot;
+        assert!((spot - blocker.samples[0].1).norm() >= needed);
+        assert!(
+            label_at(&mission.world, &spot).0.is_empty(),
+            "off every region"
+        );
+        // It flies there, then asks to plan its goal again (still blocked: it waits once more).
+        let events = fly(&mut nav, &others, 0.0, 30.0);
+        assert!(!announced(&events, HlKind::Waypoint).is_empty());
+        assert!(nav.parking.is_none(), "parked");
+        assert!(matches!(nav.phase(), Phase::Waiting | Phase::NeedPlan));
+        assert!((nav.hold - spot).norm() < 1e-9);
+        assert_eq!(nav.tally().goals_reached, 0, "the spot is not a goal");
     }
 
     #[test]

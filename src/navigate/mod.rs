@@ -94,6 +94,8 @@ pub enum Event {
         part: Option<PlanPart>,
         position: Vector3<f64>,
         text: String,
+        /// The agent it is about (for `Waiting`, the one in the way).
+        other: Option<usize>,
     },
     /// Something the user should see: an HL warning about goal `index` and a warning in the
     /// recording; the report lists it once.
@@ -167,6 +169,10 @@ pub trait Navigator {
 
     /// This agent's planning turn, with what the other agents published.
     fn plan_turn(&mut self, own: &OwnState, others: &Others, events: &mut Vec<Event>);
+
+    /// Moves aside now, if it is waiting or done: the coordinator found it in a cycle of waits.
+    /// Returns whether it does.
+    fn yield_now(&mut self, own: &OwnState, others: &Others, events: &mut Vec<Event>) -> bool;
 
     /// Stops the navigator for a reason outside it (the simulator failed): it fails and hovers.
     fn abort(&mut self, own: &OwnState, why: String, events: &mut Vec<Event>);

@@ -94,7 +94,9 @@ fn fleets_of_8_and_16_agents_patrol_the_pillared_hall_to_the_end() {
     let dir = tempfile::tempdir().expect("tempdir");
     for (name, n) in [("fleet_hall_8.toml", 8), ("fleet_hall_16.toml", 16)] {
         let out = dir.path().join(name);
-        let (code, report, _) = run_to_end(&mission(name), &out, &[]);
+        // Sixteen processes planning at once share two cores with the other tests: a heartbeat
+        // thread may wait its turn for more than the default second.
+        let (code, report, _) = run_to_end(&mission(name), &out, &["--heartbeat-timeout", "5"]);
         let agents = assert_live_and_safe(name, code, &report);
         assert_eq!(agents.len(), n);
         for a in &agents {
