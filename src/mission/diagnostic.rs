@@ -41,6 +41,8 @@ fn floor_char_boundary(s: &str, mut i: usize) -> usize {
 /// What kind of problem a diagnostic reports; stable, and shown as the diagnostic's code.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum DiagnosticKind {
+    /// Not UTF-8 text (TOML is UTF-8).
+    Encoding,
     /// Not valid TOML.
     Syntax,
     /// A key the format does not know (typo?).
@@ -88,6 +90,7 @@ pub enum DiagnosticKind {
 impl DiagnosticKind {
     pub fn code(self) -> &'static str {
         match self {
+            Self::Encoding => "mission::encoding",
             Self::Syntax => "mission::syntax",
             Self::UnknownField => "mission::unknown_field",
             Self::MissingField => "mission::missing_field",

@@ -98,6 +98,19 @@ pub const MAX_FILE_BYTES: u64 = 16 * 1024 * 1024;
 
 /// Reads a file as UTF-8 text, refusing anything larger than [`MAX_FILE_BYTES`].
 pub fn read_text(path: &Path) -> io::Result<String> {
+    String::from_utf8(read_bytes(path)?).map_err(|e| {
+        io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!(
+                "not UTF-8 text (invalid byte at offset {})",
+                e.utf8_error().valid_up_to()
+            ),
+        )
+    })
+}
+
+/// Reads a file, refusing a directory or anything larger than [`MAX_FILE_BYTES`].
+fn read_bytes(path: &Path) -> io::Result<Vec<u8>> {
     let meta = std::fs::metadata(path)?;
     if meta.is_dir() {
         return Err(io::Error::new(
@@ -115,24 +128,20 @@ pub fn read_text(path: &Path) -> io::Result<String> {
             ),
         ));
     }
-    let bytes = std::fs::read(path)?;
-    String::from_utf8(bytes).map_err(|e| {
-        io::Error::new(
-            io::ErrorKind::InvalidData,
-            format!(
-                "not UTF-8 text (invalid byte at offset {})",
-                e.utf8_error().valid_up_to()
-            ),
-        )
-    })
+    std::fs::read(path)
 }
 
 /// Checks the mission file at `path`; spec files named by `task_file` are read relative to its folder.
 pub fn check_file(path: &Path) -> Result<Checked, LoadError> {
-    let text = read_text(path).map_err(|source| LoadError::Io {
+    let bytes = read_bytes(path).map_err(|source| LoadError::Io {
         path: path.to_path_buf(),
         source,
     })?;
+    let text = match String::from_utf8(bytes) {
+        Ok(text) => text,
+        // The file was read: it is an invalid mission, shown at its first bad byte.
+        Err(e) => return Ok(not_utf8(path, e)),
+    };
     let source = SourceFile::new(path.display().to_string(), text);
     let base = path.parent().unwrap_or(Path::new("."));
     let stem = path
@@ -142,6 +151,28 @@ pub fn check_file(path: &Path) -> Result<Checked, LoadError> {
     Ok(check_source(&source, &stem, base, &mut |p: &Path| {
         read_text(p)
     }))
+}
+
+/// The diagnostic of a file that is not UTF-8, with its caret on the first invalid byte (the text
+/// shown is the file with each invalid sequence replaced by U+FFFD).
+fn not_utf8(path: &Path, e: std::string::FromUtf8Error) -> Checked {
+    let at = e.utf8_error().valid_up_to();
+    let byte = e.as_bytes().get(at).copied().unwrap_or(0);
+    let text = String::from_utf8_lossy(e.as_bytes()).into_owned();
+    let end = (at + '\u{FFFD}'.len_utf8()).min(text.len());
+    let source = SourceFile::new(path.display().to_string(), text);
+    let diagnostic = Diagnostic::error(
+        DiagnosticKind::Encoding,
+        &source,
+        at..end,
+        format!("not UTF-8 text: byte 0x{byte:02x} at offset {at} is not valid here"),
+    )
+    .with_label("this byte")
+    .with_help("a mission is TOML, which is UTF-8: save the file as UTF-8");
+    Checked {
+        mission: None,
+        diagnostics: vec![diagnostic],
+    }
 }
 
 /// Loads and validates the mission at `path`.

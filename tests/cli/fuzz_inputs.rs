@@ -147,3 +147,32 @@ fn empty_huge_and_deeply_nested_files_are_rejected_cleanly() {
         Some(1)
     );
 }
+
+#[test]
+fn a_file_that_is_not_utf8_is_an_invalid_mission_shown_at_its_first_bad_byte() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("latin1.toml");
+    // "é" in Latin-1 (0xe9) on line 3, column 12, inside a string.
+    let mut bytes = b"schema_version = 1\nname = \"x\"\ndesc = \"caf".to_vec();
+    bytes.extend_from_slice(&[0xe9, b'"', b'\n']);
+    std::fs::write(&path, &bytes).expect("write");
+    let checked = kestrel::mission::check_file(&path).expect("the file was read");
+    assert!(checked.mission.is_none());
+    let [d] = checked.diagnostics.as_slice() else {
+        panic!("one diagnostic: {:?}", checked.diagnostics)
+    };
+    assert_eq!(d.kind, kestrel::mission::DiagnosticKind::Encoding);
+    assert_eq!(d.line_col(), (3, 12));
+    assert!(d.message.contains("0xe9"), "{}", d.message);
+    let out = run(&["check", path.to_str().expect("utf-8")]);
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "an invalid mission, not an I/O error"
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("not UTF-8") && stderr.contains("latin1.toml:3:12"),
+        "{stderr}"
+    );
+}
