@@ -88,10 +88,18 @@ fn toml_error(source: &SourceFile, e: &toml::de::Error) -> Diagnostic {
 }
 
 /// serde lists the accepted names after "expected"; pass them on.
+/// The help of an unknown key or variant: "did you mean …" when one known name is close, then the
+/// names serde expected (its message reads "unknown field `x`, expected one of `a`, `b`").
 fn unknown_field_help(message: &str) -> String {
-    match message.split_once("expected") {
-        Some((_, rest)) => format!("expected {}", rest.trim()),
-        None => "check the spelling against the README".to_string(),
+    let Some((head, rest)) = message.split_once("expected") else {
+        return "check the spelling against the README".to_string();
+    };
+    let expected = format!("expected {}", rest.trim());
+    let word = head.split('`').nth(1).unwrap_or("");
+    let known: Vec<&str> = rest.split('`').skip(1).step_by(2).collect();
+    match suggestion(word, &known) {
+        s if s.starts_with("did you mean") => format!("{s} ({expected})"),
+        _ => expected,
     }
 }
 
@@ -973,4 +981,26 @@ pub(crate) fn blank_comments(text: &str) -> String {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::unknown_field_help;
+
+    #[test]
+    fn a_misspelled_key_gets_the_closest_known_one_and_the_list() {
+        let help = unknown_field_help(
+            "unknown field `saftey_radius`, expected one of `name`, `start`, `safety_radius`, `task`",
+        );
+        assert!(
+            help.starts_with("did you mean `safety_radius`? (expected one of"),
+            "{help}"
+        );
+        let far = unknown_field_help("unknown field `zzz`, expected one of `name`, `start`");
+        assert_eq!(far, "expected one of `name`, `start`");
+        let variant = unknown_field_help(
+            "unknown variant `cylindre`, expected `box`, `sphere` or `cylinder`",
+        );
+        assert!(variant.starts_with("did you mean `cylinder`?"), "{variant}");
+    }
 }
