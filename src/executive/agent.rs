@@ -237,7 +237,7 @@ impl Shell<'_> {
             );
             while let Some(command) = self.receive_command() {
                 match CommandKind::from_code(command.kind) {
-                    Some(CommandKind::Start) => self.publish_trajectory(),
+                    Some(CommandKind::Start) => self.publish(self.navigator.trajectory(), false),
                     Some(CommandKind::Step) => {
                         self.step(command.tick)?;
                         let phase = self.navigator.phase();
@@ -398,16 +398,8 @@ impl Shell<'_> {
                             .with_radii([0.012]),
                     )?;
                 }
-                Event::Commit => self.publish_trajectory(),
-                Event::Intent { trajectory } => {
-                    let header = TrajectoryHeader {
-                        agent: self.index as u32,
-                        segment: self.navigator.tally().segments,
-                        intent: 1,
-                    };
-                    let points = self.occupancy_points(&trajectory);
-                    self.report(self.bus.publish_trajectory(header, &points));
-                }
+                Event::Commit => self.publish(self.navigator.trajectory(), false),
+                Event::Intent { trajectory } => self.publish(&trajectory, true),
             }
         }
         Ok(())
@@ -477,35 +469,19 @@ impl Shell<'_> {
         }));
     }
 
-    /// Publishes the navigator's trajectory from now on (the others plan around it).
-    fn publish_trajectory(&mut self) {
-        let points = self.occupancy_points(self.navigator.trajectory());
+    /// Publishes `trajectory` from now on, as committed (the others plan around it) or as an intent.
+    fn publish(&self, trajectory: &crate::trajectory::Trajectory, intent: bool) {
         let header = TrajectoryHeader {
             agent: self.index as u32,
             segment: self.navigator.tally().segments,
-            intent: 0,
+            intent: u32::from(intent),
         };
+        let points = occupancy_points(
+            trajectory,
+            self.vehicle.time(),
+            self.settings.occupancy_dt_s,
+        );
         self.report(self.bus.publish_trajectory(header, &points));
-    }
-
-    /// `trajectory` from now on, every `occupancy_dt_s` and at its end.
-    fn occupancy_points(&self, trajectory: &crate::trajectory::Trajectory) -> Vec<TrajectoryPoint> {
-        let now = self.vehicle.time();
-        let mut points: Vec<TrajectoryPoint> = Vec::new();
-        let end = trajectory.end_time().max(now);
-        let mut t = now;
-        loop {
-            let p = trajectory.at(t).position;
-            points.push(TrajectoryPoint {
-                time: t,
-                position: [p.x, p.y, p.z],
-            });
-            if t >= end {
-                break;
-            }
-            t = (t + self.settings.occupancy_dt_s).min(end);
-        }
-        points
     }
 
     /// Reads what the other agents published since the last turn.
@@ -571,4 +547,27 @@ impl Shell<'_> {
         self.rec.finish_in_place()?;
         Ok(code)
     }
+}
+
+/// `trajectory` from `now` on, every `dt` seconds and at its end, as published.
+fn occupancy_points(
+    trajectory: &crate::trajectory::Trajectory,
+    now: f64,
+    dt: f64,
+) -> Vec<TrajectoryPoint> {
+    let mut points: Vec<TrajectoryPoint> = Vec::new();
+    let end = trajectory.end_time().max(now);
+    let mut t = now;
+    loop {
+        let p = trajectory.at(t).position;
+        points.push(TrajectoryPoint {
+            time: t,
+            position: [p.x, p.y, p.z],
+        });
+        if t >= end {
+            break;
+        }
+        t = (t + dt).min(end);
+    }
+    points
 }

@@ -769,13 +769,12 @@ impl<'a> Coordinator<'a> {
             .chain(cycle.first())
             .map(|&i| self.agent_name(i))
             .collect();
+        let t = self.tick as f64 * self.args.settings.tick_s;
         let text = format!(
-            "cycle of waits {} at t = {:.2} s: {} moves aside",
+            "cycle of waits {} at t = {t:.2} s: {} moves aside",
             names.join(" → "),
-            self.tick as f64 * self.args.settings.tick_s,
             self.agent_name(last)
         );
-        let t = self.tick as f64 * self.args.settings.tick_s;
         let logged = self.rec.log_sim(
             "messages/coordination",
             t,

@@ -769,26 +769,13 @@ impl Navigator for MapNavigator<'_> {
         if self.state != State::NeedPlan {
             return;
         }
-        let home = Scheduled {
-            goal: self.schedule.last().map_or_else(
-                || Goal {
-                    position: self.agent.start,
-                    regions: Vec::new(),
-                    label: Vec::new(),
-                    action: None,
-                    buchi: 0,
-                },
-                |h| h.goal.clone(),
-            ),
-            part: Part::Home,
-            index: 0,
-        };
-        // A done agent that moves aside has no goal left: its errand counts as part of going home.
+        // A done agent that moves aside has no goal left: its errand counts as part of going home
+        // (the schedule's last entry).
         let Some(mut s) = self
             .schedule
             .get(self.next)
+            .or_else(|| self.parking.and(self.schedule.last()))
             .cloned()
-            .or(self.parking.map(|_| home))
         else {
             return;
         };
