@@ -226,6 +226,10 @@ pub struct CoordinationRun {
     pub lost_s: f64,
     /// When the last agent finished, s of simulated time.
     pub makespan_s: f64,
+    /// The longest of the agents' runs when each flies its task alone, s of simulated time.
+    pub solo_makespan_s: f64,
+    /// `makespan_s / solo_makespan_s`: what sharing the space cost.
+    pub makespan_ratio: f64,
     pub min_separation_m: f64,
     pub required_separation_m: f64,
     pub failures: Vec<String>,
@@ -240,6 +244,9 @@ pub struct FleetRun {
     pub waits: u32,
     pub yields: u32,
     pub makespan_s: f64,
+    /// The longest of the agents' runs alone, s, and `makespan_s` over it.
+    pub solo_makespan_s: f64,
+    pub makespan_ratio: f64,
     pub speed_vs_real_time: f64,
     /// High-level planning per agent (each in its own process, concurrently), s: median and max.
     pub hl_planning_s_median: f64,
@@ -261,9 +268,36 @@ pub struct CoordinationBench {
     pub waits: u32,
     pub lost_s_median: f64,
     pub makespan_s_median: f64,
+    /// Makespan over the longest single-agent run: median and worst.
+    pub makespan_ratio_median: f64,
+    pub makespan_ratio_max: f64,
     pub wall_s: f64,
     pub runs: Vec<CoordinationRun>,
     pub fleet: Vec<FleetRun>,
+}
+
+/// `generated` with only its agent `agent` (the generators write the agents last, each from an
+/// `[[agents]]` header on); `None` past the last agent.
+fn solo(generated: &GeneratedMission, agent: usize) -> Option<GeneratedMission> {
+    let mut blocks = generated.text.split("\n[[agents]]");
+    let world = blocks.next()?;
+    let own = blocks.nth(agent)?;
+    Some(GeneratedMission {
+        name: format!("{}-solo{}", generated.name, agent + 1),
+        text: format!("{world}\n[[agents]]{own}"),
+    })
+}
+
+/// The longest run of `generated`'s agents, each flown alone, s of simulated time.
+fn solo_makespan(generated: &GeneratedMission, base: &Path) -> Result<f64, String> {
+    let mut longest = 0.0f64;
+    for agent in 0.. {
+        let Some(alone) = solo(generated, agent) else {
+            break;
+        };
+        longest = longest.max(fly(&alone, base, None)?.sim_time_s);
+    }
+    Ok(longest)
 }
 
 /// Writes `generated` under `base`, flies it there (the agents load it from the file, as in any run)
@@ -319,8 +353,12 @@ pub fn run(
     let started = std::time::Instant::now();
     let mut runs = Vec::new();
     for seed in first_seed..first_seed + missions as u64 {
-        let report = fly(&random_mission(seed), &base, save)?;
-        runs.push(summarize(seed, &report));
+        let generated = random_mission(seed);
+        let report = fly(&generated, &base, save)?;
+        let mut run = summarize(seed, &report);
+        run.solo_makespan_s = solo_makespan(&generated, &base)?;
+        run.makespan_ratio = run.makespan_s / run.solo_makespan_s;
+        runs.push(run);
     }
     let median = |mut v: Vec<f64>| {
         v.sort_by(f64::total_cmp);
@@ -328,8 +366,10 @@ pub fn run(
     };
     let mut fleets = Vec::new();
     for &n in fleet {
-        let report = fly(&fleet_hall(n), &base, save)?;
+        let hall = fleet_hall(n);
+        let report = fly(&hall, &base, save)?;
         let summary = summarize(0, &report);
+        let solo_makespan_s = solo_makespan(&hall, &base)?;
         let agents = &report.agents;
         fleets.push(FleetRun {
             agents: n,
@@ -338,6 +378,8 @@ pub fn run(
             waits: summary.waits,
             yields: summary.yields,
             makespan_s: report.sim_time_s,
+            solo_makespan_s,
+            makespan_ratio: report.sim_time_s / solo_makespan_s,
             speed_vs_real_time: report.speed_vs_real_time,
             hl_planning_s_median: median(agents.iter().map(|a| a.agent.hl_planning_s).collect()),
             hl_planning_s_max: agents
@@ -362,6 +404,8 @@ pub fn run(
         waits: runs.iter().map(|r| r.waits).sum(),
         lost_s_median: median(runs.iter().map(|r| r.lost_s).collect()),
         makespan_s_median: median(runs.iter().map(|r| r.makespan_s).collect()),
+        makespan_ratio_median: median(runs.iter().map(|r| r.makespan_ratio).collect()),
+        makespan_ratio_max: runs.iter().map(|r| r.makespan_ratio).fold(0.0, f64::max),
         wall_s: started.elapsed().as_secs_f64(),
         runs,
         fleet: fleets,
@@ -385,6 +429,8 @@ pub fn summarize(seed: u64, report: &crate::executive::report::Report) -> Coordi
         yields: agents.iter().map(|a| a.agent.yields).sum(),
         lost_s: agents.iter().map(|a| a.agent.lost_s).sum(),
         makespan_s: report.sim_time_s,
+        solo_makespan_s: f64::NAN,
+        makespan_ratio: f64::NAN,
         min_separation_m: agents
             .iter()
             .map(|a| a.min_separation_m)
@@ -413,6 +459,25 @@ mod tests {
             assert_eq!(mission.agents.len(), n);
             assert_eq!(mission.world.obstacles.len(), 16);
             assert_eq!(mission.world.regions.len(), 12);
+        }
+    }
+
+    #[test]
+    fn a_solo_mission_keeps_the_world_and_one_agent() {
+        for generated in [random_mission(3), fleet_hall(8)] {
+            let full = Mission::from_text(&generated.name, &generated.text, Path::new("."))
+                .expect("valid");
+            for (i, agent) in full.agents.iter().enumerate() {
+                let alone = solo(&generated, i).expect("an agent");
+                let mission =
+                    Mission::from_text(&alone.name, &alone.text, Path::new(".")).expect("valid");
+                assert_eq!(mission.world, full.world);
+                assert_eq!(mission.planner, full.planner);
+                assert_eq!(mission.agents.len(), 1);
+                assert_eq!(mission.agents[0].name, agent.name);
+                assert_eq!(mission.agents[0].start, agent.start);
+            }
+            assert_eq!(solo(&generated, full.agents.len()), None);
         }
     }
 

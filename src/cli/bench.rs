@@ -94,7 +94,7 @@ pub fn run(args: Args) -> Status {
             emit(&bench, json, || {
                 for r in &bench.runs {
                     println!(
-                        "seed {:>4}: {} agents, {} satisfied, {} deadlocks, {} waits, {} yields, {:.1} s lost, makespan {:.1} s, separation {:.3} m (needs {:.3}){}",
+                        "seed {:>4}: {} agents, {} satisfied, {} deadlocks, {} waits, {} yields, {:.1} s lost, makespan {:.1} s ({:.2}× the longest alone), separation {:.3} m (needs {:.3}){}",
                         r.seed,
                         r.agents,
                         r.satisfied,
@@ -103,6 +103,7 @@ pub fn run(args: Args) -> Status {
                         r.yields,
                         r.lost_s,
                         r.makespan_s,
+                        r.makespan_ratio,
                         r.min_separation_m,
                         r.required_separation_m,
                         if r.failures.is_empty() {
@@ -114,13 +115,14 @@ pub fn run(args: Args) -> Status {
                 }
                 for f in &bench.fleet {
                     println!(
-                        "fleet hall, {} agents: {} satisfied, {} deadlocks, {} waits, {} yields, makespan {:.1} s at {:.1}× real time; HL planning {:.3} s median, {:.3} s max per agent; LL {:.2} s median; separation {:.3} m (needs {:.3})",
+                        "fleet hall, {} agents: {} satisfied, {} deadlocks, {} waits, {} yields, makespan {:.1} s ({:.2}× the longest alone) at {:.1}× real time; HL planning {:.3} s median, {:.3} s max per agent; LL {:.2} s median; separation {:.3} m (needs {:.3})",
                         f.agents,
                         f.satisfied,
                         f.deadlocks,
                         f.waits,
                         f.yields,
                         f.makespan_s,
+                        f.makespan_ratio,
                         f.speed_vs_real_time,
                         f.hl_planning_s_median,
                         f.hl_planning_s_max,
@@ -130,7 +132,7 @@ pub fn run(args: Args) -> Status {
                     );
                 }
                 println!(
-                    "{} missions: {} with every task satisfied, {} deadlocks, {} separation violations, {} yields, {} waits; median time lost {:.1} s, median makespan {:.1} s; {:.1} s wall",
+                    "{} missions: {} with every task satisfied, {} deadlocks, {} separation violations, {} yields, {} waits; median time lost {:.1} s, median makespan {:.1} s, {:.2}× the longest agent alone (worst {:.2}×); {:.1} s wall",
                     bench.missions,
                     bench.all_satisfied,
                     bench.deadlocks,
@@ -139,6 +141,8 @@ pub fn run(args: Args) -> Status {
                     bench.waits,
                     bench.lost_s_median,
                     bench.makespan_s_median,
+                    bench.makespan_ratio_median,
+                    bench.makespan_ratio_max,
                     bench.wall_s
                 );
             })

@@ -143,6 +143,41 @@ fn flat_guess(
     }
 }
 
+/// The nodes DMOC starts from and centres its corridor balls on: `path` timed as one minimum-jerk
+/// profile over its whole arc length, nodes about `step_s` apart. A DMOC solution stays within the
+/// corridor around them, so the navigator screens a segment against the others with this motion
+/// before it pays for the solve. `None` for a path without length.
+pub fn centre_motion(
+    path: &[Vector3<f64>],
+    limits: &TimingLimits,
+    settings: &SegmentSettings,
+) -> Option<NodeMotion> {
+    centre_nodes(path, limits, settings).map(|(_, h, nodes)| NodeMotion::new(h, nodes))
+}
+
+/// [`centre_motion`]'s duration, node spacing and nodes.
+fn centre_nodes(
+    path: &[Vector3<f64>],
+    limits: &TimingLimits,
+    settings: &SegmentSettings,
+) -> Option<(f64, f64, Vec<Vector3<f64>>)> {
+    let arc = ArcLength::new(path);
+    let length = arc.length();
+    if path.len() < 2 || length < 1e-6 {
+        return None;
+    }
+    let duration = min_jerk_duration(length, limits);
+    let phases = ((duration / settings.step_s).ceil() as usize).clamp(
+        settings.min_phases,
+        settings.max_phases.max(settings.min_phases),
+    );
+    let h = duration / phases as f64;
+    let nodes = (0..=phases)
+        .map(|k| arc.at(length * min_jerk_profile(k as f64 * h / duration).0))
+        .collect();
+    Some((duration, h, nodes))
+}
+
 /// DMOC for the segment along `path` (its ends are the rest states), with `free_radius` the radius of
 /// free space around a point for the vehicle's centre (negative outside it).
 pub fn plan(
@@ -159,19 +194,10 @@ pub fn plan(
     let (Some(&start), Some(&goal)) = (path.first(), path.last()) else {
         return failed("empty path".into());
     };
-    let arc = ArcLength::new(path);
-    let length = arc.length();
-    if length < 1e-6 {
+    let Some((duration, h, nodes)) = centre_nodes(path, limits, settings) else {
         return failed("the segment has no length".into());
-    }
-    let duration = min_jerk_duration(length, limits);
-    let phases = ((duration / settings.step_s).ceil() as usize).clamp(
-        settings.min_phases,
-        settings.max_phases.max(settings.min_phases),
-    );
-    let h = duration / phases as f64;
-    let timed = |t: f64| arc.at(length * min_jerk_profile(t / duration).0);
-    let nodes: Vec<Vector3<f64>> = (0..=phases).map(|k| timed(k as f64 * h)).collect();
+    };
+    let phases = nodes.len() - 1;
     let mut corridor = Vec::with_capacity(phases);
     for (k, center) in nodes.iter().enumerate().take(phases).skip(1) {
         let radius = free_radius(center).min(settings.corridor_cap_m) - settings.corridor_margin_m;

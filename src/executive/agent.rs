@@ -143,6 +143,7 @@ pub fn run_agent(args: &AgentArgs) -> Result<i32, AgentError> {
         ll_planning_s: 0.0,
         segments: 0,
         dmoc_segments: 0,
+        dmoc_solves: 0,
         dmoc_s: 0.0,
         waits: 0,
         yields: 0,
@@ -522,6 +523,7 @@ impl Shell<'_> {
         self.summary.ll_planning_s = tally.ll_planning_s;
         self.summary.segments = tally.segments;
         self.summary.dmoc_segments = tally.dmoc_segments;
+        self.summary.dmoc_solves = tally.dmoc_solves;
         self.summary.dmoc_s = tally.dmoc_s;
         self.summary.waits = tally.waits;
         self.summary.yields = tally.yields;

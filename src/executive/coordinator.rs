@@ -964,6 +964,7 @@ impl<'a> Coordinator<'a> {
                 ll_planning_s: 0.0,
                 segments: 0,
                 dmoc_segments: 0,
+                dmoc_solves: 0,
                 dmoc_s: 0.0,
                 waits: 0,
                 yields: 0,

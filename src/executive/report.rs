@@ -19,6 +19,9 @@ pub struct AgentSummary {
     pub segments: u32,
     /// Segments flown on a DMOC trajectory; the others flew the minimum-jerk fallback.
     pub dmoc_segments: u32,
+    /// DMOC solves, including those of segments that then waited or were planned again.
+    #[serde(default)]
+    pub dmoc_solves: u32,
     /// Wall time spent in DMOC (part of `ll_planning_s`), s.
     pub dmoc_s: f64,
     pub waits: u32,
@@ -118,7 +121,7 @@ impl Report {
             s.push_str(&format!(
                 "  {:<10} {}  task {}\n             cycles {}, {:.2} m flown, energy {:.1}, \
                  separation ≥ {} (needs {:.3}), clearance ≥ {} (needs {:.3})\n             \
-                 planning: HL {:.3} s, LL {:.3} s over {} segments ({} by DMOC, {:.3} s)\n             \
+                 planning: HL {:.3} s, LL {:.3} s over {} segments ({} by DMOC; {} solves, {:.3} s)\n             \
                  coordination: {} waits, {} yields, {:.1} s lost; pid {}, {}\n",
                 a.agent.name,
                 if a.agent.satisfied {
@@ -138,6 +141,7 @@ impl Report {
                 a.agent.ll_planning_s,
                 a.agent.segments,
                 a.agent.dmoc_segments,
+                a.agent.dmoc_solves,
                 a.agent.dmoc_s,
                 a.agent.waits,
                 a.agent.yields,

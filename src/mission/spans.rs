@@ -91,6 +91,118 @@ pub fn value_span(text: &str, path: &[&str]) -> Option<Range<usize>> {
     span
 }
 
+/// The byte ranges that hold the entry whose key has span `key`, anywhere in the document: the
+/// `key = value` text (with a dotted key's prefix and an inline table's separating comma), or a
+/// table's header and every entry under it. Blanking them leaves a document without the entry.
+pub fn entry_ranges(text: &str, key: &Range<usize>) -> Option<Vec<Range<usize>>> {
+    let doc = toml::de::DeTable::parse(text).ok()?;
+    let mut out = Vec::new();
+    find_entry(text, doc.get_ref(), key, &mut out).then_some(out)
+}
+
+fn find_entry(
+    text: &str,
+    table: &toml::de::DeTable<'_>,
+    key: &Range<usize>,
+    out: &mut Vec<Range<usize>>,
+) -> bool {
+    for (k, v) in table.iter() {
+        if k.span() == *key {
+            entry(text, k.span(), v, out);
+            return true;
+        }
+        let found = match v.get_ref() {
+            toml::de::DeValue::Table(t) => find_entry(text, t, key, out),
+            toml::de::DeValue::Array(items) => items.iter().any(|item| match item.get_ref() {
+                toml::de::DeValue::Table(t) => find_entry(text, t, key, out),
+                _ => false,
+            }),
+            _ => false,
+        };
+        if found {
+            return true;
+        }
+    }
+    false
+}
+
+/// The ranges of one entry (key span `key`, value `value`) and of everything under it.
+fn entry(
+    text: &str,
+    key: Range<usize>,
+    value: &toml::Spanned<toml::de::DeValue<'_>>,
+    out: &mut Vec<Range<usize>>,
+) {
+    let span = value.span();
+    let opens =
+        |s: &Range<usize>, with: &str| text.get(s.clone()).is_some_and(|t| t.starts_with(with));
+    match value.get_ref() {
+        // A table from a `[header]` (or a dotted key): its header, then each entry under it.
+        toml::de::DeValue::Table(t) if !opens(&span, "{") => {
+            if opens(&span, "[") {
+                out.push(span);
+            }
+            for (k, v) in t.iter() {
+                entry(text, k.span(), v, out);
+            }
+        }
+        // An array of `[[header]]` tables: each table's header and entries.
+        toml::de::DeValue::Array(items)
+            if items.first().is_some_and(|item| opens(&item.span(), "[[")) =>
+        {
+            for item in items {
+                out.push(item.span());
+                if let toml::de::DeValue::Table(t) = item.get_ref() {
+                    for (k, v) in t.iter() {
+                        entry(text, k.span(), v, out);
+                    }
+                }
+            }
+        }
+        _ => out.push(key_value(text, key.start, span.end)),
+    }
+}
+
+/// `key = value` from the key at `start` to the value's `end`, widened to a dotted key's first
+/// part, and to the comma that separates it from a neighbour in an inline table.
+fn key_value(text: &str, start: usize, end: usize) -> Range<usize> {
+    let bytes = text.as_bytes();
+    let mut from = start;
+    while from > 0 && !matches!(bytes[from - 1], b'\n' | b'{' | b',' | b'[') {
+        from -= 1;
+    }
+    let after = if from > 0 { bytes[from - 1] } else { b'\n' };
+    if after == b',' {
+        return from - 1..end;
+    }
+    while from < start && bytes[from].is_ascii_whitespace() {
+        from += 1;
+    }
+    let mut to = end;
+    while to < bytes.len() && matches!(bytes[to], b' ' | b'\t') {
+        to += 1;
+    }
+    if after == b'{' && to < bytes.len() && bytes[to] == b',' {
+        return from..to + 1;
+    }
+    from..end
+}
+
+/// `text` with every byte of `ranges` but line breaks turned into spaces: the same length and
+/// lines, so every other span still points where it did.
+pub fn blanked(text: &str, ranges: &[Range<usize>]) -> String {
+    let mut bytes = text.as_bytes().to_vec();
+    for r in ranges {
+        for b in bytes.get_mut(r.clone()).into_iter().flatten() {
+            if !matches!(*b, b'\n' | b'\r') {
+                *b = b' ';
+            }
+        }
+    }
+    // Spans fall on character boundaries, so whole characters became spaces.
+    String::from_utf8(bytes).unwrap_or_else(|_| text.to_string())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -114,6 +226,50 @@ mod tests {
         let token = 4..text.len();
         // Decoded: "F r4"
         assert_eq!(&text[string_offset(text, token, 2)..][..2], "r4");
+    }
+
+    /// Blanks the entry at the first occurrence of `key` (a key name in `text`).
+    fn without(text: &str, key: &str) -> String {
+        let start = text.find(key).expect("in the text");
+        let ranges = entry_ranges(text, &(start..start + key.len())).expect("an entry");
+        let out = blanked(text, &ranges);
+        assert_eq!(out.len(), text.len());
+        assert_eq!(out.lines().count(), text.lines().count());
+        out
+    }
+
+    fn squeeze(text: &str) -> String {
+        text.split_whitespace().collect::<Vec<_>>().join(" ")
+    }
+
+    #[test]
+    fn an_entry_is_blanked_with_all_it_holds_and_nothing_else() {
+        let text = "x = 1\nzz = [1,\n 2]\n[sub]\ny = 2\n";
+        assert_eq!(squeeze(&without(text, "zz")), "x = 1 [sub] y = 2");
+        let text = "x = 1\n[subb]\ny = 2\n[subb.deep]\nq = 3\n[sub]\ny = 1\n";
+        assert_eq!(squeeze(&without(text, "subb")), "x = 1 [sub] y = 1");
+        let text = "x = 1\nsub.q = 2\n";
+        assert_eq!(squeeze(&without(text, "q")), "x = 1");
+        let text = "[[agents]]\ny = 2\n[[agents]]\ny = 3\nq = 4\n";
+        assert_eq!(
+            squeeze(&without(text, "q")),
+            "[[agents]] y = 2 [[agents]] y = 3"
+        );
+        let text = "x = 1\n[[agentz]]\ny = 2\n[[agentz]]\ny = 3\n";
+        assert_eq!(squeeze(&without(text, "agentz")), "x = 1");
+        let text = "sub = { y = 1, r = 2 }\n";
+        assert_eq!(squeeze(&without(text, "r")), "sub = { y = 1 }");
+        let text = "sub = { r = 2, y = 1 }\n";
+        assert_eq!(squeeze(&without(text, "r")), "sub = { y = 1 }");
+        let text = "sub = { r = 2 }\n";
+        assert_eq!(squeeze(&without(text, "r")), "sub = { }");
+        for blank in [
+            without("x = 1\nsub.q = 2\n", "q"),
+            without("sub = { y = 1, r = 2 }\n", "r"),
+            without("sub = { r = 2, y = 1 }\n", "r"),
+        ] {
+            assert!(toml::de::DeTable::parse(&blank).is_ok(), "{blank:?}");
+        }
     }
 
     #[test]

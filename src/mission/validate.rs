@@ -21,6 +21,9 @@ use crate::world::{Obstacle, Region, World};
 /// Regions per world (the octree tags each leaf with a 32-bit set of regions).
 const MAX_REGIONS: usize = 32;
 
+/// Unknown keys reported before the parse gives up on the rest of the file.
+const MAX_UNKNOWN_KEYS: usize = 64;
+
 /// Finest octree depth accepted: 2^16 cells per axis.
 const MAX_OCTREE_DEPTH: u32 = 16;
 
@@ -32,21 +35,45 @@ pub fn check_source(
     base: &Path,
     read_file: &mut dyn FnMut(&Path) -> io::Result<String>,
 ) -> Checked {
-    let raw: RawMission = match toml::from_str(&source.text) {
-        Ok(raw) => raw,
-        Err(e) => {
-            return Checked {
-                mission: None,
-                diagnostics: vec![toml_error(source, &e)],
-            };
+    // An unknown key must not hide the file's other problems: each one is reported, blanked out of
+    // the text (offsets and lines unchanged) and the rest parsed again.
+    let mut unknown = Vec::new();
+    let mut text = source.text.to_string();
+    let parsed: Option<RawMission> = loop {
+        match toml::from_str(&text) {
+            Ok(raw) => break Some(raw),
+            Err(e) => {
+                let key = e
+                    .span()
+                    .filter(|_| e.message().starts_with("unknown field"));
+                let ranges = key
+                    .filter(|_| unknown.len() < MAX_UNKNOWN_KEYS)
+                    .and_then(|key| spans::entry_ranges(&text, &key));
+                unknown.push(toml_error(source, &e));
+                match ranges.map(|r| spans::blanked(&text, &r)) {
+                    Some(rest) if rest != text => text = rest,
+                    _ => break None,
+                }
+            }
         }
     };
+    // A misspelled key leaves the key it meant missing: that follows from the first problem and is
+    // not reported again.
+    let meant: Vec<String> = unknown
+        .iter()
+        .filter_map(|d| d.help.as_deref()?.strip_prefix("did you mean `"))
+        .filter_map(|rest| rest.split('`').next())
+        .map(|name| format!("`{name}`"))
+        .collect();
     let mut v = Validator {
         source,
-        out: Vec::new(),
+        out: unknown,
     };
-    let mission = v.mission(raw, default_name, base, read_file);
+    let mission = parsed.and_then(|raw| v.mission(raw, default_name, base, read_file));
     let mut diagnostics = v.out;
+    diagnostics.retain(|d| {
+        d.kind != Kind::MissingField || !meant.iter().any(|name| d.message.contains(name.as_str()))
+    });
     diagnostics.sort_by_key(|d| (d.file.name != source.name, d.span.start));
     let ok = !diagnostics.iter().any(Diagnostic::is_error);
     Checked {

@@ -18,6 +18,7 @@ use crate::geometry::shapes::Shape;
 use crate::mission::{Agent, Mission};
 use crate::path::bitrrt::{self, BitrrtOutcome, Space};
 use crate::scenario::AgentPlan;
+use crate::trajectory::spacetime::Conflict;
 use crate::trajectory::{NodeMotion, Occupancy, TimingLimits, Trajectory, first_conflict};
 
 /// Which part of the lasso a scheduled goal belongs to.
@@ -99,18 +100,36 @@ const PARKING_STEP_M: f64 = 0.2;
 /// separation, m.
 const PARKING_SLACK_M: f64 = 0.15;
 
-/// The path to goal `goal` (at `position`) planned when the others were at version `version`, and
-/// its DMOC motion.
+/// The path to goal `goal` (at `position`) planned when the others were at version `version`: the
+/// first BiTRRT path, and once DMOC has been tried, the path flown and its DMOC motion.
 struct CachedPath {
     goal: usize,
     position: Vector3<f64>,
     version: u64,
-    path: Vec<Vector3<f64>>,
-    dmoc: Option<Arc<NodeMotion>>,
+    first: KeptOutPath,
+    resolved: Option<FlownPath>,
+}
+
+/// How the search over start delays ended: the first candidate that clears every published motion
+/// (with the end of its motion and its delay), or the conflict at the longest delay and the
+/// undelayed candidate (the agent's intent while it waits).
+enum Deconflicted {
+    Clear {
+        trajectory: Trajectory,
+        motion_end: f64,
+        delay: f64,
+    },
+    Blocked {
+        conflict: Conflict,
+        undelayed: Trajectory,
+    },
 }
 
 /// A path to a goal and the shapes it was kept out of.
 type KeptOutPath = (Vec<Vector3<f64>>, Vec<(Shape, f64)>);
+
+/// The path flown to a goal and its DMOC motion (`None`: the minimum-jerk fallback).
+type FlownPath = (Vec<Vector3<f64>>, Option<Arc<NodeMotion>>);
 
 /// The map-based navigator of agent `index` of a mission.
 pub struct MapNavigator<'m> {
@@ -470,24 +489,51 @@ impl<'m> MapNavigator<'m> {
     /// The path to goal `s` and its DMOC motion: from the cache while the others have not moved,
     /// otherwise planned (up to [`PATH_ATTEMPTS`] BiTRRT paths until DMOC makes one feasible).
     #[allow(clippy::type_complexity)]
-    fn path_and_motion(
+    /// The first BiTRRT path to `s`'s goal, planned once per version of the others' publications.
+    fn first_path(
         &mut self,
         s: &Scheduled,
         others: &Others,
         events: &mut Vec<Event>,
-    ) -> Result<(Vec<Vector3<f64>>, Option<Arc<NodeMotion>>), String> {
+    ) -> Result<KeptOutPath, String> {
         if let Some(c) = &self.path_cache
             && c.goal == self.next
             && c.position == s.goal.position
             && c.version == others.version
         {
-            return Ok((c.path.clone(), c.dmoc.clone()));
+            return Ok(c.first.clone());
+        }
+        let first = self.path_to(&s.goal, others, 0, events)?;
+        self.path_cache = Some(CachedPath {
+            goal: self.next,
+            position: s.goal.position,
+            version: others.version,
+            first: first.clone(),
+            resolved: None,
+        });
+        Ok(first)
+    }
+
+    /// The path flown to `s`'s goal and its DMOC motion (`None`: the minimum-jerk fallback).
+    fn path_and_motion(
+        &mut self,
+        s: &Scheduled,
+        others: &Others,
+        events: &mut Vec<Event>,
+    ) -> Result<FlownPath, String> {
+        let first = self.first_path(s, others, events)?;
+        if let Some((path, dmoc)) = self.path_cache.as_ref().and_then(|c| c.resolved.clone()) {
+            return Ok((path, dmoc));
         }
         // When DMOC cannot make a path feasible (it grazes the edge of free space, where the corridor
         // has no room), another BiTRRT path, from another seed, usually can be.
         let mut attempt = 0;
+        let mut next = Some(first);
         let (path, dmoc) = loop {
-            let (p, keep_out) = self.path_to(&s.goal, others, attempt, events)?;
+            let (p, keep_out) = match next.take() {
+                Some(first) => first,
+                None => self.path_to(&s.goal, others, attempt, events)?,
+            };
             // A hover in place (an action at the goal just reached) needs no trajectory.
             let length: f64 = p.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
             let last = attempt + 1 == PATH_ATTEMPTS;
@@ -501,14 +547,157 @@ impl<'m> MapNavigator<'m> {
             }
             attempt += 1;
         };
-        self.path_cache = Some(CachedPath {
-            goal: self.next,
-            position: s.goal.position,
-            version: others.version,
-            path: path.clone(),
-            dmoc: dmoc.clone(),
-        });
+        if let Some(c) = &mut self.path_cache {
+            c.resolved = Some((path.clone(), dmoc.clone()));
+        }
         Ok((path, dmoc))
+    }
+
+    /// The segment to `s`'s goal and the search over its start delays. The first path is screened
+    /// first, timed as DMOC's starting guess ([`segment::centre_motion`]): DMOC's solution stays in a
+    /// corridor around that motion, and in practice close to it, so when no delay clears the screen
+    /// the agent waits without paying for the solve. A segment is committed only on the delay search
+    /// of the motion it will fly.
+    fn plan_segment(
+        &mut self,
+        s: &Scheduled,
+        others: &Others,
+        published: &[Occupancy],
+        now: f64,
+        events: &mut Vec<Event>,
+    ) -> Result<(Option<Arc<NodeMotion>>, Deconflicted), String> {
+        let limits = self.timing_limits();
+        let action = s.goal.action.as_ref().map_or(0.0, |(_, d)| *d);
+        let (first, _) = self.first_path(s, others, events)?;
+        if let Some(centres) = segment::centre_motion(&first, &limits, &self.segment_settings()) {
+            let centres = Arc::new(centres);
+            let screened = self.deconflict(
+                &|t0| Trajectory::along(centres.clone(), t0),
+                published,
+                now,
+                action,
+            );
+            if let Deconflicted::Blocked { .. } = screened {
+                return Ok((None, screened));
+            }
+        }
+        let (path, dmoc) = self.path_and_motion(s, others, events)?;
+        let motion = |t0| match &dmoc {
+            Some(m) => Trajectory::along(m.clone(), t0),
+            None => Trajectory::rest_to_rest(&path, t0, &limits),
+        };
+        let deconflicted = self.deconflict(&motion, published, now, action);
+        Ok((dmoc, deconflicted))
+    }
+
+    /// The smallest start delay (0, step, 2·step, … `max_delay_steps` steps) at which hovering, then
+    /// `motion` started at the delay, then the goal's `action` (s) clears every `published` motion.
+    fn deconflict(
+        &self,
+        motion: &dyn Fn(f64) -> Trajectory,
+        published: &[Occupancy],
+        now: f64,
+        action: f64,
+    ) -> Deconflicted {
+        let mut undelayed = None;
+        let mut k = 0;
+        loop {
+            let delay = k as f64 * self.settings.delay_step_s;
+            let mut candidate = Trajectory::hold(self.hold, now, delay);
+            let motion = motion(now + delay);
+            let motion_end = motion.end_time().max(now + delay);
+            candidate.pieces.extend(motion.pieces);
+            let candidate = candidate.then_hold(action);
+            let conflict = first_conflict(
+                &candidate,
+                self.agent.safety_radius,
+                published,
+                self.settings.separation_margin_m,
+                self.settings.tick_s,
+            );
+            match conflict {
+                None => {
+                    return Deconflicted::Clear {
+                        trajectory: candidate,
+                        motion_end,
+                        delay,
+                    };
+                }
+                Some(conflict) if k >= self.settings.max_delay_steps => {
+                    return Deconflicted::Blocked {
+                        conflict,
+                        undelayed: undelayed.unwrap_or(candidate),
+                    };
+                }
+                Some(_) => {
+                    if k == 0 {
+                        undelayed = Some(candidate);
+                    }
+                }
+            }
+            k += 1;
+        }
+    }
+
+    /// No delay clears the segment: hover and ask again after `retry_s`, publishing the undelayed
+    /// segment as an intent (so that an agent in its way can move aside); after `max_wait_s` of
+    /// waiting, fail naming the agent in the way.
+    fn wait(
+        &mut self,
+        own: &OwnState,
+        s: &Scheduled,
+        conflict: Conflict,
+        undelayed: Trajectory,
+        events: &mut Vec<Event>,
+    ) {
+        let now = own.time;
+        let blocker = self.mission.agents[conflict.agent].name.clone();
+        let waited = now - *self.waiting_since.get_or_insert(now);
+        if waited > self.settings.max_wait_s {
+            self.tally.lost_s += waited;
+            let why = format!(
+                "no conflict-free segment to goal {} for {waited:.0} s: blocked by {blocker}",
+                self.next
+            );
+            self.fail(own, why, events);
+            return;
+        }
+        self.tally.waits += 1;
+        let text = format!(
+            "waiting for {blocker}: {:.2} m apart at t = {:.2} s",
+            conflict.distance, conflict.time
+        );
+        events.push(Event::Announce {
+            kind: HlKind::Waiting,
+            index: s.index,
+            part: Some(s.part.protocol()),
+            position: self.hold,
+            text,
+            other: Some(conflict.agent),
+        });
+        events.push(Event::Intent {
+            trajectory: undelayed,
+        });
+        self.state = State::Waiting {
+            until: now + self.settings.retry_s,
+        };
+    }
+
+    fn timing_limits(&self) -> TimingLimits {
+        TimingLimits {
+            max_speed: self.mission.planner.dmoc.cruise_speed,
+            max_acceleration: self.settings.max_acceleration,
+        }
+    }
+
+    /// The executive's DMOC settings for one segment.
+    fn segment_settings(&self) -> segment::SegmentSettings {
+        let d = &self.mission.planner.dmoc;
+        d.segment_settings(
+            d.objective,
+            d.group_transcription(d.transcription),
+            d.segment_kkt_tolerance,
+        )
     }
 
     /// DMOC for the segment along `path` in the free space of the BiTRRT search that found it (keeping
@@ -521,16 +710,8 @@ impl<'m> MapNavigator<'m> {
         last: bool,
         events: &mut Vec<Event>,
     ) -> Option<Arc<NodeMotion>> {
-        let d = &self.mission.planner.dmoc;
-        let settings = d.segment_settings(
-            d.objective,
-            d.group_transcription(d.transcription),
-            d.segment_kkt_tolerance,
-        );
-        let limits = TimingLimits {
-            max_speed: d.cruise_speed,
-            max_acceleration: self.settings.max_acceleration,
-        };
+        let settings = self.segment_settings();
+        let limits = self.timing_limits();
         let space = Space::new(
             &self.mission.world,
             &self.plan.tree,
@@ -547,6 +728,7 @@ impl<'m> MapNavigator<'m> {
         );
         // Part of the low-level planning time, which the planning turn measures as a whole.
         self.tally.dmoc_s += (self.clock)() - started;
+        self.tally.dmoc_solves += 1;
         let entity = format!("dmoc/{:03}", self.segment + 1);
         let iterations = match &outcome {
             SegmentOutcome::Solved(s) => &s.sqp.iterations,
@@ -790,91 +972,34 @@ impl Navigator for MapNavigator<'_> {
             };
         }
         let now = own.time;
+        let published: Vec<Occupancy> = others
+            .published()
+            .filter(|o| o.agent != self.index)
+            .cloned()
+            .collect();
         let started = (self.clock)();
-        let planned = self.path_and_motion(&s, others, events);
+        let planned = self.plan_segment(&s, others, &published, now, events);
         self.tally.ll_planning_s += (self.clock)() - started;
-        let (path, dmoc) = match planned {
+        let (dmoc, deconflicted) = match planned {
             Ok(found) => found,
             Err(why) => {
                 self.fail(own, why, events);
                 return;
             }
         };
-        let limits = TimingLimits {
-            max_speed: self.mission.planner.dmoc.cruise_speed,
-            max_acceleration: self.settings.max_acceleration,
-        };
-        let published: Vec<Occupancy> = others
-            .published()
-            .filter(|o| o.agent != self.index)
-            .cloned()
-            .collect();
-        let action = s.goal.action.as_ref().map_or(0.0, |(_, d)| *d);
-        let mut chosen = None;
-        let mut undelayed = None;
-        for k in 0..=self.settings.max_delay_steps {
-            let delay = k as f64 * self.settings.delay_step_s;
-            let mut candidate = Trajectory::hold(self.hold, now, delay);
-            let motion = match &dmoc {
-                Some(m) => Trajectory::along(m.clone(), now + delay),
-                None => Trajectory::rest_to_rest(&path, now + delay, &limits),
-            };
-            let motion_end = motion.end_time().max(now + delay);
-            candidate.pieces.extend(motion.pieces);
-            let candidate = candidate.then_hold(action);
-            if k == 0 {
-                undelayed = Some(candidate.clone());
+        let (trajectory, motion_end, delay) = match deconflicted {
+            Deconflicted::Clear {
+                trajectory,
+                motion_end,
+                delay,
+            } => (trajectory, motion_end, delay),
+            Deconflicted::Blocked {
+                conflict,
+                undelayed,
+            } => {
+                self.wait(own, &s, conflict, undelayed, events);
+                return;
             }
-            let conflict = first_conflict(
-                &candidate,
-                self.agent.safety_radius,
-                &published,
-                self.settings.separation_margin_m,
-                self.settings.tick_s,
-            );
-            match conflict {
-                None => {
-                    chosen = Some((candidate, motion_end, delay));
-                    break;
-                }
-                Some(c) if k == self.settings.max_delay_steps => {
-                    let blocker = self.mission.agents[c.agent].name.clone();
-                    let waited = now - *self.waiting_since.get_or_insert(now);
-                    if waited > self.settings.max_wait_s {
-                        self.tally.lost_s += waited;
-                        let why = format!(
-                            "no conflict-free segment to goal {} for {waited:.0} s: blocked by {blocker}",
-                            self.next
-                        );
-                        self.fail(own, why, events);
-                        return;
-                    }
-                    self.tally.waits += 1;
-                    let text = format!(
-                        "waiting for {blocker}: {:.2} m apart at t = {:.2} s",
-                        c.distance, c.time
-                    );
-                    events.push(Event::Announce {
-                        kind: HlKind::Waiting,
-                        index: s.index,
-                        part: Some(s.part.protocol()),
-                        position: self.hold,
-                        text,
-                        other: Some(c.agent),
-                    });
-                    if let Some(trajectory) = undelayed.take() {
-                        events.push(Event::Intent { trajectory });
-                    }
-                    self.state = State::Waiting {
-                        until: now + self.settings.retry_s,
-                    };
-                    return;
-                }
-                Some(_) => {}
-            }
-        }
-        let Some((trajectory, motion_end, delay)) = chosen else {
-            return;
         };
         self.tally.lost_s += delay + self.waiting_since.map_or(0.0, |since| now - since);
         self.waiting_since = None;

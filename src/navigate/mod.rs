@@ -140,6 +140,8 @@ pub struct Tally {
     pub segments: u32,
     /// Segments flown on a DMOC trajectory.
     pub dmoc_segments: u32,
+    /// DMOC solves, including those of segments that then waited or were planned again.
+    pub dmoc_solves: u32,
     /// Wall time of low-level planning, and of the DMOC part of it, s.
     pub ll_planning_s: f64,
     pub dmoc_s: f64,

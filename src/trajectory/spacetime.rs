@@ -44,6 +44,24 @@ impl Occupancy {
     pub fn end_time(&self) -> f64 {
         self.samples.last().map_or(f64::NEG_INFINITY, |s| s.0)
     }
+
+    /// The fastest speed between consecutive samples, m/s (infinite at a jump between two samples
+    /// of the same time).
+    pub fn max_speed(&self) -> f64 {
+        self.samples
+            .windows(2)
+            .map(|w| {
+                let d = (w[1].1 - w[0].1).norm();
+                if d == 0.0 {
+                    0.0
+                } else if w[1].0 > w[0].0 {
+                    d / (w[1].0 - w[0].0)
+                } else {
+                    f64::INFINITY
+                }
+            })
+            .fold(0.0, f64::max)
+    }
 }
 
 /// Where and when a candidate comes too close to another agent.
@@ -59,6 +77,11 @@ pub struct Conflict {
 /// The first instant (checked every `dt` s, from the candidate's start until both it and every other
 /// motion have come to rest) at which `candidate` (radius `radius`) is closer than r + r_other + `margin`
 /// to one of `others`.
+///
+/// An agent found far away is not looked at again until it could have closed the gap: between two
+/// checked instants the candidate moves at most its speed bound times `dt` and the other at most its
+/// fastest sampled speed times `dt`, so by the triangle inequality the instants skipped cannot
+/// conflict, and the answer is the one of checking every agent at every instant.
 pub fn first_conflict(
     candidate: &Trajectory,
     radius: f64,
@@ -66,24 +89,48 @@ pub fn first_conflict(
     margin: f64,
     dt: f64,
 ) -> Option<Conflict> {
+    /// Room left for rounding in the skip.
+    const SLACK_M: f64 = 1e-9;
     let t0 = candidate.start_time();
     let t_end = others
         .iter()
         .map(Occupancy::end_time)
         .fold(candidate.end_time(), f64::max);
     let steps = ((t_end - t0) / dt).ceil().max(0.0) as usize + 1;
+    let own_speed = candidate.speed_bound();
+    let closing: Vec<f64> = others
+        .iter()
+        .map(|o| (own_speed + o.max_speed()) * dt)
+        .collect();
+    let mut due = vec![0usize; others.len()];
     for i in 0..=steps {
+        if due.iter().all(|&d| d > i) {
+            continue;
+        }
         let t = t0 + i as f64 * dt;
         let p = candidate.at(t).position;
-        for o in others {
+        for (k, o) in others.iter().enumerate() {
+            if due[k] > i {
+                continue;
+            }
             let d = (o.position_at(t) - p).norm();
-            if d < radius + o.radius + margin {
+            let gap = d - (radius + o.radius + margin);
+            if gap < 0.0 {
                 return Some(Conflict {
                     agent: o.agent,
                     time: t,
                     distance: d,
                 });
             }
+            // Instants i + 1 … i + n are clear when n · closing ≤ gap.
+            let n = if closing[k] > 0.0 {
+                ((gap - SLACK_M).max(0.0) / closing[k])
+                    .floor()
+                    .min(steps as f64) as usize
+            } else {
+                steps
+            };
+            due[k] = i + 1 + n;
         }
     }
     None
@@ -91,8 +138,97 @@ pub fn first_conflict(
 
 #[cfg(test)]
 mod tests {
+    use std::sync::Arc;
+
     use super::*;
-    use crate::trajectory::timing::TimingLimits;
+    use crate::trajectory::timing::{NodeMotion, TimingLimits};
+
+    /// Every agent at every instant: what `first_conflict` must answer.
+    fn brute_force(
+        candidate: &Trajectory,
+        radius: f64,
+        others: &[Occupancy],
+        margin: f64,
+        dt: f64,
+    ) -> Option<Conflict> {
+        let t0 = candidate.start_time();
+        let t_end = others
+            .iter()
+            .map(Occupancy::end_time)
+            .fold(candidate.end_time(), f64::max);
+        let steps = ((t_end - t0) / dt).ceil().max(0.0) as usize + 1;
+        (0..=steps).find_map(|i| {
+            let t = t0 + i as f64 * dt;
+            let p = candidate.at(t).position;
+            others.iter().find_map(|o| {
+                let d = (o.position_at(t) - p).norm();
+                (d < radius + o.radius + margin).then_some(Conflict {
+                    agent: o.agent,
+                    time: t,
+                    distance: d,
+                })
+            })
+        })
+    }
+
+    #[test]
+    fn skipping_far_agents_answers_as_checking_every_instant() {
+        use rand::{RngExt, SeedableRng};
+        use rand_chacha::ChaCha8Rng;
+        let mut rng = ChaCha8Rng::seed_from_u64(29);
+        let limits = TimingLimits::default();
+        let point = |rng: &mut ChaCha8Rng| {
+            Vector3::new(
+                rng.random_range(0.0..6.0),
+                rng.random_range(0.0..6.0),
+                rng.random_range(0.5..2.5),
+            )
+        };
+        let mut conflicts = 0;
+        for case in 0..300 {
+            let corners: Vec<_> = (0..rng.random_range(2..5))
+                .map(|_| point(&mut rng))
+                .collect();
+            let start = rng.random_range(0.0..5.0);
+            let candidate = if case % 2 == 0 {
+                Trajectory::rest_to_rest(&corners, start, &limits)
+            } else {
+                let nodes = (0..=rng.random_range(8..40))
+                    .map(|k| {
+                        corners[0]
+                            + (point(&mut rng) - corners[0]) * 0.1
+                            + Vector3::x() * k as f64 * 0.1
+                    })
+                    .collect();
+                Trajectory::along(Arc::new(NodeMotion::new(0.1, nodes)), start)
+            }
+            .then_hold(rng.random_range(0.0..3.0));
+            let others: Vec<Occupancy> = (0..rng.random_range(1..6))
+                .map(|agent| {
+                    let path: Vec<_> = (0..3).map(|_| point(&mut rng)).collect();
+                    let t0 = rng.random_range(0.0..8.0);
+                    Occupancy {
+                        agent,
+                        radius: 0.1,
+                        samples: Trajectory::rest_to_rest(&path, t0, &limits).sample(0.05),
+                    }
+                })
+                .collect();
+            let margin = rng.random_range(0.0..0.6);
+            let expected = brute_force(&candidate, 0.1, &others, margin, 0.02);
+            conflicts += usize::from(expected.is_some());
+            assert_eq!(
+                first_conflict(&candidate, 0.1, &others, margin, 0.02),
+                expected,
+                "case {case}"
+            );
+        }
+        // Both answers occur often enough for the comparison to mean something.
+        assert!(
+            (60..=240).contains(&conflicts),
+            "{conflicts} of 300 conflict"
+        );
+    }
 
     #[test]
     fn crossing_paths_conflict_unless_one_waits() {

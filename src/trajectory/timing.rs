@@ -126,6 +126,20 @@ impl NodeMotion {
         }
     }
 
+    /// An upper bound on the speed anywhere on the motion, m/s: on each interval the velocity is a
+    /// quadratic Bézier curve with control points T_k, 3(p_{k+1} − p_k)/h − T_k − T_{k+1}, T_{k+1}
+    /// (T the tangents), so it lies in their convex hull.
+    pub fn speed_bound(&self) -> f64 {
+        (0..self.positions.len().saturating_sub(1))
+            .map(|k| {
+                let (t0, t1) = (self.tangents[k], self.tangents[k + 1]);
+                let middle =
+                    (self.positions[k + 1] - self.positions[k]) * (3.0 / self.step) - t0 - t1;
+                t0.norm().max(middle.norm()).max(t1.norm())
+            })
+            .fold(0.0, f64::max)
+    }
+
     /// Length of the node polyline, m.
     pub fn length(&self) -> f64 {
         self.positions
@@ -262,6 +276,25 @@ impl Trajectory {
             .sum()
     }
 
+    /// An upper bound on the speed at any instant, m/s: a minimum-jerk piece peaks at 1.875 L / T;
+    /// infinite if consecutive pieces do not meet.
+    pub fn speed_bound(&self) -> f64 {
+        let jump = self.pieces.windows(2).any(|w| w[0].to != w[1].from);
+        if jump {
+            return f64::INFINITY;
+        }
+        self.pieces
+            .iter()
+            .map(|p| match &p.nodes {
+                Some(m) => m.speed_bound(),
+                None if p.duration > 0.0 && p.from != p.to => {
+                    PEAK_SPEED_FACTOR * (p.to - p.from).norm() / p.duration
+                }
+                None => 0.0,
+            })
+            .fold(0.0, f64::max)
+    }
+
     /// The flat state at time `t`.
     pub fn at(&self, t: f64) -> FlatState {
         let rest = |p: Vector3<f64>| FlatState {
@@ -315,6 +348,32 @@ mod tests {
             Vector3::new(2.0, 0.0, 1.0),
             Vector3::new(2.0, 1.5, 2.0),
         ]
+    }
+
+    #[test]
+    fn no_sampled_speed_exceeds_the_speed_bound() {
+        let wiggle: Vec<_> = (0..30)
+            .map(|k| {
+                let k = k as f64;
+                Vector3::new(0.2 * k, (1.3 * k).sin(), 1.0 + 0.3 * (0.7 * k).cos())
+            })
+            .collect();
+        let trajectories = [
+            Trajectory::rest_to_rest(&path(), 1.0, &TimingLimits::default()).then_hold(2.0),
+            Trajectory::along(Arc::new(NodeMotion::new(0.1, wiggle)), 0.5).then_hold(1.0),
+        ];
+        for traj in trajectories {
+            let bound = traj.speed_bound();
+            let mut fastest = 0.0f64;
+            let mut t = 0.0;
+            while t < traj.end_time() + 0.5 {
+                fastest = fastest.max(traj.at(t).velocity.norm());
+                t += 1e-3;
+            }
+            assert!(fastest <= bound + 1e-9, "{fastest} > {bound}");
+            // A bound, but not a loose one.
+            assert!(fastest >= 0.5 * bound, "{fastest} ≪ {bound}");
+        }
     }
 
     #[test]

@@ -142,6 +142,58 @@ fn several_problems_are_reported_at_once() {
 }
 
 #[test]
+fn unknown_keys_do_not_hide_the_other_problems() {
+    let text =
+        std::fs::read_to_string(repo().join("tests/data/invalid/task_unknown_proposition.toml"))
+            .expect("read");
+    // A misspelled key in an agent, a whole misspelled table, a key of an inline table.
+    let text = text
+        .replace("safety_radius = 0.1", "saftey_radius = 0.12")
+        .replace(
+            "actions = [{ name = \"pick\", regions",
+            "actions = [{ name = \"pick\", duraton = 2.0, regions",
+        )
+        + "\n[planner.bitrtt]\nrange = 0.5\n";
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("typos.toml");
+    std::fs::write(&path, &text).expect("write");
+    let checked = mission::check_file(&path).expect("readable");
+    let found: Vec<(&str, (usize, usize))> = checked
+        .diagnostics
+        .iter()
+        .map(|d| (d.kind.code(), d.line_col()))
+        .collect();
+    let line = |needle: &str| {
+        1 + text[..text.find(needle).expect("in the text")]
+            .matches('\n')
+            .count()
+    };
+    assert_eq!(found.len(), 4, "{found:?}");
+    for expected in [
+        ("mission::unknown_field", (line("saftey"), 1)),
+        ("mission::unknown_field", (line("duraton"), 29)),
+        ("mission::unknown_field", (line("bitrtt"), 10)),
+        ("mission::unknown_proposition", (39, 22)),
+    ] {
+        assert!(
+            found.contains(&expected),
+            "{expected:?} missing from {found:?}"
+        );
+    }
+    let out = run(&["check", path.to_str().expect("utf-8 path")]);
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    for hint in [
+        "did you mean `safety_radius`?",
+        "did you mean `duration`?",
+        "did you mean `bitrrt`?",
+        "did you mean `pick`?",
+    ] {
+        assert!(stderr.contains(hint), "{hint} missing from {stderr}");
+    }
+}
+
+#[test]
 fn usage_and_io_errors_exit_2() {
     assert_eq!(
         run(&["check", "/no/such/mission.toml"]).status.code(),
