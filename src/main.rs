@@ -46,6 +46,9 @@ enum Command {
     Agent(cli::agent::Args),
     /// Write a Rerun recording of a mission's world (open it with `rerun FILE.rrd`).
     Show(cli::show::Args),
+    /// Remove what runs killed hard left behind: their shared memory, and recordings without a
+    /// footer (re-finalized). Runs still alive are left alone.
+    Clean(cli::clean::Args),
 }
 
 fn main() -> ExitCode {
@@ -60,6 +63,7 @@ fn main() -> ExitCode {
         Command::Dmoc(args) => cli::dmoc::run(args),
         Command::Agent(args) => cli::agent::run(args),
         Command::Show(args) => cli::show::run(args),
+        Command::Clean(args) => cli::clean::run(args),
     }
     .into()
 }

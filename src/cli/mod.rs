@@ -7,6 +7,7 @@ pub mod agent;
 pub mod bench;
 pub mod bitrrt;
 pub mod check;
+pub mod clean;
 pub mod dmoc;
 pub mod input;
 pub mod ltl;

@@ -1,8 +1,10 @@
-//! Rerun recordings: a deterministic `.rrd` writer, the blueprint, and the world scene.
+//! Rerun recordings: a deterministic `.rrd` writer, its repair after a hard kill, the blueprint, and
+//! the world scene.
 
 pub mod blueprint;
 pub mod flight;
 pub mod plan;
+pub mod repair;
 pub mod rrd;
 pub mod scene;
 

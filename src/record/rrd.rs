@@ -7,6 +7,7 @@ use std::fs::File;
 use std::hash::{Hash, Hasher};
 use std::io::{BufWriter, Write};
 use std::path::Path;
+use std::time::{Duration, Instant};
 
 use rerun::external::re_log_encoding::{CrateVersion, EncodeError, Encoder, EncodingOptions};
 use rerun::external::re_log_types::{
@@ -40,7 +41,12 @@ pub struct RrdWriter<W: Write> {
     /// Upper 64 bits of every id this writer makes; distinct per stream so merged files never collide.
     id_base: u64,
     next_id: u64,
+    /// When the buffered bytes last went to the file.
+    flushed: Instant,
 }
+
+/// Longest time logged data stays in the writer's buffer (wall time).
+const FLUSH_EVERY: Duration = Duration::from_secs(1);
 
 impl RrdWriter<BufWriter<File>> {
     /// Creates `path` and starts the recording `recording_id` in it; `stream` names the writing process.
@@ -67,6 +73,7 @@ impl<W: Write> RrdWriter<W> {
             recording: StoreId::new(StoreKind::Recording, APP_ID, recording_id),
             id_base: hasher.finish() >> 1,
             next_id: 0,
+            flushed: Instant::now(),
         };
         let info = writer.store_info(writer.recording.clone());
         writer.append(&info)?;
@@ -87,13 +94,17 @@ impl<W: Write> RrdWriter<W> {
     }
 
     fn append(&mut self, msg: &LogMsg) -> Result<(), RecordError> {
-        match self.encoder.as_mut() {
-            Some(e) => {
-                e.append(msg)?;
-                Ok(())
-            }
-            None => Ok(()),
+        let Some(e) = self.encoder.as_mut() else {
+            return Ok(());
+        };
+        e.append(msg)?;
+        // What reached the file survives a hard kill of this process (only the footer is missing,
+        // and `kestrel clean` writes it); so the buffer goes out at least every FLUSH_EVERY.
+        if self.flushed.elapsed() >= FLUSH_EVERY {
+            e.flush_blocking()?;
+            self.flushed = Instant::now();
         }
+        Ok(())
     }
 
     fn chunk(
@@ -234,6 +245,15 @@ impl<W: Write> RrdWriter<W> {
         match self.encoder.take() {
             Some(e) => Ok(e.into_inner()?),
             None => Err(RecordError::Encode(EncodeError::AlreadyUnwrapped)),
+        }
+    }
+
+    /// Flushes and stops without a footer, as a killed writer would (for tests of the repair).
+    #[cfg(test)]
+    pub(crate) fn abandon(mut self) {
+        if let Some(mut e) = self.encoder.take() {
+            let _ = e.flush_blocking();
+            e.do_not_emit_footer();
         }
     }
 

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
-use crate::support::{before_footer, kestrel, read_rrd, repo};
+use crate::support::{before_footer, kestrel, message_count, read_rrd, repo};
 
 pub(crate) fn mission(name: &str) -> String {
     repo()
@@ -285,6 +285,73 @@ fn a_killed_agent_is_detected_reported_and_cleaned_up() {
         left.is_empty(),
         "the killed run's files were not cleaned: {left:?}"
     );
+}
+
+#[test]
+fn a_killed_coordinator_leaves_what_kestrel_clean_releases_and_refinalizes() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("headless");
+    let child = spawn_realtime(&mission("thesis_two_agents.toml"), &out);
+    let processes = wait_for_processes(&out);
+    std::thread::sleep(Duration::from_secs(3));
+    signal(processes["coordinator"].as_u64().expect("pid"), "-KILL");
+    let _ = child.wait_with_output();
+    // The agents notice the coordinator is gone and stop, finalizing their own recordings.
+    let stopped = Instant::now();
+    for a in processes["agents"].as_array().expect("agents") {
+        let pid = a["pid"].as_u64().expect("pid");
+        while process_alive(pid) {
+            assert!(
+                stopped.elapsed() < Duration::from_secs(10),
+                "agent {pid} outlived its coordinator"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+    // The coordinator's recording reached the disk up to the last second, without its footer.
+    let coordinator = out.join("coordinator.rrd");
+    let kept = std::panic::catch_unwind(|| {
+        before_footer(&std::fs::read(&coordinator).expect("recording")).len()
+    });
+    assert!(
+        kept.is_err(),
+        "a SIGKILLed writer cannot have written its footer"
+    );
+    let before = read_rrd(&coordinator);
+    let messages = message_count(&coordinator);
+    assert!(
+        before
+            .recording_entities
+            .iter()
+            .any(|e| e.contains("messages")),
+        "the messages of the first seconds were flushed: {:?}",
+        before.recording_entities
+    );
+
+    let output = kestrel()
+        .args(["clean", out.to_str().expect("utf-8")])
+        .output()
+        .expect("kestrel clean runs");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert_eq!(output.status.code(), Some(0), "{stdout}");
+    assert!(
+        stdout.contains("coordinator.rrd: had no footer"),
+        "{stdout}"
+    );
+    for f in rrds(&out) {
+        before_footer(&std::fs::read(&f).expect("recording"));
+    }
+    assert_eq!(read_rrd(&coordinator), before, "nothing was lost");
+    assert_eq!(message_count(&coordinator), messages);
+    let prefix = processes["transport_prefix"].as_str().expect("prefix");
+    let left = kestrel::comm::services::leftover_files(prefix);
+    assert!(left.is_empty(), "shared memory left behind: {left:?}");
+    // Cleaning again finds nothing to do.
+    let again = kestrel()
+        .args(["clean", out.to_str().expect("utf-8")])
+        .output()
+        .expect("kestrel clean runs");
+    assert!(String::from_utf8_lossy(&again.stdout).contains("0 re-finalized, 3 already complete"));
 }
 
 #[test]

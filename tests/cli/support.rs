@@ -50,6 +50,7 @@ pub fn tomls(dir: &Path) -> Vec<PathBuf> {
 }
 
 /// Entity paths per store kind, timelines seen, and application ids, from an `.rrd` file.
+#[derive(Debug, PartialEq)]
 pub struct Contents {
     pub recording_entities: BTreeSet<String>,
     pub blueprint_entities: BTreeSet<String>,
@@ -94,6 +95,14 @@ pub fn read_rrd(path: &std::path::Path) -> Contents {
 /// The stream up to Rerun's footer. The footer is an index of the frames before it that rerun 0.36.3
 /// encodes in `HashMap` order, so its bytes vary from run to run while what it indexes does not.
 /// Frames: a 12-byte stream header, then (kind: u64 LE, length: u64 LE, payload); kind 0 is the end.
+/// How many messages of an `.rrd` file decode.
+pub fn message_count(path: &std::path::Path) -> usize {
+    let file = std::fs::File::open(path).expect("open rrd");
+    DecoderApp::decode_lazy(std::io::BufReader::new(file))
+        .filter(Result::is_ok)
+        .count()
+}
+
 pub fn before_footer(bytes: &[u8]) -> &[u8] {
     let mut pos = 12;
     while pos + 16 <= bytes.len() {

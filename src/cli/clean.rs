@@ -1,0 +1,114 @@
+//! `kestrel clean`: what runs that died hard (SIGKILL, power loss) left behind — their iceoryx2
+//! shared memory, released through iceoryx2's API, and recordings without a footer, re-finalized.
+//! Runs whose processes are alive are left alone.
+
+use std::path::{Path, PathBuf};
+
+use clap::Args as ClapArgs;
+
+use super::status::{Status, usage_error};
+use kestrel::comm::services;
+use kestrel::record::repair::{self, Refinalized};
+
+#[derive(ClapArgs)]
+pub struct Args {
+    /// Run folders, or folders of run folders, whose recordings to check (default `runs/`).
+    folders: Vec<PathBuf>,
+}
+
+pub fn run(args: Args) -> Status {
+    let released = services::clean_stale_runs("");
+    println!("shared memory: released {released} dead run(s)");
+    let folders = if args.folders.is_empty() {
+        vec![PathBuf::from("runs")]
+    } else {
+        args.folders
+    };
+    let mut status = Status::SUCCESS;
+    let (mut repaired, mut complete) = (0, 0);
+    for folder in &folders {
+        if !folder.is_dir() {
+            if args_given(folder) {
+                status = status.max(usage_error(format!("{} is not a folder", folder.display())));
+            }
+            continue;
+        }
+        for run in run_folders(folder) {
+            if let Some(pid) = live_process(&run) {
+                println!("{}: still running (pid {pid}), left alone", run.display());
+                continue;
+            }
+            for file in recordings(&run) {
+                match repair::refinalize(&file) {
+                    Ok(Refinalized::Complete) => complete += 1,
+                    Ok(Refinalized::Repaired { messages }) => {
+                        repaired += 1;
+                        println!(
+                            "{}: had no footer; re-finalized with its {messages} complete messages",
+                            file.display()
+                        );
+                    }
+                    Err(e) => status = status.max(usage_error(e)),
+                }
+            }
+        }
+    }
+    println!("recordings: {repaired} re-finalized, {complete} already complete");
+    status
+}
+
+/// The default `runs/` may not exist yet; a folder the user named must.
+fn args_given(folder: &Path) -> bool {
+    folder != Path::new("runs")
+}
+
+/// `folder` itself when it is a run folder (it has recordings or `processes.json`), else its
+/// subfolders that are, sorted.
+fn run_folders(folder: &Path) -> Vec<PathBuf> {
+    let is_run = |p: &Path| p.join("processes.json").is_file() || !recordings(p).is_empty();
+    if is_run(folder) {
+        return vec![folder.to_path_buf()];
+    }
+    let mut out: Vec<PathBuf> = std::fs::read_dir(folder)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.is_dir() && is_run(p))
+        .collect();
+    out.sort();
+    out
+}
+
+fn recordings(run: &Path) -> Vec<PathBuf> {
+    let mut out: Vec<PathBuf> = std::fs::read_dir(run)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "rrd"))
+        .collect();
+    out.sort();
+    out
+}
+
+/// A process of the run (from its `processes.json`) that is still a live kestrel process.
+fn live_process(run: &Path) -> Option<u32> {
+    let text = std::fs::read_to_string(run.join("processes.json")).ok()?;
+    let json: serde_json::Value = serde_json::from_str(&text).ok()?;
+    let coordinator = json.get("coordinator").and_then(serde_json::Value::as_u64);
+    let agents = json
+        .get("agents")
+        .and_then(serde_json::Value::as_array)
+        .into_iter()
+        .flatten()
+        .filter_map(|a| a.get("pid").and_then(serde_json::Value::as_u64));
+    coordinator
+        .into_iter()
+        .chain(agents)
+        .filter_map(|pid| u32::try_from(pid).ok())
+        .find(|pid| {
+            std::fs::read(format!("/proc/{pid}/cmdline"))
+                .is_ok_and(|cmd| String::from_utf8_lossy(&cmd).contains("kestrel"))
+        })
+}
