@@ -26,17 +26,44 @@ type Block = ([f64; 3], [f64; 3]);
 /// The random mission of `seed`: always valid (starts and regions clear of the obstacles and of each
 /// other), with every task drawn from patrol, response, ordered visits, reach-avoid and actions.
 pub fn random_mission(seed: u64) -> GeneratedMission {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    generate(seed, Style::Rooms)
+}
+
+/// The crowded variant of seed `seed`: 3–4 agents in a smaller room (3.5–5 m × 2.5–3.5 m) with
+/// small regions (radius 0.25–0.35 m), half of the agents starting — and so coming home to hover —
+/// inside a region the others' tasks may need, and actions of 2–6 s: the shapes in which agents
+/// hover in each other's way.
+pub fn crowded_mission(seed: u64) -> GeneratedMission {
+    generate(seed, Style::Crowded)
+}
+
+/// Which family a generated mission comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Style {
+    Rooms,
+    Crowded,
+}
+
+fn generate(seed: u64, style: Style) -> GeneratedMission {
+    let mut rng = ChaCha8Rng::seed_from_u64(match style {
+        Style::Rooms => seed,
+        Style::Crowded => seed ^ 0x00c0_ffee_0000_0000,
+    });
     // A draw whose regions or starts do not fit is drawn again from the same stream.
     loop {
-        if let Some(m) = draw(seed, &mut rng) {
+        if let Some(m) = draw(seed, style, &mut rng) {
             return m;
         }
     }
 }
 
-fn draw(seed: u64, rng: &mut ChaCha8Rng) -> Option<GeneratedMission> {
-    let (w, d, h): (f64, f64, f64) = (rng.random_range(4.0..6.0), rng.random_range(3.0..4.5), 2.5);
+fn draw(seed: u64, style: Style, rng: &mut ChaCha8Rng) -> Option<GeneratedMission> {
+    let crowded = style == Style::Crowded;
+    let (w, d, h): (f64, f64, f64) = if crowded {
+        (rng.random_range(3.5..5.0), rng.random_range(2.5..3.5), 2.5)
+    } else {
+        (rng.random_range(4.0..6.0), rng.random_range(3.0..4.5), 2.5)
+    };
     let round = |v: f64| (v * 100.0).round() / 100.0;
     let mut blocks: Vec<Block> = Vec::new();
     let mut centres: Vec<([f64; 3], f64)> = Vec::new();
@@ -48,7 +75,8 @@ fn draw(seed: u64, rng: &mut ChaCha8Rng) -> Option<GeneratedMission> {
             (dx * dx + dy * dy + dz * dz).sqrt() >= room
         })
     };
-    for _ in 0..rng.random_range(2..=5) {
+    let boxes = if crowded { 1..=3 } else { 2..=5 };
+    for _ in 0..rng.random_range(boxes) {
         // Blocks keep 0.8 m from the walls, so every room stays connected around them.
         let sx = rng.random_range(0.4..(w - 2.0).min(1.4));
         let sy = rng.random_range(0.4..(d - 2.0).min(1.4));
@@ -60,17 +88,28 @@ fn draw(seed: u64, rng: &mut ChaCha8Rng) -> Option<GeneratedMission> {
             [round(x + sx), round(y + sy), round(top)],
         ));
     }
-    let regions = rng.random_range(4..=7);
+    let regions = if crowded {
+        rng.random_range(4..=6)
+    } else {
+        rng.random_range(4..=7)
+    };
+    let (radii, spacing) = if crowded {
+        (0.25..0.35, 0.4)
+    } else {
+        (0.3..0.45, 0.6)
+    };
     let mut attempts = 0;
     while centres.len() < regions && attempts < 2000 {
         attempts += 1;
-        let r = round(rng.random_range(0.3..0.45));
+        let r = round(rng.random_range(radii.clone()));
         let p = [
             round(rng.random_range(0.6..w - 0.6)),
             round(rng.random_range(0.6..d - 0.6)),
             round(rng.random_range(0.9..1.6)),
         ];
-        let apart = centres.iter().all(|(q, rq)| dist(&p, q) >= r + rq + 0.6);
+        let apart = centres
+            .iter()
+            .all(|(q, rq)| dist(&p, q) >= r + rq + spacing);
         if apart && clear_of_blocks(&p, r + 0.35, &blocks) {
             centres.push((p, r));
         }
@@ -78,8 +117,18 @@ fn draw(seed: u64, rng: &mut ChaCha8Rng) -> Option<GeneratedMission> {
     if centres.len() < 4 {
         return None;
     }
-    let agents = rng.random_range(2..=4);
+    let agents = if crowded {
+        rng.random_range(3..=4)
+    } else {
+        rng.random_range(2..=4)
+    };
     let mut starts: Vec<[f64; 3]> = Vec::new();
+    if crowded {
+        // Half of the agents start at the centre of a region of their own.
+        for (c, _) in centres.iter().take(agents / 2) {
+            starts.push(*c);
+        }
+    }
     attempts = 0;
     while starts.len() < agents && attempts < 2000 {
         attempts += 1;
@@ -97,7 +146,10 @@ fn draw(seed: u64, rng: &mut ChaCha8Rng) -> Option<GeneratedMission> {
     if starts.len() < agents {
         return None;
     }
-    let name = format!("random_{seed}");
+    let name = match style {
+        Style::Rooms => format!("random_{seed}"),
+        Style::Crowded => format!("crowded_{seed}"),
+    };
     let mut text = String::new();
     let _ = writeln!(text, "schema_version = 1\nname = \"{name}\"");
     let _ = writeln!(
@@ -124,7 +176,11 @@ fn draw(seed: u64, rng: &mut ChaCha8Rng) -> Option<GeneratedMission> {
         // Three distinct regions of the shared pool.
         let a = rng.random_range(0..n);
         let b = (a + rng.random_range(1..n)) % n;
-        let c = (0..n).find(|&c| c != a && c != b).unwrap_or(a);
+        // Never told to avoid the region it starts in (its home).
+        let home = (crowded && k < agents / 2).then_some(k);
+        let c = (0..n)
+            .find(|&c| c != a && c != b && Some(c) != home)
+            .unwrap_or(a);
         let (task, actions) = match rng.random_range(0..5) {
             0 => (format!("G F r{a} & G F r{b}"), String::new()),
             1 => (format!("G F r{a} & G (r{a} -> F r{b})"), String::new()),
@@ -133,7 +189,12 @@ fn draw(seed: u64, rng: &mut ChaCha8Rng) -> Option<GeneratedMission> {
             _ => (
                 format!("G F work & G F r{a}"),
                 format!(
-                    "actions = [{{ name = \"work\", regions = [\"r{b}\"], duration = 1.0 }}]\n"
+                    "actions = [{{ name = \"work\", regions = [\"r{b}\"], duration = {:.1} }}]\n",
+                    if crowded {
+                        rng.random_range(2.0..6.0)
+                    } else {
+                        1.0
+                    }
                 ),
             ),
         };
@@ -215,6 +276,8 @@ fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 /// One random mission flown.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct CoordinationRun {
+    /// The mission's name: its family (`random`, `crowded`) and seed.
+    pub name: String,
     pub seed: u64,
     pub agents: usize,
     pub ok: bool,
@@ -339,11 +402,12 @@ fn fly(
     Ok(outcome.report)
 }
 
-/// Flies `missions` random missions from seed `first_seed` on, then the fleet hall with each of
+/// Flies `missions` random missions and `crowded` crowded ones from seed `first_seed` on, then the fleet hall with each of
 /// `fleet` agents, each in its own run folder under the system's temporary folder (removed
 /// afterwards); with `save`, each mission file is kept there.
 pub fn run(
     missions: usize,
+    crowded: usize,
     first_seed: u64,
     fleet: &[usize],
     save: Option<&Path>,
@@ -352,8 +416,10 @@ pub fn run(
         std::env::temp_dir().join(format!("kestrel-bench-coordination-{}", std::process::id()));
     let started = std::time::Instant::now();
     let mut runs = Vec::new();
-    for seed in first_seed..first_seed + missions as u64 {
-        let generated = random_mission(seed);
+    let drawn = (first_seed..first_seed + missions as u64)
+        .map(|seed| (seed, random_mission(seed)))
+        .chain((first_seed..first_seed + crowded as u64).map(|seed| (seed, crowded_mission(seed))));
+    for (seed, generated) in drawn {
         let report = fly(&generated, &base, save)?;
         let mut run = summarize(seed, &report);
         run.solo_makespan_s = solo_makespan(&generated, &base)?;
@@ -416,6 +482,7 @@ pub fn run(
 pub fn summarize(seed: u64, report: &crate::executive::report::Report) -> CoordinationRun {
     let agents = &report.agents;
     CoordinationRun {
+        name: report.mission.clone(),
         seed,
         agents: agents.len(),
         ok: report.ok,
@@ -478,6 +545,29 @@ mod tests {
                 assert_eq!(mission.agents[0].start, agent.start);
             }
             assert_eq!(solo(&generated, full.agents.len()), None);
+        }
+    }
+
+    #[test]
+    fn crowded_missions_are_valid_with_agents_at_home_in_regions() {
+        for seed in 0..40 {
+            let m = crowded_mission(seed);
+            assert_eq!(m, crowded_mission(seed));
+            let mission = Mission::from_text(&m.name, &m.text, Path::new("."))
+                .unwrap_or_else(|d| panic!("seed {seed}: {:?}\n{}", d, m.text));
+            assert!((3..=4).contains(&mission.agents.len()));
+            let at_home = mission
+                .agents
+                .iter()
+                .filter(|a| {
+                    mission
+                        .world
+                        .regions
+                        .iter()
+                        .any(|r| r.shape.contains_point(&a.start))
+                })
+                .count();
+            assert!(at_home >= 1, "seed {seed}");
         }
     }
 

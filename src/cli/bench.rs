@@ -41,10 +41,15 @@ pub struct Args {
     /// `coordination`: how many random missions, and the seed of the first.
     #[arg(long, default_value_t = 200)]
     missions: usize,
+    /// `coordination`: how many crowded missions (smaller rooms and regions, agents at home in
+    /// regions, long actions) after them, from the same first seed.
+    #[arg(long, default_value_t = 100)]
+    crowded: usize,
     #[arg(long, default_value_t = 0)]
     first_seed: u64,
-    /// `coordination`: the fleet halls flown after the random missions, by number of agents.
-    #[arg(long, value_delimiter = ',', default_values_t = [8, 16, 32])]
+    /// `coordination`: the fleet halls flown after the random missions, by number of agents
+    /// (`--fleet` alone: none).
+    #[arg(long, value_delimiter = ',', num_args = 0.., default_values_t = [8, 16, 32])]
     fleet: Vec<usize>,
     /// `coordination`: keep every mission flown in this folder (to fly one again with `kestrel run`).
     #[arg(long)]
@@ -84,6 +89,7 @@ pub fn run(args: Args) -> Status {
         Suite::Coordination => {
             let bench = match kestrel::bench::coordination::run(
                 args.missions,
+                args.crowded,
                 args.first_seed,
                 &args.fleet,
                 args.save.as_deref(),
@@ -94,8 +100,8 @@ pub fn run(args: Args) -> Status {
             emit(&bench, json, || {
                 for r in &bench.runs {
                     println!(
-                        "seed {:>4}: {} agents, {} satisfied, {} deadlocks, {} waits, {} yields, {:.1} s lost, makespan {:.1} s ({:.2}× the longest alone), separation {:.3} m (needs {:.3}){}",
-                        r.seed,
+                        "{:>12}: {} agents, {} satisfied, {} deadlocks, {} waits, {} yields, {:.1} s lost, makespan {:.1} s ({:.2}× the longest alone), separation {:.3} m (needs {:.3}){}",
+                        r.name,
                         r.agents,
                         r.satisfied,
                         r.deadlocks,

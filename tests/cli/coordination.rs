@@ -1,7 +1,8 @@
 //! Agents that contend for the same space: the shipped contention missions end to end, and seeded
-//! random missions in the style users write. Safety (separation, clearance) and liveness (every task
+//! random missions in the style users write, and crowded ones. Safety (separation, clearance) and liveness (every task
 //! satisfied, no cycle of waits) must both hold.
 
+use kestrel::bench::coordination::{self, GeneratedMission};
 use serde_json::Value;
 
 use crate::run_mission::{assert_released, mission, run_to_end};
@@ -106,26 +107,42 @@ fn fleets_of_8_and_16_agents_patrol_the_pillared_hall_to_the_end() {
     }
 }
 
+/// Flies a generated mission end to end: no cycle of waits, every task satisfied, separation and
+/// clearance kept.
+fn fly_generated(dir: &std::path::Path, generated: &GeneratedMission) {
+    let file = dir.join(format!("{}.toml", generated.name));
+    std::fs::write(&file, &generated.text).expect("write the mission");
+    let out = dir.join(&generated.name);
+    let (code, report, _) = run_to_end(file.to_str().expect("utf-8"), &out, &[]);
+    let failures: Vec<&str> = report["failures"]
+        .as_array()
+        .expect("failures")
+        .iter()
+        .filter_map(Value::as_str)
+        .collect();
+    assert!(
+        !failures.iter().any(|f| f.contains("blocked by")),
+        "{} deadlocked: {failures:?}\n{}",
+        generated.name,
+        generated.text
+    );
+    assert_live_and_safe(&generated.name, code, &report);
+}
+
 #[test]
 fn random_missions_never_deadlock_nor_lose_separation() {
     let dir = tempfile::tempdir().expect("tempdir");
     for seed in 0..30 {
-        let generated = kestrel::bench::coordination::random_mission(seed);
-        let file = dir.path().join(format!("{}.toml", generated.name));
-        std::fs::write(&file, &generated.text).expect("write the mission");
-        let out = dir.path().join(&generated.name);
-        let (code, report, _) = run_to_end(file.to_str().expect("utf-8"), &out, &[]);
-        let failures: Vec<&str> = report["failures"]
-            .as_array()
-            .expect("failures")
-            .iter()
-            .filter_map(Value::as_str)
-            .collect();
-        assert!(
-            !failures.iter().any(|f| f.contains("blocked by")),
-            "seed {seed} deadlocked: {failures:?}\n{}",
-            generated.text
-        );
-        assert_live_and_safe(&generated.name, code, &report);
+        fly_generated(dir.path(), &coordination::random_mission(seed));
+    }
+}
+
+/// Agents at home in regions the others need, small regions, long actions: the baseline before
+/// yielding (b8a511b) deadlocked on 6 of these 15 (seeds 0, 3, 4, 6, 8, 10).
+#[test]
+fn crowded_missions_never_deadlock_nor_lose_separation() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    for seed in 0..15 {
+        fly_generated(dir.path(), &coordination::crowded_mission(seed));
     }
 }

@@ -5,7 +5,7 @@
 
 use nalgebra::{Matrix3, Vector3, Vector4};
 
-use kestrel::dmoc::so3xr3::{DiscreteTrajectory, So3xr3Problem};
+use kestrel::dmoc::so3xr3::{DiscreteTrajectory, So3xr3Problem, SphereObstacle};
 
 fn load(name: &str) -> DiscreteTrajectory {
     let text = std::fs::read_to_string(
@@ -677,4 +677,53 @@ fn continuation_in_the_spheres_size_reaches_the_ipopt_optima() {
         .map(|k| (r.trajectory.position[k] - reference.position[k]).norm())
         .fold(0.0f64, f64::max);
     assert!(worst < 1e-4, "{worst} m from IPOPT's trajectory");
+}
+
+/// A sphere centred exactly on the straight line (#20): at the middle node of the guess the row
+/// |p − c|² ≥ r² has a zero gradient. The continuation's full-size stage starts deep inside the
+/// sphere and its QP fails; the stages inserted halfway reach an optimum at least as good as
+/// IPOPT's (76.1023, 68 iterations), verified by re-simulating its controls and flying it.
+#[test]
+fn a_sphere_centred_on_the_straight_line_is_solved_by_continuation() {
+    use kestrel::dmoc::on_group::{self, GroupSqpSettings};
+    use kestrel::dmoc::settings::Objective;
+    use kestrel::optim::sqp::SqpStatus;
+    let problem = So3xr3Problem {
+        duration: 4.5,
+        goal: Vector3::new(6.0, 8.0, 3.0),
+        obstacles: vec![SphereObstacle {
+            center: Vector3::new(3.0, 4.0, 1.5),
+            radius: 1.5,
+        }],
+        ..So3xr3Problem::chapter3()
+    };
+    let guess = problem.initial_guess();
+    let middle = guess.position[problem.phases / 2];
+    assert!(
+        (middle - problem.obstacles[0].center).norm() < 1e-9,
+        "the guess passes through the centre"
+    );
+    let r = on_group::solve_by_continuation(
+        &problem,
+        Objective::Energy,
+        &guess,
+        &GroupSqpSettings::default(),
+        &[0.05, 1.0],
+    );
+    assert_eq!(r.status, SqpStatus::Solved, "{:?}", r.qp_error);
+    assert!(r.constraint_violation <= 1e-8 && r.kkt_residual <= 1e-8);
+    assert!(
+        r.objective <= 76.102344 * (1.0 + 1e-6),
+        "{} is worse than IPOPT's 76.1023",
+        r.objective
+    );
+    let flown = problem.resimulate(&r.trajectory, &r.trajectory.controls);
+    for k in 0..=problem.phases {
+        let d = (flown.position[k] - r.trajectory.position[k]).amax();
+        assert!(d < 1e-8, "node {k}: re-simulated position differs by {d}");
+        let out = (r.trajectory.position[k] - problem.obstacles[0].center).norm();
+        assert!(out >= 1.5 - 1e-8, "node {k} is {out} m from the centre");
+    }
+    let check = problem.fly(&r.trajectory);
+    assert!(check.max_tracking_error_m < 0.05 && check.final_error_m < 0.01);
 }

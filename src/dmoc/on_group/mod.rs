@@ -1163,11 +1163,19 @@ pub fn solve(
     }
 }
 
+/// Stages inserted halfway when a continuation stage fails, before the direct solve is tried.
+const MAX_CONTINUATION_HALVINGS: usize = 4;
+
 /// [`solve`] by continuation in the obstacles' size: first with every sphere's radius scaled by
 /// `scales[0]`, then each next scale from the previous solution, the last normally 1. Small spheres
 /// let the first solve find the path the objective prefers before the obstacles constrain it (on
 /// the chapter-3 angular-velocity objective this reaches IPOPT's optimum, where a direct solve
 /// stops at a worse local one). The iterations of every stage are concatenated.
+///
+/// A stage that fails from the last solution (the obstacles grew too much at once: the path lies
+/// deep inside them, where the linearization asks for metres of motion) is preceded by one halfway
+/// between the two scales, up to [`MAX_CONTINUATION_HALVINGS`] times. If the continuation still
+/// fails, the problem is solved directly from `initial`, and that result is kept when it is solved.
 pub fn solve_by_continuation(
     problem: &So3xr3Problem,
     objective: Objective,
@@ -1178,8 +1186,11 @@ pub fn solve_by_continuation(
     let mut guess = initial.clone();
     let mut iterations = Vec::new();
     let (mut qp_solves, mut qp_iterations) = (0, 0);
-    let mut last = None;
-    for (i, &scale) in scales.iter().enumerate() {
+    let mut last: Option<GroupSqpResult> = None;
+    let mut targets = scales.to_vec();
+    let (mut reached, mut halvings, mut i) = (None::<f64>, 0, 0);
+    while i < targets.len() {
+        let scale = targets[i];
         let mut stage = problem.clone();
         for o in &mut stage.obstacles {
             o.radius *= scale;
@@ -1189,7 +1200,7 @@ pub fn solve_by_continuation(
             o.margin *= scale;
         }
         // The stages before the last only provide a starting point: solved to 1e-6.
-        let stage_settings = if i + 1 < scales.len() {
+        let stage_settings = if i + 1 < targets.len() {
             GroupSqpSettings {
                 tolerance: settings.tolerance.max(1e-6),
                 feasibility_tolerance: settings.feasibility_tolerance.max(1e-6),
@@ -1202,14 +1213,36 @@ pub fn solve_by_continuation(
         iterations.extend(r.iterations.iter().copied());
         qp_solves += r.qp_solves;
         qp_iterations += r.qp_iterations;
-        guess = r.trajectory.clone();
-        let failed = r.status != SqpStatus::Solved;
+        let solved = r.status == SqpStatus::Solved;
+        if solved {
+            guess = r.trajectory.clone();
+            reached = Some(scale);
+            i += 1;
+        }
         last = Some(r);
-        if failed {
-            break;
+        if !solved {
+            match reached {
+                Some(from) if halvings < MAX_CONTINUATION_HALVINGS && scale > from => {
+                    targets.insert(i, 0.5 * (from + scale));
+                    halvings += 1;
+                }
+                _ => break,
+            }
         }
     }
-    let mut r = last.unwrap_or_else(|| solve(problem, objective, initial, settings));
+    let mut r = match last {
+        Some(r) if r.status == SqpStatus::Solved => r,
+        failed => {
+            let direct = solve(problem, objective, initial, settings);
+            iterations.extend(direct.iterations.iter().copied());
+            qp_solves += direct.qp_solves;
+            qp_iterations += direct.qp_iterations;
+            match failed {
+                Some(f) if direct.status != SqpStatus::Solved => f,
+                _ => direct,
+            }
+        }
+    };
     r.iterations = iterations;
     r.qp_solves = qp_solves;
     r.qp_iterations = qp_iterations;
