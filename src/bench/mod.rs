@@ -5,6 +5,7 @@ pub mod bitrrt;
 pub mod collocation;
 pub mod coordination;
 pub mod dmoc;
+pub mod dmoc_random;
 pub mod lgvi;
 pub mod ltl;
 pub mod plan;

@@ -45,8 +45,12 @@ pub struct Args {
     /// regions, long actions) after them, from the same first seed.
     #[arg(long, default_value_t = 100)]
     crowded: usize,
+    /// `coordination` and `dmoc --random`: the seed of the first mission or problem.
     #[arg(long, default_value_t = 0)]
     first_seed: u64,
+    /// `dmoc`: instead of the chapter-3 problem, this many seeded random flights past spheres.
+    #[arg(long)]
+    random: Option<usize>,
     /// `coordination`: the fleet halls flown after the random missions, by number of agents
     /// (`--fleet` alone: none).
     #[arg(long, value_delimiter = ',', num_args = 0.., default_values_t = [8, 16, 32])]
@@ -264,6 +268,40 @@ pub fn run(args: Args) -> Status {
                         r.lookup_ns
                     );
                 }
+            })
+        }
+        Suite::Dmoc if args.random.is_some() => {
+            let n = args.random.unwrap_or(0);
+            let bench = kestrel::bench::dmoc_random::run(n, args.first_seed);
+            emit(&bench, json, || {
+                for r in &bench.rows {
+                    println!(
+                        "seed {:>4}: {} spheres, {:>5.2} m in {:.1} s: {:?} in {} iterations ({} QP iterations), objective {:.6}, violation {:.1e}, KKT {:.1e}, {:.1} ms{}",
+                        r.seed,
+                        r.spheres.len(),
+                        nalgebra::Vector3::from(r.goal).norm(),
+                        r.duration_s,
+                        r.status,
+                        r.iterations,
+                        r.qp_iterations,
+                        r.objective,
+                        r.constraint_violation,
+                        r.kkt_residual,
+                        r.solve_s * 1e3,
+                        r.qp_error
+                            .as_ref()
+                            .map_or_else(String::new, |e| format!(": {e}"))
+                    );
+                }
+                println!(
+                    "{} problems: {} solved; time median {:.1} ms, p95 {:.1} ms, max {:.1} ms; median {} iterations",
+                    bench.problems,
+                    bench.solved,
+                    bench.median_s * 1e3,
+                    bench.p95_s * 1e3,
+                    bench.max_s * 1e3,
+                    bench.median_iterations
+                );
             })
         }
         Suite::Dmoc => {
