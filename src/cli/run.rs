@@ -25,6 +25,10 @@ pub struct Args {
     /// Declare an agent dead after this long without a heartbeat, s.
     #[arg(long = "heartbeat-timeout", default_value_t = 1.0)]
     heartbeat_timeout_s: f64,
+    /// Agents move aside only when the coordinator breaks a cycle of waits, not when another
+    /// agent's intent passes them (for comparison with the default).
+    #[arg(long)]
+    no_intent_yielding: bool,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
@@ -50,6 +54,7 @@ pub fn run(options: Args) -> Status {
     let settings = RunSettings {
         realtime: options.realtime,
         heartbeat_timeout_s: options.heartbeat_timeout_s,
+        yield_to_intents: !options.no_intent_yielding,
         ..RunSettings::default()
     };
     if !options.quiet {

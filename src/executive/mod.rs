@@ -44,6 +44,15 @@ pub struct RunSettings {
     /// HL round trips (coordinator → agent → coordinator) timed before the start, per agent;
     /// 0 (the default) times none. `kestrel bench run` uses 1000.
     pub ping_rounds: u32,
+    /// An idle agent, or a waiting one of lower priority, moves aside when another agent's intent
+    /// passes its hover point. Default true; false leaves only the coordinator's backstop (breaking
+    /// cycles of waits), for comparison and for tests of it.
+    #[serde(default = "yes")]
+    pub yield_to_intents: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl Default for RunSettings {
@@ -65,6 +74,7 @@ impl Default for RunSettings {
             max_sim_time_s: 900.0,
             spin_us: 50,
             ping_rounds: 0,
+            yield_to_intents: true,
         }
     }
 }

@@ -396,7 +396,10 @@ impl<'m> MapNavigator<'m> {
     /// turn to fly there. A waiting agent resumes its goal from the spot; a done one stays.
     fn consider_yielding(&mut self, own: &OwnState, others: &Others, events: &mut Vec<Event>) {
         let done = self.state == State::Done;
-        if self.parking.is_some() || !(done || matches!(self.state, State::Waiting { .. })) {
+        if !self.settings.yield_to_intents
+            || self.parking.is_some()
+            || !(done || matches!(self.state, State::Waiting { .. }))
+        {
             return;
         }
         let (radius, margin) = (self.agent.safety_radius, self.settings.separation_margin_m);

@@ -6,6 +6,7 @@ use kestrel::bench::coordination::{self, GeneratedMission};
 use serde_json::Value;
 
 use crate::run_mission::{assert_released, mission, run_to_end};
+use crate::support::read_rrd;
 
 /// Asserts that every agent of `report` satisfied its task at its separation and clearance, with
 /// no failure; returns the agents.
@@ -71,6 +72,44 @@ fn contention_missions_end_with_every_task_satisfied_by_yielding_and_waiting() {
                 assert!(lost > 0.0, "{name}: {a:#}");
             }
         }
+        assert_released(&report);
+    }
+}
+
+#[test]
+fn without_intents_the_coordinator_breaks_each_cycle_of_waits_and_shows_it() {
+    // Yielding to intents off: the swap and the ring form cycles of waits at once, and only the
+    // coordinator's backstop — the lowest-priority agent of the cycle moves aside — resolves them.
+    let dir = tempfile::tempdir().expect("tempdir");
+    for (name, cycle) in [
+        ("contention_swap_gap.toml", "uav1 → uav2 → uav1"),
+        ("contention_ring.toml", "uav1 → uav2 → uav3 → uav1"),
+    ] {
+        let out = dir.path().join(name);
+        let (code, report, _) = run_to_end(&mission(name), &out, &["--no-intent-yielding"]);
+        let agents = assert_live_and_safe(name, code, &report);
+        let deadlocks: Vec<&str> = report["deadlocks"]
+            .as_array()
+            .expect("deadlocks")
+            .iter()
+            .filter_map(Value::as_str)
+            .collect();
+        assert!(
+            deadlocks.iter().any(|d| d.contains(cycle)),
+            "{name}: {deadlocks:?}"
+        );
+        let last = agents.last().expect("agents");
+        assert!(last["yields"].as_u64() >= Some(1), "{name}: {last:#}");
+        // The break is on the coordinator's timeline for a user to see.
+        let recorded = read_rrd(&out.join("coordinator.rrd"));
+        assert!(
+            recorded
+                .recording_entities
+                .iter()
+                .any(|e| e.contains("messages/coordination")),
+            "{name}: {:?}",
+            recorded.recording_entities
+        );
         assert_released(&report);
     }
 }
