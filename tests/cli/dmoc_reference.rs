@@ -727,3 +727,55 @@ fn a_sphere_centred_on_the_straight_line_is_solved_by_continuation() {
     let check = problem.fly(&r.trajectory);
     assert!(check.max_tracking_error_m < 0.05 && check.final_error_m < 0.01);
 }
+
+/// `kestrel bench dmoc --random`'s first 100 problems against IPOPT's results on the same problems
+/// (tests/data/reference/dmoc_random_ipopt.csv, from tests/tools/dmoc_crosscheck.py): every one is
+/// solved to 1e-8; none ends more than 0.2 % above IPOPT's objective (a different local optimum), and
+/// at least 95 reach IPOPT's optimum to 1e-6 relative or a better one. A wrong transcription or
+/// solver would miss these values.
+#[test]
+fn the_random_problems_are_all_solved_at_or_near_ipopts_optima() {
+    use kestrel::bench::dmoc_random::random_problem;
+    use kestrel::dmoc::on_group::{self, GroupSqpSettings};
+    use kestrel::dmoc::settings::Objective;
+    use kestrel::optim::sqp::SqpStatus;
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/data/reference/dmoc_random_ipopt.csv"),
+    )
+    .expect("the IPOPT results");
+    let mut as_good = 0;
+    let mut rows = 0;
+    for line in text.lines().filter(|l| !l.starts_with('#')).skip(1) {
+        let fields: Vec<&str> = line.split(',').collect();
+        let seed: u64 = fields[0].parse().expect("seed");
+        let ipopt: f64 = fields[2].parse().expect("objective");
+        let problem = random_problem(seed);
+        let r = on_group::solve_by_continuation(
+            &problem,
+            Objective::Energy,
+            &problem.initial_guess(),
+            &GroupSqpSettings::default(),
+            &[0.05, 1.0],
+        );
+        assert_eq!(r.status, SqpStatus::Solved, "seed {seed}: {:?}", r.qp_error);
+        assert!(
+            r.constraint_violation <= 1e-8 && r.kkt_residual <= 1e-8,
+            "seed {seed}"
+        );
+        assert!(
+            r.objective <= ipopt * 1.002,
+            "seed {seed}: {} against IPOPT's {ipopt}",
+            r.objective
+        );
+        if r.objective <= ipopt * (1.0 + 1e-6) + 1e-6 {
+            as_good += 1;
+        }
+        rows += 1;
+    }
+    assert_eq!(rows, 100);
+    assert!(
+        as_good >= 95,
+        "{as_good} of 100 at or below IPOPT's objective"
+    );
+}

@@ -961,6 +961,10 @@ pub fn solve(
         // merit's penalty per unit (at least 100), so the QP models the ℓ1 merit and its step still
         // reduces it.
         let mut elastic: Option<f64> = None;
+        // The penalty may fall back towards what the multipliers need (halving per iteration): one
+        // inflated by a transient multiplier spike would otherwise let the line search accept only
+        // tiny steps for the rest of the solve.
+        penalty = (0.5 * penalty).max(1.0);
         let (sol, delta, accepted, alpha, soc, y_qp) = loop {
             let solved = solve_regularized(
                 problem,
