@@ -52,6 +52,13 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    // Rust ignores SIGPIPE, so printing into a closed pipe (`kestrel bench … | head`) would panic;
+    // the default action ends the program quietly, as for any command-line tool.
+    // SAFETY: the first thing main does, before any thread exists; SIG_DFL is a valid action.
+    #[cfg(unix)]
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     match Cli::parse().command {
         Command::Check(args) => cli::check::run(args),
         Command::Ltl(args) => cli::ltl::run(args),
