@@ -332,6 +332,16 @@ fn the_ipopt_optimum_flies_in_the_simulator_close_to_its_plan() {
 }
 
 /// The position of the path's closest approach to each sphere, relative to its centre.
+/// The controls of `t`, re-simulated by the discrete dynamics from its first node, pass through
+/// every one of its nodes (independent of the solver's own equations).
+fn assert_resimulates(problem: &So3xr3Problem, t: &DiscreteTrajectory) {
+    let flown = problem.resimulate(t, &t.controls);
+    for k in 0..=problem.phases {
+        let d = (flown.position[k] - t.position[k]).amax();
+        assert!(d < 1e-8, "node {k}: re-simulated position differs by {d}");
+    }
+}
+
 fn closest_offsets(problem: &So3xr3Problem, t: &DiscreteTrajectory) -> Vec<Vector3<f64>> {
     problem
         .obstacles
@@ -407,11 +417,7 @@ fn the_on_group_sqp_converges_from_the_straight_line_to_a_verified_optimum() {
         r.constraint_violation
     );
     // Independent of the on-group equations: the 9-entry residuals, and the controls re-simulated.
-    let flown = problem.resimulate(&r.trajectory, &r.trajectory.controls);
-    for k in 0..=problem.phases {
-        let d = (flown.position[k] - r.trajectory.position[k]).amax();
-        assert!(d < 1e-8, "node {k}: re-simulated position differs by {d}");
-    }
+    assert_resimulates(&problem, &r.trajectory);
     // It is the mirror image of IPOPT's optimum (the problem is nearly symmetric about the middle
     // of the flight: the spheres' centres add up to the goal): IPOPT passes above both spheres,
     // this solution below both, with an energy 1.3e-5 higher.
@@ -506,11 +512,7 @@ fn dmoc_keeps_clear_of_a_box_and_a_cylinder_by_their_signed_distance() {
                 o.shape
             );
         }
-        let flown = problem.resimulate(&r.trajectory, &r.trajectory.controls);
-        for k in 0..=problem.phases {
-            let d = (flown.position[k] - r.trajectory.position[k]).amax();
-            assert!(d < 1e-8, "node {k}: re-simulated position differs by {d}");
-        }
+        assert_resimulates(&problem, &r.trajectory);
         let check = problem.fly(&r.trajectory);
         assert!(
             check.min_clearance_m > 0.0 && check.final_error_m < 0.01,
@@ -717,10 +719,8 @@ fn a_sphere_centred_on_the_straight_line_is_solved_by_continuation() {
         "{} is worse than IPOPT's 76.1023",
         r.objective
     );
-    let flown = problem.resimulate(&r.trajectory, &r.trajectory.controls);
+    assert_resimulates(&problem, &r.trajectory);
     for k in 0..=problem.phases {
-        let d = (flown.position[k] - r.trajectory.position[k]).amax();
-        assert!(d < 1e-8, "node {k}: re-simulated position differs by {d}");
         let out = (r.trajectory.position[k] - problem.obstacles[0].center).norm();
         assert!(out >= 1.5 - 1e-8, "node {k} is {out} m from the centre");
     }
