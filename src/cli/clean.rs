@@ -19,16 +19,18 @@ pub struct Args {
 pub fn run(args: Args) -> Status {
     let released = services::clean_stale_runs("");
     println!("shared memory: released {released} dead run(s)");
-    let folders = if args.folders.is_empty() {
-        vec![PathBuf::from("runs")]
-    } else {
+    // The default `runs/` may not exist yet; a folder the user named must.
+    let named = !args.folders.is_empty();
+    let folders = if named {
         args.folders
+    } else {
+        vec![PathBuf::from("runs")]
     };
     let mut status = Status::SUCCESS;
     let (mut repaired, mut complete) = (0, 0);
     for folder in &folders {
         if !folder.is_dir() {
-            if args_given(folder) {
+            if named {
                 status = status.max(usage_error(format!("{} is not a folder", folder.display())));
             }
             continue;
@@ -55,11 +57,6 @@ pub fn run(args: Args) -> Status {
     }
     println!("recordings: {repaired} re-finalized, {complete} already complete");
     status
-}
-
-/// The default `runs/` may not exist yet; a folder the user named must.
-fn args_given(folder: &Path) -> bool {
-    folder != Path::new("runs")
 }
 
 /// `folder` itself when it is a run folder (it has recordings or `processes.json`), else its

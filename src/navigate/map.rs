@@ -489,9 +489,6 @@ impl<'m> MapNavigator<'m> {
             .find(|p| space.free_radius(p) >= 0.05 && clear(p))
     }
 
-    /// The path to goal `s` and its DMOC motion: from the cache while the others have not moved,
-    /// otherwise planned (up to [`PATH_ATTEMPTS`] BiTRRT paths until DMOC makes one feasible).
-    #[allow(clippy::type_complexity)]
     /// The first BiTRRT path to `s`'s goal, planned once per version of the others' publications.
     fn first_path(
         &mut self,
@@ -517,7 +514,9 @@ impl<'m> MapNavigator<'m> {
         Ok(first)
     }
 
-    /// The path flown to `s`'s goal and its DMOC motion (`None`: the minimum-jerk fallback).
+    /// The path flown to `s`'s goal and its DMOC motion (`None`: the minimum-jerk fallback): from
+    /// the cache while the others have not moved, otherwise planned (up to [`PATH_ATTEMPTS`] BiTRRT
+    /// paths, the first one first, until DMOC makes one feasible).
     fn path_and_motion(
         &mut self,
         s: &Scheduled,
