@@ -4,6 +4,7 @@
 //! makespan against the longest single-agent plan, and separation.
 
 use std::fmt::Write as _;
+use std::ops::{Range, RangeInclusive};
 use std::path::Path;
 
 use rand::{RngExt, SeedableRng};
@@ -26,7 +27,7 @@ type Block = ([f64; 3], [f64; 3]);
 /// The random mission of `seed`: always valid (starts and regions clear of the obstacles and of each
 /// other), with every task drawn from patrol, response, ordered visits, reach-avoid and actions.
 pub fn random_mission(seed: u64) -> GeneratedMission {
-    generate(seed, Style::Rooms)
+    generate(seed, &ROOMS)
 }
 
 /// The crowded variant of seed `seed`: 3–4 agents in a smaller room (3.5–5 m × 2.5–3.5 m) with
@@ -34,21 +35,59 @@ pub fn random_mission(seed: u64) -> GeneratedMission {
 /// inside a region the others' tasks may need, and actions of 2–6 s: the shapes in which agents
 /// hover in each other's way.
 pub fn crowded_mission(seed: u64) -> GeneratedMission {
-    generate(seed, Style::Crowded)
+    generate(seed, &CROWDED)
 }
 
-/// Which family a generated mission comes from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Style {
-    Rooms,
-    Crowded,
+/// A family of generated missions: what is drawn, from which ranges (m, s).
+struct Style {
+    /// Mission names are `{prefix}_{seed}`.
+    prefix: &'static str,
+    /// Mixed into the seed, so families draw unrelated missions.
+    stream: u64,
+    width: Range<f64>,
+    depth: Range<f64>,
+    boxes: RangeInclusive<usize>,
+    regions: RangeInclusive<usize>,
+    radii: Range<f64>,
+    /// Least room between two regions.
+    spacing: f64,
+    agents: RangeInclusive<usize>,
+    /// Whether the first half of the agents start at the centres of regions (their homes).
+    homes_in_regions: bool,
+    /// The action's duration: drawn from this range, or 1 s.
+    action: Option<Range<f64>>,
 }
 
-fn generate(seed: u64, style: Style) -> GeneratedMission {
-    let mut rng = ChaCha8Rng::seed_from_u64(match style {
-        Style::Rooms => seed,
-        Style::Crowded => seed ^ 0x00c0_ffee_0000_0000,
-    });
+const ROOMS: Style = Style {
+    prefix: "random",
+    stream: 0,
+    width: 4.0..6.0,
+    depth: 3.0..4.5,
+    boxes: 2..=5,
+    regions: 4..=7,
+    radii: 0.3..0.45,
+    spacing: 0.6,
+    agents: 2..=4,
+    homes_in_regions: false,
+    action: None,
+};
+
+const CROWDED: Style = Style {
+    prefix: "crowded",
+    stream: 0x00c0_ffee_0000_0000,
+    width: 3.5..5.0,
+    depth: 2.5..3.5,
+    boxes: 1..=3,
+    regions: 4..=6,
+    radii: 0.25..0.35,
+    spacing: 0.4,
+    agents: 3..=4,
+    homes_in_regions: true,
+    action: Some(2.0..6.0),
+};
+
+fn generate(seed: u64, style: &Style) -> GeneratedMission {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ style.stream);
     // A draw whose regions or starts do not fit is drawn again from the same stream.
     loop {
         if let Some(m) = draw(seed, style, &mut rng) {
@@ -57,13 +96,12 @@ fn generate(seed: u64, style: Style) -> GeneratedMission {
     }
 }
 
-fn draw(seed: u64, style: Style, rng: &mut ChaCha8Rng) -> Option<GeneratedMission> {
-    let crowded = style == Style::Crowded;
-    let (w, d, h): (f64, f64, f64) = if crowded {
-        (rng.random_range(3.5..5.0), rng.random_range(2.5..3.5), 2.5)
-    } else {
-        (rng.random_range(4.0..6.0), rng.random_range(3.0..4.5), 2.5)
-    };
+fn draw(seed: u64, style: &Style, rng: &mut ChaCha8Rng) -> Option<GeneratedMission> {
+    let (w, d, h): (f64, f64, f64) = (
+        rng.random_range(style.width.clone()),
+        rng.random_range(style.depth.clone()),
+        2.5,
+    );
     let round = |v: f64| (v * 100.0).round() / 100.0;
     let mut blocks: Vec<Block> = Vec::new();
     let mut centres: Vec<([f64; 3], f64)> = Vec::new();
@@ -75,8 +113,7 @@ fn draw(seed: u64, style: Style, rng: &mut ChaCha8Rng) -> Option<GeneratedMissio
             (dx * dx + dy * dy + dz * dz).sqrt() >= room
         })
     };
-    let boxes = if crowded { 1..=3 } else { 2..=5 };
-    for _ in 0..rng.random_range(boxes) {
+    for _ in 0..rng.random_range(style.boxes.clone()) {
         // Blocks keep 0.8 m from the walls, so every room stays connected around them.
         let sx = rng.random_range(0.4..(w - 2.0).min(1.4));
         let sy = rng.random_range(0.4..(d - 2.0).min(1.4));
@@ -88,20 +125,11 @@ fn draw(seed: u64, style: Style, rng: &mut ChaCha8Rng) -> Option<GeneratedMissio
             [round(x + sx), round(y + sy), round(top)],
         ));
     }
-    let regions = if crowded {
-        rng.random_range(4..=6)
-    } else {
-        rng.random_range(4..=7)
-    };
-    let (radii, spacing) = if crowded {
-        (0.25..0.35, 0.4)
-    } else {
-        (0.3..0.45, 0.6)
-    };
+    let regions = rng.random_range(style.regions.clone());
     let mut attempts = 0;
     while centres.len() < regions && attempts < 2000 {
         attempts += 1;
-        let r = round(rng.random_range(radii.clone()));
+        let r = round(rng.random_range(style.radii.clone()));
         let p = [
             round(rng.random_range(0.6..w - 0.6)),
             round(rng.random_range(0.6..d - 0.6)),
@@ -109,7 +137,7 @@ fn draw(seed: u64, style: Style, rng: &mut ChaCha8Rng) -> Option<GeneratedMissio
         ];
         let apart = centres
             .iter()
-            .all(|(q, rq)| dist(&p, q) >= r + rq + spacing);
+            .all(|(q, rq)| dist(&p, q) >= r + rq + style.spacing);
         if apart && clear_of_blocks(&p, r + 0.35, &blocks) {
             centres.push((p, r));
         }
@@ -117,18 +145,14 @@ fn draw(seed: u64, style: Style, rng: &mut ChaCha8Rng) -> Option<GeneratedMissio
     if centres.len() < 4 {
         return None;
     }
-    let agents = if crowded {
-        rng.random_range(3..=4)
+    let agents = rng.random_range(style.agents.clone());
+    // With homes in regions, half of the agents start at the centre of a region of their own.
+    let homes = if style.homes_in_regions {
+        agents / 2
     } else {
-        rng.random_range(2..=4)
+        0
     };
-    let mut starts: Vec<[f64; 3]> = Vec::new();
-    if crowded {
-        // Half of the agents start at the centre of a region of their own.
-        for (c, _) in centres.iter().take(agents / 2) {
-            starts.push(*c);
-        }
-    }
+    let mut starts: Vec<[f64; 3]> = centres.iter().take(homes).map(|(c, _)| *c).collect();
     attempts = 0;
     while starts.len() < agents && attempts < 2000 {
         attempts += 1;
@@ -146,10 +170,7 @@ fn draw(seed: u64, style: Style, rng: &mut ChaCha8Rng) -> Option<GeneratedMissio
     if starts.len() < agents {
         return None;
     }
-    let name = match style {
-        Style::Rooms => format!("random_{seed}"),
-        Style::Crowded => format!("crowded_{seed}"),
-    };
+    let name = format!("{}_{seed}", style.prefix);
     let mut text = String::new();
     let _ = writeln!(text, "schema_version = 1\nname = \"{name}\"");
     let _ = writeln!(
@@ -177,7 +198,7 @@ fn draw(seed: u64, style: Style, rng: &mut ChaCha8Rng) -> Option<GeneratedMissio
         let a = rng.random_range(0..n);
         let b = (a + rng.random_range(1..n)) % n;
         // Never told to avoid the region it starts in (its home).
-        let home = (crowded && k < agents / 2).then_some(k);
+        let home = (k < homes).then_some(k);
         let c = (0..n)
             .find(|&c| c != a && c != b && Some(c) != home)
             .unwrap_or(a);
@@ -190,11 +211,10 @@ fn draw(seed: u64, style: Style, rng: &mut ChaCha8Rng) -> Option<GeneratedMissio
                 format!("G F work & G F r{a}"),
                 format!(
                     "actions = [{{ name = \"work\", regions = [\"r{b}\"], duration = {:.1} }}]\n",
-                    if crowded {
-                        rng.random_range(2.0..6.0)
-                    } else {
-                        1.0
-                    }
+                    style
+                        .action
+                        .clone()
+                        .map_or(1.0, |range| rng.random_range(range))
                 ),
             ),
         };

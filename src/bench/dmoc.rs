@@ -35,7 +35,8 @@ pub struct DmocRow {
     pub ipopt_median_s: f64,
 }
 
-fn quantile(sorted: &[f64], q: f64) -> f64 {
+/// The `q` quantile (0…1) of non-empty `sorted` values, by the nearest rank.
+pub(crate) fn quantile(sorted: &[f64], q: f64) -> f64 {
     let i = ((sorted.len() as f64 - 1.0) * q).round() as usize;
     sorted[i.min(sorted.len() - 1)]
 }

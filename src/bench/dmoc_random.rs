@@ -156,8 +156,11 @@ pub fn run(n: usize, first_seed: u64) -> RandomDmocBench {
     let mut iterations: Vec<usize> = rows.iter().map(|r| r.iterations).collect();
     iterations.sort_unstable();
     let at = |q: f64| {
-        let i = ((times.len().max(1) - 1) as f64 * q).round() as usize;
-        times.get(i).copied().unwrap_or(f64::NAN)
+        if times.is_empty() {
+            f64::NAN
+        } else {
+            super::dmoc::quantile(&times, q)
+        }
     };
     RandomDmocBench {
         problems: rows.len(),
