@@ -49,4 +49,5 @@ pub mod record;
 pub mod scenario;
 pub mod settings;
 pub mod trajectory;
+pub mod vision;
 pub mod world;

@@ -8,5 +8,6 @@ pub mod dmoc;
 pub mod dmoc_random;
 pub mod lgvi;
 pub mod ltl;
+pub mod pbvs;
 pub mod plan;
 pub mod run;

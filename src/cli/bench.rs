@@ -25,6 +25,8 @@ pub enum Suite {
     Coordination,
     /// The executive on the thesis mission, with HL round trips.
     Run,
+    /// The corridor navigator flown by the camera from a grid of starts and pixel noises.
+    Pbvs,
 }
 
 #[derive(clap::Args)]
@@ -58,6 +60,9 @@ pub struct Args {
     /// `coordination`: keep every mission flown in this folder (to fly one again with `kestrel run`).
     #[arg(long)]
     save: Option<std::path::PathBuf>,
+    /// `pbvs`: seeds per start of the grid.
+    #[arg(long, default_value_t = 20)]
+    seeds: u64,
 }
 
 pub fn run(args: Args) -> Status {
@@ -331,6 +336,47 @@ pub fn run(args: Args) -> Status {
                         r.max_s * 1e3,
                         r.ipopt_iterations,
                         r.ipopt_median_s * 1e3
+                    );
+                }
+            })
+        }
+        Suite::Pbvs => {
+            let report = match kestrel::bench::pbvs::run(Path::new("missions"), args.seeds) {
+                Ok(r) => r,
+                Err(e) => return usage_error(format!("{e} (run from the repository root)")),
+            };
+            emit(&report, json, || {
+                for r in &report.cells {
+                    println!(
+                        "{:<18} σ {:>3} px: converged {}/{}  wall contacts {}  converge median {:.2} s max {:.2} s  RMS lateral median {:.1} mm p95 {:.1} mm max {:.1} mm  min clearance {:.3} m  features in {:.0}% of frames{}",
+                        r.mission,
+                        r.pixel_noise_px,
+                        r.converged,
+                        r.flights,
+                        r.wall_contacts,
+                        r.converge_time_median_s,
+                        r.converge_time_max_s,
+                        r.rms_lateral_median_m * 1e3,
+                        r.rms_lateral_p95_m * 1e3,
+                        r.rms_lateral_max_m * 1e3,
+                        r.min_clearance_m,
+                        r.feature_rate * 100.0,
+                        if r.unconverged_starts.is_empty() {
+                            String::new()
+                        } else {
+                            format!("  unconverged from {:?}", r.unconverged_starts)
+                        }
+                    );
+                }
+                for r in &report.extraction {
+                    println!(
+                        "feature extraction σ {:>3} px: {} frames, {:.0} edge pixels median, {:.1} µs median, {:.1} µs p95, {:.1} µs max",
+                        r.pixel_noise_px,
+                        r.frames,
+                        r.edge_pixels_median,
+                        r.median_us,
+                        r.p95_us,
+                        r.max_us
                     );
                 }
             })

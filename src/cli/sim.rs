@@ -32,9 +32,20 @@ pub struct Args {
     /// The controller.
     #[arg(long, value_enum, default_value_t = Controller::Geometric)]
     controller: Controller,
-    /// Simulated duration, s.
+    /// Simulated duration, s (with `--corridor`: the time limit).
     #[arg(long, default_value_t = 20.0)]
     duration: f64,
+    /// Fly this corridor of the mission by the camera instead of a maneuver (and the corridors
+    /// joined to its exit after it, as an L-turn), from its entry.
+    #[arg(long)]
+    corridor: Option<String>,
+    /// With `--corridor`: the start's lateral offset from the axis, m (positive to the left).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    offset: f64,
+    /// With `--corridor`: the start's heading relative to the corridor's axis, degrees
+    /// (positive to the left).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    heading: f64,
     /// Output recording; default `<mission>-<agent>-<maneuver>.rrd`.
     #[arg(short, long)]
     output: Option<PathBuf>,
@@ -57,6 +68,9 @@ pub fn run(args: Args) -> Status {
         Ok(found) => found,
         Err(status) => return status,
     };
+    if let Some(name) = &args.corridor {
+        return fly_corridor(&args, &mission, index, agent, name, controller);
+    }
     let maneuver = args.maneuver;
     let name = maneuver.name();
     let out = args
@@ -123,5 +137,152 @@ pub fn run(args: Args) -> Status {
         }
         (Err(e), _) => usage_error(e),
         (_, Err(e)) => usage_error(e),
+    }
+}
+
+/// `kestrel sim --corridor`: the corridor (and those joined after it) flown by the camera.
+fn fly_corridor(
+    args: &Args,
+    mission: &kestrel::mission::Mission,
+    index: usize,
+    agent: &kestrel::mission::Agent,
+    name: &str,
+    controller: ControllerKind,
+) -> Status {
+    use kestrel::navigate::corridor::fly_corridors;
+    let corridors = &mission.world.corridors;
+    let Some(first) = corridors.iter().position(|c| c.name == name) else {
+        let known: Vec<&str> = corridors.iter().map(|c| c.name.as_str()).collect();
+        return usage_error(if known.is_empty() {
+            format!(
+                "the mission has no corridors (add [[world.corridors]]), so none is called `{name}`"
+            )
+        } else {
+            format!(
+                "no corridor `{name}` in the mission; it has: {}",
+                known.join(", ")
+            )
+        });
+    };
+    let mut legs = vec![&corridors[first]];
+    while let Some(next) = corridors.iter().find(|c| {
+        !legs.iter().any(|l| l.name == c.name)
+            && legs
+                .last()
+                .is_some_and(|l| (c.entry - l.exit).norm() < 0.01)
+    }) {
+        legs.push(next);
+    }
+    let c = legs[0];
+    if !args.offset.is_finite() || args.offset.abs() >= c.width / 2.0 {
+        return usage_error(format!(
+            "--offset {} m puts the start outside corridor `{name}` (half-width {} m)",
+            args.offset,
+            c.width / 2.0
+        ));
+    }
+    if !args.heading.is_finite() || args.heading.abs() >= 80.0 {
+        return usage_error("--heading must be within ±80° of the corridor's axis");
+    }
+    let settings = SimSettings {
+        controller,
+        seed: mission.planner.seed,
+        ..SimSettings::default()
+    };
+    let start = c.point(0.0, args.offset);
+    let yaw = c.heading() + args.heading.to_radians();
+    let mut vehicle = Vehicle::hovering(agent.vehicle.clone(), settings, start, yaw);
+    let out = args
+        .output
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("{}-{}-{name}.rrd", mission.name, agent.name)));
+    let title = RecordingTitle {
+        stream: "sim",
+        recording_id: format!("sim-{}-{}-{name}", mission.name, agent.name),
+        name: format!("{} — {} along {name}", mission.name, agent.name),
+    };
+    let mut result = None;
+    let written = write_recording(
+        &out,
+        &title,
+        &record::corridor::corridor_blueprint(&agent.name),
+        mission,
+        |rec| {
+            let axis: Vec<_> = legs.iter().flat_map(|l| [l.entry, l.exit]).collect();
+            let color = record::scene::AGENT_COLORS[index % record::scene::AGENT_COLORS.len()];
+            let mut flight = record::flight::FlightRecorder::new(rec, &agent.name, &axis, color)?;
+            let mut camera =
+                record::corridor::CorridorRecorder::new(rec, &agent.name, &agent.camera, 10.0)?;
+            let mut failed = Ok(());
+            let mut on_frame = |sample: &kestrel::dynamics::sim::Sample,
+                                frame: &kestrel::vision::Frame,
+                                controls: &_,
+                                truth| {
+                if failed.is_ok() {
+                    failed = camera
+                        .record(rec, sample.time, frame, controls, truth)
+                        .and_then(|()| flight.record(rec, sample, &sample.state.position));
+                }
+            };
+            let flown = fly_corridors(
+                &mut vehicle,
+                &legs,
+                &agent.camera,
+                &mission.planner.servo,
+                mission.planner.seed,
+                args.duration,
+                &|p| mission.world.clearance(p),
+                &mut on_frame,
+            );
+            failed?;
+            flight.flush(rec)?;
+            result = Some(flown);
+            Ok(())
+        },
+    );
+    if let Err(e) = written {
+        return usage_error(e);
+    }
+    let Some(f) = result else {
+        return usage_error("the flight did not run");
+    };
+    let converged = f
+        .converged_after_s
+        .map_or("never".to_string(), |t| format!("after {t:.1} s"));
+    println!(
+        "{} flew {} by the camera from {:+.2} m, {:+.1}°: {}; converged (|y| < 2 cm, |ψ| < 1°) {converged}; \
+         RMS lateral after {}; at the exit |y| {:.3} m, |ψ| {:.2}°; min clearance {:.3} m{}; {} of {} frames with features; wrote {}",
+        agent.name,
+        legs.iter()
+            .map(|l| l.name.as_str())
+            .collect::<Vec<_>>()
+            .join(" → "),
+        args.offset,
+        args.heading,
+        if f.completed {
+            "reached the exit"
+        } else {
+            "did NOT reach the exit"
+        },
+        f.rms_lateral_m.map_or("–".into(), |r| format!("{r:.4} m")),
+        f.final_lateral_m,
+        f.final_heading_rad.to_degrees(),
+        f.min_clearance_m,
+        if f.wall_contact {
+            " (WALL CONTACT)"
+        } else {
+            ""
+        },
+        f.frames_with_features,
+        f.frames,
+        out.display()
+    );
+    if let Some(why) = &f.failure {
+        eprintln!("the simulator failed: {why}");
+    }
+    if f.completed && !f.wall_contact && f.failure.is_none() {
+        Status::SUCCESS
+    } else {
+        Status::FAILURE
     }
 }

@@ -45,6 +45,8 @@ pub struct Agent {
     pub actions: Vec<Action>,
     /// Radius kept free of obstacles and other agents, m.
     pub safety_radius: f64,
+    /// The onboard camera, which flies the corridors.
+    pub camera: crate::vision::CameraSettings,
 }
 
 /// An agent's LTL task.

@@ -33,6 +33,25 @@ pub struct RawWorld {
     pub obstacles: Vec<Spanned<RawShape>>,
     #[serde(default)]
     pub regions: Vec<Spanned<RawShape>>,
+    #[serde(default)]
+    pub corridors: Vec<Spanned<RawCorridor>>,
+}
+
+/// A straight corridor (`[[world.corridors]]`): its axis at flight height from `entry` to `exit`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawCorridor {
+    pub name: Spanned<String>,
+    pub entry: Spanned<Vec3>,
+    pub exit: Spanned<Vec3>,
+    /// Between the walls, m.
+    pub width: Spanned<f64>,
+    /// Of the walls above the floor, m.
+    pub height: Spanned<f64>,
+    /// Height of the floor, m; default the bottom of the world bounds.
+    pub floor: Option<Spanned<f64>>,
+    /// Whether kestrel generates the walls (default true).
+    pub walls: Option<Spanned<bool>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -71,6 +90,8 @@ pub struct RawAgent {
     pub actions: Vec<Spanned<RawAction>>,
     /// Radius of the sphere the agent must keep free of obstacles and other agents, m.
     pub safety_radius: Option<Spanned<f64>>,
+    /// The onboard camera (corridors are flown by it).
+    pub camera: Option<Spanned<crate::vision::CameraSettings>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::dmoc::settings::DmocSettings;
+use crate::navigate::corridor::ServoSettings;
 use crate::path::bitrrt::settings::BitrrtSettings;
 
 /// `[planner]`: how every agent plans. All fields are optional.
@@ -22,6 +23,8 @@ pub struct PlannerSettings {
     pub clearance_penalty: f64,
     pub bitrrt: BitrrtSettings,
     pub dmoc: DmocSettings,
+    /// The corridor navigator's law.
+    pub servo: ServoSettings,
 }
 
 impl Default for PlannerSettings {
@@ -33,6 +36,7 @@ impl Default for PlannerSettings {
             clearance_penalty: 0.0,
             bitrrt: BitrrtSettings::default(),
             dmoc: DmocSettings::default(),
+            servo: ServoSettings::default(),
         }
     }
 }
@@ -48,6 +52,7 @@ impl PlannerSettings {
         };
         out.extend(nested("bitrrt", self.bitrrt.validate()));
         out.extend(nested("dmoc", self.dmoc.validate()));
+        out.extend(nested("servo", self.servo.validate()));
         if !(self.clearance_penalty.is_finite() && self.clearance_penalty >= 0.0) {
             out.push((vec!["clearance_penalty"], "must be zero or positive".into()));
         }

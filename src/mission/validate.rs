@@ -9,13 +9,15 @@ use nalgebra::Vector3;
 use toml::Spanned;
 
 use super::diagnostic::{Diagnostic, DiagnosticKind as Kind, SourceFile};
-use super::schema::{RawAgent, RawMission, RawShape, RawVehicle, Vec3};
+use super::schema::{RawAgent, RawMission, RawShape, RawVehicle, RawWorld, Vec3};
 use super::settings::PlannerSettings;
 use super::spans;
 use super::{Action, Agent, Checked, Mission, Task};
 use crate::dynamics::QuadrotorParams;
 use crate::geometry::{Aabb, Shape};
 use crate::ltl;
+use crate::vision::CameraSettings;
+use crate::world::corridor::Corridor;
 use crate::world::{Obstacle, Region, World};
 
 /// Regions per world (the octree tags each leaf with a 32-bit set of regions).
@@ -395,12 +397,130 @@ impl Validator<'_> {
                 props,
             });
         }
+        let corridors = self.corridors(w, bounds, &mut names, &mut obstacles);
         Some(World {
             bounds: bounds?,
             resolution: resolution?,
             obstacles,
             regions,
+            corridors,
         })
+    }
+
+    /// `[[world.corridors]]`, with the walls of those kestrel builds added to `obstacles`.
+    fn corridors(
+        &mut self,
+        w: &RawWorld,
+        bounds: Option<Aabb>,
+        names: &mut HashMap<String, Range<usize>>,
+        obstacles: &mut Vec<Obstacle>,
+    ) -> Vec<Corridor> {
+        let mut out = Vec::new();
+        for c in &w.corridors {
+            let raw = c.get_ref();
+            self.unique_name(names, &raw.name, "world object");
+            let name = raw.name.get_ref().clone();
+            let entry = self.finite3(&raw.entry, "entry");
+            let exit = self.finite3(&raw.exit, "exit");
+            let width = self.positive(&raw.width, "width", "metres");
+            let height = self.positive(&raw.height, "height", "metres");
+            let floor = match &raw.floor {
+                Some(f) if !f.get_ref().is_finite() => {
+                    self.error(
+                        Kind::InvalidValue,
+                        f.span(),
+                        "floor must be a finite height",
+                        "give it in metres",
+                    );
+                    None
+                }
+                Some(f) => Some(*f.get_ref()),
+                None => bounds.map(|b| b.min.z),
+            };
+            let walls = raw.walls.as_ref().is_none_or(|w| *w.get_ref());
+            let (Some(entry), Some(exit), Some(width), Some(height), Some(floor)) =
+                (entry, exit, width, height, floor)
+            else {
+                continue;
+            };
+            let corridor = Corridor {
+                name: name.clone(),
+                entry,
+                exit,
+                width,
+                height,
+                floor,
+                walls,
+            };
+            let mut ok = true;
+            if (entry.z - exit.z).abs() > 1e-9 {
+                self.error(
+                    Kind::InvalidValue,
+                    raw.exit.span(),
+                    format!(
+                        "corridor `{name}` climbs: its entry is at z = {} and its exit at z = {}",
+                        entry.z, exit.z
+                    ),
+                    "corridors are level: give entry and exit the same height (the flight height)",
+                );
+                ok = false;
+            } else if corridor.length() < 2.0 * width.min(1.0) {
+                self.error(
+                    Kind::InvalidValue,
+                    raw.exit.span(),
+                    format!(
+                        "corridor `{name}` is {:.2} m long, shorter than twice its width",
+                        corridor.length()
+                    ),
+                    "move entry and exit apart along the corridor's axis",
+                );
+                ok = false;
+            }
+            let h = entry.z - floor;
+            if ok && !(h > 0.0 && h < height) {
+                self.error(
+                    Kind::InvalidValue,
+                    raw.entry.span(),
+                    format!("corridor `{name}`'s axis is {h:.2} m above its floor, outside the walls' 0 to {height} m"),
+                    "the axis is the flight height: put entry and exit between the floor and the wall tops",
+                );
+                ok = false;
+            }
+            if ok && walls && !corridor.is_axis_aligned() {
+                let span = raw.walls.as_ref().map_or(c.span(), Spanned::span);
+                self.error(
+                    Kind::InvalidValue,
+                    span,
+                    format!("kestrel builds walls along x or y only, and corridor `{name}` runs at {:.1}°", corridor.heading().to_degrees()),
+                    "align the corridor with x or y, or set walls = false and write its walls as box obstacles",
+                );
+                ok = false;
+            }
+            if let Some(b) = bounds {
+                for (p, span) in [(entry, raw.entry.span()), (exit, raw.exit.span())] {
+                    if !b.contains_point(&p) {
+                        self.error(
+                            Kind::OutsideBounds,
+                            span,
+                            format!("corridor `{name}` ends outside the world bounds"),
+                            "move it inside [world.bounds]",
+                        );
+                        ok = false;
+                    }
+                }
+            }
+            if !ok {
+                continue;
+            }
+            for (side, shape) in ["left", "right"].into_iter().zip(corridor.wall_shapes()) {
+                obstacles.push(Obstacle {
+                    name: format!("{name}_wall_{side}"),
+                    shape,
+                });
+            }
+            out.push(corridor);
+        }
+        out
     }
 
     fn unique_name(
@@ -706,6 +826,22 @@ impl Validator<'_> {
             });
         }
         let task = self.task(a, world, &actions, base, read_file);
+        let camera = match &a.camera {
+            Some(c) => {
+                for (key, problem) in c.get_ref().validate() {
+                    let span =
+                        key_span_within(&self.source.text, c.span(), key).unwrap_or(c.span());
+                    self.error(
+                        Kind::InvalidValue,
+                        span,
+                        format!("camera.{key} {problem}"),
+                        "see [agents.camera] in the README for the defaults",
+                    );
+                }
+                c.get_ref().clone()
+            }
+            None => CameraSettings::default(),
+        };
         Some(Agent {
             name,
             start: start?,
@@ -715,6 +851,7 @@ impl Validator<'_> {
             task: task?,
             actions,
             safety_radius: safety_radius?,
+            camera,
         })
     }
 
@@ -957,6 +1094,31 @@ impl Validator<'_> {
 
 const NAME_HELP: &str =
     "names match [a-z_][a-zA-Z0-9_.]* so they can appear in tasks and entity paths";
+
+/// The span of `key = …` in the table whose span is `table` (an inline table, or a `[…]` section up
+/// to the next header), for a caret on the key whose value is out of range.
+fn key_span_within(text: &str, table: Range<usize>, key: &str) -> Option<Range<usize>> {
+    let rest = text.get(table.start..)?;
+    let header_len = table.end.saturating_sub(table.start);
+    let end = rest
+        .get(header_len..)
+        .and_then(|after| after.find("\n["))
+        .map_or(rest.len(), |i| header_len + i);
+    let body = &rest[..end];
+    let mut at = 0;
+    while let Some(found) = body[at..].find(key) {
+        let start = at + found;
+        let before = body[..start].chars().next_back();
+        let after = body[start + key.len()..].trim_start_matches([' ', '\t']);
+        if before.is_none_or(|c| !(c.is_alphanumeric() || c == '_' || c == '.'))
+            && after.starts_with('=')
+        {
+            return Some(table.start + start..table.start + start + key.len());
+        }
+        at = start + key.len();
+    }
+    None
+}
 
 fn valid_entity_name(s: &str) -> bool {
     ltl::syntax::is_plain_identifier(s) && !s.contains('.')

@@ -8,6 +8,7 @@
 //! - `map`: the map-based navigator of chapter 6 (HL plan → BiTRRT → DMOC → tracking), with its
 //!   `itinerary` of goals and the Büchi `monitor` of the executed trace.
 
+pub mod corridor;
 pub mod itinerary;
 pub mod map;
 pub mod monitor;

@@ -18,6 +18,7 @@ use rerun::{AsComponents, EntityPath};
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ViewKind {
     Spatial3D,
+    Spatial2D,
     TimeSeries,
     TextLog,
     Graph,
@@ -28,6 +29,7 @@ impl ViewKind {
     fn class(self) -> &'static str {
         match self {
             ViewKind::Spatial3D => "3D",
+            ViewKind::Spatial2D => "2D",
             ViewKind::TimeSeries => "TimeSeries",
             ViewKind::TextLog => "TextLog",
             ViewKind::Graph => "Graph",

@@ -1,6 +1,7 @@
 //! The mission's world: bounds, obstacles and labelled regions of interest; its octree partition and
 //! the finite transition system over the free leaves.
 
+pub mod corridor;
 pub mod fts;
 pub mod octree;
 
@@ -28,8 +29,11 @@ pub struct World {
     pub bounds: Aabb,
     /// Finest octree cell edge, m.
     pub resolution: f64,
+    /// Every obstacle, the walls generated for corridors included (named `<corridor>_wall_left` and
+    /// `_wall_right`).
     pub obstacles: Vec<Obstacle>,
     pub regions: Vec<Region>,
+    pub corridors: Vec<corridor::Corridor>,
 }
 
 impl World {

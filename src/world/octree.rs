@@ -361,6 +361,7 @@ mod tests {
                 },
                 props: vec!["goal".into()],
             }],
+            corridors: Vec::new(),
         }
     }
 

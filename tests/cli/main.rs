@@ -3,6 +3,7 @@
 
 mod check_corpus;
 mod coordination;
+mod corridor_flight;
 mod dmoc_reference;
 mod fuzz_inputs;
 mod ltl_semantics;

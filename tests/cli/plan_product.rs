@@ -53,6 +53,7 @@ fn random_world(rng: &mut ChaCha8Rng) -> World {
         resolution: 0.25,
         obstacles,
         regions,
+        corridors: Vec::new(),
     }
 }
 
@@ -221,6 +222,7 @@ fn unreachable_regions_and_unsatisfiable_tasks_are_reported() {
             },
             props: vec!["vault".into()],
         }],
+        corridors: Vec::new(),
     };
     // Six walls around the vault.
     let walls = [

@@ -420,6 +420,7 @@ mod tests {
                 wall([4.8, 8.5, 7.5], [5.2, 10.0, 8.5]),
             ],
             regions: Vec::new(),
+            corridors: Vec::new(),
         }
     }
 
@@ -431,6 +432,7 @@ mod tests {
             resolution: 0.1,
             obstacles: Vec::new(),
             regions: Vec::new(),
+            corridors: Vec::new(),
         };
         let tree = Octree::build(&world, 0.0);
         let sphere = Shape::Sphere {

@@ -1,0 +1,557 @@
+//! The corridor navigator (thesis ch. 5, after Faragasso et al., ICRA 2013, and Paolillo et al.,
+//! Autonomous Robots 2017): a straight corridor flown by the camera alone. The camera's two features —
+//! x_v, the abscissa of the vanishing point of the floor guidelines, and x_m, that of their middle
+//! point on a fixed image row — are regulated to zero with the yaw rate ω and the lateral velocity ν,
+//! at a forward speed v set from outside.
+//!
+//! # The model
+//!
+//! In the corridor's frame (axis along x, y to the left, floor at z = 0) the vehicle flies at height
+//! h with heading θ relative to the axis; the camera is pitched down by φ and Mp is taken on the
+//! normalized row y_m. A floor point on that row lies u = h (cos φ − y_m sin φ)/(sin φ + y_m cos φ)
+//! ahead at camera depth Z = u cos φ + h sin φ, whatever the lateral offset, and projecting the
+//! guidelines gives
+//!
+//! - x_v = tan θ / cos φ,
+//! - x_m = (y sec θ + u tan θ) / Z,
+//!
+//! a diffeomorphism between (θ, y) ∈ (−π/2, π/2) × ℝ and the features, given h (the altimeter) and
+//! the camera's mounting. So the features determine θ̂ = atan(x_v cos φ) and
+//! ŷ = x_m Z cos θ̂ − u sin θ̂, and the law is a function of the features (and h) only.
+//!
+//! # The law and why it converges
+//!
+//! The kinematics are ẏ = v sin θ + ν cos θ, θ̇ = ω. The law
+//!
+//! - ω = −k_θ θ̂,
+//! - ν = −(v sin θ̂ + k_y ŷ) / cos θ̂,
+//!
+//! linearizes them exactly: θ̇ = −k_θ θ and ẏ = −k_y y. With V = ½(y² + θ²), V̇ = −k_y y² − k_θ θ² < 0
+//! away from the origin: (y, θ) → 0 exponentially, from any start with |θ| < π/2 where the floor
+//! guidelines are seen. Saturating ω and ν keeps their sign, so θ still decreases monotonically; ẏ
+//! has y's opposite sign whenever |ν| ≥ v |tan θ| + k_y |y|, which the default limits allow from the
+//! study's grid (|θ| ≤ 30°, |y| ≤ 0.4 of the half-width, v = 0.8 m/s). Altitude is held on the
+//! altimeter.
+//!
+//! The commands are flown through the same geometric controller as every other navigator: they are
+//! integrated into a carrot (a reference pose that moves with the commanded velocity and yaw rate),
+//! which the controller tracks; no ground-truth pose enters the law.
+
+use nalgebra::{Matrix3, Vector3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::dynamics::controller::Reference;
+use crate::dynamics::rigid_body::BodyState;
+use crate::settings::{SettingsProblem, positive};
+use crate::vision::features::{SingleGuideline, frame};
+use crate::vision::{Camera, CameraSettings, CorridorFeatures, Frame};
+use crate::world::corridor::Corridor;
+
+/// `[planner.servo]`: the corridor navigator's law. Defaults suit both presets.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ServoSettings {
+    /// Forward speed along a corridor, m/s. Default 0.8.
+    pub forward_speed: f64,
+    /// k_θ, 1/s. Default 1.2.
+    pub heading_gain: f64,
+    /// k_y, 1/s. Default 1.0.
+    pub lateral_gain: f64,
+    /// Gain of the altitude hold, 1/s. Default 1.5.
+    pub altitude_gain: f64,
+    /// |ω| limit, rad/s. Default 1.0.
+    pub max_yaw_rate: f64,
+    /// |ν| limit, m/s. Default 1.0.
+    pub max_lateral_speed: f64,
+    /// Limit of the climb rate of the altitude hold, m/s. Default 0.5.
+    pub max_climb_rate: f64,
+    /// Time to reach the forward speed from rest, and to stop from it, s. Default 1.5.
+    pub ramp_time: f64,
+}
+
+impl Default for ServoSettings {
+    fn default() -> Self {
+        Self {
+            forward_speed: 0.8,
+            heading_gain: 1.2,
+            lateral_gain: 1.0,
+            altitude_gain: 1.5,
+            max_yaw_rate: 1.0,
+            max_lateral_speed: 1.0,
+            max_climb_rate: 0.5,
+            ramp_time: 1.5,
+        }
+    }
+}
+
+impl ServoSettings {
+    /// Every out-of-range value.
+    pub fn validate(&self) -> Vec<SettingsProblem> {
+        let mut out = Vec::new();
+        positive(&mut out, "forward_speed", self.forward_speed, "m/s");
+        positive(&mut out, "heading_gain", self.heading_gain, "1/s");
+        positive(&mut out, "lateral_gain", self.lateral_gain, "1/s");
+        positive(&mut out, "altitude_gain", self.altitude_gain, "1/s");
+        positive(&mut out, "max_yaw_rate", self.max_yaw_rate, "rad/s");
+        positive(&mut out, "max_lateral_speed", self.max_lateral_speed, "m/s");
+        positive(&mut out, "max_climb_rate", self.max_climb_rate, "m/s");
+        positive(&mut out, "ramp_time", self.ramp_time, "s");
+        out
+    }
+}
+
+/// (θ̂, ŷ) from the features and the altitude `h` (m): the inverse of the model in the module doc.
+pub fn estimate(f: &CorridorFeatures, h: f64, camera: &CameraSettings) -> (f64, f64) {
+    let (phi, ym) = (camera.pitch, camera.middle_row);
+    let u = h * (phi.cos() - ym * phi.sin()) / (phi.sin() + ym * phi.cos());
+    let z = u * phi.cos() + h * phi.sin();
+    let theta = (f.x_v * phi.cos()).atan();
+    (theta, f.x_m * z * theta.cos() - u * theta.sin())
+}
+
+/// The commands of one control instant, body frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Controls {
+    /// v, m/s.
+    pub forward: f64,
+    /// ν, to the left, m/s.
+    pub lateral: f64,
+    /// ω, rad/s.
+    pub yaw_rate: f64,
+    /// Vertical speed, m/s.
+    pub climb: f64,
+    /// The estimates the law used, (θ̂ rad, ŷ m), when the features were seen.
+    pub estimate: Option<(f64, f64)>,
+}
+
+/// The law: ω and ν from the features at forward speed `v`, the altitude hold towards `target_h`.
+/// Without features (the guidelines not seen) it flies straight on: ω = ν = 0.
+pub fn control(
+    features: Option<&CorridorFeatures>,
+    h: f64,
+    target_h: f64,
+    v: f64,
+    camera: &CameraSettings,
+    s: &ServoSettings,
+) -> Controls {
+    let climb = (s.altitude_gain * (target_h - h)).clamp(-s.max_climb_rate, s.max_climb_rate);
+    let Some(f) = features else {
+        return Controls {
+            forward: v,
+            climb,
+            ..Controls::default()
+        };
+    };
+    let (theta, y) = estimate(f, h, camera);
+    let yaw_rate = (-s.heading_gain * theta).clamp(-s.max_yaw_rate, s.max_yaw_rate);
+    let lateral = (-(v * theta.sin() + s.lateral_gain * y) / theta.cos())
+        .clamp(-s.max_lateral_speed, s.max_lateral_speed);
+    Controls {
+        forward: v,
+        lateral,
+        yaw_rate,
+        climb,
+        estimate: Some((theta, y)),
+    }
+}
+
+/// The commands integrated into a reference for the tracking controller: a carrot that moves with
+/// the commanded velocity and turns with the commanded yaw rate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Carrot {
+    pub position: Vector3<f64>,
+    pub yaw: f64,
+    /// Distance flown forward along the carrot's heading, m (dead reckoning of the commands).
+    pub progress: f64,
+    velocity: Vector3<f64>,
+}
+
+impl Carrot {
+    pub fn new(position: Vector3<f64>, yaw: f64) -> Self {
+        Self {
+            position,
+            yaw,
+            progress: 0.0,
+            velocity: Vector3::zeros(),
+        }
+    }
+
+    /// Moves the carrot by `c` over `dt` s and returns the reference to track.
+    pub fn advance(&mut self, c: &Controls, dt: f64) -> Reference {
+        let (s, co) = self.yaw.sin_cos();
+        let velocity = Vector3::new(
+            co * c.forward - s * c.lateral,
+            s * c.forward + co * c.lateral,
+            c.climb,
+        );
+        let acceleration = (velocity - self.velocity) / dt.max(1e-6);
+        self.velocity = velocity;
+        self.position += velocity * dt;
+        self.yaw += c.yaw_rate * dt;
+        self.progress += c.forward * dt;
+        Reference {
+            position: self.position,
+            velocity,
+            acceleration: acceleration.map(|a| a.clamp(-5.0, 5.0)),
+            yaw: self.yaw,
+        }
+    }
+}
+
+/// The forward speed `elapsed` s into a corridor with `remaining` m of it left to fly: ramped up from
+/// rest over `ramp_time`, and down to rest at the exit (a linear ramp's distance).
+pub fn forward_speed(elapsed: f64, remaining: f64, s: &ServoSettings) -> f64 {
+    let v = s.forward_speed;
+    let braking = v * s.ramp_time / 2.0;
+    let up = (elapsed / s.ramp_time).clamp(0.0, 1.0);
+    let down = (remaining.max(0.0) / braking).sqrt().min(1.0);
+    v * up.min(down)
+}
+
+/// One corridor flown by the camera: the simulated camera (seeded), the image processing, the law
+/// and the carrot. The caller steps its vehicle with [`CameraLeg::reference`] every physics step.
+pub struct CameraLeg<'a> {
+    pub corridor: &'a Corridor,
+    pub camera: &'a CameraSettings,
+    pub settings: &'a ServoSettings,
+    pub carrot: Carrot,
+    pub controls: Controls,
+    /// The last frame taken.
+    pub frame: Option<Frame>,
+    /// Frames taken, and those that gave features.
+    pub frames: u64,
+    pub frames_with_features: u64,
+    started: f64,
+    next_frame: f64,
+    target_height: f64,
+    rng: ChaCha8Rng,
+}
+
+impl<'a> CameraLeg<'a> {
+    /// Starts at time `t` from the vehicle's `state` (the carrot starts where the vehicle is and as it
+    /// heads: the hand-over from whoever flew before); `seed` drives the camera's noise.
+    pub fn new(
+        corridor: &'a Corridor,
+        camera: &'a CameraSettings,
+        settings: &'a ServoSettings,
+        state: &BodyState,
+        t: f64,
+        seed: u64,
+    ) -> Self {
+        let r = &state.world_from_body;
+        Self {
+            corridor,
+            camera,
+            settings,
+            carrot: Carrot::new(state.position, r[(1, 0)].atan2(r[(0, 0)])),
+            controls: Controls::default(),
+            frame: None,
+            frames: 0,
+            frames_with_features: 0,
+            started: t,
+            next_frame: t,
+            target_height: corridor.flight_height(),
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        }
+    }
+
+    /// Dead-reckoned distance left to the exit, m.
+    pub fn remaining(&self) -> f64 {
+        self.corridor.length() - self.carrot.progress
+    }
+
+    /// True once the dead-reckoned progress reached the corridor's length.
+    pub fn finished(&self) -> bool {
+        self.remaining() <= 1e-3
+    }
+
+    /// The reference for the physics step of `dt` s from time `t`, the vehicle in `state`: a new
+    /// frame (and new commands) when one is due, at forward speed `v` (None: the leg's own ramp).
+    /// Returns whether a frame was taken.
+    pub fn reference(
+        &mut self,
+        state: &BodyState,
+        t: f64,
+        dt: f64,
+        v: Option<f64>,
+    ) -> (Reference, bool) {
+        let mut took = false;
+        if t >= self.next_frame - 1e-9 {
+            self.next_frame += 1.0 / self.camera.frame_rate;
+            let cam = Camera::on_body(self.camera, &state.world_from_body, state.position);
+            let h = state.position.z - self.corridor.floor;
+            let single = SingleGuideline {
+                altitude: h,
+                width: self.corridor.width,
+            };
+            let f = frame(
+                &cam,
+                &state.world_from_body,
+                self.corridor,
+                &mut self.rng,
+                Some(&single),
+            );
+            let v = v.unwrap_or_else(|| {
+                forward_speed(t - self.started, self.remaining(), self.settings)
+            });
+            self.controls = control(
+                f.features.as_ref().ok(),
+                h,
+                self.target_height,
+                v,
+                self.camera,
+                self.settings,
+            );
+            self.frames += 1;
+            self.frames_with_features += u64::from(f.features.is_ok());
+            self.frame = Some(f);
+            took = true;
+        }
+        let mut c = self.controls;
+        // Never fly past the exit by dead reckoning.
+        c.forward = c.forward.min(self.remaining().max(0.0) / dt);
+        (self.carrot.advance(&c, dt), took)
+    }
+}
+
+/// Heading of a body about world z, rad.
+pub fn heading(world_from_body: &Matrix3<f64>) -> f64 {
+    world_from_body[(1, 0)].atan2(world_from_body[(0, 0)])
+}
+
+/// Convergence of a corridor flight: |y| below this, m …
+pub const CONVERGED_LATERAL_M: f64 = 0.02;
+/// … and |ψ| below this, rad (1°), held to the exit.
+pub const CONVERGED_HEADING_RAD: f64 = 0.017453292519943295;
+
+/// What a corridor flight measured (against the simulator's true state).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct CorridorFlight {
+    /// Whether every leg reached its exit (by dead reckoning) within the time limit.
+    pub completed: bool,
+    /// Time from the start of the last leg after which |y| and |ψ| stayed converged to its exit, s.
+    pub converged_after_s: Option<f64>,
+    /// RMS of y from convergence to the exit, m.
+    pub rms_lateral_m: Option<f64>,
+    /// Smallest distance from the body's centre to an obstacle, m.
+    pub min_clearance_m: f64,
+    /// Whether a rotor touched a wall (clearance below the arm length).
+    pub wall_contact: bool,
+    /// |y| and |ψ| at the exit, m and rad.
+    pub final_lateral_m: f64,
+    pub final_heading_rad: f64,
+    pub frames: u64,
+    pub frames_with_features: u64,
+    /// Simulated duration, s.
+    pub duration_s: f64,
+    /// Why the simulator stopped, if it failed.
+    pub failure: Option<String>,
+}
+
+/// The vehicle's true offset and heading error relative to `c`, for measurement and recording.
+pub fn truth(c: &Corridor, state: &BodyState) -> (f64, f64) {
+    let y = c.local(&state.position).y;
+    let mut psi = heading(&state.world_from_body) - c.heading();
+    psi = (psi + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    (y, psi)
+}
+
+/// What [`fly_corridors`] calls at every frame: the vehicle's sample, the frame, the commands it
+/// produced and the true (y, ψ).
+pub type OnFrame<'f> = dyn FnMut(&crate::dynamics::sim::Sample, &Frame, &Controls, (f64, f64)) + 'f;
+
+/// Flies `legs` (consecutive corridors, each entry at the previous exit) by the camera from the
+/// vehicle's current state: each leg from its entry to its exit, then a turn on the spot to the next
+/// leg's heading. `world_clearance` gives the distance to the nearest obstacle; `on_frame` sees every
+/// frame with the vehicle's sample, the commands and the true (y, ψ), for recording.
+#[allow(clippy::too_many_arguments)]
+pub fn fly_corridors(
+    vehicle: &mut crate::dynamics::sim::Vehicle,
+    legs: &[&Corridor],
+    camera: &CameraSettings,
+    settings: &ServoSettings,
+    seed: u64,
+    time_limit: f64,
+    world_clearance: &dyn Fn(&Vector3<f64>) -> f64,
+    on_frame: &mut OnFrame,
+) -> CorridorFlight {
+    let dt = vehicle.settings.step;
+    let arm = vehicle.params.arm_length;
+    let mut out = CorridorFlight {
+        completed: false,
+        converged_after_s: None,
+        rms_lateral_m: None,
+        min_clearance_m: f64::INFINITY,
+        wall_contact: false,
+        final_lateral_m: f64::NAN,
+        final_heading_rad: f64::NAN,
+        frames: 0,
+        frames_with_features: 0,
+        duration_s: 0.0,
+        failure: None,
+    };
+    let t0 = vehicle.time();
+    let mut samples: Vec<(f64, f64, f64)> = Vec::new();
+    for (k, c) in legs.iter().enumerate() {
+        if k > 0 {
+            // Turn on the spot to the next leg's heading at the yaw-rate limit, then settle.
+            let start = vehicle.state().position;
+            let from = heading(&vehicle.state().world_from_body);
+            let mut turn = c.heading() - from;
+            turn = (turn + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                - std::f64::consts::PI;
+            let duration = turn.abs() / (0.5 * settings.max_yaw_rate) + 1.0;
+            let began = vehicle.time();
+            while vehicle.time() < began + duration {
+                let tau = ((vehicle.time() - began) / (duration - 1.0)).clamp(0.0, 1.0);
+                let (smooth, _, _) = crate::trajectory::timing::min_jerk_profile(tau);
+                let r = Reference {
+                    position: start,
+                    velocity: Vector3::zeros(),
+                    acceleration: Vector3::zeros(),
+                    yaw: from + turn * smooth,
+                };
+                if let Err(e) = vehicle.step(&r) {
+                    out.failure = Some(e.to_string());
+                    return out;
+                }
+            }
+            samples.clear();
+        }
+        let began = vehicle.time();
+        let mut leg = CameraLeg::new(
+            c,
+            camera,
+            settings,
+            vehicle.state(),
+            began,
+            seed.wrapping_add(k as u64),
+        );
+        while !leg.finished() {
+            if vehicle.time() - t0 > time_limit {
+                out.duration_s = vehicle.time() - t0;
+                return out;
+            }
+            let (r, took) = leg.reference(vehicle.state(), vehicle.time(), dt, None);
+            if let Err(e) = vehicle.step(&r) {
+                out.failure = Some(e.to_string());
+                return out;
+            }
+            let s = *vehicle.state();
+            let clearance = world_clearance(&s.position);
+            out.min_clearance_m = out.min_clearance_m.min(clearance);
+            out.wall_contact |= clearance < arm;
+            let (y, psi) = truth(c, &s);
+            samples.push((vehicle.time() - began, y, psi));
+            if took && let Some(f) = &leg.frame {
+                on_frame(&vehicle.sample(), f, &leg.controls, (y, psi));
+            }
+        }
+        out.frames += leg.frames;
+        out.frames_with_features += leg.frames_with_features;
+    }
+    out.completed = true;
+    out.duration_s = vehicle.time() - t0;
+    if let Some(&(_, y, psi)) = samples.last() {
+        out.final_lateral_m = y.abs();
+        out.final_heading_rad = psi.abs();
+    }
+    // Converged from just after the last sample outside the bounds, if that leaves a stretch.
+    let outside = samples.iter().rposition(|(_, y, psi)| {
+        y.abs() >= CONVERGED_LATERAL_M || psi.abs() >= CONVERGED_HEADING_RAD
+    });
+    let first = outside.map_or(0, |i| i + 1);
+    if first < samples.len() {
+        out.converged_after_s = Some(samples[first].0);
+        let tail = &samples[first..];
+        out.rms_lateral_m =
+            Some((tail.iter().map(|(_, y, _)| y * y).sum::<f64>() / tail.len() as f64).sqrt());
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dynamics::QuadrotorParams;
+    use crate::dynamics::sim::{SimSettings, Vehicle};
+
+    fn corridor() -> Corridor {
+        Corridor {
+            name: "c".into(),
+            entry: Vector3::new(0.0, 0.0, 1.0),
+            exit: Vector3::new(20.0, 0.0, 1.0),
+            width: 2.0,
+            height: 2.5,
+            floor: 0.0,
+            walls: true,
+        }
+    }
+
+    #[test]
+    fn the_estimates_invert_the_model() {
+        let camera = CameraSettings::default();
+        let (phi, ym, h) = (camera.pitch, camera.middle_row, 1.3);
+        let u = h * (phi.cos() - ym * phi.sin()) / (phi.sin() + ym * phi.cos());
+        let z = u * phi.cos() + h * phi.sin();
+        for (y, th) in [(0.4, 0.5), (-0.3, -0.2), (0.0, 0.0), (0.1, -0.6)] {
+            let f = CorridorFeatures {
+                x_v: f64::tan(th) / phi.cos(),
+                x_m: (y / f64::cos(th) + u * f64::tan(th)) / z,
+                vanishing_point: Default::default(),
+                middle_point: Default::default(),
+            };
+            let (te, ye) = estimate(&f, h, &camera);
+            assert!((te - th).abs() < 1e-12 && (ye - y).abs() < 1e-12);
+        }
+    }
+
+    /// Flies the corridor from `lateral` m off the axis and `yaw` rad off its heading, without noise;
+    /// returns the largest |y| and |ψ| over the last 5 m, and the closest approach to a wall.
+    fn fly(lateral: f64, yaw: f64, camera: &CameraSettings) -> (f64, f64, f64) {
+        let c = corridor();
+        let settings = ServoSettings::default();
+        let start = c.point(0.0, lateral);
+        let mut vehicle = Vehicle::hovering(
+            QuadrotorParams::hummingbird(),
+            SimSettings::default(),
+            start,
+            yaw,
+        );
+        let mut leg = CameraLeg::new(&c, camera, &settings, vehicle.state(), 0.0, 7);
+        let dt = vehicle.settings.step;
+        let (mut worst_y, mut worst_psi, mut closest) = (0.0f64, 0.0f64, f64::INFINITY);
+        while !leg.finished() && vehicle.time() < 60.0 {
+            let (r, _) = leg.reference(vehicle.state(), vehicle.time(), dt, None);
+            vehicle.step(&r).expect("flies");
+            let s = vehicle.state();
+            let l = c.local(&s.position);
+            closest = closest.min(c.width / 2.0 - l.y.abs());
+            if l.x > c.length() - 5.0 {
+                worst_y = worst_y.max(l.y.abs());
+                worst_psi = worst_psi.max(heading(&s.world_from_body).abs());
+            }
+        }
+        assert!(leg.finished(), "reached the exit");
+        (worst_y, worst_psi, closest)
+    }
+
+    #[test]
+    fn from_the_grids_worst_corner_it_converges_to_the_axis_without_noise() {
+        let camera = CameraSettings {
+            pixel_noise: 0.0,
+            outlier_fraction: 0.0,
+            ..CameraSettings::default()
+        };
+        for (lateral, yaw) in [(0.4, 30f64.to_radians()), (-0.4, 30f64.to_radians())] {
+            let (y, psi, closest) = fly(lateral, yaw, &camera);
+            assert!(
+                y < 0.02 && psi < 1f64.to_radians(),
+                "{lateral} {yaw}: {y} {psi}"
+            );
+            assert!(closest > 0.3, "{closest}");
+        }
+    }
+}

@@ -1,0 +1,86 @@
+//! Corridors flown by the camera alone (thesis ch. 5): `kestrel sim --corridor` from the study's
+//! worst start converges to the axis without touching a wall and records the camera image, the
+//! features and the commands; a corridor the mission does not have is a usage error.
+
+use crate::support::{read_rrd, repo, run, run_ok};
+
+#[test]
+fn an_l_turn_is_flown_by_the_camera_from_the_worst_start_and_recorded() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("l.rrd");
+    let mission = repo().join("missions/corridor_l_turn.toml");
+    let res = run_ok(&[
+        "sim",
+        mission.to_str().expect("utf-8"),
+        "--corridor",
+        "east_leg",
+        "--offset",
+        "-0.4",
+        "--heading",
+        "-30",
+        "--duration",
+        "120",
+        "-o",
+        out.to_str().expect("utf-8"),
+    ]);
+    let stdout = String::from_utf8_lossy(&res.stdout);
+    assert!(stdout.contains("east_leg → north_leg"), "{stdout}");
+    assert!(stdout.contains("reached the exit"), "{stdout}");
+    assert!(
+        !stdout.contains("never") && !stdout.contains("WALL"),
+        "{stdout}"
+    );
+    let exit = stdout
+        .split("at the exit")
+        .nth(1)
+        .expect("the state at the exit");
+    let at_exit = |key: &str| -> f64 {
+        exit.split(key)
+            .nth(1)
+            .and_then(|s| s.trim_start().split([' ', '°', ';']).next())
+            .and_then(|s| s.parse().ok())
+            .unwrap_or_else(|| panic!("{key} in {stdout}"))
+    };
+    assert!(at_exit("|y|") < 0.02, "{stdout}");
+    assert!(at_exit("|ψ|") < 1.0, "{stdout}");
+    let c = read_rrd(&out);
+    for e in [
+        "/agents/scout/camera/image/edge_pixels",
+        "/agents/scout/camera/image/guidelines/floor",
+        "/agents/scout/camera/image/features",
+        "/agents/scout/servo/features/x_v",
+        "/agents/scout/servo/features/x_m",
+        "/agents/scout/servo/controls/yaw_rate",
+        "/agents/scout/servo/controls/lateral",
+        "/agents/scout/servo/truth/lateral",
+        "/agents/scout/trail",
+        "/world/obstacles/east_wall",
+    ] {
+        assert!(c.recording_entities.contains(e), "{e} missing");
+    }
+}
+
+#[test]
+fn generated_corridor_walls_are_obstacles_and_unknown_corridors_are_refused() {
+    let mission = repo().join("missions/corridor_straight.toml");
+    let m = mission.to_str().expect("utf-8");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("s.rrd");
+    run_ok(&["show", m, "-o", out.to_str().expect("utf-8")]);
+    let c = read_rrd(&out);
+    for e in [
+        "/world/obstacles/hall_wall_left",
+        "/world/obstacles/hall_wall_right",
+    ] {
+        assert!(c.recording_entities.contains(e), "{e} missing");
+    }
+    let res = run(&["sim", m, "--corridor", "attic"]);
+    assert_eq!(res.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&res.stderr).contains("hall"));
+    assert_eq!(
+        run(&["sim", m, "--corridor", "hall", "--offset", "1.5"])
+            .status
+            .code(),
+        Some(2)
+    );
+}
