@@ -7,7 +7,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use nalgebra::{Matrix3, Rotation3, Vector3};
+use nalgebra::{Matrix3, Rotation3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -76,7 +76,7 @@ pub enum PbvsError {
 
 /// The study on the missions in `dir`, `seeds` seeds per start.
 pub fn run(dir: &Path, seeds: u64) -> Result<PbvsReport, PbvsError> {
-    let mut cells = Vec::new();
+    let mut missions = Vec::new();
     for file in MISSIONS {
         let path = dir.join(file);
         let mission = crate::mission::load(&path).map_err(|e| PbvsError::Mission {
@@ -86,17 +86,15 @@ pub fn run(dir: &Path, seeds: u64) -> Result<PbvsReport, PbvsError> {
         if mission.world.corridors.is_empty() {
             return Err(PbvsError::NoCorridor(path.display().to_string()));
         }
-        for sigma in NOISES_PX {
-            cells.push(cell(&mission, sigma, seeds));
-        }
+        missions.push(mission);
     }
-    let mission = crate::mission::load(&dir.join(MISSIONS[0])).map_err(|e| PbvsError::Mission {
-        path: MISSIONS[0].into(),
-        message: e.to_string(),
-    })?;
+    let cells = missions
+        .iter()
+        .flat_map(|m| NOISES_PX.iter().map(move |&sigma| cell(m, sigma, seeds)))
+        .collect();
     let extraction = NOISES_PX
         .iter()
-        .map(|&sigma| extraction_cost(&mission, sigma, 2000))
+        .map(|&sigma| extraction_cost(&missions[0], sigma, 2000))
         .collect();
     Ok(PbvsReport { cells, extraction })
 }
@@ -109,7 +107,7 @@ pub fn flight(
     heading_deg: f64,
     seed: u64,
 ) -> CorridorFlight {
-    let legs: Vec<_> = mission.world.corridors.iter().collect();
+    let legs = mission.world.corridor_chain(0);
     let agent = &mission.agents[0];
     let c = legs[0];
     let start = c.point(0.0, offset * c.width / 2.0);
@@ -193,7 +191,7 @@ fn cell(mission: &Mission, sigma: f64, seeds: u64) -> PbvsRow {
         mission: mission.name.clone(),
         legs: mission
             .world
-            .corridors
+            .corridor_chain(0)
             .iter()
             .map(|c| c.name.clone())
             .collect(),
@@ -233,7 +231,7 @@ fn extraction_cost(mission: &Mission, sigma: f64, frames: usize) -> ExtractionRo
         let yaw = c.heading() + (rng.random::<f64>() - 0.5) * 60f64.to_radians();
         let roll = (rng.random::<f64>() - 0.5) * 0.2;
         let attitude: Matrix3<f64> = *Rotation3::from_euler_angles(roll, 0.0, yaw).matrix();
-        let position = c.point(along, lateral) + Vector3::new(0.0, 0.0, 0.0);
+        let position = c.point(along, lateral);
         let cam = Camera::on_body(&camera, &attitude, position);
         let (_, points) = render(&cam, c, &mut rng);
         let single = SingleGuideline {

@@ -164,15 +164,7 @@ fn fly_corridor(
             )
         });
     };
-    let mut legs = vec![&corridors[first]];
-    while let Some(next) = corridors.iter().find(|c| {
-        !legs.iter().any(|l| l.name == c.name)
-            && legs
-                .last()
-                .is_some_and(|l| (c.entry - l.exit).norm() < 0.01)
-    }) {
-        legs.push(next);
-    }
+    let legs = mission.world.corridor_chain(first);
     let c = legs[0];
     if !args.offset.is_finite() || args.offset.abs() >= c.width / 2.0 {
         return usage_error(format!(

@@ -239,7 +239,8 @@ pub fn euler_zyx(r: &Matrix3<f64>) -> (f64, f64, f64) {
     (roll, pitch, yaw)
 }
 
-fn wrap_angle(a: f64) -> f64 {
+/// `a` wrapped into [−π, π), rad.
+pub fn wrap_angle(a: f64) -> f64 {
     let t = std::f64::consts::TAU;
     (a + std::f64::consts::PI).rem_euclid(t) - std::f64::consts::PI
 }

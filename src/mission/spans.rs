@@ -73,22 +73,24 @@ fn decoded_char_len(hex: Option<&str>) -> usize {
         .map_or(1, char::len_utf8)
 }
 
-/// Span of the value at `path` (table keys from the document root), if present.
+/// Span of the value at `path` from the document root, if present: table keys, and decimal indices
+/// into arrays (`["agents", "1", "camera", "fx"]` is the second `[[agents]]`'s camera's `fx`).
 pub fn value_span(text: &str, path: &[&str]) -> Option<Range<usize>> {
+    use toml::de::DeValue;
     let doc = toml::de::DeTable::parse(text).ok()?;
-    let mut table = doc.get_ref();
-    let mut span = None;
-    for (i, key) in path.iter().enumerate() {
-        let (_, value) = table.iter().find(|(k, _)| k.get_ref().as_ref() == *key)?;
-        span = Some(value.span());
-        if i + 1 < path.len() {
-            match value.get_ref() {
-                toml::de::DeValue::Table(t) => table = t,
-                _ => return None,
-            }
-        }
+    let (first, rest) = path.split_first()?;
+    let (_, mut value) = doc
+        .get_ref()
+        .iter()
+        .find(|(k, _)| k.get_ref().as_ref() == *first)?;
+    for key in rest {
+        value = match value.get_ref() {
+            DeValue::Table(t) => t.iter().find(|(k, _)| k.get_ref().as_ref() == *key)?.1,
+            DeValue::Array(items) => items.get(key.parse::<usize>().ok()?)?,
+            _ => return None,
+        };
     }
-    span
+    Some(value.span())
 }
 
 /// The byte ranges that hold the entry whose key has span `key`, anywhere in the document: the

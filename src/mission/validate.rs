@@ -464,7 +464,7 @@ impl Validator<'_> {
                     "corridors are level: give entry and exit the same height (the flight height)",
                 );
                 ok = false;
-            } else if corridor.length() < 2.0 * width.min(1.0) {
+            } else if corridor.length() < 2.0 * width {
                 self.error(
                     Kind::InvalidValue,
                     raw.exit.span(),
@@ -663,8 +663,8 @@ impl Validator<'_> {
         let mut agents = Vec::new();
         let mut placed: Vec<(String, Vector3<f64>, f64, Range<usize>)> = Vec::new();
         let mut ok = true;
-        for a in raw {
-            match self.agent(a.get_ref(), &mut names, world, base, read_file) {
+        for (index, a) in raw.iter().enumerate() {
+            match self.agent(a.get_ref(), index, &mut names, world, base, read_file) {
                 Some(agent) => {
                     for (other, start, radius, span) in &placed {
                         let gap = (agent.start - start).norm();
@@ -704,6 +704,7 @@ impl Validator<'_> {
     fn agent(
         &mut self,
         a: &RawAgent,
+        index: usize,
         names: &mut HashMap<String, Range<usize>>,
         world: Option<&World>,
         base: &Path,
@@ -829,8 +830,8 @@ impl Validator<'_> {
         let camera = match &a.camera {
             Some(c) => {
                 for (key, problem) in c.get_ref().validate() {
-                    let span =
-                        key_span_within(&self.source.text, c.span(), key).unwrap_or(c.span());
+                    let path = ["agents", &index.to_string(), "camera", key];
+                    let span = spans::value_span(&self.source.text, &path).unwrap_or(c.span());
                     self.error(
                         Kind::InvalidValue,
                         span,
@@ -1094,31 +1095,6 @@ impl Validator<'_> {
 
 const NAME_HELP: &str =
     "names match [a-z_][a-zA-Z0-9_.]* so they can appear in tasks and entity paths";
-
-/// The span of `key = …` in the table whose span is `table` (an inline table, or a `[…]` section up
-/// to the next header), for a caret on the key whose value is out of range.
-fn key_span_within(text: &str, table: Range<usize>, key: &str) -> Option<Range<usize>> {
-    let rest = text.get(table.start..)?;
-    let header_len = table.end.saturating_sub(table.start);
-    let end = rest
-        .get(header_len..)
-        .and_then(|after| after.find("\n["))
-        .map_or(rest.len(), |i| header_len + i);
-    let body = &rest[..end];
-    let mut at = 0;
-    while let Some(found) = body[at..].find(key) {
-        let start = at + found;
-        let before = body[..start].chars().next_back();
-        let after = body[start + key.len()..].trim_start_matches([' ', '\t']);
-        if before.is_none_or(|c| !(c.is_alphanumeric() || c == '_' || c == '.'))
-            && after.starts_with('=')
-        {
-            return Some(table.start + start..table.start + start + key.len());
-        }
-        at = start + key.len();
-    }
-    None
-}
 
 fn valid_entity_name(s: &str) -> bool {
     ltl::syntax::is_plain_identifier(s) && !s.contains('.')

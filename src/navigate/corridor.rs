@@ -42,10 +42,10 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::dynamics::controller::Reference;
+use crate::dynamics::controller::{Reference, euler_zyx, wrap_angle};
 use crate::dynamics::rigid_body::BodyState;
 use crate::settings::{SettingsProblem, positive};
-use crate::vision::features::{SingleGuideline, frame};
+use crate::vision::features::{MiddleRow, SingleGuideline, frame};
 use crate::vision::{Camera, CameraSettings, CorridorFeatures, Frame};
 use crate::world::corridor::Corridor;
 
@@ -104,11 +104,12 @@ impl ServoSettings {
 
 /// (θ̂, ŷ) from the features and the altitude `h` (m): the inverse of the model in the module doc.
 pub fn estimate(f: &CorridorFeatures, h: f64, camera: &CameraSettings) -> (f64, f64) {
-    let (phi, ym) = (camera.pitch, camera.middle_row);
-    let u = h * (phi.cos() - ym * phi.sin()) / (phi.sin() + ym * phi.cos());
-    let z = u * phi.cos() + h * phi.sin();
-    let theta = (f.x_v * phi.cos()).atan();
-    (theta, f.x_m * z * theta.cos() - u * theta.sin())
+    let row = MiddleRow::at(h, camera);
+    let theta = (f.x_v * camera.pitch.cos()).atan();
+    (
+        theta,
+        f.x_m * row.depth * theta.cos() - row.ahead * theta.sin(),
+    )
 }
 
 /// The commands of one control instant, body frame.
@@ -225,7 +226,6 @@ pub struct CameraLeg<'a> {
     pub frames_with_features: u64,
     started: f64,
     next_frame: f64,
-    target_height: f64,
     rng: ChaCha8Rng,
 }
 
@@ -240,19 +240,17 @@ impl<'a> CameraLeg<'a> {
         t: f64,
         seed: u64,
     ) -> Self {
-        let r = &state.world_from_body;
         Self {
             corridor,
             camera,
             settings,
-            carrot: Carrot::new(state.position, r[(1, 0)].atan2(r[(0, 0)])),
+            carrot: Carrot::new(state.position, heading(&state.world_from_body)),
             controls: Controls::default(),
             frame: None,
             frames: 0,
             frames_with_features: 0,
             started: t,
             next_frame: t,
-            target_height: corridor.flight_height(),
             rng: ChaCha8Rng::seed_from_u64(seed),
         }
     }
@@ -299,7 +297,7 @@ impl<'a> CameraLeg<'a> {
             self.controls = control(
                 f.features.as_ref().ok(),
                 h,
-                self.target_height,
+                self.corridor.flight_height(),
                 v,
                 self.camera,
                 self.settings,
@@ -318,13 +316,13 @@ impl<'a> CameraLeg<'a> {
 
 /// Heading of a body about world z, rad.
 pub fn heading(world_from_body: &Matrix3<f64>) -> f64 {
-    world_from_body[(1, 0)].atan2(world_from_body[(0, 0)])
+    euler_zyx(world_from_body).2
 }
 
 /// Convergence of a corridor flight: |y| below this, m …
 pub const CONVERGED_LATERAL_M: f64 = 0.02;
 /// … and |ψ| below this, rad (1°), held to the exit.
-pub const CONVERGED_HEADING_RAD: f64 = 0.017453292519943295;
+pub const CONVERGED_HEADING_RAD: f64 = std::f64::consts::PI / 180.0;
 
 /// What a corridor flight measured (against the simulator's true state).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -353,9 +351,7 @@ pub struct CorridorFlight {
 /// The vehicle's true offset and heading error relative to `c`, for measurement and recording.
 pub fn truth(c: &Corridor, state: &BodyState) -> (f64, f64) {
     let y = c.local(&state.position).y;
-    let mut psi = heading(&state.world_from_body) - c.heading();
-    psi = (psi + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-    (y, psi)
+    (y, wrap_angle(heading(&state.world_from_body) - c.heading()))
 }
 
 /// What [`fly_corridors`] calls at every frame: the vehicle's sample, the frame, the commands it
@@ -399,9 +395,7 @@ pub fn fly_corridors(
             // Turn on the spot to the next leg's heading at the yaw-rate limit, then settle.
             let start = vehicle.state().position;
             let from = heading(&vehicle.state().world_from_body);
-            let mut turn = c.heading() - from;
-            turn = (turn + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
-                - std::f64::consts::PI;
+            let turn = wrap_angle(c.heading() - from);
             let duration = turn.abs() / (0.5 * settings.max_yaw_rate) + 1.0;
             let began = vehicle.time();
             while vehicle.time() < began + duration {
@@ -478,22 +472,15 @@ mod tests {
     use crate::dynamics::QuadrotorParams;
     use crate::dynamics::sim::{SimSettings, Vehicle};
 
-    fn corridor() -> Corridor {
-        Corridor {
-            name: "c".into(),
-            entry: Vector3::new(0.0, 0.0, 1.0),
-            exit: Vector3::new(20.0, 0.0, 1.0),
-            width: 2.0,
-            height: 2.5,
-            floor: 0.0,
-            walls: true,
-        }
-    }
+    use crate::world::corridor::tests::straight_20m as corridor;
 
     #[test]
     fn the_estimates_invert_the_model() {
         let camera = CameraSettings::default();
-        let (phi, ym, h) = (camera.pitch, camera.middle_row, 1.3);
+        let (phi, h) = (camera.pitch, 1.3);
+        // The model's forward distance and depth of the Mp row, written out independently of
+        // `MiddleRow`.
+        let ym = camera.middle_row;
         let u = h * (phi.cos() - ym * phi.sin()) / (phi.sin() + ym * phi.cos());
         let z = u * phi.cos() + h * phi.sin();
         for (y, th) in [(0.4, 0.5), (-0.3, -0.2), (0.0, 0.0), (0.1, -0.6)] {

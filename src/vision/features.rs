@@ -9,6 +9,7 @@ use rand::Rng;
 use super::camera::{Camera, Segment2, body_from_camera};
 use super::edges::{EdgePoint, Guideline, sample_edge};
 use super::line_fit::{Line2, fit_robust};
+use crate::dynamics::controller::euler_zyx;
 use crate::world::corridor::Corridor;
 
 /// Fewest edge pixels a guideline needs to be fitted.
@@ -30,6 +31,30 @@ pub enum FeatureError {
     Unseen(&'static str),
     #[error("the floor guidelines are parallel in the image")]
     Parallel,
+}
+
+/// Where the image row of Mp meets a level floor `h` m below a level camera pitched down by φ:
+/// `ahead` = h (cos φ − y_m sin φ)/(sin φ + y_m cos φ) in front of it, at camera depth
+/// `depth` = ahead · cos φ + h sin φ, whatever the lateral offset (module doc of
+/// [`crate::navigate::corridor`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MiddleRow {
+    /// m.
+    pub ahead: f64,
+    /// m.
+    pub depth: f64,
+}
+
+impl MiddleRow {
+    pub fn at(h: f64, camera: &super::CameraSettings) -> Self {
+        let (s, c) = camera.pitch.sin_cos();
+        let ym = camera.middle_row;
+        let ahead = h * (c - ym * s) / (s + ym * c);
+        Self {
+            ahead,
+            depth: ahead * c + h * s,
+        }
+    }
 }
 
 /// What lets one floor guideline give both features when the other is out of view (a start turned
@@ -137,10 +162,8 @@ pub fn extract(
                 let horizon = c.y - settings.fy * settings.pitch.tan();
                 let vu = one.u_at_row(horizon).ok_or(FeatureError::Parallel)?;
                 let x_v = (vu - c.x) / settings.fx;
-                let (phi, ym, h) = (settings.pitch, settings.middle_row, single.altitude);
-                let u = h * (phi.cos() - ym * phi.sin()) / (phi.sin() + ym * phi.cos());
-                let depth = u * phi.cos() + h * phi.sin();
-                let cos_theta = (x_v * phi.cos()).atan().cos();
+                let depth = MiddleRow::at(single.altitude, settings).depth;
+                let cos_theta = (x_v * settings.pitch.cos()).atan().cos();
                 let half = settings.fx * single.width / 2.0 / (depth * cos_theta);
                 let side = one.u_at_row(row).ok_or(FeatureError::Parallel)?;
                 let mid = if left.is_ok() {
@@ -174,7 +197,7 @@ pub fn derotation(tilt: &Matrix3<f64>, pitch: f64) -> Matrix3<f64> {
 
 /// The roll-and-pitch part of an attitude: Rz(ψ)ᵀ · world_from_body, ψ its heading.
 pub fn tilt(world_from_body: &Matrix3<f64>) -> Matrix3<f64> {
-    let psi = world_from_body[(1, 0)].atan2(world_from_body[(0, 0)]);
+    let (_, _, psi) = euler_zyx(world_from_body);
     let (s, c) = psi.sin_cos();
     Matrix3::new(c, s, 0.0, -s, c, 0.0, 0.0, 0.0, 1.0) * world_from_body
 }
@@ -208,17 +231,7 @@ mod tests {
     use super::*;
     use crate::vision::CameraSettings;
 
-    pub(crate) fn corridor() -> Corridor {
-        Corridor {
-            name: "c".into(),
-            entry: Vector3::new(0.0, 0.0, 1.0),
-            exit: Vector3::new(20.0, 0.0, 1.0),
-            width: 2.0,
-            height: 2.5,
-            floor: 0.0,
-            walls: true,
-        }
-    }
+    use crate::world::corridor::tests::straight_20m as corridor;
 
     fn features_at(settings: &CameraSettings, lateral: f64, yaw: f64) -> CorridorFeatures {
         let attitude: Matrix3<f64> = *Rotation3::from_euler_angles(0.0, 0.0, yaw).matrix();

@@ -160,8 +160,21 @@ impl Corridor {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+
+    /// A 20 m corridor along x, 2 m wide, flown at 1 m: the vision and servo tests' fixture.
+    pub(crate) fn straight_20m() -> Corridor {
+        Corridor {
+            name: "c".into(),
+            entry: Vector3::new(0.0, 0.0, 1.0),
+            exit: Vector3::new(20.0, 0.0, 1.0),
+            width: 2.0,
+            height: 2.5,
+            floor: 0.0,
+            walls: true,
+        }
+    }
 
     fn along_y() -> Corridor {
         Corridor {

@@ -57,6 +57,21 @@ impl World {
             .fold(f64::INFINITY, f64::min)
     }
 
+    /// Corridor `first` and the corridors joined after it, each entering within 1 cm of the previous
+    /// one's exit (an L-turn is two joined corridors); empty if there is no corridor `first`.
+    pub fn corridor_chain(&self, first: usize) -> Vec<&corridor::Corridor> {
+        let mut chain: Vec<&corridor::Corridor> = self.corridors.get(first).into_iter().collect();
+        while let Some(next) = self.corridors.iter().find(|c| {
+            !chain.iter().any(|l| l.name == c.name)
+                && chain
+                    .last()
+                    .is_some_and(|l| (c.entry - l.exit).norm() < 0.01)
+        }) {
+            chain.push(next);
+        }
+        chain
+    }
+
     pub fn region(&self, name: &str) -> Option<&Region> {
         self.regions.iter().find(|r| r.name == name)
     }
