@@ -22,7 +22,9 @@ use crate::comm::services::{self, AgentBus, CommError, Limits};
 use crate::dynamics::controller::Reference;
 use crate::dynamics::sim::{SimSettings, Vehicle};
 use crate::mission::{Agent, Mission};
+use crate::navigate::corridor::{CameraLeg, CameraWindow, truth as corridor_truth};
 use crate::navigate::{Event, Level, MapNavigator, Navigator, Others, OwnState};
+use crate::record::corridor::CorridorRecorder;
 use crate::record::flight::FlightRecorder;
 use crate::record::plan::{log_agent_plan, log_bitrrt};
 use crate::record::scene::{AGENT_COLORS, log_quadrotor_marker, rgba};
@@ -72,6 +74,11 @@ struct Shell<'m> {
     rec: RrdWriter<std::io::BufWriter<std::fs::File>>,
     flight: FlightRecorder,
     bus: AgentBus,
+    /// The corridor being flown by the camera: the start of its window (s), the leg, and how far
+    /// it strayed from the published trajectory so far (m).
+    camera: Option<(f64, CameraLeg<'m>, f64)>,
+    /// The camera's recording, from the first corridor on.
+    camera_rec: Option<CorridorRecorder>,
 }
 
 /// Runs agent `args.index` of the run; returns the process exit status.
@@ -148,6 +155,9 @@ pub fn run_agent(args: &AgentArgs) -> Result<i32, AgentError> {
         waits: 0,
         yields: 0,
         lost_s: 0.0,
+        camera_legs: 0,
+        camera_s: 0.0,
+        camera_max_deviation_m: 0.0,
         warnings: Vec::new(),
         failure: None,
         pid: std::process::id(),
@@ -166,6 +176,8 @@ pub fn run_agent(args: &AgentArgs) -> Result<i32, AgentError> {
         rec,
         flight,
         bus,
+        camera: None,
+        camera_rec: None,
     };
     let status = shell.run(&args.run_dir, parent);
     alive.store(false, Ordering::Relaxed);
@@ -414,12 +426,19 @@ impl Shell<'_> {
         let h = self.vehicle.settings.step;
         let mut events = Vec::new();
         while self.vehicle.time() < end - 1e-9 {
-            let flat = self.navigator.trajectory().at(self.vehicle.time());
-            let reference = Reference {
-                position: flat.position,
-                velocity: flat.velocity,
-                acceleration: flat.acceleration,
-                yaw: self.agent.yaw,
+            let t = self.vehicle.time();
+            let reference = match self.navigator.camera_window(t).cloned() {
+                Some(window) => self.by_camera(&window, t, h)?,
+                None => {
+                    self.end_camera_leg(t)?;
+                    let flat = self.navigator.trajectory().at(t);
+                    Reference {
+                        position: flat.position,
+                        velocity: flat.velocity,
+                        acceleration: flat.acceleration,
+                        yaw: self.navigator.heading(t),
+                    }
+                }
             };
             if let Err(e) = self.vehicle.step(&reference) {
                 let own = self.own();
@@ -441,6 +460,101 @@ impl Shell<'_> {
         let reference = self.navigator.trajectory().at(own.time).position;
         let sample = self.vehicle.sample();
         self.flight.record(&mut self.rec, &sample, &reference)?;
+        Ok(())
+    }
+
+    /// The reference of one physics step inside a camera window: the corridor flown by the camera
+    /// alone, at the trajectory's speed along the axis (a new leg when the window is new).
+    fn by_camera(
+        &mut self,
+        window: &CameraWindow,
+        t: f64,
+        dt: f64,
+    ) -> Result<Reference, AgentError> {
+        if self
+            .camera
+            .as_ref()
+            .is_some_and(|(start, _, _)| *start != window.start)
+        {
+            self.end_camera_leg(t)?;
+        }
+        if self.camera.is_none() {
+            let text = format!(
+                "corridor {}: flown by the camera alone until t = {:.2} s",
+                window.corridor.name, window.end
+            );
+            self.log_camera(t, text)?;
+        }
+        let (mission, agent, state) = (self.mission, self.agent, *self.vehicle.state());
+        let published = self.navigator.trajectory().at(t);
+        let (_, leg, strayed) = self.camera.get_or_insert_with(|| {
+            let seed = derive_seed(
+                mission.planner.seed,
+                &agent.name,
+                &format!("camera-{:.3}", window.start),
+            );
+            let leg = CameraLeg::new(
+                window.corridor.clone(),
+                &agent.camera,
+                &mission.planner.servo,
+                &state,
+                t,
+                seed,
+            );
+            (window.start, leg, 0.0)
+        });
+        *strayed = strayed.max((state.position - published.position).norm());
+        let speed = published
+            .velocity
+            .dot(&window.corridor.direction())
+            .max(0.0);
+        let (reference, took) = leg.reference(&state, t, dt, Some(speed));
+        if took && let Some(frame) = &leg.frame {
+            let recorder = match &mut self.camera_rec {
+                Some(r) => r,
+                None => self.camera_rec.insert(CorridorRecorder::new(
+                    &mut self.rec,
+                    &self.agent.name,
+                    &self.agent.camera,
+                    10.0,
+                )?),
+            };
+            recorder.record(
+                &mut self.rec,
+                t,
+                frame,
+                &leg.controls,
+                corridor_truth(&leg.corridor, &state),
+            )?;
+        }
+        Ok(reference)
+    }
+
+    /// Ends the camera leg being flown, if any, counting it for the report.
+    fn end_camera_leg(&mut self, t: f64) -> Result<(), AgentError> {
+        let Some((start, leg, strayed)) = self.camera.take() else {
+            return Ok(());
+        };
+        self.summary.camera_legs += 1;
+        self.summary.camera_s += t - start;
+        self.summary.camera_max_deviation_m = self.summary.camera_max_deviation_m.max(strayed);
+        let text = format!(
+            "corridor {}: handed back to the trajectory at t = {t:.2} s, {:.3} m off its axis, at \
+             most {strayed:.3} m from the published trajectory; {} of {} frames gave features",
+            leg.corridor.name,
+            leg.corridor.local(&self.vehicle.state().position).y.abs(),
+            leg.frames_with_features,
+            leg.frames
+        );
+        self.log_camera(t, text)
+    }
+
+    fn log_camera(&mut self, t: f64, text: String) -> Result<(), AgentError> {
+        self.rec.log_sim(
+            format!("agents/{}/camera/log", self.agent.name),
+            t,
+            &TextLog::new(text).with_level(TextLogLevel::INFO),
+        )?;
         Ok(())
     }
 

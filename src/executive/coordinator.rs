@@ -234,33 +234,47 @@ fn blueprint(mission: &Mission) -> Blueprint {
         hidden.push(format!("/agents/{n}/fts/**"));
         hidden.push(format!("/agents/{n}/task/**"));
         hidden.push(format!("/agents/{n}/bitrrt/**"));
+        hidden.push(format!("/agents/{n}/camera/**"));
     }
+    let corridors = !mission.world.corridors.is_empty();
     let per_agent: Vec<Layout> = mission
         .agents
         .iter()
         .map(|a| {
             let n = &a.name;
-            Layout::vertical(
-                n,
-                vec![
-                    Layout::view(
-                        ViewKind::TimeSeries,
-                        &format!("{n} rotor speeds (rpm)"),
-                        &format!("/agents/{n}/rotors"),
-                    ),
-                    Layout::view(
-                        ViewKind::TimeSeries,
-                        &format!("{n} altitude (m)"),
-                        &format!("/agents/{n}/altitude"),
-                    ),
-                    Layout::view(
-                        ViewKind::Graph,
-                        &format!("{n} automaton"),
-                        &format!("/agents/{n}/task"),
-                    ),
-                ],
-                Some(vec![1.0, 1.0, 1.5]),
-            )
+            let mut views = vec![
+                Layout::view(
+                    ViewKind::TimeSeries,
+                    &format!("{n} rotor speeds (rpm)"),
+                    &format!("/agents/{n}/rotors"),
+                ),
+                Layout::view(
+                    ViewKind::TimeSeries,
+                    &format!("{n} altitude (m)"),
+                    &format!("/agents/{n}/altitude"),
+                ),
+                Layout::view(
+                    ViewKind::Graph,
+                    &format!("{n} automaton"),
+                    &format!("/agents/{n}/task"),
+                ),
+            ];
+            let mut shares = vec![1.0, 1.0, 1.5];
+            // Corridors are flown by the camera: its image and the servo's features and commands.
+            if corridors {
+                views.push(Layout::view(
+                    ViewKind::Spatial2D,
+                    &format!("{n} camera"),
+                    &format!("/agents/{n}/camera/image"),
+                ));
+                views.push(Layout::view(
+                    ViewKind::TimeSeries,
+                    &format!("{n} corridor servo"),
+                    &format!("/agents/{n}/servo"),
+                ));
+                shares.extend([3.0, 1.5]);
+            }
+            Layout::vertical(n, views, Some(shares))
         })
         .collect();
     Blueprint::new(Layout::horizontal(
@@ -969,6 +983,9 @@ impl<'a> Coordinator<'a> {
                 waits: 0,
                 yields: 0,
                 lost_s: 0.0,
+                camera_legs: 0,
+                camera_s: 0.0,
+                camera_max_deviation_m: 0.0,
                 warnings: Vec::new(),
                 failure: Some("the agent left no summary".into()),
                 pid,

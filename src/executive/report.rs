@@ -31,6 +31,15 @@ pub struct AgentSummary {
     /// Simulated time lost to the others (waits and start delays), s.
     #[serde(default)]
     pub lost_s: f64,
+    /// Corridor stretches flown by the camera alone, and their simulated time, s.
+    #[serde(default)]
+    pub camera_legs: u32,
+    #[serde(default)]
+    pub camera_s: f64,
+    /// The farthest the camera-flown stretches strayed from the trajectory the others planned
+    /// around, m.
+    #[serde(default)]
+    pub camera_max_deviation_m: f64,
     pub warnings: Vec<String>,
     pub failure: Option<String>,
     pub pid: u32,
@@ -149,6 +158,13 @@ impl Report {
                 a.agent.pid,
                 a.exit
             ));
+            if a.agent.camera_legs > 0 {
+                s.push_str(&format!(
+                    "             camera: {} corridor stretches, {:.1} s flown by the camera alone, \
+                     at most {:.3} m from the published trajectory\n",
+                    a.agent.camera_legs, a.agent.camera_s, a.agent.camera_max_deviation_m
+                ));
+            }
             if let Some(f) = &a.agent.failure {
                 s.push_str(&format!("             failure: {f}\n"));
             }

@@ -214,7 +214,7 @@ pub fn forward_speed(elapsed: f64, remaining: f64, s: &ServoSettings) -> f64 {
 /// One corridor flown by the camera: the simulated camera (seeded), the image processing, the law
 /// and the carrot. The caller steps its vehicle with [`CameraLeg::reference`] every physics step.
 pub struct CameraLeg<'a> {
-    pub corridor: &'a Corridor,
+    pub corridor: Corridor,
     pub camera: &'a CameraSettings,
     pub settings: &'a ServoSettings,
     pub carrot: Carrot,
@@ -233,7 +233,7 @@ impl<'a> CameraLeg<'a> {
     /// Starts at time `t` from the vehicle's `state` (the carrot starts where the vehicle is and as it
     /// heads: the hand-over from whoever flew before); `seed` drives the camera's noise.
     pub fn new(
-        corridor: &'a Corridor,
+        corridor: Corridor,
         camera: &'a CameraSettings,
         settings: &'a ServoSettings,
         state: &BodyState,
@@ -287,7 +287,7 @@ impl<'a> CameraLeg<'a> {
             let f = frame(
                 &cam,
                 &state.world_from_body,
-                self.corridor,
+                &self.corridor,
                 &mut self.rng,
                 Some(&single),
             );
@@ -416,7 +416,7 @@ pub fn fly_corridors(
         }
         let began = vehicle.time();
         let mut leg = CameraLeg::new(
-            c,
+            (*c).clone(),
             camera,
             settings,
             vehicle.state(),
@@ -466,6 +466,206 @@ pub fn fly_corridors(
     out
 }
 
+/// How far outside a corridor's end a spliced path lines up with its axis, m.
+pub const AXIS_LEAD_M: f64 = 0.5;
+
+/// Where the edge `a`–`b` crosses the plane `along` m down `c`'s axis inside its cross-section.
+fn crossing(c: &Corridor, a: &Vector3<f64>, b: &Vector3<f64>, along: f64) -> Option<Vector3<f64>> {
+    let (la, lb) = (c.local(a), c.local(b));
+    if (la.x - along) * (lb.x - along) > 0.0 || la.x == lb.x {
+        return None;
+    }
+    let p = a + (b - a) * ((along - la.x) / (lb.x - la.x));
+    c.in_cross_section(&p).then_some(p)
+}
+
+/// `path` with its stretch through each chain of joined corridors (one corridor, or the legs of an
+/// L-turn) it crosses end to end replaced by the chain's axis — the legs' ends on the axis as
+/// vertices, lined up from [`AXIS_LEAD_M`] outside when the direct edges are not `valid` — so that
+/// the stretches the camera flies start and end on the axis. A chain whose splice has no valid edges
+/// is left as the path crosses it.
+pub fn splice_corridors(
+    path: &[Vector3<f64>],
+    chains: &[Vec<&Corridor>],
+    valid: &dyn Fn(&Vector3<f64>, &Vector3<f64>) -> bool,
+) -> Vec<Vector3<f64>> {
+    let mut out = path.to_vec();
+    for chain in chains {
+        let forward: Vec<Corridor> = chain.iter().map(|c| (*c).clone()).collect();
+        let backward: Vec<Corridor> = chain.iter().rev().map(|c| c.reversed()).collect();
+        for legs in [forward, backward] {
+            let (Some(first), Some(last)) = (legs.first(), legs.last()) else {
+                continue;
+            };
+            let Some(i) = (0..out.len().saturating_sub(1))
+                .find(|&i| crossing(first, &out[i], &out[i + 1], 0.0).is_some())
+            else {
+                continue;
+            };
+            let Some(j) = (i..out.len() - 1)
+                .find(|&j| crossing(last, &out[j], &out[j + 1], last.length()).is_some())
+            else {
+                continue;
+            };
+            let axis: Vec<Vector3<f64>> = std::iter::once(first.entry)
+                .chain(legs.iter().map(|c| c.exit))
+                .collect();
+            let (a_out, b_out) = (
+                first.point(-AXIS_LEAD_M, 0.0),
+                last.point(last.length() + AXIS_LEAD_M, 0.0),
+            );
+            let (before, after) = (out[i], out[j + 1]);
+            let candidates = [
+                [vec![before], axis.clone(), vec![after]].concat(),
+                [vec![before, a_out], axis, vec![b_out, after]].concat(),
+            ];
+            let Some(stretch) = candidates
+                .into_iter()
+                .find(|v| v.windows(2).all(|w| valid(&w[0], &w[1])))
+            else {
+                continue;
+            };
+            out.splice(i..=j + 1, stretch);
+            break;
+        }
+    }
+    out
+}
+
+/// A stretch of a trajectory flown by the camera: `corridor` (oriented the way it is flown) from
+/// `start` to `end`, s.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraWindow {
+    pub corridor: Corridor,
+    pub start: f64,
+    pub end: f64,
+}
+
+/// How close to a corridor's axis a trajectory must run for the camera to fly it, m: the camera
+/// flies the axis, and the others plan around the trajectory, so the two must agree.
+pub const AXIS_TOLERANCE_M: f64 = 0.05;
+
+/// The room DMOC gets around a path node at `p` whose free radius is `free` (m): inside a corridor,
+/// at most 80 % of [`AXIS_TOLERANCE_M`], so that a trajectory through a corridor runs along the
+/// (spliced) path's axis, where the camera will fly it.
+pub fn corridor_free_radius(corridors: &[Corridor], p: &Vector3<f64>, free: f64) -> f64 {
+    if corridors.iter().any(|c| c.contains(p)) {
+        free.min(0.8 * AXIS_TOLERANCE_M)
+    } else {
+        free
+    }
+}
+
+/// The stretches of `trajectory` that run along a corridor's axis (within [`AXIS_TOLERANCE_M`])
+/// towards one of its ends, sampled every `dt` s, in time order: from where it comes onto the axis
+/// past the other end to half a width before this one — the camera hands back there, since the
+/// last metre's guidelines are short and a joined leg's corner begins. A trajectory that starts on
+/// the axis, or leaves it before the end, has no window there.
+pub fn camera_windows(
+    trajectory: &crate::trajectory::Trajectory,
+    corridors: &[Corridor],
+    dt: f64,
+) -> Vec<CameraWindow> {
+    let samples = trajectory.sample(dt);
+    let mut out = Vec::new();
+    for c in corridors {
+        for oriented in [c.clone(), c.reversed()] {
+            let hand_back = oriented.length() - oriented.width / 2.0;
+            let mut entered: Option<f64> = None;
+            let mut was_inside = true;
+            for &(t, p) in &samples {
+                let l = oriented.local(&p);
+                let on_axis = l.y.abs() <= AXIS_TOLERANCE_M
+                    && (l.z - oriented.flight_height()).abs() <= AXIS_TOLERANCE_M;
+                let cross = oriented.in_cross_section(&p) && on_axis;
+                let along = l.x;
+                let inside = cross && along >= 0.0 && along < hand_back;
+                match entered {
+                    None if inside && !was_inside => entered = Some(t),
+                    Some(start) if cross && along >= hand_back => {
+                        out.push(CameraWindow {
+                            corridor: oriented.clone(),
+                            start,
+                            end: t,
+                        });
+                        entered = None;
+                    }
+                    Some(_) if !inside => entered = None,
+                    _ => {}
+                }
+                was_inside = inside;
+            }
+        }
+    }
+    out.sort_by(|a, b| a.start.total_cmp(&b.start));
+    out
+}
+
+/// A heading reference as keyframes (time s, heading rad) joined by minimum-jerk turns; before the
+/// first and after the last it holds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeadingPlan {
+    keys: Vec<(f64, f64)>,
+}
+
+impl HeadingPlan {
+    /// Holds `heading` forever.
+    pub fn hold(heading: f64) -> Self {
+        Self {
+            keys: vec![(0.0, heading)],
+        }
+    }
+
+    /// The heading at `t`, rad.
+    pub fn at(&self, t: f64) -> f64 {
+        let Some(&(t_first, first)) = self.keys.first() else {
+            return 0.0;
+        };
+        if t <= t_first {
+            return first;
+        }
+        for w in self.keys.windows(2) {
+            let ((t0, y0), (t1, y1)) = (w[0], w[1]);
+            if t < t1 {
+                let tau = ((t - t0) / (t1 - t0).max(1e-9)).clamp(0.0, 1.0);
+                let (s, _, _) = crate::trajectory::timing::min_jerk_profile(tau);
+                return y0 + wrap_angle(y1 - y0) * s;
+            }
+        }
+        self.keys.last().map_or(first, |k| k.1)
+    }
+
+    /// From `now` (heading as planned so far), turn to each window's corridor heading before it
+    /// starts — at most half the servo's yaw-rate limit, so a window begins late when there is no
+    /// time to turn — and hold it through the window. Returns the plan and the windows as they will
+    /// be flown (a window with no time left after its turn is dropped).
+    pub fn for_windows(
+        &self,
+        now: f64,
+        windows: Vec<CameraWindow>,
+        settings: &ServoSettings,
+    ) -> (Self, Vec<CameraWindow>) {
+        let mut heading = self.at(now);
+        let mut keys = vec![(now, heading)];
+        let mut flown = Vec::new();
+        for mut w in windows {
+            let (t_last, _) = keys.last().copied().unwrap_or((now, heading));
+            let target = w.corridor.heading();
+            let turn = wrap_angle(target - heading).abs() / (0.5 * settings.max_yaw_rate);
+            let aligned = (w.start - 0.5).max(t_last + turn);
+            w.start = w.start.max(aligned);
+            if w.start >= w.end - 0.5 {
+                continue;
+            }
+            heading = heading + wrap_angle(target - heading);
+            keys.push((aligned, heading));
+            keys.push((w.end, heading));
+            flown.push(w);
+        }
+        (Self { keys }, flown)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -507,7 +707,7 @@ mod tests {
             start,
             yaw,
         );
-        let mut leg = CameraLeg::new(&c, camera, &settings, vehicle.state(), 0.0, 7);
+        let mut leg = CameraLeg::new(c.clone(), camera, &settings, vehicle.state(), 0.0, 7);
         let dt = vehicle.settings.step;
         let (mut worst_y, mut worst_psi, mut closest) = (0.0f64, 0.0f64, f64::INFINITY);
         while !leg.finished() && vehicle.time() < 60.0 {
@@ -540,5 +740,139 @@ mod tests {
             );
             assert!(closest > 0.3, "{closest}");
         }
+    }
+
+    fn leg(entry: [f64; 3], exit: [f64; 3]) -> Corridor {
+        Corridor {
+            entry: Vector3::from(entry),
+            exit: Vector3::from(exit),
+            walls: false,
+            ..corridor()
+        }
+    }
+
+    #[test]
+    fn a_path_through_a_corridor_is_spliced_onto_its_axis_either_way() {
+        let c = corridor();
+        let chains = vec![vec![&c]];
+        let (before, after) = (Vector3::new(-2.0, 0.5, 1.5), Vector3::new(22.0, -0.5, 0.8));
+        let inside = Vector3::new(10.0, 0.7, 1.8);
+        let always = |_: &Vector3<f64>, _: &Vector3<f64>| true;
+        let spliced = splice_corridors(&[before, inside, after], &chains, &always);
+        assert_eq!(spliced, vec![before, c.entry, c.exit, after]);
+        let back = splice_corridors(&[after, inside, before], &chains, &always);
+        assert_eq!(back, vec![after, c.exit, c.entry, before]);
+        // When the direct edges are refused, the axis is lined up from outside.
+        let no_direct = |a: &Vector3<f64>, b: &Vector3<f64>| {
+            !((*a == before && *b == c.entry) || (*a == c.exit && *b == after))
+        };
+        let lined = splice_corridors(&[before, after], &chains, &no_direct);
+        let (a_out, b_out) = (c.point(-AXIS_LEAD_M, 0.0), c.point(20.0 + AXIS_LEAD_M, 0.0));
+        assert_eq!(lined, vec![before, a_out, c.entry, c.exit, b_out, after]);
+        // Nothing valid, or a path beside the corridor: unchanged.
+        let never = |_: &Vector3<f64>, _: &Vector3<f64>| false;
+        assert_eq!(
+            splice_corridors(&[before, after], &chains, &never),
+            vec![before, after]
+        );
+        let beside = [Vector3::new(-2.0, 3.0, 1.0), Vector3::new(22.0, 3.0, 1.0)];
+        assert_eq!(splice_corridors(&beside, &chains, &always), beside.to_vec());
+    }
+
+    #[test]
+    fn an_l_turn_is_spliced_as_one_chain_through_its_corner() {
+        let (a, b) = (
+            leg([0.0, 0.0, 1.0], [10.0, 0.0, 1.0]),
+            leg([10.0, 0.0, 1.0], [10.0, 10.0, 1.0]),
+        );
+        let chains = vec![vec![&a, &b]];
+        let path = [
+            Vector3::new(-2.0, 0.0, 1.0),
+            Vector3::new(9.5, 0.5, 1.0),
+            Vector3::new(10.5, 12.0, 1.0),
+        ];
+        let spliced = splice_corridors(&path, &chains, &|_, _| true);
+        assert_eq!(spliced, vec![path[0], a.entry, a.exit, b.exit, path[2]]);
+    }
+
+    #[test]
+    fn windows_cover_a_corridor_crossed_end_to_end_and_nothing_else() {
+        let c = corridor();
+        let limits = crate::trajectory::TimingLimits::default();
+        let through = crate::trajectory::Trajectory::rest_to_rest(
+            &[
+                Vector3::new(-2.0, 0.0, 1.0),
+                c.entry,
+                c.exit,
+                Vector3::new(22.0, 0.0, 1.0),
+            ],
+            0.0,
+            &limits,
+        );
+        let windows = camera_windows(&through, std::slice::from_ref(&c), 0.02);
+        assert_eq!(windows.len(), 1, "{windows:?}");
+        let w = &windows[0];
+        assert_eq!(w.corridor.entry, c.entry, "flown from its entry");
+        // From the entry to half a width before the exit.
+        let along = |t: f64| c.local(&through.at(t).position).x;
+        assert!(
+            along(w.start) >= 0.0 && along(w.start - 0.02) < 0.0,
+            "{w:?}"
+        );
+        assert!((along(w.end) - 19.0).abs() < 0.05, "{}", along(w.end));
+        // Flown back: the reversed corridor.
+        let back = crate::trajectory::Trajectory::rest_to_rest(
+            &[Vector3::new(22.0, 0.0, 1.0), c.exit, c.entry],
+            0.0,
+            &limits,
+        );
+        let windows = camera_windows(&back, std::slice::from_ref(&c), 0.02);
+        assert_eq!(windows.len(), 1);
+        assert_eq!(windows[0].corridor.entry, c.exit);
+        // In and out through the side (an open corridor), or starting inside: no window.
+        let side = crate::trajectory::Trajectory::rest_to_rest(
+            &[
+                Vector3::new(-2.0, 0.0, 1.0),
+                Vector3::new(10.0, 0.0, 1.0),
+                Vector3::new(10.0, 5.0, 1.0),
+            ],
+            0.0,
+            &limits,
+        );
+        assert!(camera_windows(&side, std::slice::from_ref(&c), 0.02).is_empty());
+        let from_inside = crate::trajectory::Trajectory::rest_to_rest(
+            &[Vector3::new(5.0, 0.0, 1.0), Vector3::new(22.0, 0.0, 1.0)],
+            0.0,
+            &limits,
+        );
+        assert!(camera_windows(&from_inside, std::slice::from_ref(&c), 0.02).is_empty());
+    }
+
+    #[test]
+    fn the_heading_turns_to_each_corridor_before_the_camera_flies_it() {
+        let settings = ServoSettings::default();
+        let north = leg([0.0, 0.0, 1.0], [0.0, 20.0, 1.0]);
+        let window = |start: f64, end: f64| CameraWindow {
+            corridor: north.clone(),
+            start,
+            end,
+        };
+        let quarter = std::f64::consts::FRAC_PI_2;
+        let turn = quarter / (0.5 * settings.max_yaw_rate);
+        // Time enough: turned half a second before the window, held through it.
+        let (plan, flown) =
+            HeadingPlan::hold(0.0).for_windows(1.0, vec![window(10.0, 30.0)], &settings);
+        assert_eq!(flown, vec![window(10.0, 30.0)]);
+        assert_eq!(plan.at(1.0), 0.0);
+        assert!((plan.at(9.5) - quarter).abs() < 1e-12 && (plan.at(40.0) - quarter).abs() < 1e-12);
+        let mid = plan.at(1.0 + 4.25);
+        assert!(mid > 0.0 && mid < quarter, "{mid}");
+        // No time to turn: the window starts once turned; too short a window is dropped.
+        let (plan, flown) =
+            HeadingPlan::hold(0.0).for_windows(0.0, vec![window(1.0, 30.0)], &settings);
+        assert!((flown[0].start - turn).abs() < 1e-12, "{flown:?}");
+        assert!((plan.at(turn) - quarter).abs() < 1e-12);
+        let (_, flown) = HeadingPlan::hold(0.0).for_windows(0.0, vec![window(1.0, 3.0)], &settings);
+        assert!(flown.is_empty());
     }
 }

@@ -8,6 +8,9 @@ use std::sync::Arc;
 
 use nalgebra::Vector3;
 
+use super::corridor::{
+    CameraWindow, HeadingPlan, camera_windows, corridor_free_radius, splice_corridors,
+};
 use super::itinerary::{Goal, Itinerary, Slot, itinerary, label_at};
 use super::monitor::Monitor;
 use super::{Event, Level, Navigator, Others, OwnState, Tally};
@@ -141,6 +144,10 @@ pub struct MapNavigator<'m> {
     schedule: Vec<Scheduled>,
     next: usize,
     trajectory: Trajectory,
+    /// The heading flown, turning to each corridor before the camera flies it.
+    heading: HeadingPlan,
+    /// The stretches of `trajectory` flown by the camera.
+    windows: Vec<CameraWindow>,
     hold: Vector3<f64>,
     state: State,
     monitor: Monitor,
@@ -175,6 +182,8 @@ impl<'m> MapNavigator<'m> {
             schedule: Vec::new(),
             next: 0,
             trajectory: Trajectory::hold(agent.start, 0.0, 0.0),
+            heading: HeadingPlan::hold(agent.yaw),
+            windows: Vec::new(),
             hold: agent.start,
             state: State::NeedPlan,
             monitoring: true,
@@ -231,6 +240,7 @@ impl<'m> MapNavigator<'m> {
         });
         self.tally.failure = Some(why);
         self.trajectory = Trajectory::hold(own.position, own.time, 0.0);
+        self.windows.clear();
     }
 
     /// The current goal is complete: bookkeeping of cycles, then the next goal or done.
@@ -725,7 +735,7 @@ impl<'m> MapNavigator<'m> {
             path,
             &self.agent.vehicle,
             &limits,
-            &|p| space.free_radius(p),
+            &|p| corridor_free_radius(&self.mission.world.corridors, p, space.free_radius(p)),
             &settings,
         );
         // Part of the low-level planning time, which the planning turn measures as a whole.
@@ -865,7 +875,13 @@ impl<'m> MapNavigator<'m> {
         }
         match outcome {
             BitrrtOutcome::Found(path) => {
-                let smoothed = path.smoothed.clone();
+                // Through a corridor, the path runs along its axis: the camera flies that stretch.
+                let space = Space::new(world, &self.plan.tree, self.agent.safety_radius)
+                    .with_keep_out(used.clone());
+                let smoothed =
+                    splice_corridors(&path.smoothed, &world.corridor_chains(), &|a, b| {
+                        space.valid_edge(a, b)
+                    });
                 events.push(Event::Bitrrt {
                     entity: format!("bitrrt/{:03}", self.segment + 1),
                     path,
@@ -941,6 +957,14 @@ impl Navigator for MapNavigator<'_> {
         &self.trajectory
     }
 
+    fn heading(&self, t: f64) -> f64 {
+        self.heading.at(t)
+    }
+
+    fn camera_window(&self, t: f64) -> Option<&CameraWindow> {
+        self.windows.iter().find(|w| w.start <= t && t < w.end)
+    }
+
     fn tick(&mut self, own: &OwnState, others: &Others, events: &mut Vec<Event>) {
         self.update_state(own, events);
         self.observe(own, events);
@@ -1008,6 +1032,14 @@ impl Navigator for MapNavigator<'_> {
         self.segment += 1;
         self.tally.segments += 1;
         self.trajectory = trajectory;
+        let windows = camera_windows(
+            &self.trajectory,
+            &self.mission.world.corridors,
+            self.settings.tick_s,
+        );
+        (self.heading, self.windows) =
+            self.heading
+                .for_windows(now, windows, &self.mission.planner.servo);
         self.hold = s.goal.position;
         self.state = State::Flying { motion_end };
         events.push(Event::Commit);
@@ -1028,6 +1060,16 @@ impl Navigator for MapNavigator<'_> {
         });
         if dmoc.is_some() {
             self.tally.dmoc_segments += 1;
+        }
+        for w in &self.windows {
+            events.push(Event::Log {
+                entity: format!("{entity}/camera"),
+                level: None,
+                text: format!(
+                    "segment {}: corridor {} flown by the camera from t = {:.2} s to {:.2} s",
+                    self.segment, w.corridor.name, w.start, w.end
+                ),
+            });
         }
         events.push(Event::Log {
             entity: format!("{entity}/flown"),

@@ -7,6 +7,8 @@
 //!
 //! - `map`: the map-based navigator of chapter 6 (HL plan → BiTRRT → DMOC → tracking), with its
 //!   `itinerary` of goals and the Büchi `monitor` of the executed trace.
+//! - `corridor`: the camera-only corridor navigator of chapter 5; the map navigator hands it the
+//!   stretches of its trajectory that run through a corridor.
 
 pub mod corridor;
 pub mod itinerary;
@@ -165,6 +167,14 @@ pub trait Navigator {
 
     /// The motion to fly: the simulator tracks it, the others plan around it.
     fn trajectory(&self) -> &Trajectory;
+
+    /// The heading to fly at simulated time `t`, rad.
+    fn heading(&self, t: f64) -> f64;
+
+    /// The corridor the camera flies at `t`, if any: the shell then flies by the camera alone
+    /// ([`corridor::CameraLeg`], at the trajectory's speed along the axis) instead of tracking the
+    /// trajectory, and hands back to it at the window's end.
+    fn camera_window(&self, t: f64) -> Option<&corridor::CameraWindow>;
 
     /// After the simulator reached `own.time`: phase changes (a goal reached, an action over),
     /// monitoring of the executed trace, and moving aside for another agent whose intent is blocked.

@@ -22,8 +22,8 @@ fn p2(v: &Vector2<f64>) -> [f32; 2] {
 const SERIES: [(&str, &str); 6] = [
     ("features/x_v", "x_v (normalized)"),
     ("features/x_m", "x_m (normalized)"),
-    ("controls/yaw_rate", "ω (rad/s)"),
-    ("controls/lateral", "ν (m/s)"),
+    ("controls/yaw_rate", "yaw rate ω (rad/s)"),
+    ("controls/lateral", "lateral velocity ν (m/s)"),
     ("truth/lateral", "lateral offset y (m)"),
     ("truth/heading", "heading error ψ (deg)"),
 ];
@@ -119,27 +119,31 @@ impl CorridorRecorder {
                     .with_colors([rgba(color)]),
             )?;
         }
-        // The fitted guidelines across the image (floor ones yellow, ceiling ones grey), extended
-        // above the horizon to V.
-        let (top, bottom) = (-self.size.1, 2.0 * self.size.1);
+        // The fitted guidelines (in the level, derotated image the features come from): floor ones
+        // yellow from V down, ceiling ones grey from V up; without V, across the image.
+        let (w, h) = self.size;
+        let horizon = frame.features.as_ref().ok().map(|f| f.vanishing_point.y);
         let mut floor = Vec::new();
         let mut ceiling = Vec::new();
         for (g, line) in &frame.lines {
+            let is_floor = matches!(g, Guideline::FloorLeft | Guideline::FloorRight);
+            let (top, bottom) = match (horizon, is_floor) {
+                (Some(v), true) => (v, 2.0 * h),
+                (Some(v), false) => (-h, v),
+                (None, _) => (-h, 2.0 * h),
+            };
             let (Some(u0), Some(u1)) = (line.u_at_row(top), line.u_at_row(bottom)) else {
                 continue;
             };
-            let Some(s) = clip_to_rect(
-                Vector2::new(u0, top),
-                Vector2::new(u1, bottom),
-                self.size.0,
-                self.size.1,
-            ) else {
+            let Some(s) = clip_to_rect(Vector2::new(u0, top), Vector2::new(u1, bottom), w, h)
+            else {
                 continue;
             };
             let strip = [p2(&s.from), p2(&s.to)];
-            match g {
-                Guideline::FloorLeft | Guideline::FloorRight => floor.push(strip),
-                _ => ceiling.push(strip),
+            if is_floor {
+                floor.push(strip);
+            } else {
+                ceiling.push(strip);
             }
         }
         for (name, strips, color) in [

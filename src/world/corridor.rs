@@ -69,6 +69,22 @@ impl Corridor {
         (d.x * d.x + d.y * d.y).sqrt()
     }
 
+    /// The same corridor flown the other way (entry and exit swapped).
+    pub fn reversed(&self) -> Self {
+        Self {
+            entry: self.exit,
+            exit: self.entry,
+            ..self.clone()
+        }
+    }
+
+    /// True when `p` lies in the corridor's cross-section (between the walls, above the floor and
+    /// below the wall tops), at any distance along the axis.
+    pub fn in_cross_section(&self, p: &Vector3<f64>) -> bool {
+        let l = self.local(p);
+        l.y.abs() < self.width / 2.0 && l.z > 0.0 && l.z < self.height
+    }
+
     /// Flight height above the floor, m.
     pub fn flight_height(&self) -> f64 {
         self.entry.z - self.floor

@@ -72,6 +72,21 @@ impl World {
         chain
     }
 
+    /// Every chain of joined corridors, each from a corridor no other one leads into (a single
+    /// corridor is a chain of one).
+    pub fn corridor_chains(&self) -> Vec<Vec<&corridor::Corridor>> {
+        (0..self.corridors.len())
+            .filter(|&i| {
+                let c = &self.corridors[i];
+                !self
+                    .corridors
+                    .iter()
+                    .any(|o| o.name != c.name && (c.entry - o.exit).norm() < 0.01)
+            })
+            .map(|i| self.corridor_chain(i))
+            .collect()
+    }
+
     pub fn region(&self, name: &str) -> Option<&Region> {
         self.regions.iter().find(|r| r.name == name)
     }

@@ -2,6 +2,7 @@
 //! worst start converges to the axis without touching a wall and records the camera image, the
 //! features and the commands; a corridor the mission does not have is a usage error.
 
+use crate::run_mission::{assert_released, mission, run_to_end};
 use crate::support::{read_rrd, repo, run, run_ok};
 
 #[test]
@@ -83,4 +84,43 @@ fn generated_corridor_walls_are_obstacles_and_unknown_corridors_are_refused() {
             .code(),
         Some(2)
     );
+}
+
+#[test]
+fn kestrel_run_flies_the_corridor_stretches_of_the_plan_by_the_camera() {
+    // The plan of `F east` goes through the corridor there and back home: both stretches are
+    // flown by the camera alone (the straight one), and both legs of the L-turn each way.
+    let dir = tempfile::tempdir().expect("tempdir");
+    for (name, stretches) in [("corridor_straight.toml", 2), ("corridor_l_turn.toml", 4)] {
+        let out = dir.path().join(name);
+        let (code, report, _) = run_to_end(&mission(name), &out, &[]);
+        assert_eq!(code, 0, "{name}: {report:#}");
+        let a = &report["agents"][0];
+        assert_eq!(a["satisfied"], true, "{name}: {a:#}");
+        assert_eq!(
+            a["warnings"].as_array().map(Vec::len),
+            Some(0),
+            "{name}: {a:#}"
+        );
+        assert_eq!(a["camera_legs"], stretches, "{name}: {a:#}");
+        // Each 10 m leg takes over 10 s at the cruise speed of 0.8 m/s.
+        let camera_s = a["camera_s"].as_f64().expect("camera_s");
+        assert!(camera_s > 10.0 * stretches as f64, "{name}: {camera_s}");
+        let clearance = a["min_clearance_m"].as_f64().expect("clearance");
+        assert!(
+            clearance >= a["safety_radius_m"].as_f64().expect("radius"),
+            "{name}: {a:#}"
+        );
+        assert_released(&report);
+        let c = read_rrd(&out.join("scout.rrd"));
+        for e in [
+            "/agents/scout/camera/image/edge_pixels",
+            "/agents/scout/camera/image/features",
+            "/agents/scout/camera/log",
+            "/agents/scout/servo/features/x_v",
+            "/agents/scout/servo/truth/lateral",
+        ] {
+            assert!(c.recording_entities.contains(e), "{name}: {e} missing");
+        }
+    }
 }

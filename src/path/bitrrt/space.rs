@@ -83,7 +83,7 @@ impl<'a> Space<'a> {
 
     /// The octree check (cheap, conservative at the resolution), then the exact narrow phase: the
     /// segment keeps the safety radius from every obstacle near it.
-    pub(super) fn valid_edge(&self, a: &Vector3<f64>, b: &Vector3<f64>) -> bool {
+    pub fn valid_edge(&self, a: &Vector3<f64>, b: &Vector3<f64>) -> bool {
         if !self.tree.segment_is_free(a, b) {
             return false;
         }
