@@ -89,38 +89,53 @@ fn generated_corridor_walls_are_obstacles_and_unknown_corridors_are_refused() {
 #[test]
 fn kestrel_run_flies_the_corridor_stretches_of_the_plan_by_the_camera() {
     // The plan of `F east` goes through the corridor there and back home: both stretches are
-    // flown by the camera alone (the straight one), and both legs of the L-turn each way.
+    // flown by the camera alone (the straight one), and both legs of the L-turn each way; two
+    // agents swapping rooms through the one corridor take turns, each flying it by the camera.
     let dir = tempfile::tempdir().expect("tempdir");
-    for (name, stretches) in [("corridor_straight.toml", 2), ("corridor_l_turn.toml", 4)] {
+    for (name, stretches) in [
+        ("corridor_straight.toml", 2),
+        ("corridor_l_turn.toml", 4),
+        ("contention_corridor_swap.toml", 2),
+    ] {
         let out = dir.path().join(name);
         let (code, report, _) = run_to_end(&mission(name), &out, &[]);
         assert_eq!(code, 0, "{name}: {report:#}");
-        let a = &report["agents"][0];
-        assert_eq!(a["satisfied"], true, "{name}: {a:#}");
-        assert_eq!(
-            a["warnings"].as_array().map(Vec::len),
-            Some(0),
-            "{name}: {a:#}"
-        );
-        assert_eq!(a["camera_legs"], stretches, "{name}: {a:#}");
-        // Each 10 m leg takes over 10 s at the cruise speed of 0.8 m/s.
-        let camera_s = a["camera_s"].as_f64().expect("camera_s");
-        assert!(camera_s > 10.0 * stretches as f64, "{name}: {camera_s}");
-        let clearance = a["min_clearance_m"].as_f64().expect("clearance");
-        assert!(
-            clearance >= a["safety_radius_m"].as_f64().expect("radius"),
-            "{name}: {a:#}"
-        );
-        assert_released(&report);
-        let c = read_rrd(&out.join("scout.rrd"));
-        for e in [
-            "/agents/scout/camera/image/edge_pixels",
-            "/agents/scout/camera/image/features",
-            "/agents/scout/camera/log",
-            "/agents/scout/servo/features/x_v",
-            "/agents/scout/servo/truth/lateral",
-        ] {
-            assert!(c.recording_entities.contains(e), "{name}: {e} missing");
+        for a in report["agents"].as_array().expect("agents") {
+            let agent = a["name"].as_str().expect("name");
+            assert_eq!(a["satisfied"], true, "{name}: {a:#}");
+            assert_eq!(
+                a["warnings"].as_array().map(Vec::len),
+                Some(0),
+                "{name}: {a:#}"
+            );
+            assert_eq!(a["camera_legs"], stretches, "{name}: {a:#}");
+            // Each 10 m leg takes over 10 s at the cruise speed of 0.8 m/s.
+            let camera_s = a["camera_s"].as_f64().expect("camera_s");
+            assert!(camera_s > 10.0 * stretches as f64, "{name}: {camera_s}");
+            // The camera flies where the others were told the agent would be.
+            let strayed = a["camera_max_deviation_m"].as_f64().expect("deviation");
+            assert!(strayed < 0.1, "{name}: {a:#}");
+            let clearance = a["min_clearance_m"].as_f64().expect("clearance");
+            assert!(
+                clearance >= a["safety_radius_m"].as_f64().expect("radius"),
+                "{name}: {a:#}"
+            );
+            if let Some(separation) = a["min_separation_m"].as_f64() {
+                let needed = a["required_separation_m"].as_f64().expect("required");
+                assert!(separation >= needed, "{name}: {a:#}");
+            }
+            let c = read_rrd(&out.join(format!("{agent}.rrd")));
+            for e in [
+                "camera/image/edge_pixels",
+                "camera/image/features",
+                "camera/log",
+                "servo/features/x_v",
+                "servo/truth/lateral",
+            ] {
+                let e = format!("/agents/{agent}/{e}");
+                assert!(c.recording_entities.contains(&e), "{name}: {e} missing");
+            }
         }
+        assert_released(&report);
     }
 }
