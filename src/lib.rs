@@ -18,6 +18,7 @@
 //! | [`optim`] | QPs behind one interface (Clarabel), the sparse SQP, the stage-wise Riccati interior point, collocation | — |
 //! | [`dynamics`] | the quadrotor model, the LGVI, the geometric and PID controllers, the simulator | `geometry` |
 //! | [`vision`] | the corridor navigator's synthetic camera: projection, edge pixels, robust guidelines, V and Mp | `world` |
+//! | [`sensing`] | the MF-BUG2 navigator's simulated laser (exact 2-D ray casts, noise, dropouts), cue sensor and UWB fix | `geometry`, `world` |
 //! | [`dmoc`] | DMOC (ch. 3): problem and transcriptions, SQP on the group, free final time, segments, settings | `optim`, `trajectory`, `dynamics`, `geometry` |
 //! | [`settings`] | what every settings struct's `validate()` returns | — |
 //! | [`mission`] | the file format (spans), validation and diagnostics; composes the algorithms' settings | the algorithm modules |
@@ -29,7 +30,7 @@
 //! | [`bench`] | the measurements behind `kestrel bench <suite>` | everything above |
 //!
 //! The algorithm modules (`geometry`, `ltl`, `world`, `plan`, `path`, `trajectory`, `optim`,
-//! `dynamics`, `dmoc`, `vision`) are pure: no iceoryx2, Rerun, file system, clock or global randomness. They take
+//! `dynamics`, `dmoc`, `vision`, `sensing`) are pure: no iceoryx2, Rerun, file system, clock or global randomness. They take
 //! inputs (a seed, a time step) and return values or outcome enums. Navigators are pure too: wall time
 //! reaches them only as a function the shell passes in. `mission` reads files at its edge, `record`
 //! writes recordings, `comm` and `executive` talk between processes.
@@ -48,6 +49,7 @@ pub mod path;
 pub mod plan;
 pub mod record;
 pub mod scenario;
+pub mod sensing;
 pub mod settings;
 pub mod trajectory;
 pub mod vision;

@@ -2,6 +2,8 @@
 //! never in tests).
 
 pub mod bitrrt;
+pub mod bug2;
+pub mod buildings;
 pub mod collocation;
 pub mod coordination;
 pub mod dmoc;

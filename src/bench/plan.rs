@@ -78,6 +78,7 @@ pub fn pillar_world(n: usize, size: f64, resolution: f64) -> World {
             region("r4", 0.98, 0.5),
         ],
         corridors: Vec::new(),
+        building: Default::default(),
     }
 }
 

@@ -27,6 +27,8 @@ pub enum Suite {
     Run,
     /// The corridor navigator flown by the camera from a grid of starts and pixel noises.
     Pbvs,
+    /// MF-BUG2 on seeded random buildings over laser noise × dropout.
+    Bug2,
 }
 
 #[derive(clap::Args)]
@@ -63,6 +65,18 @@ pub struct Args {
     /// `pbvs`: seeds per start of the grid.
     #[arg(long, default_value_t = 20)]
     seeds: u64,
+    /// `bug2`: buildings (runs per cell of the sweep).
+    #[arg(long, default_value_t = 100)]
+    runs: usize,
+    /// `bug2`: the laser noise levels, m.
+    #[arg(long, value_delimiter = ',', default_values_t = kestrel::bench::bug2::SIGMAS)]
+    sigmas: Vec<f64>,
+    /// `bug2`: the dropout probabilities.
+    #[arg(long, value_delimiter = ',', default_values_t = kestrel::bench::bug2::DROPOUTS)]
+    dropouts: Vec<f64>,
+    /// `bug2`: worker threads (default: the machine's cores).
+    #[arg(long)]
+    threads: Option<usize>,
 }
 
 pub fn run(args: Args) -> Status {
@@ -377,6 +391,65 @@ pub fn run(args: Args) -> Status {
                         r.median_us,
                         r.p95_us,
                         r.max_us
+                    );
+                }
+            })
+        }
+        Suite::Bug2 => {
+            if args
+                .sigmas
+                .iter()
+                .any(|s| !(s.is_finite() && (0.0..=1.0).contains(s)))
+                || args
+                    .dropouts
+                    .iter()
+                    .any(|d| !(d.is_finite() && (0.0..0.9).contains(d)))
+            {
+                return usage_error("--sigmas must lie in [0, 1] m and --dropouts in [0, 0.9)");
+            }
+            let threads = args.threads.unwrap_or_else(|| {
+                std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
+            });
+            let report = match kestrel::bench::bug2::run(
+                args.runs,
+                args.first_seed,
+                &args.sigmas,
+                &args.dropouts,
+                threads,
+                args.save.as_deref(),
+            ) {
+                Ok(r) => r,
+                Err(e) => return usage_error(e),
+            };
+            emit(&report, json, || {
+                println!(
+                    "{} buildings (2–4 floors), {} runs per cell, lower layer {} bytes, {:.0} s wall",
+                    report.buildings.len(),
+                    report.buildings.len(),
+                    report.memory_bytes,
+                    report.wall_time_s
+                );
+                for c in &report.cells {
+                    println!(
+                        "σ {:>4.2} m dropout {:>4.2}: success {:>5.1}% ({}/{})  collisions {}  timeouts {}  no cue {}  path ratio median {:.2} p95 {:.2}  time median {:.0} s  floors {:.0}  hits {:.0}{}",
+                        c.sigma_m,
+                        c.dropout,
+                        c.success_rate * 100.0,
+                        c.successes,
+                        c.runs,
+                        c.collisions,
+                        c.timeouts,
+                        c.failed_searches,
+                        c.path_ratio_median,
+                        c.path_ratio_p95,
+                        c.time_median_s,
+                        c.floors_visited_median,
+                        c.hits_median,
+                        if c.failed_seeds.is_empty() {
+                            String::new()
+                        } else {
+                            format!("  failed on {:?}", c.failed_seeds)
+                        }
                     );
                 }
             })

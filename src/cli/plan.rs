@@ -60,15 +60,26 @@ pub fn run(args: Args) -> Status {
         Ok(m) => m,
         Err(status) => return status,
     };
-    let agents: Vec<_> = mission
+    let named: Vec<_> = mission
         .agents
         .iter()
         .filter(|a| agent.is_none_or(|n| a.name == n))
         .collect();
-    if agents.is_empty() {
+    if named.is_empty() {
         return find_agent(&mission, path, agent)
             .err()
             .unwrap_or(Status::USAGE);
+    }
+    // MF-BUG2 agents know no map: they have no plan to show.
+    let (agents, searchers): (Vec<_>, Vec<_>) = named.into_iter().partition(|a| a.bug2().is_none());
+    if !json {
+        for a in &searchers {
+            println!(
+                "{}: navigates by MF-BUG2 without a map (`{}`); no plan — `kestrel sim` flies its search",
+                a.name,
+                a.task.display()
+            );
+        }
     }
     let mut status = Status::SUCCESS;
     let mut reports = Vec::new();

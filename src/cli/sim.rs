@@ -26,15 +26,19 @@ pub struct Args {
     /// The agent to fly (default: the first).
     #[arg(long)]
     agent: Option<String>,
-    /// The reference: `hover`, `step` (1 m along x) or `figure8` (1 m amplitude, 8 s period).
-    #[arg(long, value_enum, default_value_t = Maneuver::Figure8)]
-    maneuver: Maneuver,
+    /// The reference: `hover`, `step` (1 m along x) or `figure8` (1 m amplitude, 8 s period). An
+    /// `mf_bug2` agent flies its search instead, unless a maneuver is given.
+    #[arg(long, value_enum)]
+    maneuver: Option<Maneuver>,
+    #[arg(skip)]
+    maneuver_given: bool,
     /// The controller.
     #[arg(long, value_enum, default_value_t = Controller::Geometric)]
     controller: Controller,
-    /// Simulated duration, s (with `--corridor`: the time limit).
-    #[arg(long, default_value_t = 20.0)]
-    duration: f64,
+    /// Simulated duration, s (with `--corridor` or an `mf_bug2` agent: the time limit; default 20,
+    /// or 600 for a search).
+    #[arg(long)]
+    duration: Option<f64>,
     /// Fly this corridor of the mission by the camera instead of a maneuver (and the corridors
     /// joined to its exit after it, as an L-turn), from its entry.
     #[arg(long)]
@@ -51,8 +55,9 @@ pub struct Args {
     output: Option<PathBuf>,
 }
 
-pub fn run(args: Args) -> Status {
-    let duration = args.duration;
+pub fn run(mut args: Args) -> Status {
+    args.maneuver_given = args.maneuver.is_some();
+    let duration = args.duration.unwrap_or(20.0);
     if !(duration.is_finite() && duration > 0.0 && duration <= 3600.0) {
         return usage_error("--duration must be in (0, 3600] seconds");
     }
@@ -71,7 +76,10 @@ pub fn run(args: Args) -> Status {
     if let Some(name) = &args.corridor {
         return fly_corridor(&args, &mission, index, agent, name, controller);
     }
-    let maneuver = args.maneuver;
+    if agent.bug2().is_some() && !args.maneuver_given {
+        return fly_search(&args, &mission, index, agent, controller);
+    }
+    let maneuver = args.maneuver.unwrap_or(Maneuver::Figure8);
     let name = maneuver.name();
     let out = args
         .output
@@ -222,7 +230,7 @@ fn fly_corridor(
                 &agent.camera,
                 &mission.planner.servo,
                 mission.planner.seed,
-                args.duration,
+                args.duration.unwrap_or(20.0),
                 &|p| mission.world.clearance(p),
                 &mut on_frame,
             );
@@ -273,6 +281,131 @@ fn fly_corridor(
         eprintln!("the simulator failed: {why}");
     }
     if f.completed && !f.wall_contact && f.failure.is_none() {
+        Status::SUCCESS
+    } else {
+        Status::FAILURE
+    }
+}
+
+/// `kestrel sim` of an `mf_bug2` agent: its search through the building, alone.
+fn fly_search(
+    args: &Args,
+    mission: &kestrel::mission::Mission,
+    index: usize,
+    agent: &kestrel::mission::Agent,
+    controller: ControllerKind,
+) -> Status {
+    use kestrel::navigate::mf_bug2::fly_building;
+    let Some(task) = agent.bug2() else {
+        return usage_error("the agent does not navigate by MF-BUG2");
+    };
+    let time_limit = args.duration.unwrap_or(600.0);
+    let settings = SimSettings {
+        controller,
+        seed: mission.planner.seed,
+        ..SimSettings::default()
+    };
+    let mut vehicle = Vehicle::hovering(agent.vehicle.clone(), settings, agent.start, agent.yaw);
+    let out = args
+        .output
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("{}-{}-search.rrd", mission.name, agent.name)));
+    let title = RecordingTitle {
+        stream: "sim",
+        recording_id: format!("sim-{}-{}-search", mission.name, agent.name),
+        name: format!("{} — {} searching", mission.name, agent.name),
+    };
+    let seed = kestrel::executive::derive_seed(mission.planner.seed, &agent.name, "sensors");
+    let mut result = None;
+    let written = write_recording(
+        &out,
+        &title,
+        &record::bug2::bug2_blueprint(&agent.name),
+        mission,
+        |rec| {
+            let color = record::scene::AGENT_COLORS[index % record::scene::AGENT_COLORS.len()];
+            let mut flight = record::flight::FlightRecorder::new(rec, &agent.name, &[], color)?;
+            let pilot = kestrel::navigate::mf_bug2::Pilot::new(
+                &mission.world.building,
+                task.clone(),
+                mission.planner.bug2.clone(),
+                agent.start,
+                agent.yaw,
+                seed,
+            );
+            let mut recorder = record::bug2::Bug2Recorder::new(
+                rec,
+                &agent.name,
+                &mission.world.building,
+                &pilot.brain,
+                2.0,
+            )?;
+            let mut failed = Ok(());
+            let mut step = 0u64;
+            let mut on_step =
+                |v: &Vehicle,
+                 pilot: &kestrel::navigate::mf_bug2::Pilot,
+                 notes: &[kestrel::navigate::mf_bug2::Note]| {
+                    step += 1;
+                    if failed.is_ok() {
+                        failed =
+                            recorder.record(rec, v.time(), pilot, &mission.world.building, notes);
+                    }
+                    if failed.is_ok() && step.is_multiple_of(10) {
+                        let reference = pilot.carrot();
+                        failed = flight.record(rec, &v.sample(), &reference);
+                    }
+                };
+            let flown = fly_building(
+                &mut vehicle,
+                &mission.world,
+                task,
+                &mission.planner.bug2,
+                seed,
+                time_limit,
+                &|_| Vec::new(),
+                &mut on_step,
+            );
+            failed?;
+            flight.flush(rec)?;
+            result = Some(flown);
+            Ok(())
+        },
+    );
+    if let Err(e) = written {
+        return usage_error(e);
+    }
+    let Some(f) = result else {
+        return usage_error("the flight did not run");
+    };
+    let outcome = match &f.outcome {
+        Some(o) => serde_json::to_value(o)
+            .ok()
+            .and_then(|v| {
+                v.get("outcome")
+                    .and_then(|s| s.as_str())
+                    .map(str::to_string)
+            })
+            .unwrap_or_default(),
+        None => format!("not done within {time_limit} s"),
+    };
+    println!(
+        "{} searched {} by MF-BUG2: {outcome}{}; path {:.1} m, time {:.1} s, floors visited {}, hit points {}, min clearance {:.3} m{}; wrote {}",
+        agent.name,
+        mission.name,
+        if f.success { " (success)" } else { "" },
+        f.path_m,
+        f.duration_s,
+        f.floors_visited,
+        f.hits,
+        f.min_clearance_m,
+        if f.contact { " (CONTACT)" } else { "" },
+        out.display()
+    );
+    if let Some(why) = &f.failure {
+        eprintln!("the simulator failed: {why}");
+    }
+    if f.success {
         Status::SUCCESS
     } else {
         Status::FAILURE

@@ -22,8 +22,10 @@ use crate::comm::services::{self, AgentBus, CommError, Limits};
 use crate::dynamics::controller::Reference;
 use crate::dynamics::sim::{SimSettings, Vehicle};
 use crate::mission::{Agent, Mission};
+use crate::navigate::bug2_navigator::Bug2Navigator;
 use crate::navigate::corridor::{CameraLeg, CameraWindow, truth as corridor_truth};
 use crate::navigate::{Event, Level, MapNavigator, Navigator, Others, OwnState};
+use crate::record::bug2::Bug2Recorder;
 use crate::record::corridor::CorridorRecorder;
 use crate::record::flight::FlightRecorder;
 use crate::record::plan::{log_agent_plan, log_bitrrt};
@@ -79,6 +81,8 @@ struct Shell<'m> {
     camera: Option<(f64, CameraLeg<'m>, f64)>,
     /// The camera's recording, from the first corridor on.
     camera_rec: Option<CorridorRecorder>,
+    /// The MF-BUG2 search's recording, from its first step on.
+    bug2_rec: Option<Bug2Recorder>,
 }
 
 /// Runs agent `args.index` of the run; returns the process exit status.
@@ -111,26 +115,36 @@ pub fn run_agent(args: &AgentArgs) -> Result<i32, AgentError> {
     )?;
     let flight = FlightRecorder::new(&mut rec, &agent.name, &[], color)?;
 
-    // High-level planning: the octree for this agent's radius, the automaton, the optimal lasso.
-    let started = Instant::now();
-    let tree = octrees_by_radius(&mission, [agent])
-        .pop()
-        .map(|(_, t)| t)
-        .ok_or_else(|| AgentError::Mission("no octree".into()))?;
-    let mut plan =
-        prepare_agent_in(&mission, agent, tree).map_err(|e| AgentError::Mission(e.to_string()))?;
-    plan.solve(mission.planner.suffix_weight);
-    let hl_planning_s = started.elapsed().as_secs_f64();
-    log_agent_plan(&mut rec, args.index, &plan)?;
     let origin = Instant::now();
-    let navigator = MapNavigator::new(
-        &mission,
-        args.index,
-        plan,
-        args.settings.clone(),
-        Box::new(move || origin.elapsed().as_secs_f64()),
-    )
-    .ok_or_else(|| AgentError::Mission(format!("no agent number {}", args.index)))?;
+    let (navigator, hl_planning_s): (Box<dyn Navigator>, f64) = if agent.bug2().is_some() {
+        // MF-BUG2 knows no map: nothing to plan at the high level.
+        let seed = derive_seed(mission.planner.seed, &agent.name, "sensors");
+        let navigator = Bug2Navigator::new(&mission, args.index, seed).ok_or_else(|| {
+            AgentError::Mission(format!("agent {} cannot navigate by MF-BUG2", agent.name))
+        })?;
+        (Box::new(navigator), 0.0)
+    } else {
+        // High-level planning: the octree for this agent's radius, the automaton, the optimal lasso.
+        let started = Instant::now();
+        let tree = octrees_by_radius(&mission, [agent])
+            .pop()
+            .map(|(_, t)| t)
+            .ok_or_else(|| AgentError::Mission("no octree".into()))?;
+        let mut plan = prepare_agent_in(&mission, agent, tree)
+            .map_err(|e| AgentError::Mission(e.to_string()))?;
+        plan.solve(mission.planner.suffix_weight);
+        let hl_planning_s = started.elapsed().as_secs_f64();
+        log_agent_plan(&mut rec, args.index, &plan)?;
+        let navigator = MapNavigator::new(
+            &mission,
+            args.index,
+            plan,
+            args.settings.clone(),
+            Box::new(move || origin.elapsed().as_secs_f64()),
+        )
+        .ok_or_else(|| AgentError::Mission(format!("no agent number {}", args.index)))?;
+        (Box::new(navigator), hl_planning_s)
+    };
 
     let sim = SimSettings {
         seed: derive_seed(mission.planner.seed, &agent.name, "sim"),
@@ -167,7 +181,8 @@ pub fn run_agent(args: &AgentArgs) -> Result<i32, AgentError> {
         agent,
         index: args.index,
         settings: args.settings.clone(),
-        navigator: Box::new(navigator),
+        navigator,
+        bug2_rec: None,
         vehicle,
         others: Others::new(mission.agents.len()),
         tick: 0,
@@ -343,6 +358,7 @@ impl Shell<'_> {
         let t = self.vehicle.time();
         let agent: &Agent = self.agent;
         let entity = |e: &str| format!("agents/{}/{e}", agent.name);
+        let mut notes = Vec::new();
         for event in events {
             match event {
                 Event::Announce {
@@ -413,7 +429,22 @@ impl Shell<'_> {
                 }
                 Event::Commit => self.publish(self.navigator.trajectory(), false),
                 Event::Intent { trajectory } => self.publish(&trajectory, true),
+                Event::Search(note) => notes.push(note),
             }
+        }
+        if let Some(pilot) = self.navigator.pilot() {
+            let building = &self.mission.world.building;
+            let recorder = match &mut self.bug2_rec {
+                Some(r) => r,
+                None => self.bug2_rec.insert(Bug2Recorder::new(
+                    &mut self.rec,
+                    &agent.name,
+                    building,
+                    &pilot.brain,
+                    2.0,
+                )?),
+            };
+            recorder.record(&mut self.rec, t, pilot, building, &notes)?;
         }
         Ok(())
     }
@@ -427,9 +458,15 @@ impl Shell<'_> {
         let mut events = Vec::new();
         while self.vehicle.time() < end - 1e-9 {
             let t = self.vehicle.time();
-            let reference = match self.navigator.camera_window(t).cloned() {
-                Some(window) => self.by_camera(&window, t, h)?,
-                None => {
+            let state = *self.vehicle.state();
+            let mut steered = Vec::new();
+            let own_steer = self
+                .navigator
+                .steer(&state, t, h, &self.others, &mut steered);
+            let reference = match (own_steer, self.navigator.camera_window(t).cloned()) {
+                (Some(reference), _) => reference,
+                (None, Some(window)) => self.by_camera(&window, t, h)?,
+                (None, None) => {
                     self.end_camera_leg(t)?;
                     let flat = self.navigator.trajectory().at(t);
                     Reference {
@@ -445,6 +482,9 @@ impl Shell<'_> {
                 self.navigator
                     .abort(&own, format!("the simulator failed: {e}"), &mut events);
                 break;
+            }
+            if self.navigator.pilot().is_some() {
+                self.handle(steered)?;
             }
             let s = self.vehicle.sample();
             let u: f64 = s.rotor_speeds.iter().map(|w| (w * w * 1e-7).powi(2)).sum();

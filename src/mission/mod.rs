@@ -47,6 +47,26 @@ pub struct Agent {
     pub safety_radius: f64,
     /// The onboard camera, which flies the corridors.
     pub camera: crate::vision::CameraSettings,
+    pub navigation: Navigation,
+}
+
+/// How an agent navigates.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Navigation {
+    /// Its LTL task planned on the map (octree, product, BiTRRT, DMOC; thesis ch. 6).
+    Map,
+    /// MF-BUG2 through a building by laser, position fix and cue sensor alone (thesis ch. 4).
+    MfBug2(Box<crate::navigate::mf_bug2::Bug2Task>),
+}
+
+impl Agent {
+    /// The MF-BUG2 task, if the agent navigates by it.
+    pub fn bug2(&self) -> Option<&crate::navigate::mf_bug2::Bug2Task> {
+        match &self.navigation {
+            Navigation::MfBug2(t) => Some(t),
+            Navigation::Map => None,
+        }
+    }
 }
 
 /// An agent's LTL task.

@@ -35,6 +35,46 @@ pub struct RawWorld {
     pub regions: Vec<Spanned<RawShape>>,
     #[serde(default)]
     pub corridors: Vec<Spanned<RawCorridor>>,
+    #[serde(default)]
+    pub floors: Vec<Spanned<RawFloor>>,
+    #[serde(default)]
+    pub passages: Vec<Spanned<RawPassage>>,
+    #[serde(default)]
+    pub cues: Vec<Spanned<RawCue>>,
+}
+
+/// A floor of a building (`[[world.floors]]`): its surface at `level`; kestrel builds its slab.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFloor {
+    pub name: Spanned<String>,
+    /// Height of the floor's surface, m.
+    pub level: Spanned<f64>,
+    /// Of the slab below the surface, m; default 0.2 (the ground floor has none).
+    pub thickness: Option<Spanned<f64>>,
+}
+
+/// A passage between floors (`[[world.passages]]`): a stairwell or shaft.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawPassage {
+    pub name: Spanned<String>,
+    /// Centre in the horizontal plane, m.
+    pub center: Spanned<[f64; 2]>,
+    /// Of the free circle, m.
+    pub radius: Spanned<f64>,
+    /// The floors it connects, by name.
+    pub floors: Spanned<Vec<Spanned<String>>>,
+}
+
+/// What a cue sensor detects (`[[world.cues]]`).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawCue {
+    pub name: Spanned<String>,
+    pub position: Spanned<Vec3>,
+    /// Detection radius, m.
+    pub radius: Spanned<f64>,
 }
 
 /// A straight corridor (`[[world.corridors]]`): its axis at flight height from `entry` to `exit`.
@@ -92,6 +132,29 @@ pub struct RawAgent {
     pub safety_radius: Option<Spanned<f64>>,
     /// The onboard camera (corridors are flown by it).
     pub camera: Option<Spanned<crate::vision::CameraSettings>>,
+    /// `"map"` (default: the LTL task planned on the map) or `"mf_bug2"` (thesis ch. 4).
+    pub navigation: Option<Spanned<String>>,
+    /// The MF-BUG2 task and sensors (with `navigation = "mf_bug2"`).
+    pub bug2: Option<Spanned<RawBug2>>,
+}
+
+/// `[agents.bug2]`: what an MF-BUG2 agent knows and carries.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawBug2 {
+    /// One 2-D goal estimate for every floor, m.
+    pub goal: Option<Spanned<[f64; 2]>>,
+    /// Or one per floor, by floor name (floors not listed take `goal`).
+    pub goals: Option<Spanned<std::collections::BTreeMap<String, Spanned<[f64; 2]>>>>,
+    /// `"up"` (default) or `"down"`.
+    pub direction: Option<Spanned<String>>,
+    /// The cue searched for, by name; without one the task is to reach the last floor's goal.
+    pub cue: Option<Spanned<String>>,
+    /// Flight height above each floor's level, m; default 1.
+    pub altitude: Option<Spanned<f64>>,
+    pub laser: Option<Spanned<crate::sensing::LaserSettings>>,
+    pub cue_sensor: Option<Spanned<crate::sensing::CueSensorSettings>>,
+    pub position: Option<Spanned<crate::sensing::PositionSettings>>,
 }
 
 #[derive(Debug, Deserialize)]

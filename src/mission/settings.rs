@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::dmoc::settings::DmocSettings;
+use crate::navigate::bug2::Bug2Settings;
 use crate::navigate::corridor::ServoSettings;
 use crate::path::bitrrt::settings::BitrrtSettings;
 
@@ -25,6 +26,8 @@ pub struct PlannerSettings {
     pub dmoc: DmocSettings,
     /// The corridor navigator's law.
     pub servo: ServoSettings,
+    /// The MF-BUG2 navigator's lower layer.
+    pub bug2: Bug2Settings,
 }
 
 impl Default for PlannerSettings {
@@ -37,6 +40,7 @@ impl Default for PlannerSettings {
             bitrrt: BitrrtSettings::default(),
             dmoc: DmocSettings::default(),
             servo: ServoSettings::default(),
+            bug2: Bug2Settings::default(),
         }
     }
 }
@@ -53,6 +57,7 @@ impl PlannerSettings {
         out.extend(nested("bitrrt", self.bitrrt.validate()));
         out.extend(nested("dmoc", self.dmoc.validate()));
         out.extend(nested("servo", self.servo.validate()));
+        out.extend(nested("bug2", self.bug2.validate()));
         if !(self.clearance_penalty.is_finite() && self.clearance_penalty >= 0.0) {
             out.push((vec!["clearance_penalty"], "must be zero or positive".into()));
         }

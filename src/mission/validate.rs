@@ -12,11 +12,13 @@ use super::diagnostic::{Diagnostic, DiagnosticKind as Kind, SourceFile};
 use super::schema::{RawAgent, RawMission, RawShape, RawVehicle, RawWorld, Vec3};
 use super::settings::PlannerSettings;
 use super::spans;
-use super::{Action, Agent, Checked, Mission, Task};
+use super::{Action, Agent, Checked, Mission, Navigation, Task};
 use crate::dynamics::QuadrotorParams;
 use crate::geometry::{Aabb, Shape};
 use crate::ltl;
+use crate::navigate::mf_bug2::{Bug2Task, Direction};
 use crate::vision::CameraSettings;
+use crate::world::building::{Building, Cue, DEFAULT_SLAB_THICKNESS, Floor, Passage};
 use crate::world::corridor::Corridor;
 use crate::world::{Obstacle, Region, World};
 
@@ -398,12 +400,14 @@ impl Validator<'_> {
             });
         }
         let corridors = self.corridors(w, bounds, &mut names, &mut obstacles);
+        let building = self.building(w, bounds, &mut names, &mut obstacles);
         Some(World {
             bounds: bounds?,
             resolution: resolution?,
             obstacles,
             regions,
             corridors,
+            building,
         })
     }
 
@@ -521,6 +525,158 @@ impl Validator<'_> {
             out.push(corridor);
         }
         out
+    }
+
+    /// `[[world.floors]]`, `[[world.passages]]` and `[[world.cues]]`, with the floors' slabs
+    /// (passages cut out) added to `obstacles` as `<floor>_slab_<k>`.
+    fn building(
+        &mut self,
+        w: &RawWorld,
+        bounds: Option<Aabb>,
+        names: &mut HashMap<String, Range<usize>>,
+        obstacles: &mut Vec<Obstacle>,
+    ) -> Building {
+        let mut building = Building::default();
+        let mut ok = true;
+        let mut last_level: Option<f64> = None;
+        for f in &w.floors {
+            let raw = f.get_ref();
+            self.unique_name(names, &raw.name, "world object");
+            let level = *raw.level.get_ref();
+            let thickness = match &raw.thickness {
+                Some(t) => self.positive(t, "thickness", "metres"),
+                None => Some(DEFAULT_SLAB_THICKNESS),
+            };
+            if !level.is_finite() || bounds.is_some_and(|b| level < b.min.z || level >= b.max.z) {
+                self.error(
+                    Kind::OutsideBounds,
+                    raw.level.span(),
+                    format!(
+                        "floor `{}` is at level {level}, outside the world's height",
+                        raw.name.get_ref()
+                    ),
+                    "give the height of the floor's surface, between bounds.min.z and bounds.max.z",
+                );
+                ok = false;
+            } else if last_level.is_some_and(|l| level <= l) {
+                self.error(
+                    Kind::InvalidValue,
+                    raw.level.span(),
+                    format!(
+                        "floor `{}` is not above the floor listed before it",
+                        raw.name.get_ref()
+                    ),
+                    "list the floors from the lowest up",
+                );
+                ok = false;
+            }
+            last_level = Some(level);
+            building.floors.push(Floor {
+                name: raw.name.get_ref().clone(),
+                level,
+                thickness: thickness.unwrap_or(DEFAULT_SLAB_THICKNESS),
+            });
+        }
+        for p in &w.passages {
+            let raw = p.get_ref();
+            self.unique_name(names, &raw.name, "world object");
+            let name = raw.name.get_ref();
+            let [x, y] = *raw.center.get_ref();
+            let radius = self.positive(&raw.radius, "radius", "metres");
+            if !(x.is_finite() && y.is_finite()) {
+                self.error(
+                    Kind::InvalidValue,
+                    raw.center.span(),
+                    "center must be finite numbers",
+                    "give [x, y] in metres",
+                );
+                ok = false;
+            } else if let (Some(b), Some(r)) = (bounds, radius)
+                && (x - r < b.min.x || x + r > b.max.x || y - r < b.min.y || y + r > b.max.y)
+            {
+                self.error(
+                    Kind::OutsideBounds,
+                    raw.center.span(),
+                    format!("passage `{name}` reaches outside the world's footprint"),
+                    "move it inside [world.bounds] by at least its radius",
+                );
+                ok = false;
+            }
+            let mut floors = Vec::new();
+            for f in raw.floors.get_ref() {
+                match building.floor_index(f.get_ref()) {
+                    Some(i) if !floors.contains(&i) => floors.push(i),
+                    Some(_) => {}
+                    None => {
+                        let known: Vec<&str> =
+                            building.floors.iter().map(|f| f.name.as_str()).collect();
+                        self.error(
+                            Kind::UnknownName,
+                            f.span(),
+                            format!("passage `{name}` names unknown floor `{}`", f.get_ref()),
+                            suggestion(f.get_ref(), &known),
+                        );
+                        ok = false;
+                    }
+                }
+            }
+            if floors.len() < 2 && raw.floors.get_ref().len() < 2 {
+                self.error(
+                    Kind::InvalidValue,
+                    raw.floors.span(),
+                    format!("passage `{name}` connects fewer than two floors"),
+                    "list the floors it connects, for example floors = [\"ground\", \"first\"]",
+                );
+                ok = false;
+            }
+            floors.sort_unstable();
+            building.passages.push(Passage {
+                name: name.clone(),
+                center: nalgebra::Vector2::new(x, y),
+                radius: radius.unwrap_or(0.0),
+                floors,
+            });
+        }
+        for c in &w.cues {
+            let raw = c.get_ref();
+            self.unique_name(names, &raw.name, "world object");
+            let position = self.finite3(&raw.position, "position");
+            let radius = self.positive(&raw.radius, "radius", "metres");
+            if let (Some(p), Some(b)) = (position, bounds)
+                && !b.contains_point(&p)
+            {
+                self.error(
+                    Kind::OutsideBounds,
+                    raw.position.span(),
+                    format!("cue `{}` lies outside the world bounds", raw.name.get_ref()),
+                    "move it inside [world.bounds]",
+                );
+            }
+            if !ltl::syntax::is_plain_identifier(raw.name.get_ref()) {
+                self.error(
+                    Kind::InvalidValue,
+                    raw.name.span(),
+                    format!("`{}` is not a valid proposition name", raw.name.get_ref()),
+                    "a cue is its agent's proposition: names match [a-z_][a-zA-Z0-9_.]*",
+                );
+            }
+            building.cues.push(Cue {
+                name: raw.name.get_ref().clone(),
+                position: position.unwrap_or_else(Vector3::zeros),
+                radius: radius.unwrap_or(0.0),
+            });
+        }
+        if let (Some(b), true) = (bounds, ok) {
+            let mut counts = vec![0usize; building.floors.len()];
+            for (floor, shape) in building.slabs(&b) {
+                counts[floor] += 1;
+                obstacles.push(Obstacle {
+                    name: format!("{}_slab_{}", building.floors[floor].name, counts[floor]),
+                    shape,
+                });
+            }
+        }
+        building
     }
 
     fn unique_name(
@@ -826,7 +982,35 @@ impl Validator<'_> {
                 duration: duration.unwrap_or(0.0),
             });
         }
-        let task = self.task(a, world, &actions, base, read_file);
+        let navigation = self.navigation(a, index, world);
+        let task = match &navigation {
+            Some(Navigation::MfBug2(t)) => {
+                if let Some(span) = a
+                    .task
+                    .as_ref()
+                    .map(Spanned::span)
+                    .or(a.task_file.as_ref().map(Spanned::span))
+                {
+                    self.error(
+                        Kind::InvalidValue,
+                        span,
+                        format!("agent `{name}` navigates by MF-BUG2, whose task is its cue"),
+                        "remove the task: an mf_bug2 agent searches for [agents.bug2] cue (or reaches its goal)",
+                    );
+                }
+                let cue = t
+                    .cue
+                    .and_then(|c| world.and_then(|w| w.building.cues.get(c)));
+                let text = format!("F {}", cue.map_or("goal", |c| c.name.as_str()));
+                ltl::parse(&text).ok().map(|p| Task {
+                    text,
+                    formula: p.formula,
+                    file: None,
+                })
+            }
+            Some(Navigation::Map) => self.task(a, world, &actions, base, read_file),
+            None => None,
+        };
         let camera = match &a.camera {
             Some(c) => {
                 for (key, problem) in c.get_ref().validate() {
@@ -853,7 +1037,221 @@ impl Validator<'_> {
             actions,
             safety_radius: safety_radius?,
             camera,
+            navigation: navigation?,
         })
+    }
+
+    /// `navigation` and `[agents.bug2]`.
+    fn navigation(
+        &mut self,
+        a: &RawAgent,
+        index: usize,
+        world: Option<&World>,
+    ) -> Option<Navigation> {
+        let name = a.name.get_ref();
+        let kind = a
+            .navigation
+            .as_ref()
+            .map_or("map", |n| n.get_ref().as_str());
+        match kind {
+            "map" => {
+                if let Some(b) = &a.bug2 {
+                    self.error(
+                        Kind::InvalidValue,
+                        b.span(),
+                        format!("agent `{name}` has [agents.bug2] but navigates by the map"),
+                        "add navigation = \"mf_bug2\", or remove the table",
+                    );
+                }
+                return Some(Navigation::Map);
+            }
+            "mf_bug2" => {}
+            other => {
+                let span = a.navigation.as_ref().map_or(0..0, Spanned::span);
+                self.error(
+                    Kind::UnknownName,
+                    span,
+                    format!("unknown navigation `{other}`"),
+                    format!(
+                        "{} (choose \"map\" or \"mf_bug2\")",
+                        suggestion(other, &["map", "mf_bug2"])
+                    ),
+                );
+                return None;
+            }
+        }
+        let Some(raw) = &a.bug2 else {
+            let span = a.navigation.as_ref().map_or(0..0, Spanned::span);
+            self.error(
+                Kind::MissingField,
+                span,
+                format!("agent `{name}` navigates by MF-BUG2 but has no [agents.bug2]"),
+                "add [agents.bug2] with at least its goal estimate, goal = [x, y]",
+            );
+            return None;
+        };
+        let b = raw.get_ref();
+        let world = world?;
+        let building = &world.building;
+        if building.floors.is_empty() {
+            self.error(
+                Kind::MissingField,
+                raw.span(),
+                format!(
+                    "agent `{name}` navigates by MF-BUG2, and the world has no [[world.floors]]"
+                ),
+                "describe the building's floors (the ground floor at least) and its passages",
+            );
+            return None;
+        }
+        let mut ok = true;
+        let inside = |p: &[f64; 2]| {
+            p.iter().all(|x| x.is_finite())
+                && (world.bounds.min.x..=world.bounds.max.x).contains(&p[0])
+                && (world.bounds.min.y..=world.bounds.max.y).contains(&p[1])
+        };
+        let mut goals: Vec<Option<nalgebra::Vector2<f64>>> = vec![None; building.floors.len()];
+        if let Some(g) = &b.goal {
+            if inside(g.get_ref()) {
+                goals.fill(Some(nalgebra::Vector2::from(*g.get_ref())));
+            } else {
+                self.error(
+                    Kind::OutsideBounds,
+                    g.span(),
+                    "the goal estimate lies outside the world's footprint",
+                    "give [x, y] inside [world.bounds]",
+                );
+                ok = false;
+            }
+        }
+        if let Some(per_floor) = &b.goals {
+            for (floor, g) in per_floor.get_ref() {
+                match building.floor_index(floor) {
+                    None => {
+                        let known: Vec<&str> =
+                            building.floors.iter().map(|f| f.name.as_str()).collect();
+                        self.error(
+                            Kind::UnknownName,
+                            g.span(),
+                            format!("goals names unknown floor `{floor}`"),
+                            suggestion(floor, &known),
+                        );
+                        ok = false;
+                    }
+                    Some(_) if !inside(g.get_ref()) => {
+                        self.error(Kind::OutsideBounds, g.span(), format!("the goal estimate of floor `{floor}` lies outside the world's footprint"), "give [x, y] inside [world.bounds]");
+                        ok = false;
+                    }
+                    Some(i) => goals[i] = Some(nalgebra::Vector2::from(*g.get_ref())),
+                }
+            }
+        }
+        if ok && let Some(missing) = goals.iter().position(Option::is_none) {
+            self.error(
+                Kind::MissingField,
+                raw.span(),
+                format!("agent `{name}` has no goal estimate for floor `{}`", building.floors[missing].name),
+                "give goal = [x, y] for every floor, or one per floor in goals = { floor = [x, y], … }",
+            );
+            ok = false;
+        }
+        let direction = match b
+            .direction
+            .as_ref()
+            .map(|d| (d.get_ref().as_str(), d.span()))
+        {
+            None | Some(("up", _)) => Direction::Up,
+            Some(("down", _)) => Direction::Down,
+            Some((other, span)) => {
+                self.error(
+                    Kind::UnknownName,
+                    span,
+                    format!("unknown search direction `{other}`"),
+                    "choose \"up\" or \"down\"",
+                );
+                ok = false;
+                Direction::Up
+            }
+        };
+        let cue = match &b.cue {
+            None => None,
+            Some(c) => match building.cues.iter().position(|k| &k.name == c.get_ref()) {
+                Some(i) => Some(i),
+                None => {
+                    let known: Vec<&str> = building.cues.iter().map(|k| k.name.as_str()).collect();
+                    self.error(
+                        Kind::UnknownName,
+                        c.span(),
+                        format!("agent `{name}` searches for unknown cue `{}`", c.get_ref()),
+                        suggestion(c.get_ref(), &known),
+                    );
+                    ok = false;
+                    None
+                }
+            },
+        };
+        let altitude = match &b.altitude {
+            Some(h) => self.positive(h, "altitude", "metres"),
+            None => Some(1.0),
+        };
+        if let Some(h) = altitude {
+            for (i, f) in building.floors.iter().enumerate() {
+                let ceiling = building
+                    .floors
+                    .get(i + 1)
+                    .map_or(world.bounds.max.z, |n| n.level - n.thickness);
+                if f.level + h > ceiling - 0.2 {
+                    let span = b.altitude.as_ref().map_or(raw.span(), Spanned::span);
+                    self.error(
+                        Kind::InvalidValue,
+                        span,
+                        format!("flying {h} m above floor `{}` leaves less than 0.2 m below its ceiling at {ceiling} m", f.name),
+                        "lower the altitude, or raise the floor above",
+                    );
+                    ok = false;
+                    break;
+                }
+            }
+        }
+        let table = |this: &mut Self,
+                     key: &str,
+                     problems: Vec<crate::settings::SettingsProblem>,
+                     whole: Range<usize>| {
+            for (k, problem) in problems {
+                let path = ["agents", &index.to_string(), "bug2", key, k];
+                let span = spans::value_span(&this.source.text, &path).unwrap_or(whole.clone());
+                this.error(
+                    Kind::InvalidValue,
+                    span,
+                    format!("bug2.{key}.{k} {problem}"),
+                    format!("see [agents.bug2.{key}] in the README for the defaults"),
+                );
+            }
+        };
+        let laser = b.laser.as_ref().map_or_else(Default::default, |l| {
+            table(self, "laser", l.get_ref().validate(), l.span());
+            l.get_ref().clone()
+        });
+        let cue_sensor = b.cue_sensor.as_ref().map_or_else(Default::default, |l| {
+            table(self, "cue_sensor", l.get_ref().validate(), l.span());
+            l.get_ref().clone()
+        });
+        let position = b.position.as_ref().map_or_else(Default::default, |l| {
+            table(self, "position", l.get_ref().validate(), l.span());
+            l.get_ref().clone()
+        });
+        if !ok {
+            return None;
+        }
+        Some(Navigation::MfBug2(Box::new(Bug2Task {
+            goals: goals.into_iter().flatten().collect(),
+            direction,
+            cue,
+            altitude: altitude?,
+            laser,
+            cue_sensor,
+            position,
+        })))
     }
 
     fn vehicle(&mut self, v: &Spanned<RawVehicle>) -> Option<(Option<String>, QuadrotorParams)> {

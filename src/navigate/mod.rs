@@ -9,11 +9,18 @@
 //!   `itinerary` of goals and the Büchi `monitor` of the executed trace.
 //! - `corridor`: the camera-only corridor navigator of chapter 5; the map navigator hands it the
 //!   stretches of its trajectory that run through a corridor.
+//! - `bug2`, `passages`, `mf_bug2`: the minimal-information multi-floor navigator of chapter 4
+//!   (BUG2 on each floor, Dijkstra over the passages between floors), and `bug2_navigator`, the
+//!   MF-BUG2 agent behind the seam.
 
+pub mod bug2;
+pub mod bug2_navigator;
 pub mod corridor;
 pub mod itinerary;
 pub mod map;
+pub mod mf_bug2;
 pub mod monitor;
+pub mod passages;
 
 use nalgebra::Vector3;
 
@@ -131,6 +138,9 @@ pub enum Event {
     /// The navigator waits to fly `trajectory`: publish it as its intent, so that idle agents in its
     /// way can move aside.
     Intent { trajectory: Trajectory },
+    /// Something an MF-BUG2 search did (a hit or leave point, a route, a floor, the cue), for its
+    /// recording.
+    Search(mf_bug2::Note),
 }
 
 /// What a navigator counts for the run report.
@@ -175,6 +185,25 @@ pub trait Navigator {
     /// ([`corridor::CameraLeg`], at the trajectory's speed along the axis) instead of tracking the
     /// trajectory, and hands back to it at the window's end.
     fn camera_window(&self, t: f64) -> Option<&corridor::CameraWindow>;
+
+    /// A navigator that flies by its own sensors gives each physics step's reference itself, from
+    /// the vehicle's true `state` at `t` (which its simulated sensors read) and what the others
+    /// published; the default, `None`, tracks [`Navigator::trajectory`].
+    fn steer(
+        &mut self,
+        _state: &crate::dynamics::rigid_body::BodyState,
+        _t: f64,
+        _dt: f64,
+        _others: &Others,
+        _events: &mut Vec<Event>,
+    ) -> Option<crate::dynamics::controller::Reference> {
+        None
+    }
+
+    /// The MF-BUG2 pilot, for the recording of its scans and modes, if the navigator has one.
+    fn pilot(&self) -> Option<&mf_bug2::Pilot> {
+        None
+    }
 
     /// After the simulator reached `own.time`: phase changes (a goal reached, an action over),
     /// monitoring of the executed trace, and moving aside for another agent whose intent is blocked.

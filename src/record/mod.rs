@@ -2,6 +2,7 @@
 //! the world scene.
 
 pub mod blueprint;
+pub mod bug2;
 pub mod corridor;
 pub mod flight;
 pub mod plan;

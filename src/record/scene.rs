@@ -1,5 +1,6 @@
-//! The world as a Rerun scene: bounds, obstacles (solid), regions (translucent, labelled) and each
-//! agent's start as a small quadrotor marker, with a blueprint that opens on a 3-D view.
+//! The world as a Rerun scene: bounds, obstacles (solid), regions (translucent, labelled), a
+//! building's cues and passages, and each agent's start as a small quadrotor marker, with a
+//! blueprint that opens on a 3-D view.
 
 use rerun::{
     Boxes3D, Color, Cylinders3D, Ellipsoids3D, FillMode, LineStrips3D, Points3D, TextDocument,
@@ -16,6 +17,11 @@ const OBSTACLE_COLOR: [u8; 4] = [230, 190, 40, 255];
 /// Regions of interest are red and see-through.
 const REGION_COLOR: [u8; 4] = [220, 40, 40, 90];
 const BOUNDS_COLOR: [u8; 4] = [160, 160, 170, 255];
+/// A building's walls (see-through), slabs (wireframes), cues and passages.
+const WALL_COLOR: [u8; 4] = [230, 190, 40, 110];
+const SLAB_COLOR: [u8; 4] = [150, 150, 160, 120];
+const CUE_COLOR: [u8; 4] = [200, 60, 255, 80];
+const PASSAGE_COLOR: [u8; 4] = [60, 140, 255, 255];
 /// One colour per agent, cycled.
 pub const AGENT_COLORS: [[u8; 4]; 6] = [
     [40, 110, 230, 255],
@@ -35,7 +41,7 @@ fn v3(v: &nalgebra::Vector3<f64>) -> [f32; 3] {
     [v.x as f32, v.y as f32, v.z as f32]
 }
 
-/// Logs `shape` at `entity` with `color`, solid or as a wireframe, with a label.
+/// Logs `shape` at `entity` with `color`, solid or as a wireframe, with a label (shown or not).
 fn log_shape<W: std::io::Write>(
     rec: &mut RrdWriter<W>,
     entity: &str,
@@ -43,6 +49,18 @@ fn log_shape<W: std::io::Write>(
     color: Color,
     fill: FillMode,
     label: &str,
+) -> Result<(), RecordError> {
+    log_shape_labelled(rec, entity, shape, color, fill, label, true)
+}
+
+fn log_shape_labelled<W: std::io::Write>(
+    rec: &mut RrdWriter<W>,
+    entity: &str,
+    shape: &Shape,
+    color: Color,
+    fill: FillMode,
+    label: &str,
+    show_label: bool,
 ) -> Result<(), RecordError> {
     match *shape {
         Shape::Box { min, max } => rec.log_static(
@@ -54,7 +72,7 @@ fn log_shape<W: std::io::Write>(
             .with_colors([color])
             .with_fill_mode(fill)
             .with_labels([label])
-            .with_show_labels(true),
+            .with_show_labels(show_label),
         ),
         Shape::Sphere { center, radius } => rec.log_static(
             entity,
@@ -62,7 +80,7 @@ fn log_shape<W: std::io::Write>(
                 .with_colors([color])
                 .with_fill_mode(fill)
                 .with_labels([label])
-                .with_show_labels(true),
+                .with_show_labels(show_label),
         ),
         Shape::Cylinder {
             center,
@@ -75,7 +93,7 @@ fn log_shape<W: std::io::Write>(
                 .with_colors([color])
                 .with_fill_mode(fill)
                 .with_labels([label])
-                .with_show_labels(true),
+                .with_show_labels(show_label),
         ),
     }
 }
@@ -94,14 +112,66 @@ pub fn log_world<W: std::io::Write>(
             .with_colors([rgba(BOUNDS_COLOR)])
             .with_fill_mode(FillMode::MajorWireframe),
     )?;
+    // Inside a building the walls are see-through and unlabelled and the slabs wireframes, so
+    // that every floor shows from outside.
+    let building = &world.building;
+    let slab = |name: &str| {
+        building
+            .floors
+            .iter()
+            .any(|f| name.starts_with(&format!("{}_slab_", f.name)))
+    };
     for o in &world.obstacles {
-        log_shape(
+        let (color, fill) = match (building.floors.is_empty(), slab(&o.name)) {
+            (true, _) => (rgba(OBSTACLE_COLOR), FillMode::Solid),
+            (false, true) => (rgba(SLAB_COLOR), FillMode::MajorWireframe),
+            (false, false) => (rgba(WALL_COLOR), FillMode::Solid),
+        };
+        log_shape_labelled(
             rec,
             &format!("world/obstacles/{}", o.name),
             &o.shape,
-            rgba(OBSTACLE_COLOR),
-            FillMode::Solid,
+            color,
+            fill,
             &o.name,
+            building.floors.is_empty(),
+        )?;
+    }
+    for c in &building.cues {
+        rec.log_static(
+            format!("world/cues/{}", c.name),
+            &Ellipsoids3D::from_centers_and_radii([v3(&c.position)], [c.radius as f32])
+                .with_colors([rgba(CUE_COLOR)])
+                .with_fill_mode(FillMode::Solid)
+                .with_labels([c.name.as_str()])
+                .with_show_labels(true),
+        )?;
+    }
+    for p in &building.passages {
+        let rings: Vec<Vec<[f32; 3]>> = p
+            .floors
+            .iter()
+            .map(|&f| {
+                let z = building.floors[f].level as f32 + 0.02;
+                (0..=32)
+                    .map(|k| {
+                        let a = k as f64 * std::f64::consts::TAU / 32.0;
+                        [
+                            (p.center.x + p.radius * a.cos()) as f32,
+                            (p.center.y + p.radius * a.sin()) as f32,
+                            z,
+                        ]
+                    })
+                    .collect()
+            })
+            .collect();
+        rec.log_static(
+            format!("world/passages/{}", p.name),
+            &LineStrips3D::new(rings)
+                .with_colors([rgba(PASSAGE_COLOR)])
+                .with_radii([0.03])
+                .with_labels([p.name.as_str()])
+                .with_show_labels(true),
         )?;
     }
     for r in &world.regions {

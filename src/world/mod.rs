@@ -1,6 +1,7 @@
 //! The mission's world: bounds, obstacles and labelled regions of interest; its octree partition and
 //! the finite transition system over the free leaves.
 
+pub mod building;
 pub mod corridor;
 pub mod fts;
 pub mod octree;
@@ -34,6 +35,8 @@ pub struct World {
     pub obstacles: Vec<Obstacle>,
     pub regions: Vec<Region>,
     pub corridors: Vec<corridor::Corridor>,
+    /// Floors, passages and cues (empty outside multi-floor buildings).
+    pub building: building::Building,
 }
 
 impl World {

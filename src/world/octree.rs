@@ -362,6 +362,7 @@ mod tests {
                 props: vec!["goal".into()],
             }],
             corridors: Vec::new(),
+            building: Default::default(),
         }
     }
 

@@ -228,8 +228,12 @@ fn the_readme_example_is_a_valid_mission() {
             .collect::<Vec<_>>()
     );
     let m = checked.mission.expect("valid");
-    assert_eq!(m.agents.len(), 2);
+    assert_eq!(m.agents.len(), 3);
     assert_eq!(m.agents[1].vehicle.mass, 0.5);
+    let scout = m.agents[2].bug2().expect("an MF-BUG2 scout");
+    assert_eq!(scout.goals.len(), 2);
+    assert_eq!(m.agents[2].task.text, "F leak");
+    assert_eq!(m.world.building.passages[0].floors, vec![0, 1]);
     assert_eq!(
         m.planner,
         mission::PlannerSettings::default(),

@@ -54,6 +54,7 @@ fn random_world(rng: &mut ChaCha8Rng) -> World {
         obstacles,
         regions,
         corridors: Vec::new(),
+        building: Default::default(),
     }
 }
 
@@ -223,6 +224,7 @@ fn unreachable_regions_and_unsatisfiable_tasks_are_reported() {
             props: vec!["vault".into()],
         }],
         corridors: Vec::new(),
+        building: Default::default(),
     };
     // Six walls around the vault.
     let walls = [

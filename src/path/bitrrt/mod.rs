@@ -421,6 +421,7 @@ mod tests {
             ],
             regions: Vec::new(),
             corridors: Vec::new(),
+            building: Default::default(),
         }
     }
 
@@ -433,6 +434,7 @@ mod tests {
             obstacles: Vec::new(),
             regions: Vec::new(),
             corridors: Vec::new(),
+            building: Default::default(),
         };
         let tree = Octree::build(&world, 0.0);
         let sphere = Shape::Sphere {
