@@ -378,17 +378,10 @@ fn fly_search(
     let Some(f) = result else {
         return usage_error("the flight did not run");
     };
-    let outcome = match &f.outcome {
-        Some(o) => serde_json::to_value(o)
-            .ok()
-            .and_then(|v| {
-                v.get("outcome")
-                    .and_then(|s| s.as_str())
-                    .map(str::to_string)
-            })
-            .unwrap_or_default(),
-        None => format!("not done within {time_limit} s"),
-    };
+    let outcome = f.outcome.as_ref().map_or_else(
+        || format!("not done within {time_limit} s"),
+        |o| o.name().to_string(),
+    );
     println!(
         "{} searched {} by MF-BUG2: {outcome}{}; path {:.1} m, time {:.1} s, floors visited {}, hit points {}, min clearance {:.3} m{}; wrote {}",
         agent.name,

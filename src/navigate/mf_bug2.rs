@@ -65,6 +65,16 @@ impl Outcome {
     pub fn success(&self) -> bool {
         matches!(self, Outcome::CueFound { .. } | Outcome::GoalReached)
     }
+
+    /// Its name in the reports: cue_found, goal_reached, exhausted or trapped.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Outcome::CueFound { .. } => "cue_found",
+            Outcome::GoalReached => "goal_reached",
+            Outcome::Exhausted => "exhausted",
+            Outcome::Trapped { .. } => "trapped",
+        }
+    }
 }
 
 /// Where BUG2 flies on the current floor.

@@ -49,17 +49,6 @@ fn log_shape<W: std::io::Write>(
     color: Color,
     fill: FillMode,
     label: &str,
-) -> Result<(), RecordError> {
-    log_shape_labelled(rec, entity, shape, color, fill, label, true)
-}
-
-fn log_shape_labelled<W: std::io::Write>(
-    rec: &mut RrdWriter<W>,
-    entity: &str,
-    shape: &Shape,
-    color: Color,
-    fill: FillMode,
-    label: &str,
     show_label: bool,
 ) -> Result<(), RecordError> {
     match *shape {
@@ -127,7 +116,7 @@ pub fn log_world<W: std::io::Write>(
             (false, true) => (rgba(SLAB_COLOR), FillMode::MajorWireframe),
             (false, false) => (rgba(WALL_COLOR), FillMode::Solid),
         };
-        log_shape_labelled(
+        log_shape(
             rec,
             &format!("world/obstacles/{}", o.name),
             &o.shape,
@@ -187,6 +176,7 @@ pub fn log_world<W: std::io::Write>(
             rgba(REGION_COLOR),
             FillMode::Solid,
             &label,
+            true,
         )?;
     }
     // A marker at true scale would vanish in a room: draw arms at least 2 % of the world's diagonal.
