@@ -253,13 +253,29 @@ fn blueprint(mission: &Mission) -> Blueprint {
                     &format!("{n} altitude (m)"),
                     &format!("/agents/{n}/altitude"),
                 ),
-                Layout::view(
+            ];
+            let mut shares = vec![1.0, 1.0];
+            if a.bug2().is_some() {
+                // MF-BUG2 plans nothing: its mode and decisions instead of an automaton.
+                views.push(Layout::view(
+                    ViewKind::TimeSeries,
+                    &format!("{n} MF-BUG2 mode"),
+                    &format!("/agents/{n}/bug2/mode"),
+                ));
+                views.push(Layout::view(
+                    ViewKind::TextLog,
+                    &format!("{n} decisions"),
+                    &format!("/agents/{n}/bug2/log"),
+                ));
+                shares.extend([1.0, 1.5]);
+            } else {
+                views.push(Layout::view(
                     ViewKind::Graph,
                     &format!("{n} automaton"),
                     &format!("/agents/{n}/task"),
-                ),
-            ];
-            let mut shares = vec![1.0, 1.0, 1.5];
+                ));
+                shares.push(1.5);
+            }
             // Corridors are flown by the camera: its image and the servo's features and commands.
             if corridors {
                 views.push(Layout::view(
