@@ -184,25 +184,39 @@ struct Blocks {
     q_uu: ControlMatrix,
 }
 
+impl Factorization {
+    /// Storage for the factorization of a problem with `n` stages, reused by every interior-point
+    /// iteration (it is overwritten, not accumulated).
+    fn with_stages(n: usize) -> Self {
+        Self {
+            p: vec![StateMatrix::zeros(); n + 1],
+            chol: Vec::with_capacity(n),
+            gain: vec![CrossMatrix::zeros(); n],
+            s_hat: vec![CrossMatrix::zeros(); n],
+            sigma: vec![StateMatrix::zeros(); n + 1],
+            k_sigma: vec![SMatrix::<f64, NU, NX>::zeros(); n],
+            terminal: None,
+        }
+    }
+}
+
+/// Factorizes the Newton system into `f` (sized by [`Factorization::with_stages`] for `qp`).
 fn factorize(
     qp: &OcpQp,
     blocks: &[Blocks],
     final_xx: &StateMatrix,
     rho: f64,
-) -> Result<Factorization, RiccatiError> {
+    f: &mut Factorization,
+) -> Result<(), RiccatiError> {
     let n = qp.stages.len();
-    let mut p = vec![StateMatrix::zeros(); n + 1];
-    let mut sigma = vec![StateMatrix::zeros(); n + 1];
-    p[n] = final_xx + StateMatrix::identity() * rho;
-    sigma[n] = StateMatrix::identity();
-    let mut chol = Vec::with_capacity(n);
-    let mut gain = vec![CrossMatrix::zeros(); n];
-    let mut s_hat = vec![CrossMatrix::zeros(); n];
-    let mut k_sigma = vec![SMatrix::<f64, NU, NX>::zeros(); n];
+    f.p[n] = final_xx + StateMatrix::identity() * rho;
+    f.sigma[n] = StateMatrix::identity();
+    f.chol.clear();
+    f.terminal = None;
     let mut gramian = StateMatrix::zeros();
     for k in (0..n).rev() {
         let st = &qp.stages[k];
-        let pb = p[k + 1] * st.b;
+        let pb = f.p[k + 1] * st.b;
         let r_hat = blocks[k].q_uu + st.b.transpose() * pb;
         let r_hat = (r_hat + r_hat.transpose()) * 0.5;
         let sh = blocks[k].q_ux + pb.transpose() * st.a;
@@ -216,34 +230,24 @@ fn factorize(
             + sk
             + sk.transpose()
             + kk.transpose() * blocks[k].q_uu * kk
-            + closed.transpose() * p[k + 1] * closed;
-        p[k] = (pk + pk.transpose()) * 0.5;
+            + closed.transpose() * f.p[k + 1] * closed;
+        f.p[k] = (pk + pk.transpose()) * 0.5;
         if qp.terminal.is_some() {
-            let bs = st.b.transpose() * sigma[k + 1];
-            k_sigma[k] = -c.solve(&bs);
-            gramian -= bs.transpose() * k_sigma[k];
-            sigma[k] = closed.transpose() * sigma[k + 1];
+            let bs = st.b.transpose() * f.sigma[k + 1];
+            f.k_sigma[k] = -c.solve(&bs);
+            gramian -= bs.transpose() * f.k_sigma[k];
+            f.sigma[k] = closed.transpose() * f.sigma[k + 1];
         }
-        gain[k] = kk;
-        s_hat[k] = sh;
-        chol.push(c);
+        f.gain[k] = kk;
+        f.s_hat[k] = sh;
+        f.chol.push(c);
     }
-    chol.reverse();
-    let terminal = if qp.terminal.is_some() {
+    f.chol.reverse();
+    if qp.terminal.is_some() {
         let g = (gramian + gramian.transpose()) * 0.5;
-        Some(Cholesky::new(g).ok_or(RiccatiError::Unreachable)?)
-    } else {
-        None
-    };
-    Ok(Factorization {
-        p,
-        chol,
-        gain,
-        s_hat,
-        sigma,
-        k_sigma,
-        terminal,
-    })
+        f.terminal = Some(Cholesky::new(g).ok_or(RiccatiError::Unreachable)?);
+    }
+    Ok(())
 }
 
 /// The solution of one equality-constrained LQ problem with the factorized Hessian: gradients g_x, g_u,
@@ -332,6 +336,7 @@ pub fn solve(qp: &OcpQp, settings: &IpmSettings) -> Result<OcpSolution, RiccatiE
     x[0] = qp.initial;
     let mut costate = vec![StateVector::zeros(); n];
     let mut nu = StateVector::zeros();
+    let mut fac = Factorization::with_stages(n);
     // Slacks and multipliers, row by row: s = max(value, 1), λ = 1.
     let mut s: Vec<Vec<f64>> = (0..=n)
         .map(|k| {
@@ -509,7 +514,7 @@ pub fn solve(qp: &OcpQp, settings: &IpmSettings) -> Result<OcpSolution, RiccatiE
                 }
             }
         }
-        let fac = factorize(qp, &blocks, &final_xx, rho)?;
+        factorize(qp, &blocks, &final_xx, rho, &mut fac)?;
         let offsets: Vec<StateVector> = (0..n)
             .map(|k| {
                 let st = &qp.stages[k];
