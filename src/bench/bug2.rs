@@ -20,7 +20,7 @@ use super::buildings::random_building;
 use crate::dynamics::sim::{SimSettings, Vehicle};
 use crate::executive::derive_seed;
 use crate::mission::Mission;
-use crate::navigate::mf_bug2::{Bug2Flight, fly_building};
+use crate::navigate::mf_bug2::{Bug2Flight, Bug2Task, fly_building};
 use crate::world::fts::Fts;
 use crate::world::octree::Octree;
 
@@ -222,6 +222,11 @@ pub fn run(
         }
         let m = Mission::from_text(&g.name, &g.text, Path::new("."))
             .map_err(|d| format!("generated building {seed} is invalid: {d:?}"))?;
+        let task = m
+            .agents
+            .first()
+            .and_then(|a| a.bug2().cloned())
+            .ok_or(format!("generated building {seed} has no MF-BUG2 scout"))?;
         let reference =
             reference_length(&m).ok_or(format!("building {seed}: no omniscient path"))?;
         buildings.push(Building {
@@ -229,7 +234,7 @@ pub fn run(
             floors: m.world.building.floors.len(),
             reference_m: reference,
         });
-        missions.push(m);
+        missions.push((m, task));
     }
     let cells: Vec<(f64, f64)> = sigmas
         .iter()
@@ -248,7 +253,8 @@ pub fn run(
                     }
                     let (cell, building) = (job / missions.len(), job % missions.len());
                     let (sigma, dropout) = cells[cell];
-                    let flight = fly(&missions[building], sigma, dropout, cell as u64);
+                    let (mission, task) = &missions[building];
+                    let flight = fly(mission, task, sigma, dropout, cell as u64);
                     if let Ok(mut r) = results.lock() {
                         r[job] = Some(flight);
                     }
@@ -303,14 +309,17 @@ pub fn run(
     })
 }
 
-/// The scout's search of `mission` with the laser's noise and dropouts set; its sensors seeded by
-/// the mission's seed and `stream`.
-pub fn fly(mission: &Mission, sigma: f64, dropout: f64, stream: u64) -> Bug2Flight {
+/// The scout's search (`task`, the first agent's) of `mission` with the laser's noise and dropouts
+/// set; its sensors seeded by the mission's name and `stream`.
+pub fn fly(
+    mission: &Mission,
+    task: &Bug2Task,
+    sigma: f64,
+    dropout: f64,
+    stream: u64,
+) -> Bug2Flight {
     let agent = &mission.agents[0];
-    let mut task = agent
-        .bug2()
-        .cloned()
-        .unwrap_or_else(|| unreachable_task(mission));
+    let mut task = task.clone();
     task.laser.sigma = sigma;
     task.laser.dropout = dropout;
     let sim = SimSettings {
@@ -329,19 +338,6 @@ pub fn fly(mission: &Mission, sigma: f64, dropout: f64, stream: u64) -> Bug2Flig
         &|_| Vec::new(),
         &mut |_, _, _| {},
     )
-}
-
-/// Generated missions always have an MF-BUG2 scout; this only keeps `fly` total.
-fn unreachable_task(mission: &Mission) -> crate::navigate::mf_bug2::Bug2Task {
-    crate::navigate::mf_bug2::Bug2Task {
-        goals: vec![mission.agents[0].start.xy(); mission.world.building.floors.len().max(1)],
-        direction: crate::navigate::mf_bug2::Direction::Up,
-        cue: None,
-        altitude: 1.0,
-        laser: Default::default(),
-        cue_sensor: Default::default(),
-        position: Default::default(),
-    }
 }
 
 /// The omniscient path of `mission`'s scout: from its start through each floor's goal estimate in

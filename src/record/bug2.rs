@@ -20,6 +20,25 @@ const HIT_COLOR: [u8; 4] = [230, 40, 40, 255];
 const LEAVE_COLOR: [u8; 4] = [40, 200, 80, 255];
 const ROUTE_COLOR: [u8; 4] = [250, 200, 30, 255];
 const GRAPH_COLOR: [u8; 4] = [150, 150, 170, 255];
+const CUE_COLOR: [u8; 4] = [200, 60, 255, 255];
+
+/// Every point of `points` at `entity` on `sim_time`.
+fn log_points<W: std::io::Write>(
+    rec: &mut RrdWriter<W>,
+    entity: &str,
+    t: f64,
+    points: &[[f32; 3]],
+    color: [u8; 4],
+    radius: f32,
+) -> Result<(), RecordError> {
+    rec.log_sim(
+        entity,
+        t,
+        &Points3D::new(points.to_vec())
+            .with_colors([rgba(color)])
+            .with_radii([radius]),
+    )
+}
 
 /// Writes one MF-BUG2 agent's entities; scans are decimated to `scan_rate` Hz.
 pub struct Bug2Recorder {
@@ -132,33 +151,23 @@ impl Bug2Recorder {
             match &n.kind {
                 NoteKind::Hit => {
                     self.hits.push(v3(&n.at));
-                    rec.log_sim(
-                        format!("{base}/hits"),
-                        t,
-                        &Points3D::new(self.hits.clone())
-                            .with_colors([rgba(HIT_COLOR)])
-                            .with_radii([0.1]),
-                    )?;
+                    log_points(rec, &format!("{base}/hits"), t, &self.hits, HIT_COLOR, 0.1)?;
                 }
                 NoteKind::Leave => {
                     self.leaves.push(v3(&n.at));
-                    rec.log_sim(
-                        format!("{base}/leaves"),
+                    log_points(
+                        rec,
+                        &format!("{base}/leaves"),
                         t,
-                        &Points3D::new(self.leaves.clone())
-                            .with_colors([rgba(LEAVE_COLOR)])
-                            .with_radii([0.1]),
+                        &self.leaves,
+                        LEAVE_COLOR,
+                        0.1,
                     )?;
                 }
                 NoteKind::Cue => {
                     self.cues.push(v3(&n.at));
-                    rec.log_sim(
-                        format!("{base}/cue_detections"),
-                        t,
-                        &Points3D::new(self.cues.clone())
-                            .with_colors([rgba([200, 60, 255, 255])])
-                            .with_radii([0.18]),
-                    )?;
+                    let entity = format!("{base}/cue_detections");
+                    log_points(rec, &entity, t, &self.cues, CUE_COLOR, 0.18)?;
                 }
                 NoteKind::Route(points) => {
                     rec.log_sim(
