@@ -325,19 +325,11 @@ fn fly_search(
         |rec| {
             let color = record::scene::AGENT_COLORS[index % record::scene::AGENT_COLORS.len()];
             let mut flight = record::flight::FlightRecorder::new(rec, &agent.name, &[], color)?;
-            let pilot = kestrel::navigate::mf_bug2::Pilot::new(
-                &mission.world.building,
-                task.clone(),
-                mission.planner.bug2.clone(),
-                agent.start,
-                agent.yaw,
-                seed,
-            );
             let mut recorder = record::bug2::Bug2Recorder::new(
                 rec,
                 &agent.name,
                 &mission.world.building,
-                &pilot.brain,
+                task,
                 2.0,
             )?;
             let mut failed = Ok(());

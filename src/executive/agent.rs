@@ -440,7 +440,7 @@ impl Shell<'_> {
                     &mut self.rec,
                     &agent.name,
                     building,
-                    &pilot.brain,
+                    &pilot.brain.task,
                     2.0,
                 )?),
             };

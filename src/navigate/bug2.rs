@@ -468,12 +468,9 @@ fn blocking_beam(
         .iter()
         .enumerate()
         .filter_map(|(i, r)| {
-            let r = (*r)?;
             let a = scan.yaw + laser.bearing(i);
-            let q = Vector2::new(a.cos(), a.sin()) * r;
-            let along = q.dot(heading);
-            let across = (q.x * heading.y - q.y * heading.x).abs();
-            (along > 0.0 && along < length && across < half_width).then_some((i, along))
+            let q = Vector2::new(a.cos(), a.sin()) * (*r)?;
+            ahead_in_corridor(&q, heading, length, half_width).map(|along| (i, along))
         })
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .map(|(i, _)| i)
@@ -486,12 +483,22 @@ pub fn free(
     length: f64,
     half_width: f64,
 ) -> bool {
-    !returns.iter().any(|(u, r)| {
-        let q = u * *r;
-        let along = q.dot(heading);
-        let across = (q.x * heading.y - q.y * heading.x).abs();
-        along > 0.0 && along < length && across < half_width
-    })
+    !returns
+        .iter()
+        .any(|(u, r)| ahead_in_corridor(&(u * *r), heading, length, half_width).is_some())
+}
+
+/// How far along `heading` the point `q` (relative to the vehicle) lies, if it is inside the
+/// corridor `half_width` to each side of `heading` and `length` ahead.
+fn ahead_in_corridor(
+    q: &Vector2<f64>,
+    heading: &Vector2<f64>,
+    length: f64,
+    half_width: f64,
+) -> Option<f64> {
+    let along = q.dot(heading);
+    let across = (q.x * heading.y - q.y * heading.x).abs();
+    (along > 0.0 && along < length && across < half_width).then_some(along)
 }
 
 /// `v` without its components towards returns closer than `within` m: it slides along walls

@@ -261,15 +261,25 @@ impl Navigator for Bug2Navigator<'_> {
         others: &Others,
         events: &mut Vec<Event>,
     ) -> Option<Reference> {
-        let discs: Vec<(Vector2<f64>, f64)> = others
-            .published()
-            .filter(|o| o.agent != self.index)
-            .map(|o| (o.position_at(t), o.radius))
-            .filter(|(q, _)| (q.z - state.position.z).abs() < 0.5)
-            .map(|(q, r)| (q.xy(), r))
-            .collect();
-        let give_way = self.give_way(&state.position, t, others);
-        if give_way.is_some() != self.giving_way {
+        // The others are looked at only when the pilot takes a reading (it decides then alone).
+        let due = self.pilot.reading_due(t);
+        let discs: Vec<(Vector2<f64>, f64)> = if due {
+            others
+                .published()
+                .filter(|o| o.agent != self.index)
+                .map(|o| (o.position_at(t), o.radius))
+                .filter(|(q, _)| (q.z - state.position.z).abs() < 0.5)
+                .map(|(q, r)| (q.xy(), r))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let give_way = if due {
+            self.give_way(&state.position, t, others)
+        } else {
+            None
+        };
+        if due && give_way.is_some() != self.giving_way {
             self.giving_way = give_way.is_some();
             self.tally.yields += u32::from(self.giving_way);
             events.push(Event::Log {

@@ -46,6 +46,13 @@ pub struct Bug2Task {
     pub position: PositionSettings,
 }
 
+impl Bug2Task {
+    /// The flight height on `floor`, m.
+    pub fn height(&self, building: &Building, floor: usize) -> f64 {
+        building.floors[floor].level + self.altitude
+    }
+}
+
 /// How an MF-BUG2 search ended.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "outcome", rename_all = "snake_case")]
@@ -120,11 +127,13 @@ impl Stage {
 
     /// The mode as a number for a plot: 0 motion to goal, 1 boundary following, 2 transit, 3 done.
     pub fn mode_code(&self) -> u8 {
-        match self.mode_name() {
-            "motion_to_goal" => 0,
-            "boundary_following" => 1,
-            "transit" => 2,
-            _ => 3,
+        match self {
+            Stage::Floor { bug, .. } => match bug.mode {
+                Mode::MotionToGoal => 0,
+                Mode::Following { .. } => 1,
+            },
+            Stage::Transit { .. } => 2,
+            Stage::Done(_) => 3,
         }
     }
 }
@@ -194,7 +203,7 @@ impl MfBug2 {
 
     /// The flight height on `floor`, m.
     pub fn height(&self, building: &Building, floor: usize) -> f64 {
-        building.floors[floor].level + self.task.altitude
+        self.task.height(building, floor)
     }
 
     /// The floor after `floor` in the search direction, if any.
@@ -519,6 +528,12 @@ impl Pilot {
         }
     }
 
+    /// Whether the step from `t` takes a reading (and so a decision): only then are the other
+    /// agents and `give_way` looked at.
+    pub fn reading_due(&self, t: f64) -> bool {
+        t + 1e-9 >= self.next_reading
+    }
+
     /// The reference position the controller tracks, m.
     pub fn carrot(&self) -> Vector3<f64> {
         self.carrot
@@ -556,7 +571,7 @@ impl Pilot {
         give_way: Option<Vector2<f64>>,
         notes: &mut Vec<Note>,
     ) -> Reference {
-        if t + 1e-9 >= self.next_reading {
+        if self.reading_due(t) {
             self.next_reading = t + 1.0 / self.brain.task.laser.rate;
             let z = state.position.z;
             if self.section.as_ref().is_none_or(|s| (s.z - z).abs() > 0.05) {

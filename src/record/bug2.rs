@@ -8,7 +8,7 @@ use rerun::{LineStrips3D, Points3D, Scalars, SeriesLines, TextLog, TextLogLevel}
 use super::blueprint::{Blueprint, Layout, ViewKind};
 use super::rrd::{RecordError, RrdWriter};
 use super::scene::rgba;
-use crate::navigate::mf_bug2::{MfBug2, Note, NoteKind, Pilot, Stage};
+use crate::navigate::mf_bug2::{Bug2Task, Note, NoteKind, Pilot, Stage};
 use crate::world::building::Building;
 
 fn v3(p: &Vector3<f64>) -> [f32; 3] {
@@ -54,12 +54,13 @@ pub struct Bug2Recorder {
 }
 
 impl Bug2Recorder {
-    /// Logs the static parts: the passage graph of `building` at the flight heights of `brain`.
+    /// Logs the static parts: the passage graph of `building` and the goal estimates, at the
+    /// flight heights of `task`.
     pub fn new<W: std::io::Write>(
         rec: &mut RrdWriter<W>,
         agent: &str,
         building: &Building,
-        brain: &MfBug2,
+        task: &Bug2Task,
         scan_rate: f64,
     ) -> Result<Self, RecordError> {
         let base = format!("agents/{agent}/bug2");
@@ -75,7 +76,7 @@ impl Bug2Recorder {
                     v3(&Vector3::new(
                         p.center.x,
                         p.center.y,
-                        brain.height(building, f),
+                        task.height(building, f),
                     ))
                 })
                 .collect();
@@ -98,12 +99,11 @@ impl Bug2Recorder {
                 .with_radii([0.12])
                 .with_labels(labels),
         )?;
-        let goals: Vec<[f32; 3]> = brain
-            .task
+        let goals: Vec<[f32; 3]> = task
             .goals
             .iter()
             .enumerate()
-            .map(|(f, g)| v3(&Vector3::new(g.x, g.y, brain.height(building, f))))
+            .map(|(f, g)| v3(&Vector3::new(g.x, g.y, task.height(building, f))))
             .collect();
         rec.log_static(
             format!("{base}/goal_estimates"),
