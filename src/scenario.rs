@@ -9,7 +9,7 @@ use crate::dmoc::so3xr3::{ShapeObstacle, So3xr3Problem, SphereObstacle};
 use crate::geometry::shapes::Shape;
 use crate::ltl::{BuchiAutomaton, TranslateError, TranslateOptions, translate};
 use crate::mission::{Agent, Mission};
-use crate::plan::product::{PlanOutcome, Step, plan};
+use crate::plan::{PlanOutcome, Step, plan};
 use crate::world::fts::{ActionSpec, Fts};
 use crate::world::octree::Octree;
 

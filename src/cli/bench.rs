@@ -269,9 +269,12 @@ pub fn run(args: Args) -> Status {
             })
         }
         Suite::Plan => {
-            let rows = kestrel::bench::plan::run(reps);
-            emit(&rows, json, || {
-                for r in &rows {
+            let bench = kestrel::bench::plan::PlanBench {
+                pillars: kestrel::bench::plan::run(reps),
+                missions: kestrel::bench::plan::missions(reps),
+            };
+            emit(&bench, json, || {
+                for r in &bench.pillars {
                     println!(
                         "{}: {} leaves, {} FTS nodes, product {} (explored {}), cost {:.2}, median {:.2} ms (max {:.2}), {:.1} MB ({:.0} B/state), lookup {:.0} ns",
                         r.world,
@@ -285,6 +288,25 @@ pub fn run(args: Args) -> Status {
                         r.memory_bytes as f64 / 1e6,
                         r.bytes_per_product_state,
                         r.lookup_ns
+                    );
+                }
+                for r in &bench.missions {
+                    println!(
+                        "{} at {} m, {}: {} leaves, {} FTS nodes × {} Büchi states = product {}, explored {} ({:.2}×), cost {:.3}, search median {:.1} ms (max {:.1}), octree and FTS {:.1} ms, {:.1} MB",
+                        r.mission,
+                        r.resolution,
+                        r.agent,
+                        r.octree_leaves,
+                        r.fts_nodes,
+                        r.buchi_states,
+                        r.product_size,
+                        r.product_states,
+                        r.explored_ratio,
+                        r.cost,
+                        r.median_s * 1e3,
+                        r.max_s * 1e3,
+                        r.build_s * 1e3,
+                        r.memory_bytes as f64 / 1e6,
                     );
                 }
             })

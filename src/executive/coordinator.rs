@@ -30,15 +30,7 @@ const THESIS_PHI2: &str = include_str!("../../specs/phi2.ltl");
 
 /// The thesis mission with its spec file inlined, so it can be written anywhere.
 pub fn embedded_thesis_mission() -> String {
-    let phi2 = THESIS_PHI2
-        .lines()
-        .filter(|l| !l.trim_start().starts_with('#') && !l.trim().is_empty())
-        .collect::<Vec<_>>()
-        .join(" ");
-    THESIS_MISSION.replace(
-        "task_file = \"../specs/phi2.ltl\"",
-        &format!("task = '{}'", phi2.trim()),
-    )
+    crate::mission::inline_task_file(THESIS_MISSION, "../specs/phi2.ltl", THESIS_PHI2)
 }
 
 /// The thesis mission, built into the binary (`kestrel run` without a mission flies it); `Err` says

@@ -213,6 +213,20 @@ pub fn load(path: &Path) -> Result<Mission, LoadError> {
     }
 }
 
+/// `text` with its `task_file = "<file>"` line replaced by the task itself, read from `spec` (comment
+/// and blank lines dropped), so that an embedded mission needs no file beside it.
+pub fn inline_task_file(text: &str, file: &str, spec: &str) -> String {
+    let task = spec
+        .lines()
+        .filter(|l| !l.trim_start().starts_with('#') && !l.trim().is_empty())
+        .collect::<Vec<_>>()
+        .join(" ");
+    text.replace(
+        &format!("task_file = \"{file}\""),
+        &format!("task = '{}'", task.trim()),
+    )
+}
+
 impl Mission {
     /// Parses a mission from text (for embedded missions; `task_file`s are resolved against `base`).
     pub fn from_text(name: &str, text: &str, base: &Path) -> Result<Mission, Vec<Diagnostic>> {

@@ -42,6 +42,10 @@ pub struct Fts {
     offsets: Vec<u32>,
     targets: Vec<u32>,
     weights: Vec<f64>,
+    /// The transposed adjacency (edges into each node), for searches run backwards.
+    in_offsets: Vec<u32>,
+    sources: Vec<u32>,
+    in_weights: Vec<f64>,
 }
 
 impl Fts {
@@ -176,6 +180,7 @@ impl Fts {
             }
             offsets.push(targets.len() as u32);
         }
+        let (in_offsets, sources, in_weights) = transpose(&offsets, &targets, &weights);
         Fts {
             nodes,
             positions,
@@ -185,6 +190,9 @@ impl Fts {
             offsets,
             targets,
             weights,
+            in_offsets,
+            sources,
+            in_weights,
         }
     }
 
@@ -209,6 +217,15 @@ impl Fts {
             .map(|(t, w)| (*t as usize, *w))
     }
 
+    /// Predecessors of node `n` with the costs of their edges into `n`.
+    pub fn predecessors(&self, n: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
+        let (a, b) = (self.in_offsets[n] as usize, self.in_offsets[n + 1] as usize);
+        self.sources[a..b]
+            .iter()
+            .zip(&self.in_weights[a..b])
+            .map(|(t, w)| (*t as usize, *w))
+    }
+
     /// The free (non-acting) node whose leaf contains `p`.
     pub fn node_at(&self, tree: &Octree, p: &Vector3<f64>) -> Option<usize> {
         let leaf = tree.leaf_at(p)? as u32;
@@ -224,4 +241,30 @@ impl Fts {
             .map(|&i| self.props[i as usize].as_str())
             .collect()
     }
+}
+
+/// The transpose of a CSR graph: for each node, the nodes with an edge into it and those edges' weights
+/// (sources in increasing order).
+fn transpose(offsets: &[u32], targets: &[u32], weights: &[f64]) -> (Vec<u32>, Vec<u32>, Vec<f64>) {
+    let n = offsets.len() - 1;
+    let mut in_offsets = vec![0u32; n + 1];
+    for &t in targets {
+        in_offsets[t as usize + 1] += 1;
+    }
+    for i in 0..n {
+        in_offsets[i + 1] += in_offsets[i];
+    }
+    let mut fill = in_offsets.clone();
+    let mut sources = vec![0u32; targets.len()];
+    let mut in_weights = vec![0.0; targets.len()];
+    for from in 0..n {
+        for e in offsets[from] as usize..offsets[from + 1] as usize {
+            let t = targets[e] as usize;
+            let slot = fill[t] as usize;
+            sources[slot] = from as u32;
+            in_weights[slot] = weights[e];
+            fill[t] += 1;
+        }
+    }
+    (in_offsets, sources, in_weights)
 }

@@ -2,7 +2,7 @@
 //! optimal (against the naive method — a Dijkstra from every accepting product state — on small
 //! random worlds), report unreachable regions and unsatisfiable tasks, and are deterministic.
 
-use std::collections::{BTreeMap, BinaryHeap};
+use std::collections::BinaryHeap;
 
 use nalgebra::Vector3;
 use rand::{RngExt, SeedableRng};
@@ -58,7 +58,7 @@ fn random_world(rng: &mut ChaCha8Rng) -> World {
     }
 }
 
-const TASKS: [&str; 8] = [
+const TASKS: [&str; 12] = [
     "F a & F b",
     "G F a & G F b",
     "F (a & F (b & F c))",
@@ -67,50 +67,67 @@ const TASKS: [&str; 8] = [
     "G (a -> F b) & G F a",
     "F G c",
     "G F (a | b) & G !c",
+    "G F act & G F b & G (act -> (!c U b))",
+    "G F a & G F b & G F c",
+    "G F (act & X F (c & X F b))",
+    "G F act & G F a & G !b",
 ];
 
 /// The optimum by the naive method: prefix Dijkstra, then an unbounded cycle Dijkstra from every
-/// reachable accepting state.
+/// reachable accepting state (plain binary-heap Dijkstras over dense tables, nothing shared with the
+/// planner but the product's successor function).
 fn naive_optimum(product: &Product, start: usize, beta: f64) -> Option<f64> {
-    let dijkstra = |sources: Vec<(u64, f64)>| -> BTreeMap<u64, f64> {
-        let mut dist: BTreeMap<u64, f64> = BTreeMap::new();
+    let size = product.size() as usize;
+    let mut dist = vec![f64::INFINITY; size];
+    let mut touched: Vec<u64> = Vec::new();
+    let mut out = Vec::new();
+    let mut dijkstra = |sources: &[(u64, f64)], dist: &mut Vec<f64>| {
+        for &s in &touched {
+            dist[s as usize] = f64::INFINITY;
+        }
+        touched.clear();
         let mut heap = BinaryHeap::new();
-        for (s, c) in sources {
-            if dist.get(&s).is_none_or(|d| c < *d) {
-                dist.insert(s, c);
+        for &(s, c) in sources {
+            if c < dist[s as usize] {
+                dist[s as usize] = c;
+                touched.push(s);
                 heap.push((std::cmp::Reverse(ordered(c)), s));
             }
         }
-        let mut out = Vec::new();
         while let Some((std::cmp::Reverse(c), s)) = heap.pop() {
-            let c = c as f64 / 1e9;
-            if c > dist[&s] + 1e-9 {
+            let c = f64::from_bits(c);
+            if c > dist[s as usize] {
                 continue;
             }
             product.successors(s, &mut out);
             for &(t, w) in &out {
                 let nc = c + w;
-                if dist.get(&t).is_none_or(|d| nc < *d - 1e-12) {
-                    dist.insert(t, nc);
+                if nc < dist[t as usize] {
+                    dist[t as usize] = nc;
+                    touched.push(t);
                     heap.push((std::cmp::Reverse(ordered(nc)), t));
                 }
             }
         }
-        dist
     };
-    let prefix = dijkstra(
-        product
-            .initial_states(start)
-            .into_iter()
-            .map(|s| (s, 0.0))
-            .collect(),
-    );
+    let initial: Vec<(u64, f64)> = product
+        .initial_states(start)
+        .into_iter()
+        .map(|s| (s, 0.0))
+        .collect();
+    dijkstra(&initial, &mut dist);
+    let prefix: Vec<(u64, f64)> = (0..size as u64)
+        .filter(|&s| dist[s as usize].is_finite() && product.is_accepting(s))
+        .map(|s| (s, dist[s as usize]))
+        .collect();
+    let mut cycle = vec![f64::INFINITY; size];
     let mut best: Option<f64> = None;
     let mut succ = Vec::new();
-    for (&p, &d0) in prefix.iter().filter(|(s, _)| product.is_accepting(**s)) {
+    for (p, d0) in prefix {
         product.successors(p, &mut succ);
-        let cycle = dijkstra(succ.clone());
-        if let Some(c) = cycle.get(&p) {
+        dijkstra(&succ, &mut cycle);
+        let c = cycle[p as usize];
+        if c.is_finite() {
             let total = d0 + beta * c;
             best = Some(best.map_or(total, |b: f64| b.min(total)));
         }
@@ -118,15 +135,16 @@ fn naive_optimum(product: &Product, start: usize, beta: f64) -> Option<f64> {
     best
 }
 
+/// Non-negative costs order like their IEEE bits.
 fn ordered(c: f64) -> u64 {
-    (c * 1e9).round() as u64
+    c.to_bits()
 }
 
 #[test]
 fn plans_satisfy_their_tasks_and_are_optimal_on_random_worlds() {
     let mut rng = ChaCha8Rng::seed_from_u64(0x706c616e);
     let mut found = 0;
-    for round in 0..60 {
+    for round in 0..72 {
         let world = random_world(&mut rng);
         let tree = Octree::build(&world, 0.0);
         let actions = [ActionSpec {
@@ -204,9 +222,63 @@ fn plans_satisfy_their_tasks_and_are_optimal_on_random_worlds() {
         }
     }
     assert!(
-        found >= 30,
+        found >= 36,
         "only {found} plans found: the test would be vacuous"
     );
+}
+
+#[test]
+fn plans_at_fine_resolution_are_optimal_on_a_cropped_thesis_room() {
+    // The thesis room cropped around the table, r1, r2 and r3, at 5 cm: thousands of leaves per
+    // region, where candidates crowd with nearly equal bounds.
+    let mission =
+        kestrel::mission::load(&crate::support::repo().join("missions/thesis_two_agents.toml"))
+            .expect("valid");
+    let mut world = mission.world.clone();
+    world.bounds = Aabb::new(Vector3::new(2.0, 0.4, 0.4), Vector3::new(5.8, 3.4, 2.2));
+    world.resolution = 0.05;
+    let tree = Octree::build(&world, 0.12);
+    let region = |name: &str| {
+        world
+            .regions
+            .iter()
+            .position(|r| r.name == name)
+            .expect("region")
+    };
+    let actions = [ActionSpec {
+        name: "grasp".into(),
+        regions: vec![region("r1"), region("r3")],
+        duration: 2.0,
+    }];
+    let fts = Fts::build(&world, &tree, &actions, 0.0);
+    let start = fts
+        .node_at(&tree, &Vector3::new(2.3, 0.6, 0.6))
+        .expect("free start");
+    for (text, beta) in [
+        ("F r2 & G F grasp", 10.0),
+        ("G F r2 & G F grasp", 1.0),
+        ("G F r1 & G F r2 & G F r3", 10.0),
+        ("G F grasp & G (grasp -> (!r3 U r2))", 3.0),
+    ] {
+        let formula = parse(text).expect("parses").formula;
+        let automaton = translate(&formula, TranslateOptions::default()).expect("translates");
+        let product = Product::new(&fts, &automaton);
+        let naive = naive_optimum(&product, start, beta).expect("a lasso exists");
+        let PlanOutcome::Found(p) = plan(&fts, start, &automaton, beta) else {
+            panic!("{text}: no plan");
+        };
+        assert!(
+            (p.total_cost - naive).abs() < 1e-6 * (1.0 + naive),
+            "{text}: {} vs naive {naive}",
+            p.total_cost
+        );
+        assert!(
+            (p.product_states as u64) < 3 * product.size(),
+            "{text}: explored {} of a product of {}",
+            p.product_states,
+            product.size()
+        );
+    }
 }
 
 #[test]
