@@ -232,13 +232,16 @@ pub fn run(args: Args) -> Status {
                         r.time_s * 1e3
                     );
                 }
-                let dwyer: Vec<_> = rows.iter().filter(|r| r.family == "dwyer").collect();
-                println!(
-                    "dwyer patterns: {} formulas, {} states in total, {:.3} ms in total (medians)",
-                    dwyer.len(),
-                    dwyer.iter().map(|r| r.states).sum::<usize>(),
-                    dwyer.iter().map(|r| r.time_s).sum::<f64>() * 1e3
-                );
+                for (family, title) in [("dwyer", "dwyer patterns"), ("random", "random formulas")]
+                {
+                    let of: Vec<_> = rows.iter().filter(|r| r.family == family).collect();
+                    println!(
+                        "{title}: {} formulas, {} states in total, {:.3} ms in total (medians)",
+                        of.len(),
+                        of.iter().map(|r| r.states).sum::<usize>(),
+                        of.iter().map(|r| r.time_s).sum::<f64>() * 1e3
+                    );
+                }
             })
         }
         Suite::Bitrrt => {

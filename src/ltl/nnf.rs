@@ -2,7 +2,10 @@
 //! usual rewrite rules as they go: constant folding, flattening and sorting of ∧/∨, complementary
 //! literals, F F a ≡ F a, G G a ≡ G a, F G F a ≡ G F a, G F G a ≡ F G a, X ⊤ ≡ ⊤, X distribution over
 //! ∧ and ∨ (X a ∧ X b ≡ X (a ∧ b)), ⊥ U a ≡ a, ⊤ R a ≡ a, a U ⊤ ≡ ⊤, a R ⊥ ≡ ⊥, and W, M, F, G, →, ↔,
-//! xor expanded into U, R and the Boolean connectives.
+//! xor expanded into U, R and the Boolean connectives. Pure eventualities e (e ≡ F e), purely universal
+//! formulas u (u ≡ G u) and suspendable ones s (both) are recognized syntactically (Etessami and
+//! Holzmann 2000; Babiak et al., TACAS 2012): a U e ≡ e, a R u ≡ u, X s ≡ s, F (a ∨ e) ≡ F a ∨ e,
+//! F (a ∧ s) ≡ F a ∧ s, G (a ∧ u) ≡ G a ∧ u, G (a ∨ s) ≡ G a ∨ s.
 
 use super::syntax::Formula;
 
@@ -30,18 +33,37 @@ impl Nnf {
         Nnf::release(Nnf::False, a)
     }
 
-    fn is_finally(&self) -> Option<&Nnf> {
+    /// A pure eventuality (syntactically): true at a position iff true at some later one (e ≡ F e).
+    fn is_eventual(&self) -> bool {
         match self {
-            Nnf::Until(a, b) if **a == Nnf::True => Some(b),
-            _ => None,
+            Nnf::True | Nnf::False => true,
+            Nnf::Lit { .. } => false,
+            Nnf::And(v) | Nnf::Or(v) => v.iter().all(Nnf::is_eventual),
+            Nnf::Next(a) => a.is_eventual(),
+            // F a; G e ≡ F G e when e is eventual.
+            Nnf::Until(a, _) if **a == Nnf::True => true,
+            Nnf::Release(a, b) if **a == Nnf::False => b.is_eventual(),
+            Nnf::Until(..) | Nnf::Release(..) => false,
         }
     }
 
-    fn is_globally(&self) -> Option<&Nnf> {
+    /// Purely universal (syntactically): true at a position iff true at every later one (u ≡ G u).
+    fn is_universal(&self) -> bool {
         match self {
-            Nnf::Release(a, b) if **a == Nnf::False => Some(b),
-            _ => None,
+            Nnf::True | Nnf::False => true,
+            Nnf::Lit { .. } => false,
+            Nnf::And(v) | Nnf::Or(v) => v.iter().all(Nnf::is_universal),
+            Nnf::Next(a) => a.is_universal(),
+            // G a; F u ≡ G F u when u is universal.
+            Nnf::Release(a, _) if **a == Nnf::False => true,
+            Nnf::Until(a, b) if **a == Nnf::True => b.is_universal(),
+            Nnf::Until(..) | Nnf::Release(..) => false,
         }
+    }
+
+    /// Both: its truth does not depend on the position (X s ≡ s).
+    fn is_suspendable(&self) -> bool {
+        self.is_eventual() && self.is_universal()
     }
 
     /// True when the formula has no temporal operator.
@@ -56,6 +78,7 @@ impl Nnf {
     pub fn next(a: Nnf) -> Nnf {
         match a {
             Nnf::True | Nnf::False => a,
+            a if a.is_suspendable() => a,
             a => Nnf::Next(Box::new(a)),
         }
     }
@@ -64,12 +87,23 @@ impl Nnf {
         match (&a, &b) {
             (_, Nnf::True) | (_, Nnf::False) | (Nnf::False, _) => b,
             _ if a == b => b,
-            // F F b ≡ F b; F G F b ≡ G F b.
-            (Nnf::True, _) if b.is_finally().is_some() => b,
-            (Nnf::True, Nnf::Release(_, inner))
-                if b.is_globally().is_some() && inner.is_finally().is_some() =>
-            {
-                b
+            // a U e ≡ e (e ⇒ a U e, and a U e ⇒ F e ≡ e); F F b and F G F b among them.
+            _ if b.is_eventual() => b,
+            // F (a ∨ e) ≡ F a ∨ e.
+            (Nnf::True, Nnf::Or(items)) if items.iter().any(Nnf::is_eventual) => {
+                let (eventual, rest): (Vec<Nnf>, Vec<Nnf>) =
+                    items.iter().cloned().partition(Nnf::is_eventual);
+                let mut out = eventual;
+                out.push(Nnf::finally(Nnf::or(rest)));
+                Nnf::or(out)
+            }
+            // F (a ∧ s) ≡ F a ∧ s.
+            (Nnf::True, Nnf::And(items)) if items.iter().any(Nnf::is_suspendable) => {
+                let (suspendable, rest): (Vec<Nnf>, Vec<Nnf>) =
+                    items.iter().cloned().partition(Nnf::is_suspendable);
+                let mut out = suspendable;
+                out.push(Nnf::finally(Nnf::and(rest)));
+                Nnf::and(out)
             }
             _ => Nnf::Until(Box::new(a), Box::new(b)),
         }
@@ -79,12 +113,23 @@ impl Nnf {
         match (&a, &b) {
             (_, Nnf::True) | (_, Nnf::False) | (Nnf::True, _) => b,
             _ if a == b => b,
-            // G G b ≡ G b; G F G b ≡ F G b.
-            (Nnf::False, _) if b.is_globally().is_some() => b,
-            (Nnf::False, Nnf::Until(_, inner))
-                if b.is_finally().is_some() && inner.is_globally().is_some() =>
-            {
-                b
+            // a R u ≡ u (a R u ⇒ u, and u ≡ G u ⇒ a R u); G G b and G F G b among them.
+            _ if b.is_universal() => b,
+            // G (a ∧ u) ≡ G a ∧ u.
+            (Nnf::False, Nnf::And(items)) if items.iter().any(Nnf::is_universal) => {
+                let (universal, rest): (Vec<Nnf>, Vec<Nnf>) =
+                    items.iter().cloned().partition(Nnf::is_universal);
+                let mut out = universal;
+                out.push(Nnf::globally(Nnf::and(rest)));
+                Nnf::and(out)
+            }
+            // G (a ∨ s) ≡ G a ∨ s.
+            (Nnf::False, Nnf::Or(items)) if items.iter().any(Nnf::is_suspendable) => {
+                let (suspendable, rest): (Vec<Nnf>, Vec<Nnf>) =
+                    items.iter().cloned().partition(Nnf::is_suspendable);
+                let mut out = suspendable;
+                out.push(Nnf::globally(Nnf::or(rest)));
+                Nnf::or(out)
             }
             _ => Nnf::Release(Box::new(a), Box::new(b)),
         }
@@ -215,6 +260,44 @@ impl Nnf {
             (Formula::StrongRelease(a, b), true) => {
                 Nnf::release(go(b, true), Nnf::or(vec![go(a, true), go(b, true)]))
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ltl::parse;
+
+    fn nnf(text: &str) -> Nnf {
+        let f = parse(text).expect("parses").formula;
+        let index = |a: &str| ["a", "b", "c"].iter().position(|x| *x == a).unwrap_or(3);
+        Nnf::from_formula(&f, false, &index)
+    }
+
+    #[test]
+    fn eventual_universal_and_suspendable_rules_apply() {
+        for (text, simpler) in [
+            ("X X G X G F c", "G F c"),
+            ("a U F b", "F b"),
+            ("a R G b", "G b"),
+            ("F (a | G F b)", "F a | G F b"),
+            ("F (a & G F b)", "F a & G F b"),
+            ("G (a & F G b)", "G a & F G b"),
+            ("G (a | G F b)", "G a | G F b"),
+            ("F G F a", "G F a"),
+            ("G F G a", "F G a"),
+        ] {
+            assert_eq!(nnf(text), nnf(simpler), "{text}");
+        }
+        // Not eventual, universal or suspendable: left alone.
+        for (text, other) in [
+            ("a U b", "b"),
+            ("X F a", "F a"),
+            ("F (a & G b)", "F a & G b"),
+            ("G (a | F b)", "G a | F b"),
+        ] {
+            assert_ne!(nnf(text), nnf(other), "{text}");
         }
     }
 }
