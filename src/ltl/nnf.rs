@@ -66,6 +66,19 @@ impl Nnf {
         self.is_eventual() && self.is_universal()
     }
 
+    /// `temporal(junction(items))` with the items `hoisted` selects taken out of the operator:
+    /// junction(hoisted…, temporal(junction(rest))), for the F and G rules above.
+    fn hoist(
+        items: &[Nnf],
+        hoisted: fn(&Nnf) -> bool,
+        temporal: fn(Nnf) -> Nnf,
+        junction: fn(Vec<Nnf>) -> Nnf,
+    ) -> Nnf {
+        let (mut out, rest): (Vec<Nnf>, Vec<Nnf>) = items.iter().cloned().partition(hoisted);
+        out.push(temporal(junction(rest)));
+        junction(out)
+    }
+
     /// True when the formula has no temporal operator.
     pub fn is_propositional(&self) -> bool {
         match self {
@@ -91,19 +104,11 @@ impl Nnf {
             _ if b.is_eventual() => b,
             // F (a ∨ e) ≡ F a ∨ e.
             (Nnf::True, Nnf::Or(items)) if items.iter().any(Nnf::is_eventual) => {
-                let (eventual, rest): (Vec<Nnf>, Vec<Nnf>) =
-                    items.iter().cloned().partition(Nnf::is_eventual);
-                let mut out = eventual;
-                out.push(Nnf::finally(Nnf::or(rest)));
-                Nnf::or(out)
+                Nnf::hoist(items, Nnf::is_eventual, Nnf::finally, Nnf::or)
             }
             // F (a ∧ s) ≡ F a ∧ s.
             (Nnf::True, Nnf::And(items)) if items.iter().any(Nnf::is_suspendable) => {
-                let (suspendable, rest): (Vec<Nnf>, Vec<Nnf>) =
-                    items.iter().cloned().partition(Nnf::is_suspendable);
-                let mut out = suspendable;
-                out.push(Nnf::finally(Nnf::and(rest)));
-                Nnf::and(out)
+                Nnf::hoist(items, Nnf::is_suspendable, Nnf::finally, Nnf::and)
             }
             _ => Nnf::Until(Box::new(a), Box::new(b)),
         }
@@ -117,19 +122,11 @@ impl Nnf {
             _ if b.is_universal() => b,
             // G (a ∧ u) ≡ G a ∧ u.
             (Nnf::False, Nnf::And(items)) if items.iter().any(Nnf::is_universal) => {
-                let (universal, rest): (Vec<Nnf>, Vec<Nnf>) =
-                    items.iter().cloned().partition(Nnf::is_universal);
-                let mut out = universal;
-                out.push(Nnf::globally(Nnf::and(rest)));
-                Nnf::and(out)
+                Nnf::hoist(items, Nnf::is_universal, Nnf::globally, Nnf::and)
             }
             // G (a ∨ s) ≡ G a ∨ s.
             (Nnf::False, Nnf::Or(items)) if items.iter().any(Nnf::is_suspendable) => {
-                let (suspendable, rest): (Vec<Nnf>, Vec<Nnf>) =
-                    items.iter().cloned().partition(Nnf::is_suspendable);
-                let mut out = suspendable;
-                out.push(Nnf::globally(Nnf::or(rest)));
-                Nnf::or(out)
+                Nnf::hoist(items, Nnf::is_suspendable, Nnf::globally, Nnf::or)
             }
             _ => Nnf::Release(Box::new(a), Box::new(b)),
         }
