@@ -161,7 +161,7 @@ fn plans_satisfy_their_tasks_and_are_optimal_on_random_worlds() {
         let text = TASKS[round % TASKS.len()];
         let formula = parse(text).expect("parses").formula;
         let automaton = translate(&formula, TranslateOptions::default()).expect("translates");
-        let beta = [10.0, 1.0, 0.5][round % 3];
+        let beta = [10.0, 1.0, 0.5, 0.0][(round / TASKS.len()) % 4];
         let product = Product::new(&fts, &automaton);
         let naive = naive_optimum(&product, start, beta);
         match plan(&fts, start, &automaton, beta) {
