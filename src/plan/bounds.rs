@@ -64,9 +64,9 @@ impl Bounds {
         let mut need = vec![None; q * q];
         let mut needs: Vec<Need> = Vec::new();
         let mut cycles = Vec::new();
+        let all = usable_edges(automaton, letters, |_| true);
         for &t in targets {
             // The states on t's cycles, and the letters their edges read.
-            let all = usable_edges(automaton, letters, |_| true);
             let on_cycle: Vec<bool> = {
                 let from_t = reachable_from(&all, t);
                 let to_t = reaches_in_one_or_more(&all, t, None);
@@ -417,7 +417,8 @@ mod tests {
     use super::*;
     use crate::geometry::{Aabb, Shape};
     use crate::ltl::{TranslateOptions, parse, translate};
-    use crate::plan::product::{Entry, StateId};
+    use crate::plan::product::StateId;
+    use crate::plan::search::Entry;
     use crate::world::fts::ActionSpec;
     use crate::world::octree::Octree;
     use crate::world::{Obstacle, Region, World};

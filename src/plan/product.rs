@@ -1,8 +1,6 @@
 //! Product of a transition system with a Büchi automaton, built on the fly: a state is a node and an
 //! automaton state; a move is a transition-system edge whose target's label the automaton reads.
 
-use std::cmp::Ordering;
-
 use rustc_hash::FxHashMap;
 
 use crate::ltl::BuchiAutomaton;
@@ -35,27 +33,6 @@ pub struct Product<'a> {
     /// `enters[c·|Q| + q]`: some automaton state moves to q on letter c.
     enters: Vec<bool>,
     q: u64,
-}
-
-/// A heap entry: smallest cost first, then smallest state id (deterministic ties).
-#[derive(PartialEq)]
-pub(super) struct Entry(pub f64, pub StateId);
-
-impl Eq for Entry {}
-
-impl Ord for Entry {
-    fn cmp(&self, other: &Self) -> Ordering {
-        other
-            .0
-            .total_cmp(&self.0)
-            .then_with(|| other.1.cmp(&self.1))
-    }
-}
-
-impl PartialOrd for Entry {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
 }
 
 impl<'a> Product<'a> {

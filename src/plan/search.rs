@@ -19,9 +19,30 @@ use rustc_hash::FxHashMap;
 
 use super::bounds::{Bounds, cyclic_accepting};
 use super::frontier::Frontier;
-use super::product::{Entry, Product, StateId, Step};
+use super::product::{Product, StateId, Step};
 use crate::ltl::BuchiAutomaton;
 use crate::world::fts::Fts;
+
+/// A heap entry: smallest cost first, then smallest state id (deterministic ties).
+#[derive(PartialEq)]
+pub(super) struct Entry(pub f64, pub StateId);
+
+impl Eq for Entry {}
+
+impl Ord for Entry {
+    fn cmp(&self, other: &Self) -> Ordering {
+        other
+            .0
+            .total_cmp(&self.0)
+            .then_with(|| other.1.cmp(&self.1))
+    }
+}
+
+impl PartialOrd for Entry {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
 
 /// Per-state search data: best cost, parent, and the search generation that wrote it and settled it.
 #[derive(Debug, Clone, Copy)]
