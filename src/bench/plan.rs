@@ -15,7 +15,7 @@ use crate::geometry::{Aabb, Shape};
 use crate::ltl::{TranslateOptions, parse, translate};
 use crate::mission::{Mission, inline_task_file};
 use crate::plan::{PlanOutcome, plan};
-use crate::scenario::{octrees_by_radius, prepare_agent_in};
+use crate::scenario::prepare_agent;
 use crate::world::fts::{ActionSpec, Fts};
 use crate::world::octree::Octree;
 use crate::world::{Obstacle, Region, World};
@@ -58,7 +58,7 @@ pub struct MissionPlanRow {
     /// product_states / product_size.
     pub explored_ratio: f64,
     pub cost: f64,
-    /// Octree (shared by agents of equal safety radius) and transition system, s.
+    /// The agent's octree (for its safety radius) and transition system, s.
     pub build_s: f64,
     /// Median and largest search time over the repetitions, s.
     pub median_s: f64,
@@ -107,18 +107,12 @@ pub fn missions(reps: usize) -> Vec<MissionPlanRow> {
             continue;
         };
         mission.world.resolution = resolution;
-        let t = Instant::now();
-        let trees = octrees_by_radius(&mission, &mission.agents);
-        let tree_s = t.elapsed().as_secs_f64() / trees.len().max(1) as f64;
         for agent in &mission.agents {
-            let Some((_, tree)) = trees.iter().find(|(r, _)| *r == agent.safety_radius) else {
-                continue;
-            };
             let t = Instant::now();
-            let Ok(mut prepared) = prepare_agent_in(&mission, agent, tree.clone()) else {
+            let Ok(mut prepared) = prepare_agent(&mission, agent) else {
                 continue;
             };
-            let build_s = tree_s + t.elapsed().as_secs_f64();
+            let build_s = t.elapsed().as_secs_f64();
             let mut times = Vec::new();
             for _ in 0..reps.max(1) {
                 let t = Instant::now();
