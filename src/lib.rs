@@ -24,9 +24,9 @@
 //! | [`mission`] | the file format (spans), validation and diagnostics; composes the algorithms' settings | the algorithm modules |
 //! | [`scenario`] | mission → octree, transition system, automaton, plan; mission → DMOC problem | `mission` and the algorithms |
 //! | [`navigate`] | navigators behind the [`navigate::Navigator`] seam: pure state machines of an agent's decisions | `scenario`, the algorithms, `executive::protocol` |
-//! | [`comm`] | iceoryx2 services, message layouts (kinds as [`executive::protocol`] codes), role-typed buses | — |
+//! | [`comm`] | iceoryx2 services, message layouts (kinds as [`executive::protocol`] codes), role-typed buses, documents in chunks; with `multi-host`, the link to other hosts (iceoryx2's link over Zenoh) | — |
 //! | [`record`] | Rerun recordings: writer, blueprints, scene, plans, flights | the algorithms' results |
-//! | [`executive`] | the coordinator, the agent shell around a navigator, the protocol, the report | everything above |
+//! | [`executive`] | the coordinator, the agent shell around a navigator, `kestrel serve` (agents for a coordinator on another host), the deployment, the protocol, the report | everything above |
 //! | [`bench`] | the measurements behind `kestrel bench <suite>` | everything above |
 //!
 //! The algorithm modules (`geometry`, `ltl`, `world`, `plan`, `path`, `trajectory`, `optim`,

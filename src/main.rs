@@ -38,6 +38,9 @@ enum Command {
     /// in `runs/<mission>-<UTC time>/`. Without a mission, flies the shipped thesis mission.
     /// Exit status: 0 every task satisfied safely, 1 the run failed, 2 usage or I/O error, 130 interrupted.
     Run(cli::run::Args),
+    /// Fly some of a run's agents on this host for a coordinator on another one (`kestrel run
+    /// --remote …` there), over iceoryx2's link and Zenoh (needs the `multi-host` build).
+    Serve(cli::serve::Args),
     /// Optimize one trajectory with DMOC (thesis ch. 3): the mission's first agent, rest to rest from its
     /// start to a region's centre past the mission's obstacles.
     Dmoc(cli::dmoc::Args),
@@ -67,6 +70,7 @@ fn main() -> ExitCode {
         Command::Sim(args) => cli::sim::run(args),
         Command::Plan(args) => cli::plan::run(args),
         Command::Run(args) => cli::run::run(args),
+        Command::Serve(args) => cli::serve::run(args),
         Command::Dmoc(args) => cli::dmoc::run(args),
         Command::Agent(args) => cli::agent::run(args),
         Command::Show(args) => cli::show::run(args),

@@ -409,6 +409,7 @@ fn fly(
             ..RunSettings::default()
         },
         progress: false,
+        deployment: Default::default(),
     };
     let outcome = coordinator::run(&args).map_err(|e| e.to_string())?;
     let _ = std::fs::remove_dir_all(base.join(&generated.name));

@@ -23,6 +23,9 @@ pub struct Args {
     /// The run's settings as JSON.
     #[arg(long)]
     settings: String,
+    /// Links to other hosts in this host's domain (sizes the services).
+    #[arg(long, default_value_t = 0)]
+    links: usize,
 }
 
 pub fn run(args: Args) -> Status {
@@ -38,6 +41,7 @@ pub fn run(args: Args) -> Status {
         index,
         recording_id: args.recording_id,
         settings,
+        links: args.links,
     };
     match run_agent(&args) {
         Ok(code) => Status::from_code(code),

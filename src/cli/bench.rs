@@ -77,34 +77,54 @@ pub struct Args {
     /// `bug2`: worker threads (default: the machine's cores).
     #[arg(long)]
     threads: Option<usize>,
+    /// `run`: 2 also flies the mission with uav2 on a second host (another iceoryx2 domain, linked
+    /// over Zenoh on loopback; needs the `multi-host` build) and prints both rows.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2))]
+    hosts: u8,
 }
 
 pub fn run(args: Args) -> Status {
     let (json, reps) = (args.json, args.reps);
     match args.suite {
         Suite::Run => {
-            let row = match kestrel::bench::run::run(reps) {
+            let single = match kestrel::bench::run::run(reps) {
                 Ok(row) => row,
                 Err(e) => return usage_error(e),
             };
-            let status = emit(&row, json, || {
-                println!(
-                    "{}: {} runs, {} — {:.1} s simulated in {:.2} s median wall ({:.0}× real time, min {:.0}×); \
+            let mut rows = vec![single];
+            if args.hosts == 2 {
+                match two_hosts(reps) {
+                    Ok(row) => rows.push(row),
+                    Err(e) => return usage_error(e),
+                }
+            }
+            let print = || {
+                for row in &rows {
+                    println!(
+                        "{} on {} host(s): {} runs, {} — {:.1} s simulated in {:.2} s median wall ({:.0}× real time, min {:.0}×, {:.0} ticks/s); \
                  HL round trip {:.1} µs median, {:.1} µs p95 ({:.1} / {:.1} µs blocking only)",
-                    row.mission,
-                    row.runs,
-                    if row.all_ok { "all ok" } else { "FAILURES" },
-                    row.sim_time_s,
-                    row.wall_time_s_median,
-                    row.speed_vs_real_time_median,
-                    row.speed_vs_real_time_min,
-                    row.hl_round_trip_us_median,
-                    row.hl_round_trip_us_p95,
-                    row.hl_round_trip_us_blocking_median,
-                    row.hl_round_trip_us_blocking_p95
-                );
-            });
-            if !row.all_ok {
+                        row.mission,
+                        row.hosts,
+                        row.runs,
+                        if row.all_ok { "all ok" } else { "FAILURES" },
+                        row.sim_time_s,
+                        row.wall_time_s_median,
+                        row.speed_vs_real_time_median,
+                        row.speed_vs_real_time_min,
+                        row.ticks_per_s_median,
+                        row.hl_round_trip_us_median,
+                        row.hl_round_trip_us_p95,
+                        row.hl_round_trip_us_blocking_median,
+                        row.hl_round_trip_us_blocking_p95
+                    );
+                }
+            };
+            let status = if rows.len() == 1 {
+                emit(&rows[0], json, print)
+            } else {
+                emit(&rows, json, print)
+            };
+            if !rows.iter().all(|r| r.all_ok) {
                 return Status::FAILURE;
             }
             status
@@ -499,4 +519,17 @@ pub fn run(args: Args) -> Status {
             })
         }
     }
+}
+
+#[cfg(feature = "multi-host")]
+fn two_hosts(reps: usize) -> Result<kestrel::bench::run::BenchRun, String> {
+    kestrel::bench::run::run_two_hosts(reps)
+}
+
+#[cfg(not(feature = "multi-host"))]
+fn two_hosts(_reps: usize) -> Result<kestrel::bench::run::BenchRun, String> {
+    Err(
+        "--hosts 2 needs the multi-host build: `cargo build --release --features multi-host`"
+            .into(),
+    )
 }

@@ -89,20 +89,27 @@ fn recordings(run: &Path) -> Vec<PathBuf> {
     out
 }
 
-/// A process of the run (from its `processes.json`) that is still a live kestrel process.
+/// A process of the run (from its `processes.json`, or the `serve.json` of a host that served agents
+/// for it) that is still a live kestrel process.
 fn live_process(run: &Path) -> Option<u32> {
-    let text = std::fs::read_to_string(run.join("processes.json")).ok()?;
-    let json: serde_json::Value = serde_json::from_str(&text).ok()?;
-    let coordinator = json.get("coordinator").and_then(serde_json::Value::as_u64);
-    let agents = json
-        .get("agents")
-        .and_then(serde_json::Value::as_array)
-        .into_iter()
-        .flatten()
-        .filter_map(|a| a.get("pid").and_then(serde_json::Value::as_u64));
-    coordinator
-        .into_iter()
-        .chain(agents)
+    let mut pids = Vec::new();
+    for (file, head) in [("processes.json", "coordinator"), ("serve.json", "serve")] {
+        let Some(json) = std::fs::read_to_string(run.join(file))
+            .ok()
+            .and_then(|text| serde_json::from_str::<serde_json::Value>(&text).ok())
+        else {
+            continue;
+        };
+        pids.extend(json.get(head).and_then(serde_json::Value::as_u64));
+        pids.extend(
+            json.get("agents")
+                .and_then(serde_json::Value::as_array)
+                .into_iter()
+                .flatten()
+                .filter_map(|a| a.get("pid").and_then(serde_json::Value::as_u64)),
+        );
+    }
+    pids.into_iter()
         .filter_map(|pid| u32::try_from(pid).ok())
         .find(|pid| {
             std::fs::read(format!("/proc/{pid}/cmdline"))

@@ -43,6 +43,15 @@ pub fn load_mission(path: &Path) -> Result<Mission, Status> {
     }
 }
 
+/// The mission at `path`, or without one the thesis's two-agent mission built into the binary;
+/// `Err` carries the exit status.
+pub fn mission_or_thesis(path: Option<&Path>) -> Result<Mission, Status> {
+    match path {
+        Some(path) => load_mission(path),
+        None => kestrel::executive::coordinator::thesis_mission().map_err(usage_error),
+    }
+}
+
 /// The agent named `name` (default: the first) with its index, or a usage error listing the agents.
 pub fn find_agent<'m>(
     mission: &'m Mission,
@@ -85,4 +94,34 @@ pub fn find_region<'m>(mission: &'m Mission, name: Option<&str>) -> Result<&'m R
                 names.join(", ")
             ))
         })
+}
+
+/// The indices of the agents `names` (as given to `option`), in mission order, or a usage error
+/// naming the unknown one, suggesting the closest name and listing the agents.
+pub fn agent_indices(
+    mission: &Mission,
+    names: &[String],
+    option: &str,
+) -> Result<Vec<usize>, Status> {
+    let known: Vec<&str> = mission.agents.iter().map(|a| a.name.as_str()).collect();
+    let mut indices = Vec::new();
+    for name in names.iter().map(|n| n.trim()).filter(|n| !n.is_empty()) {
+        let Some(i) = known.iter().position(|k| *k == name) else {
+            let closest = known
+                .iter()
+                .map(|k| (strsim::levenshtein(k, name), *k))
+                .min()
+                .filter(|(d, _)| *d <= 2)
+                .map_or_else(String::new, |(_, k)| format!("did you mean `{k}`? "));
+            return Err(usage_error(format!(
+                "{option}: no agent `{name}` in the mission; {closest}(agents: {})",
+                known.join(", ")
+            )));
+        };
+        if !indices.contains(&i) {
+            indices.push(i);
+        }
+    }
+    indices.sort_unstable();
+    Ok(indices)
 }

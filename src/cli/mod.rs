@@ -14,6 +14,7 @@ pub mod ltl;
 pub mod output;
 pub mod plan;
 pub mod run;
+pub mod serve;
 pub mod show;
 pub mod sim;
 pub mod status;

@@ -4,9 +4,10 @@
 use std::path::PathBuf;
 
 use kestrel::executive::RunSettings;
-use kestrel::executive::coordinator::{self, RunArgs, thesis_mission};
+use kestrel::executive::coordinator::{self, RunArgs};
+use kestrel::executive::deployment::Deployment;
 
-use super::input::load_mission;
+use super::input::{agent_indices, mission_or_thesis};
 use super::status::{Status, usage_error};
 
 #[derive(clap::Args)]
@@ -29,6 +30,21 @@ pub struct Args {
     /// agent's intent passes them (for comparison with the default).
     #[arg(long)]
     no_intent_yielding: bool,
+    /// Agents that fly on other hosts, each served there by `kestrel serve` (comma-separated names;
+    /// needs the `multi-host` build).
+    #[arg(long, value_delimiter = ',', value_name = "AGENTS")]
+    remote: Vec<String>,
+    /// Zenoh configuration (JSON5) of the link to the other hosts: endpoints, scouting, TLS,
+    /// authentication (default: Zenoh's, a peer found by multicast scouting).
+    #[arg(long, value_name = "FILE")]
+    zenoh: Option<PathBuf>,
+    /// Agents on other hosts must start within this long, s.
+    #[arg(long = "host-join-timeout", default_value_t = 15.0)]
+    host_join_timeout_s: f64,
+    /// Before the start, time this many HL round trips to each agent (reported as
+    /// `hl_round_trip_us`, median and p95, per agent and overall).
+    #[arg(long, default_value_t = 0)]
+    ping_rounds: u32,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
@@ -38,23 +54,31 @@ pub struct Args {
 }
 
 pub fn run(options: Args) -> Status {
-    let mission = match &options.mission {
-        Some(path) => match load_mission(path) {
-            Ok(m) => m,
-            Err(status) => return status,
-        },
-        None => match thesis_mission() {
-            Ok(m) => m,
-            Err(e) => return usage_error(e),
-        },
+    let mission = match mission_or_thesis(options.mission.as_deref()) {
+        Ok(m) => m,
+        Err(status) => return status,
     };
     if options.heartbeat_timeout_s.is_nan() || options.heartbeat_timeout_s <= 0.0 {
         return usage_error("--heartbeat-timeout must be a positive number of seconds");
+    }
+    if options.host_join_timeout_s.is_nan() || options.host_join_timeout_s <= 0.0 {
+        return usage_error("--host-join-timeout must be a positive number of seconds");
+    }
+    let remote = match agent_indices(&mission, &options.remote, "--remote") {
+        Ok(r) => r,
+        Err(status) => return status,
+    };
+    if options.zenoh.is_some() && remote.is_empty() {
+        return usage_error(
+            "--zenoh configures the link to other hosts: name their agents with --remote",
+        );
     }
     let settings = RunSettings {
         realtime: options.realtime,
         heartbeat_timeout_s: options.heartbeat_timeout_s,
         yield_to_intents: !options.no_intent_yielding,
+        host_join_timeout_s: options.host_join_timeout_s,
+        ping_rounds: options.ping_rounds,
         ..RunSettings::default()
     };
     if !options.quiet {
@@ -71,6 +95,10 @@ pub fn run(options: Args) -> Status {
         recording_id: options.recording_id.clone(),
         settings,
         progress: !options.quiet,
+        deployment: Deployment {
+            remote,
+            zenoh_config: options.zenoh.clone(),
+        },
     };
     match coordinator::run(&args) {
         Ok(outcome) => {

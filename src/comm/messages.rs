@@ -44,6 +44,10 @@ pub struct Command {
     pub kind: u32,
     pub agent: u32,
     pub tick: u64,
+    /// How many trajectories all agents together had published when the command was sent, as the
+    /// coordinator counted them: an agent reads the others' trajectories only once it has seen as
+    /// many (across hosts they travel on another channel than the command and may come later).
+    pub trajectories: u64,
     pub text: Text,
 }
 
@@ -59,6 +63,10 @@ pub struct Reply {
     pub wants_plan: u32,
     /// For `Stepped`: 1 when the agent has finished its task and hovers.
     pub done: u32,
+    /// How many HL messages, vehicle states and trajectories the agent had published when it replied:
+    /// the coordinator reads on only once it has received them all, so that what it records of a
+    /// tick does not depend on which channel was faster.
+    pub sent: [u64; 3],
     pub text: Text,
 }
 
@@ -80,10 +88,16 @@ pub struct HlMessage {
     pub position: [f64; 3],
     /// The agent the message is about (for `Waiting`, the one in the way); `u32::MAX` for none.
     pub other: u32,
+    /// 1 for the agent's first HL message, then counting up (stamped by the bus).
+    pub sequence: u64,
     pub text: Text,
 }
 
-/// Agent → coordinator, from a separate thread: the process is alive.
+/// The heartbeat's `agent` when the coordinator sends it (agents on other hosts watch it).
+pub const COORDINATOR: u32 = u32::MAX;
+
+/// Agent → coordinator, from a separate thread: the process is alive; and coordinator → the hosts
+/// that serve agents (`agent` = [`COORDINATOR`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
 #[repr(C)]
 #[type_name("kestrel::Heartbeat")]
@@ -115,6 +129,8 @@ pub struct VehicleState {
     pub goal: u32,
     /// Suffix cycles completed.
     pub cycles: u32,
+    /// 1 for the agent's first state, then counting up (stamped by the bus).
+    pub sequence: u64,
 }
 
 /// User header of a trajectory slice: whose, which segment, and whether it is committed (0) or an
@@ -126,6 +142,8 @@ pub struct TrajectoryHeader {
     pub agent: u32,
     pub segment: u32,
     pub intent: u32,
+    /// 1 for the agent's first trajectory, then counting up (stamped by the bus).
+    pub sequence: u64,
 }
 
 /// One point of a published trajectory (a segment, then the hover at its end).

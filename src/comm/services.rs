@@ -12,8 +12,12 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 
+use std::cell::{Cell, RefCell};
+
+use super::document::{Assembler, DocumentChunk, chunks};
 use super::messages::{
-    Command, Heartbeat, HlMessage, Reply, TrajectoryHeader, TrajectoryPoint, VehicleState,
+    COORDINATOR, Command, Heartbeat, HlMessage, Reply, TrajectoryHeader, TrajectoryPoint,
+    VehicleState,
 };
 
 /// Failure to set up or use the transport.
@@ -25,6 +29,8 @@ pub enum CommError {
     Send { what: String, message: String },
     #[error("iceoryx2: cannot receive {what}: {message}")]
     Receive { what: String, message: String },
+    #[error("link to other hosts: cannot {what}: {message}")]
+    Link { what: String, message: String },
 }
 
 fn setup<T, E: std::fmt::Debug>(what: &str, r: Result<T, E>) -> Result<T, CommError> {
@@ -37,10 +43,30 @@ fn setup<T, E: std::fmt::Debug>(what: &str, r: Result<T, E>) -> Result<T, CommEr
 /// Prefix of every kestrel run's files (shared memory and iceoryx2's management files).
 pub const PREFIX_STEM: &str = "kestrel_";
 
+/// The environment variable that moves iceoryx2's root directory (default `/tmp/iceoryx2/`): two
+/// roots on one machine are two shared-memory domains that cannot see each other, as two hosts are.
+pub const ROOT_VARIABLE: &str = "KESTREL_IPC_ROOT";
+
+/// iceoryx2's defaults, with the root directory [`ROOT_VARIABLE`] names, if set.
+fn base_config() -> Result<Config, CommError> {
+    let mut config = Config::default();
+    if let Some(root) = std::env::var_os(ROOT_VARIABLE) {
+        let mut root = root.to_string_lossy().to_string();
+        if !root.ends_with('/') {
+            root.push('/');
+        }
+        config.global.set_root_path(&setup(
+            &format!("use {ROOT_VARIABLE}={root} as iceoryx2's root directory"),
+            Path::new(root.as_bytes()),
+        )?);
+    }
+    Ok(config)
+}
+
 /// The iceoryx2 configuration of a run: defaults (no user config file is read, so every process agrees)
 /// with the run's prefix.
 pub fn run_config(run_token: &str) -> Result<Config, CommError> {
-    let mut config = Config::default();
+    let mut config = base_config()?;
     let prefix = format!("{PREFIX_STEM}{run_token}_");
     config.global.prefix = setup("use the run prefix", FileName::new(prefix.as_bytes()))?;
     Ok(config)
@@ -59,20 +85,34 @@ pub type HeartbeatPublisher = Publisher<Ipc, Heartbeat, ()>;
 pub type HeartbeatSubscriber = Subscriber<Ipc, Heartbeat, ()>;
 pub type TrajectoryPublisher = Publisher<Ipc, [TrajectoryPoint], TrajectoryHeader>;
 pub type TrajectorySubscriber = Subscriber<Ipc, [TrajectoryPoint], TrajectoryHeader>;
+pub type DocumentPublisher = Publisher<Ipc, DocumentChunk, ()>;
+pub type DocumentSubscriber = Subscriber<Ipc, DocumentChunk, ()>;
 
 /// Most trajectory points a first loan holds (the publisher grows its memory in powers of two).
 const TRAJECTORY_POINTS: usize = 1024;
+
+/// What one agent published, counted per stream: HL messages, vehicle states, trajectories.
+pub type Sent = [u64; 3];
+
+/// Stream indices of [`Sent`].
+const HL: usize = 0;
+const STATE: usize = 1;
+const TRAJECTORY: usize = 2;
 
 /// The sizes every service of a run is created and opened with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Limits {
     pub agents: usize,
+    /// iceoryx2 links to other hosts in this host's domain (0 on a single host). Each adds a node, a
+    /// publisher and a subscriber (a notifier and a listener) to every service it bridges.
+    pub links: usize,
 }
 
 impl Limits {
-    /// Every agent has two nodes (main and heartbeat thread), the coordinator one, the benchmark one.
+    /// Every agent has two nodes (main and heartbeat thread), the coordinator one, the benchmark one;
+    /// a host that serves agents for another has its `kestrel serve` node, and each link its own.
     fn nodes(&self) -> usize {
-        2 * self.agents + 2
+        2 * self.agents + 2 + 2 * self.links
     }
 }
 
@@ -94,6 +134,9 @@ struct Services {
     state: PubSub<VehicleState, ()>,
     heartbeat: PubSub<Heartbeat, ()>,
     trajectory: PubSub<[TrajectoryPoint], TrajectoryHeader>,
+    summary: PubSub<DocumentChunk, ()>,
+    /// Only where agents run on several hosts: the coordinator's announcement of the run.
+    run: Option<PubSub<DocumentChunk, ()>>,
 }
 
 type PubSub<T, H> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, H>;
@@ -101,7 +144,7 @@ type Event = iceoryx2::service::port_factory::event::PortFactory<Ipc>;
 
 /// A node of this run named `name`, after removing what processes of the run that died (kill -9)
 /// left behind.
-fn run_node(config: &Config, name: &str) -> Result<Node<Ipc>, CommError> {
+pub(crate) fn run_node(config: &Config, name: &str) -> Result<Node<Ipc>, CommError> {
     let node = setup(
         "create a node",
         NodeBuilder::new()
@@ -149,20 +192,23 @@ impl Services {
                 }
             }};
         }
-        let command = pubsub!(Command, "command", 2, n + 1, 64);
-        let command_event = event!("command/event", 2, n + 1);
-        let reply = pubsub!(Reply, "reply", n + 1, 2, 16 * n + 16);
-        let reply_event = event!("reply/event", n + 1, 2);
-        let hl = pubsub!(HlMessage, "hl", n + 1, 2, 4096);
-        let state = pubsub!(VehicleState, "state", n + 1, n + 2, 16);
+        let l = limits.links;
+        let command = pubsub!(Command, "command", 2 + l, n + 1 + l, 64);
+        // A link listens to the command and reply events twice: its bridge, and its wake.
+        let command_event = event!("command/event", 2 + l, n + 1 + 2 * l);
+        // The agents reply, and a host that serves agents reports their exits.
+        let reply = pubsub!(Reply, "reply", n + 1 + l, 2 + l, 16 * n + 16);
+        let reply_event = event!("reply/event", n + 1 + l, 2 + 2 * l);
+        let hl = pubsub!(HlMessage, "hl", n + 1 + l, 2 + l, 4096);
+        let state = pubsub!(VehicleState, "state", n + 1 + l, n + 2 + l, 16);
         let heartbeat = heartbeat_service(node, limits, create)?;
         let trajectory = {
             let b = node
                 .service_builder(&pubsub_name("trajectory")?)
                 .publish_subscribe::<[TrajectoryPoint]>()
                 .user_header::<TrajectoryHeader>()
-                .max_publishers(n + 1)
-                .max_subscribers(n + 2)
+                .max_publishers(n + 1 + l)
+                .max_subscribers(n + 2 + l)
                 .max_nodes(nodes)
                 .subscriber_max_buffer_size(16)
                 .history_size(0);
@@ -171,6 +217,12 @@ impl Services {
             } else {
                 setup("open service trajectory", b.open())?
             }
+        };
+        let summary = pubsub!(DocumentChunk, "summary", n + l, 1 + l, 8 * n + 8);
+        let run = if l > 0 {
+            Some(pubsub!(DocumentChunk, "run", 1 + l, 1 + l, 8))
+        } else {
+            None
         };
         Ok(Self {
             command,
@@ -181,6 +233,8 @@ impl Services {
             state,
             heartbeat,
             trajectory,
+            summary,
+            run,
         })
     }
 }
@@ -228,6 +282,13 @@ pub struct CoordinatorBus {
     state_sub: StateSubscriber,
     trajectory_sub: TrajectorySubscriber,
     heartbeat_sub: HeartbeatSubscriber,
+    heartbeat_pub: HeartbeatPublisher,
+    summary_sub: DocumentSubscriber,
+    summaries: RefCell<Assembler>,
+    run_pub: Option<DocumentPublisher>,
+    /// The highest sequence number received from each agent, per stream.
+    seen: RefCell<Vec<Sent>>,
+    beats: Cell<u64>,
 }
 
 /// What was drained from one subscriber, and the error that ended the drain, if any.
@@ -256,8 +317,71 @@ impl CoordinatorBus {
                 "heartbeat subscriber",
                 s.heartbeat.subscriber_builder().create(),
             )?,
+            heartbeat_pub: port(
+                "heartbeat publisher",
+                s.heartbeat.publisher_builder().create(),
+            )?,
+            summary_sub: port(
+                "summary subscriber",
+                s.summary.subscriber_builder().create(),
+            )?,
+            summaries: RefCell::new(Assembler::default()),
+            run_pub: match &s.run {
+                Some(run) => Some(port(
+                    "run announcement publisher",
+                    run.publisher_builder().create(),
+                )?),
+                None => None,
+            },
+            seen: RefCell::new(vec![[0; 3]; limits.agents]),
+            beats: Cell::new(0),
             node,
         })
+    }
+
+    /// The coordinator's heartbeat, which hosts serving agents watch.
+    pub fn beat(&self) -> Result<(), CommError> {
+        let sequence = self.beats.get() + 1;
+        self.beats.set(sequence);
+        sent(
+            "send the coordinator's heartbeat",
+            self.heartbeat_pub.send_copy(Heartbeat {
+                agent: COORDINATOR,
+                sequence,
+            }),
+        )
+    }
+
+    /// Announces the run to the hosts that serve agents (only where the run has links).
+    pub fn announce_run(&self, document: &[u8]) -> Result<(), CommError> {
+        let Some(publisher) = &self.run_pub else {
+            return Ok(());
+        };
+        send_document(publisher, COORDINATOR, "announce the run", document)
+    }
+
+    /// Every agent summary (JSON) completed by the chunks waiting.
+    pub fn summaries(&self) -> Drained<Vec<u8>> {
+        assemble(
+            drain!("summaries", self.summary_sub, |s| *s.payload()),
+            &self.summaries,
+        )
+    }
+
+    /// The highest sequence number received from each agent, per stream.
+    pub fn received(&self) -> Vec<Sent> {
+        self.seen.borrow().clone()
+    }
+
+    /// How many trajectories the agents published, as far as received.
+    pub fn trajectories_received(&self) -> u64 {
+        self.seen.borrow().iter().map(|s| s[TRAJECTORY]).sum()
+    }
+
+    fn saw(&self, agent: u32, stream: usize, sequence: u64) {
+        if let Some(s) = self.seen.borrow_mut().get_mut(agent as usize) {
+            s[stream] = s[stream].max(sequence);
+        }
     }
 
     /// Whether a termination signal (Ctrl-C, SIGTERM) arrived.
@@ -286,24 +410,39 @@ impl CoordinatorBus {
     }
 
     pub fn hl_messages(&self) -> Drained<HlMessage> {
-        drain!("HL messages", self.hl_sub, |s| *s.payload())
+        let drained = drain!("HL messages", self.hl_sub, |s| *s.payload());
+        for m in &drained.0 {
+            self.saw(m.agent, HL, m.sequence);
+        }
+        drained
     }
 
     pub fn states(&self) -> Drained<VehicleState> {
-        drain!("vehicle states", self.state_sub, |s| *s.payload())
+        let drained = drain!("vehicle states", self.state_sub, |s| *s.payload());
+        for m in &drained.0 {
+            self.saw(m.agent, STATE, m.sequence);
+        }
+        drained
     }
 
+    /// The agents' heartbeats waiting (the coordinator's own left out).
     pub fn heartbeats(&self) -> Drained<Heartbeat> {
-        drain!("heartbeats", self.heartbeat_sub, |s| *s.payload())
+        let (mut beats, error) = drain!("heartbeats", self.heartbeat_sub, |s| *s.payload());
+        beats.retain(|h| h.agent != COORDINATOR);
+        (beats, error)
     }
 
     /// Every published trajectory waiting: its header, number of points and last time.
     pub fn trajectories(&self) -> Drained<(TrajectoryHeader, usize, f64)> {
-        drain!("trajectories", self.trajectory_sub, |t| (
+        let drained = drain!("trajectories", self.trajectory_sub, |t| (
             *t.user_header(),
             t.payload().len(),
             t.payload().last().map_or(0.0, |p| p.time),
-        ))
+        ));
+        for (h, _, _) in &drained.0 {
+            self.saw(h.agent, TRAJECTORY, h.sequence);
+        }
+        drained
     }
 
     /// Removes the stale resources of the run's processes that died.
@@ -323,6 +462,12 @@ pub struct AgentBus {
     state_pub: StatePublisher,
     trajectory_pub: TrajectoryPublisher,
     trajectory_sub: TrajectorySubscriber,
+    summary_pub: DocumentPublisher,
+    agent: u32,
+    /// What this agent published, per stream (the last sequence number stamped).
+    sent: Cell<Sent>,
+    /// The highest trajectory sequence number received from each agent (this one included).
+    trajectories_seen: RefCell<Vec<u64>>,
 }
 
 impl AgentBus {
@@ -355,6 +500,10 @@ impl AgentBus {
                 "trajectory subscriber",
                 s.trajectory.subscriber_builder().create(),
             )?,
+            summary_pub: port("summary publisher", s.summary.publisher_builder().create())?,
+            agent: agent as u32,
+            sent: Cell::new([0; 3]),
+            trajectories_seen: RefCell::new(vec![0; limits.agents]),
             node,
         })
     }
@@ -362,6 +511,14 @@ impl AgentBus {
     /// Whether a termination signal (Ctrl-C, SIGTERM) arrived.
     pub fn interrupted(&self) -> bool {
         self.node.wait(Duration::ZERO).is_err()
+    }
+
+    /// The next sequence number of `stream`, counted as sent.
+    fn stamp(&self, stream: usize) -> u64 {
+        let mut sent = self.sent.get();
+        sent[stream] += 1;
+        self.sent.set(sent);
+        sent[stream]
     }
 
     /// Waits until a command is there (see [`wait_until`]).
@@ -385,18 +542,40 @@ impl AgentBus {
             })
     }
 
-    /// Replies to the coordinator and wakes it.
+    /// Replies to the coordinator, with what this agent has published so far, and wakes it.
     pub fn reply(&self, reply: Reply) -> Result<(), CommError> {
+        let reply = Reply {
+            sent: self.sent.get(),
+            ..reply
+        };
         sent("send a reply", self.reply_pub.send_copy(reply))?;
         sent("notify the coordinator", self.reply_notifier.notify())
     }
 
     pub fn announce(&self, message: HlMessage) -> Result<(), CommError> {
+        let message = HlMessage {
+            sequence: self.stamp(HL),
+            ..message
+        };
         sent("send an HL message", self.hl_pub.send_copy(message))
     }
 
     pub fn publish_state(&self, state: VehicleState) -> Result<(), CommError> {
+        let state = VehicleState {
+            sequence: self.stamp(STATE),
+            ..state
+        };
         sent("publish the vehicle state", self.state_pub.send_copy(state))
+    }
+
+    /// Publishes the agent's summary (JSON) for the coordinator's report.
+    pub fn publish_summary(&self, document: &[u8]) -> Result<(), CommError> {
+        send_document(
+            &self.summary_pub,
+            self.agent,
+            "publish the summary",
+            document,
+        )
     }
 
     /// Publishes a committed trajectory as one slice of timed points.
@@ -413,16 +592,161 @@ impl AgentBus {
                 what: what.into(),
                 message: format!("{e:?}"),
             })?;
-        *sample.user_header_mut() = header;
+        *sample.user_header_mut() = TrajectoryHeader {
+            sequence: self.stamp(TRAJECTORY),
+            ..header
+        };
         sent(what, sample.write_from_fn(|i| points[i]).send())
     }
 
-    /// Every trajectory the agents published since the last call (this agent's own included).
-    pub fn trajectories(&self) -> Drained<(TrajectoryHeader, Vec<TrajectoryPoint>)> {
-        drain!("trajectories", self.trajectory_sub, |t| (
-            *t.user_header(),
-            t.payload().to_vec()
-        ))
+    /// Every trajectory the agents published since the last call (this agent's own included),
+    /// waiting up to `timeout` until `published` of them (all agents' together) have been seen:
+    /// samples of another host come through the link, after the command that counted them.
+    pub fn trajectories(
+        &self,
+        published: u64,
+        timeout: Duration,
+    ) -> Drained<(TrajectoryHeader, Vec<TrajectoryPoint>)> {
+        let started = std::time::Instant::now();
+        let mut all = Vec::new();
+        loop {
+            let (got, error) = drain!("trajectories", self.trajectory_sub, |t| (
+                *t.user_header(),
+                t.payload().to_vec()
+            ));
+            {
+                let mut seen = self.trajectories_seen.borrow_mut();
+                for (h, _) in &got {
+                    if let Some(s) = seen.get_mut(h.agent as usize) {
+                        *s = (*s).max(h.sequence);
+                    }
+                }
+            }
+            all.extend(got);
+            let seen: u64 = self.trajectories_seen.borrow().iter().sum();
+            if error.is_some() || seen >= published || started.elapsed() >= timeout {
+                let error = error.or_else(|| {
+                    (seen < published).then(|| CommError::Receive {
+                        what: "trajectories".into(),
+                        message: format!(
+                            "{seen} of the {published} published arrived within {:.1} s",
+                            timeout.as_secs_f64()
+                        ),
+                    })
+                });
+                return (all, error);
+            }
+            std::thread::yield_now();
+        }
+    }
+}
+
+/// The documents that the drained `chunks` complete.
+fn assemble(chunks: Drained<DocumentChunk>, assembler: &RefCell<Assembler>) -> Drained<Vec<u8>> {
+    let (pieces, error) = chunks;
+    let mut assembler = assembler.borrow_mut();
+    let documents = pieces
+        .iter()
+        .filter_map(|c| assembler.push(c))
+        .map(|(_, d)| d)
+        .collect();
+    (documents, error)
+}
+
+/// Sends `document` in chunks.
+fn send_document(
+    publisher: &DocumentPublisher,
+    sender: u32,
+    what: &str,
+    document: &[u8],
+) -> Result<(), CommError> {
+    for chunk in chunks(sender, document) {
+        sent(what, publisher.send_copy(chunk))?;
+    }
+    Ok(())
+}
+
+/// The ports of `kestrel serve`, which runs agents for a coordinator on another host: it creates
+/// this host's services (with the settings the coordinator's have, before the link could mirror them
+/// with iceoryx2's defaults), hears the run announcement and the coordinator's heartbeat, and reports
+/// its agents' exits.
+pub struct ServeBus {
+    pub node: Node<Ipc>,
+    run_sub: DocumentSubscriber,
+    announcements: RefCell<Assembler>,
+    heartbeat_sub: HeartbeatSubscriber,
+    command_sub: CommandSubscriber,
+    reply_pub: ReplyPublisher,
+    reply_notifier: Notifier<Ipc>,
+    _services: Services,
+}
+
+impl ServeBus {
+    /// Creates this host's services of a run and the ports of `kestrel serve`.
+    pub fn create(config: &Config, limits: Limits) -> Result<Self, CommError> {
+        let node = run_node(config, "serve")?;
+        let s = Services::open(&node, limits, true)?;
+        let Some(run) = &s.run else {
+            return Err(CommError::Setup {
+                what: "serve agents".into(),
+                message: "the run has no link to another host".into(),
+            });
+        };
+        Ok(Self {
+            run_sub: port(
+                "run announcement subscriber",
+                run.subscriber_builder().create(),
+            )?,
+            announcements: RefCell::new(Assembler::default()),
+            heartbeat_sub: port(
+                "heartbeat subscriber",
+                s.heartbeat.subscriber_builder().create(),
+            )?,
+            command_sub: port(
+                "command subscriber",
+                s.command.subscriber_builder().create(),
+            )?,
+            reply_pub: port("reply publisher", s.reply.publisher_builder().create())?,
+            reply_notifier: port("reply notifier", s.reply_event.notifier_builder().create())?,
+            _services: s,
+            node,
+        })
+    }
+
+    /// Whether a termination signal (Ctrl-C, SIGTERM) arrived.
+    pub fn interrupted(&self) -> bool {
+        self.node.wait(Duration::ZERO).is_err()
+    }
+
+    /// The run announcements completed by the chunks waiting (JSON documents).
+    pub fn announcements(&self) -> Drained<Vec<u8>> {
+        assemble(
+            drain!("run announcements", self.run_sub, |s| *s.payload()),
+            &self.announcements,
+        )
+    }
+
+    /// How many of the coordinator's heartbeats are waiting (the agents' are not counted).
+    pub fn coordinator_beats(&self) -> (usize, Option<CommError>) {
+        let (beats, error) = drain!("heartbeats", self.heartbeat_sub, |s| *s.payload());
+        let n = beats.iter().filter(|h| h.agent == COORDINATOR).count();
+        (n, error)
+    }
+
+    /// The coordinator's commands waiting.
+    pub fn commands(&self) -> Drained<Command> {
+        drain!("commands", self.command_sub, |s| *s.payload())
+    }
+
+    /// Removes the stale resources of the run's processes on this host that died.
+    pub fn clean_dead_nodes(&self) {
+        let _ = self.node.try_cleanup_dead_nodes();
+    }
+
+    /// Tells the coordinator about one of this host's agents.
+    pub fn report(&self, reply: Reply) -> Result<(), CommError> {
+        sent("send a reply", self.reply_pub.send_copy(reply))?;
+        sent("notify the coordinator", self.reply_notifier.notify())
     }
 }
 
@@ -439,8 +763,8 @@ fn heartbeat_service(
     let b = node
         .service_builder(&pubsub_name("heartbeat")?)
         .publish_subscribe::<Heartbeat>()
-        .max_publishers(limits.agents + 1)
-        .max_subscribers(2)
+        .max_publishers(limits.agents + 1 + limits.links)
+        .max_subscribers(2 + limits.links)
         .max_nodes(limits.nodes())
         .subscriber_max_buffer_size(64)
         .history_size(0);
@@ -499,6 +823,21 @@ fn wait_until(
     let _ = listener.timed_wait(|_| {}, timeout);
 }
 
+/// A new run on this host: its token (unique among the runs of this machine: the process id and the
+/// clock), after releasing what earlier runs that died left behind, and its configuration.
+pub fn new_run() -> Result<(String, Config), CommError> {
+    let token = format!(
+        "{:x}{:x}",
+        std::process::id(),
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.subsec_nanos())
+    );
+    clean_stale_runs(&token);
+    let config = run_config(&token)?;
+    Ok((token, config))
+}
+
 /// Removes what is left of a run once none of its processes is alive: the stale resources of dead
 /// nodes (through iceoryx2's API), then iceoryx2's per-prefix management segment, which outlives the
 /// last node by design. Returns whether the run is now fully released.
@@ -522,11 +861,20 @@ pub fn release_run(config: &Config) -> bool {
     unsafe { iceoryx2::testing::remove_global_mgmt_segment::<Ipc>(config) }.is_ok()
 }
 
+/// iceoryx2's root directory for this process (see [`ROOT_VARIABLE`]).
+pub fn root_dir() -> std::path::PathBuf {
+    let config = base_config().unwrap_or_default();
+    let root_bytes = config.global.root_path().as_bytes().to_vec();
+    std::path::PathBuf::from(String::from_utf8_lossy(&root_bytes).to_string())
+}
+
 /// Where iceoryx2 keeps a run's files: its root directory (nodes, services) and POSIX shared memory.
 fn transport_dirs() -> Vec<std::path::PathBuf> {
-    let config = Config::default();
-    let root_bytes = config.global.root_path().as_bytes().to_vec();
-    let root = std::path::PathBuf::from(String::from_utf8_lossy(&root_bytes).to_string());
+    transport_dirs_under(&root_dir())
+}
+
+fn transport_dirs_under(root: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let root = root.to_path_buf();
     vec![
         root.join("nodes"),
         root.join("services"),
@@ -537,8 +885,13 @@ fn transport_dirs() -> Vec<std::path::PathBuf> {
 
 /// Every file iceoryx2 holds for the run with `prefix` (tests use this to prove nothing is left).
 pub fn leftover_files(prefix: &str) -> Vec<std::path::PathBuf> {
+    leftover_files_under(&root_dir(), prefix)
+}
+
+/// [`leftover_files`] of the domain whose iceoryx2 root is `root`.
+pub fn leftover_files_under(root: &std::path::Path, prefix: &str) -> Vec<std::path::PathBuf> {
     let mut out = Vec::new();
-    for dir in transport_dirs() {
+    for dir in transport_dirs_under(root) {
         let Ok(entries) = std::fs::read_dir(&dir) else {
             continue;
         };

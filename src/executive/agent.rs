@@ -59,7 +59,54 @@ pub struct AgentArgs {
     pub index: usize,
     pub recording_id: String,
     pub settings: RunSettings,
+    /// Links to other hosts in this host's domain (0 on a single host): the services' sizes.
+    pub links: usize,
 }
+
+/// How a coordinator or `kestrel serve` starts one agent process (`kestrel agent`).
+pub(crate) struct Launch<'a> {
+    pub exe: &'a Path,
+    pub mission_file: &'a Path,
+    pub run_dir: &'a Path,
+    pub token: &'a str,
+    pub recording_id: &'a str,
+    /// The run's settings as JSON.
+    pub settings: &'a str,
+    pub links: usize,
+}
+
+impl Launch<'_> {
+    /// Starts agent `index`, its output in `<run dir>/<name>.log`.
+    pub(crate) fn spawn(&self, index: usize, name: &str) -> std::io::Result<std::process::Child> {
+        let log = self.run_dir.join(format!("{name}.log"));
+        let out = std::fs::File::create(&log)?;
+        let err = out.try_clone()?;
+        std::process::Command::new(self.exe)
+            .arg("agent")
+            .arg("--mission")
+            .arg(self.mission_file)
+            .arg("--run-dir")
+            .arg(self.run_dir)
+            .arg("--token")
+            .arg(self.token)
+            .arg("--index")
+            .arg(index.to_string())
+            .arg("--recording-id")
+            .arg(self.recording_id)
+            .arg("--settings")
+            .arg(self.settings)
+            .arg("--links")
+            .arg(self.links.to_string())
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::from(out))
+            .stderr(std::process::Stdio::from(err))
+            .spawn()
+    }
+}
+
+/// How long an agent waits for the trajectories a command counts (they cross hosts on their own
+/// channel): far above any link's latency, far below the coordinator's reply deadline.
+const TRAJECTORY_WAIT: Duration = Duration::from_secs(10);
 
 /// The shell: process, transport, recording and simulator around the navigator.
 struct Shell<'m> {
@@ -98,6 +145,7 @@ pub fn run_agent(args: &AgentArgs) -> Result<i32, AgentError> {
     let config = services::run_config(&args.token)?;
     let limits = Limits {
         agents: mission.agents.len(),
+        links: args.links,
     };
     let bus = AgentBus::open(&config, limits, args.index)?;
     let alive = Arc::new(AtomicBool::new(true));
@@ -195,10 +243,22 @@ pub fn run_agent(args: &AgentArgs) -> Result<i32, AgentError> {
         camera_rec: None,
     };
     let status = shell.run(&args.run_dir, parent);
+    drop(shell);
     alive.store(false, Ordering::Relaxed);
     let _ = heartbeat.join();
+    if matches!(status, Ok(ORPHANED)) {
+        // Nobody is left to clean up after the process that started this one (killed): the last
+        // of its agents releases what the run holds in shared memory.
+        let deadline = Instant::now() + Duration::from_secs(3);
+        while !services::release_run(&config) && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
     status
 }
+
+/// The exit status of an agent whose parent process (coordinator or `kestrel serve`) is gone.
+const ORPHANED: i32 = 3;
 
 fn spawn_heartbeat(
     config: iceoryx2::config::Config,
@@ -257,7 +317,11 @@ impl Shell<'_> {
                 return self.finish(run_dir, Some("interrupted"), 130);
             }
             if std::os::unix::process::parent_id() != parent {
-                return self.finish(run_dir, Some("the coordinator is gone"), 3);
+                return self.finish(
+                    run_dir,
+                    Some("the process that started it (coordinator or kestrel serve) is gone"),
+                    ORPHANED,
+                );
             }
             self.bus.wait_for_commands(
                 Duration::from_micros(self.settings.spin_us),
@@ -265,16 +329,19 @@ impl Shell<'_> {
             );
             while let Some(command) = self.receive_command() {
                 match CommandKind::from_code(command.kind) {
-                    Some(CommandKind::Start) => self.publish(self.navigator.trajectory(), false),
+                    Some(CommandKind::Start) => {
+                        self.publish(self.navigator.trajectory(), false);
+                        self.reply(ReplyKind::Started, command.tick, false, false, "");
+                    }
                     Some(CommandKind::Step) => {
-                        self.step(command.tick)?;
+                        self.step(command.tick, command.trajectories)?;
                         let phase = self.navigator.phase();
                         let wants = phase == Phase::NeedPlan;
                         let done = matches!(phase, Phase::Done | Phase::Failed);
                         self.reply(ReplyKind::Stepped, command.tick, wants, done, "");
                     }
                     Some(CommandKind::Plan) if command.agent as usize == self.index => {
-                        self.drain_trajectories();
+                        self.drain_trajectories(command.trajectories);
                         let own = self.own();
                         let mut events = Vec::new();
                         self.navigator.plan_turn(&own, &self.others, &mut events);
@@ -287,11 +354,12 @@ impl Shell<'_> {
                         return Ok(code);
                     }
                     Some(CommandKind::Yield) if command.agent as usize == self.index => {
-                        self.drain_trajectories();
+                        self.drain_trajectories(command.trajectories);
                         let own = self.own();
                         let mut events = Vec::new();
                         self.navigator.yield_now(&own, &self.others, &mut events);
                         self.handle(events)?;
+                        self.reply(ReplyKind::Yielded, command.tick, false, false, "");
                     }
                     Some(CommandKind::Ping) if command.agent as usize == self.index => {
                         self.reply(ReplyKind::Pong, command.tick, false, false, "")
@@ -327,6 +395,7 @@ impl Shell<'_> {
             tick,
             wants_plan: u32::from(wants_plan),
             done: u32::from(done),
+            sent: [0; 3],
             text: Text::new(text),
         }));
     }
@@ -349,6 +418,7 @@ impl Shell<'_> {
             part,
             position: [position.x, position.y, position.z],
             other: other.map_or(u32::MAX, |o| o as u32),
+            sequence: 0,
             text: Text::new(text),
         }));
     }
@@ -451,7 +521,7 @@ impl Shell<'_> {
 
     /// Advances the simulation to the end of tick `tick` along the navigator's trajectory, then the
     /// navigator, the state message and the flight record.
-    fn step(&mut self, tick: u64) -> Result<(), AgentError> {
+    fn step(&mut self, tick: u64, published: u64) -> Result<(), AgentError> {
         self.tick = tick;
         let end = (tick + 1) as f64 * self.settings.tick_s;
         let h = self.vehicle.settings.step;
@@ -493,7 +563,7 @@ impl Shell<'_> {
             self.last_position = s.state.position;
         }
         let own = self.own();
-        self.drain_trajectories();
+        self.drain_trajectories(published);
         self.navigator.tick(&own, &self.others, &mut events);
         self.handle(events)?;
         self.publish_state();
@@ -621,6 +691,7 @@ impl Shell<'_> {
             ],
             goal: self.navigator.goal(),
             cycles: self.navigator.tally().cycles,
+            sequence: 0,
         }));
     }
 
@@ -630,6 +701,7 @@ impl Shell<'_> {
             agent: self.index as u32,
             segment: self.navigator.tally().segments,
             intent: u32::from(intent),
+            sequence: 0,
         };
         let points = occupancy_points(
             trajectory,
@@ -639,9 +711,10 @@ impl Shell<'_> {
         self.report(self.bus.publish_trajectory(header, &points));
     }
 
-    /// Reads what the other agents published since the last turn.
-    fn drain_trajectories(&mut self) {
-        let (published, error) = self.bus.trajectories();
+    /// Reads what the other agents published since the last turn, once at least `published`
+    /// trajectories (all agents' together, as the coordinator counted them) have arrived.
+    fn drain_trajectories(&mut self, published: u64) {
+        let (published, error) = self.bus.trajectories(published, TRAJECTORY_WAIT);
         for (header, points) in published {
             let agent = header.agent as usize;
             if agent == self.index || agent >= self.mission.agents.len() {
@@ -685,6 +758,8 @@ impl Shell<'_> {
         self.summary.failure = tally.failure.clone();
         let path = run_dir.join(format!("{}.json", self.agent.name));
         let text = serde_json::to_string_pretty(&self.summary).unwrap_or_default();
+        // The coordinator may be on another host: it reads the summary from the bus.
+        self.report(self.bus.publish_summary(text.as_bytes()));
         std::fs::write(&path, text).map_err(|source| AgentError::Io {
             path: path.display().to_string(),
             source,

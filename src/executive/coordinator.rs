@@ -7,7 +7,7 @@
 
 use std::cell::Cell;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Stdio};
+use std::process::Child;
 use std::time::{Duration, Instant};
 
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
@@ -15,6 +15,7 @@ use nalgebra::Vector3;
 use rerun::{TextDocument, TextLog};
 
 use super::RunSettings;
+use super::deployment::{Announcement, Deployment, mission_digest};
 use super::protocol::{CommandKind, HlKind, Phase, PlanPart, ReplyKind};
 use super::report::{AgentReport, AgentSummary, Report, strip_wall_clock};
 use crate::comm::messages::{Command, HlMessage, Reply, Text, VehicleState};
@@ -23,6 +24,10 @@ use crate::mission::Mission;
 use crate::record::blueprint::{Blueprint, Layout, ViewKind};
 use crate::record::scene::{log_world, world_view};
 use crate::record::{RecordError, RrdWriter};
+
+/// How long the coordinator waits for the messages an agent's reply counts before it records the
+/// tick without them (and fails the run).
+const SETTLE: Duration = Duration::from_secs(5);
 
 /// The shipped thesis mission, flown by `kestrel run` without arguments.
 pub const THESIS_MISSION: &str = include_str!("../../missions/thesis_two_agents.toml");
@@ -89,9 +94,11 @@ pub enum RunError {
         path: String,
         source: std::io::Error,
     },
+    #[error("deployment: {0}")]
+    Deployment(String),
 }
 
-fn io<T>(what: &'static str, path: &Path, r: std::io::Result<T>) -> Result<T, RunError> {
+pub(crate) fn io<T>(what: &'static str, path: &Path, r: std::io::Result<T>) -> Result<T, RunError> {
     r.map_err(|source| RunError::Io {
         what,
         path: path.display().to_string(),
@@ -112,6 +119,8 @@ pub struct RunArgs {
     pub settings: RunSettings,
     /// Show live progress bars (when standard error is a terminal).
     pub progress: bool,
+    /// Where the agents run.
+    pub deployment: Deployment,
 }
 
 /// The end of a run.
@@ -124,21 +133,71 @@ pub struct RunOutcome {
 /// Why the lockstep loop stopped early.
 #[derive(Debug, Clone, PartialEq)]
 enum Fault {
-    Died { agent: usize, status: String },
-    Silent { agent: usize, seconds: f64 },
-    NoReply { agent: usize, what: String },
-    AgentFailed { agent: usize, why: String },
+    Died {
+        agent: usize,
+        status: String,
+    },
+    Silent {
+        agent: usize,
+        seconds: f64,
+    },
+    /// An agent of another host never sent a heartbeat.
+    Absent {
+        agent: usize,
+        seconds: f64,
+    },
+    NoReply {
+        agent: usize,
+        what: String,
+    },
+    AgentFailed {
+        agent: usize,
+        why: String,
+    },
     Interrupted,
     TimeLimit(f64),
 }
 
 struct AgentProcess {
     name: String,
-    child: Child,
+    /// The process, when it runs on this host.
+    child: Option<Child>,
     exit: Option<String>,
-    last_heartbeat: Instant,
+    /// When the last heartbeat came; None: none yet (agents on other hosts start later).
+    last_heartbeat: Option<Instant>,
     ready: bool,
+    started: bool,
     done: bool,
+    /// What the agent had published, per stream, when it last replied.
+    sent: services::Sent,
+    /// The agent's summary, as it published it.
+    summary: Option<AgentSummary>,
+    /// The HL round trip to this agent (median, p95), µs.
+    round_trip_us: Option<[f64; 2]>,
+}
+
+impl AgentProcess {
+    fn new(name: &str, child: Option<Child>) -> Self {
+        Self {
+            name: name.to_string(),
+            last_heartbeat: child.as_ref().map(|_| Instant::now()),
+            child,
+            exit: None,
+            ready: false,
+            started: false,
+            done: false,
+            sent: [0; 3],
+            summary: None,
+            round_trip_us: None,
+        }
+    }
+
+    fn pid(&self) -> String {
+        self.child.as_ref().map_or_else(
+            || "on another host".to_string(),
+            |c| format!("pid {}", c.id()),
+        )
+    }
 }
 
 struct Metrics {
@@ -169,6 +228,16 @@ struct Coordinator<'a> {
     last_bar_update: Instant,
     transport_prefix: String,
     round_trip_us: Option<[f64; 2]>,
+    /// Whether some agents run on other hosts (the coordinator then announces the run and beats).
+    linked: bool,
+    /// When the coordinator last sent its heartbeat (and the run announcement).
+    last_beat: Option<Instant>,
+    /// The run announcement for the hosts that serve agents (JSON).
+    announcement: Vec<u8>,
+    /// The bridge to the other hosts.
+    #[cfg(feature = "multi-host")]
+    link: Option<crate::comm::link::HostLink>,
+    started: Instant,
 }
 
 fn utc_stamp() -> String {
@@ -307,6 +376,34 @@ fn blueprint(mission: &Mission) -> Blueprint {
 pub fn run(args: &RunArgs) -> Result<RunOutcome, RunError> {
     let wall_start = Instant::now();
     let mission = &args.mission;
+    let deployment = &args.deployment;
+    if let Some(&i) = deployment
+        .remote
+        .iter()
+        .find(|&&i| i >= mission.agents.len())
+    {
+        return Err(RunError::Deployment(format!(
+            "the mission has no agent number {i}"
+        )));
+    }
+    let linked = !deployment.remote.is_empty();
+    if linked && !cfg!(feature = "multi-host") {
+        return Err(RunError::Deployment(
+            "this kestrel was built without agents on other hosts; build it with \
+             `cargo build --release --features multi-host`"
+                .into(),
+        ));
+    }
+    // The link's configuration is checked before anything of the run exists.
+    #[cfg(feature = "multi-host")]
+    let zenoh = if linked {
+        let settings = crate::comm::link::ZenohSettings {
+            config_file: deployment.zenoh_config.clone(),
+        };
+        Some(settings.load()?)
+    } else {
+        None
+    };
     let run_dir = run_folder(args.out.as_deref(), &mission.name)?;
     let folder_name = run_dir
         .file_name()
@@ -333,85 +430,105 @@ pub fn run(args: &RunArgs) -> Result<RunOutcome, RunError> {
         }
     }
 
-    let token = format!(
-        "{:x}{:x}",
-        std::process::id(),
-        std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.subsec_nanos())
-    );
-    services::clean_stale_runs(&token);
-    let config = services::run_config(&token)?;
+    let (token, config) = services::new_run()?;
     let limits = Limits {
         agents: mission.agents.len(),
+        links: usize::from(linked),
     };
     let bus = CoordinatorBus::create(&config, limits)?;
+    #[cfg(feature = "multi-host")]
+    let link = match zenoh.map(|z| crate::comm::link::HostLink::start(&config, z)) {
+        Some(Ok(link)) => Some(link),
+        Some(Err(e)) => {
+            drop(bus);
+            services::release_run(&config);
+            return Err(e.into());
+        }
+        None => None,
+    };
 
-    let mut rec = RrdWriter::create(
-        &run_dir.join("coordinator.rrd"),
-        &recording_id,
-        "coordinator",
-    )?;
-    rec.set_recording_name(&format!("kestrel run {}", mission.name))?;
-    log_world(&mut rec, mission)?;
-    rec.send_blueprint(&blueprint(mission))?;
+    let prepared = (|| -> Result<_, RunError> {
+        let mut rec = RrdWriter::create(
+            &run_dir.join("coordinator.rrd"),
+            &recording_id,
+            "coordinator",
+        )?;
+        rec.set_recording_name(&format!("kestrel run {}", mission.name))?;
+        log_world(&mut rec, mission)?;
+        rec.send_blueprint(&blueprint(mission))?;
+        let exe = io(
+            "cannot find the kestrel binary",
+            Path::new("kestrel"),
+            std::env::current_exe(),
+        )?;
+        Ok((rec, exe))
+    })();
+    let (rec, exe) = match prepared {
+        Ok(prepared) => prepared,
+        Err(e) => {
+            // Nothing started yet: the link and the services go, and with them the run's memory.
+            #[cfg(feature = "multi-host")]
+            drop(link);
+            drop(bus);
+            services::release_run(&config);
+            return Err(e);
+        }
+    };
 
     let settings_json = serde_json::to_string(&args.settings).unwrap_or_default();
-    let exe = io(
-        "cannot find the kestrel binary",
-        Path::new("kestrel"),
-        std::env::current_exe(),
-    )?;
+    let launch = super::agent::Launch {
+        exe: &exe,
+        mission_file: &mission_file,
+        run_dir: &run_dir,
+        token: &token,
+        recording_id: &recording_id,
+        settings: &settings_json,
+        links: limits.links,
+    };
     let mut agents = Vec::new();
     for (i, a) in mission.agents.iter().enumerate() {
-        let log = run_dir.join(format!("{}.log", a.name));
-        let out = io("cannot create", &log, std::fs::File::create(&log))?;
-        let err = io("cannot create", &log, out.try_clone())?;
-        let child = std::process::Command::new(&exe)
-            .arg("agent")
-            .arg("--mission")
-            .arg(&mission_file)
-            .arg("--run-dir")
-            .arg(&run_dir)
-            .arg("--token")
-            .arg(&token)
-            .arg("--index")
-            .arg(i.to_string())
-            .arg("--recording-id")
-            .arg(&recording_id)
-            .arg("--settings")
-            .arg(&settings_json)
-            .stdin(Stdio::null())
-            .stdout(Stdio::from(out))
-            .stderr(Stdio::from(err))
-            .spawn();
+        if deployment.remote.contains(&i) {
+            agents.push(AgentProcess::new(&a.name, None));
+            continue;
+        }
+        let child = launch.spawn(i, &a.name);
         let child = match child {
             Ok(c) => c,
             Err(source) => {
                 // Agents already started are stopped by the coordinator's shutdown below.
                 let mut c = Coordinator::new(args, config.clone(), bus, rec, agents);
+                #[cfg(feature = "multi-host")]
+                {
+                    c.link = link;
+                }
                 c.failures
                     .push(format!("cannot start the process of {}: {source}", a.name));
                 c.shutdown();
                 return c.finish(&run_dir, &recording_id, wall_start, 1);
             }
         };
-        agents.push(AgentProcess {
-            name: a.name.clone(),
-            child,
-            exit: None,
-            last_heartbeat: Instant::now(),
-            ready: false,
-            done: false,
-        });
+        agents.push(AgentProcess::new(&a.name, Some(child)));
     }
 
     let mut c = Coordinator::new(args, config.clone(), bus, rec, agents);
+    #[cfg(feature = "multi-host")]
+    {
+        c.link = link;
+    }
     c.transport_prefix = format!("{}{token}_", services::PREFIX_STEM);
+    c.linked = linked;
+    c.announcement = serde_json::to_vec(&Announcement {
+        mission: mission.name.clone(),
+        digest: mission_digest(&mission_file, mission),
+        recording_id: recording_id.clone(),
+        settings: args.settings.clone(),
+        remote: deployment.remote.clone(),
+    })
+    .unwrap_or_default();
     let processes = serde_json::json!({
         "coordinator": std::process::id(),
         "transport_prefix": c.transport_prefix,
-        "agents": c.agents.iter().map(|a| serde_json::json!({"name": a.name, "pid": a.child.id()})).collect::<Vec<_>>(),
+        "agents": c.agents.iter().map(|a| serde_json::json!({"name": a.name, "pid": a.child.as_ref().map(Child::id)})).collect::<Vec<_>>(),
     });
     let path = run_dir.join("processes.json");
     io(
@@ -486,29 +603,45 @@ impl<'a> Coordinator<'a> {
             last_bar_update: Instant::now(),
             transport_prefix: String::new(),
             round_trip_us: None,
+            linked: false,
+            last_beat: None,
+            announcement: Vec::new(),
+            #[cfg(feature = "multi-host")]
+            link: None,
+            started: Instant::now(),
         }
     }
 
     fn describe(&self, fault: &Fault) -> String {
         let name = |i: usize| self.agents.get(i).map_or("?", |a| a.name.as_str());
-        let pid = |i: usize| self.agents.get(i).map_or(0, |a| a.child.id());
+        let pid = |i: usize| {
+            self.agents
+                .get(i)
+                .map_or_else(String::new, AgentProcess::pid)
+        };
+        let remote = |i: usize| self.agents.get(i).is_some_and(|a| a.child.is_none());
         match fault {
-            Fault::Died { agent, status } => format!(
-                "agent {} (pid {}) died: {status}",
-                name(*agent),
-                pid(*agent)
+            Fault::Died { agent, status } => {
+                format!("agent {} ({}) died: {status}", name(*agent), pid(*agent))
+            }
+            Fault::Silent { agent, seconds } if remote(*agent) => format!(
+                "agent {} (on another host) sent no heartbeat for {seconds:.1} s: the agent, its \
+                 host's `kestrel serve` or the link between the hosts is gone",
+                name(*agent)
             ),
             Fault::Silent { agent, seconds } => format!(
-                "agent {} (pid {}) sent no heartbeat for {seconds:.1} s",
+                "agent {} ({}) sent no heartbeat for {seconds:.1} s",
                 name(*agent),
                 pid(*agent)
             ),
+            Fault::Absent { agent, seconds } => format!(
+                "agent {} (on another host) did not start within {seconds:.1} s: no `kestrel serve` \
+                 for this run answered; is one running on the agent's host, with a Zenoh \
+                 configuration that reaches this host's?",
+                name(*agent)
+            ),
             Fault::NoReply { agent, what } => {
-                format!(
-                    "agent {} (pid {}) did not {what}",
-                    name(*agent),
-                    pid(*agent)
-                )
+                format!("agent {} ({}) did not {what}", name(*agent), pid(*agent))
             }
             Fault::AgentFailed { agent, why } => format!("agent {} failed: {why}", name(*agent)),
             Fault::Interrupted => "interrupted (Ctrl-C or SIGTERM)".to_string(),
@@ -523,6 +656,7 @@ impl<'a> Coordinator<'a> {
             kind: kind.code(),
             agent: agent as u32,
             tick: self.tick,
+            trajectories: self.bus.trajectories_received(),
             text: Text::new(text),
         });
         if let Err(e) = sent {
@@ -539,20 +673,38 @@ impl<'a> Coordinator<'a> {
         items
     }
 
-    /// Liveness of every agent process: exit status, heartbeats, termination requests.
+    /// Liveness of every agent process: exit status, heartbeats, termination requests. Where agents
+    /// run on other hosts, also the coordinator's own heartbeat and the run announcement they wait
+    /// for.
     fn supervise(&mut self) -> Result<(), Fault> {
         if self.bus.interrupted() {
             return Err(Fault::Interrupted);
         }
+        if self.linked
+            && self
+                .last_beat
+                .is_none_or(|t| t.elapsed() >= Duration::from_millis(100))
+        {
+            if let Err(e) = self.bus.beat() {
+                eprintln!("warning: {e}");
+            }
+            if self.agents.iter().any(|a| a.child.is_none() && !a.ready)
+                && let Err(e) = self.bus.announce_run(&self.announcement)
+            {
+                eprintln!("warning: {e}");
+            }
+            self.last_beat = Some(Instant::now());
+        }
         for h in Self::received(self.bus.heartbeats()) {
             if let Some(a) = self.agents.get_mut(h.agent as usize) {
-                a.last_heartbeat = Instant::now();
+                a.last_heartbeat = Some(Instant::now());
             }
         }
         let timeout = self.args.settings.heartbeat_timeout_s;
         for (i, a) in self.agents.iter_mut().enumerate() {
             if a.exit.is_none()
-                && let Ok(Some(status)) = a.child.try_wait()
+                && let Some(child) = a.child.as_mut()
+                && let Ok(Some(status)) = child.try_wait()
             {
                 a.exit = Some(exit_text(&status));
                 return Err(Fault::Died {
@@ -560,12 +712,23 @@ impl<'a> Coordinator<'a> {
                     status: exit_text(&status),
                 });
             }
-            let silent = a.last_heartbeat.elapsed().as_secs_f64();
-            if silent > timeout {
-                return Err(Fault::Silent {
-                    agent: i,
-                    seconds: silent,
-                });
+            match a.last_heartbeat {
+                Some(beat) if beat.elapsed().as_secs_f64() > timeout => {
+                    return Err(Fault::Silent {
+                        agent: i,
+                        seconds: beat.elapsed().as_secs_f64(),
+                    });
+                }
+                Some(_) => {}
+                None => {
+                    let waited = self.started.elapsed().as_secs_f64();
+                    if waited > self.args.settings.host_join_timeout_s {
+                        return Err(Fault::Absent {
+                            agent: i,
+                            seconds: waited,
+                        });
+                    }
+                }
             }
         }
         Ok(())
@@ -601,6 +764,22 @@ impl<'a> Coordinator<'a> {
                 Duration::from_millis(20),
             );
             for r in Self::received(self.bus.replies()) {
+                if let Some(a) = self.agents.get_mut(r.agent as usize) {
+                    for (sent, &now) in a.sent.iter_mut().zip(&r.sent) {
+                        *sent = (*sent).max(now);
+                    }
+                }
+                if ReplyKind::from_code(r.kind) == Some(ReplyKind::Exited)
+                    && let Some(a) = self.agents.get_mut(r.agent as usize)
+                    && a.child.is_none()
+                {
+                    // Its host saw the process end before the run did.
+                    a.exit = Some(r.text.as_str().to_string());
+                    return Err(Fault::Died {
+                        agent: r.agent as usize,
+                        status: r.text.as_str().to_string(),
+                    });
+                }
                 if ReplyKind::from_code(r.kind) == Some(ReplyKind::Failed) {
                     return Err(Fault::AgentFailed {
                         agent: r.agent as usize,
@@ -631,6 +810,21 @@ impl<'a> Coordinator<'a> {
         self.drain_messages();
         self.time_round_trips()?;
         self.send(CommandKind::Start, 0, "");
+        // Every agent's first trajectory is out before anyone steps (and plans around it).
+        self.collect(
+            Duration::from_secs(60),
+            "start",
+            |c, r| {
+                if ReplyKind::from_code(r.kind) == Some(ReplyKind::Started)
+                    && let Some(a) = c.agents.get_mut(r.agent as usize)
+                {
+                    a.started = true;
+                }
+                Ok(())
+            },
+            |c| c.agents.iter().position(|a| !a.started),
+        )?;
+        self.drain_messages();
         let dt = self.args.settings.tick_s;
         let paced = Instant::now();
         let reply_deadline = Duration::from_secs(60);
@@ -660,7 +854,7 @@ impl<'a> Coordinator<'a> {
                 |_| stepped.iter().position(|s| !s.get()),
             )?;
             self.drain_messages();
-            self.break_wait_cycle();
+            self.break_wait_cycle()?;
             for i in (0..n).filter(|&i| wants[i].get()) {
                 self.send(CommandKind::Plan, i, "");
                 let planned = Cell::new(false);
@@ -699,7 +893,18 @@ impl<'a> Coordinator<'a> {
     fn time_round_trips(&mut self) -> Result<(), Fault> {
         let rounds = self.args.settings.ping_rounds;
         let mut samples = Vec::new();
+        let quantiles = |samples: &mut Vec<f64>| {
+            samples.sort_by(f64::total_cmp);
+            let at = |q: f64| samples[((samples.len() - 1) as f64 * q).round() as usize];
+            [at(0.5), at(0.95)]
+        };
         for agent in 0..self.agents.len() {
+            // Across hosts only the remote agents are timed: every command crosses the links, and
+            // a local agent's microsecond round trips would flood them with thousands of pings.
+            if self.linked && self.agents[agent].child.is_some() {
+                continue;
+            }
+            let mut own = Vec::new();
             for k in 0..rounds {
                 self.tick = u64::from(k);
                 let sent = Instant::now();
@@ -719,36 +924,73 @@ impl<'a> Coordinator<'a> {
                     },
                     |_| (!got.get()).then_some(agent),
                 )?;
-                samples.push(sent.elapsed().as_secs_f64() * 1e6);
+                own.push(sent.elapsed().as_secs_f64() * 1e6);
+            }
+            samples.extend_from_slice(&own);
+            if !own.is_empty() {
+                self.agents[agent].round_trip_us = Some(quantiles(&mut own));
             }
         }
         self.tick = 0;
         if !samples.is_empty() {
-            samples.sort_by(f64::total_cmp);
-            let at = |q: f64| samples[((samples.len() - 1) as f64 * q).round() as usize];
-            self.round_trip_us = Some([at(0.5), at(0.95)]);
+            self.round_trip_us = Some(quantiles(&mut samples));
         }
         Ok(())
     }
 
-    /// Reads HL messages, states and trajectories; logs them in a deterministic order.
+    /// Reads HL messages, states and trajectories — all that the agents' replies say they sent, which
+    /// from another host may come after the reply — and logs them in a deterministic order.
     fn drain_messages(&mut self) {
-        let mut hl: Vec<HlMessage> = Self::received(self.bus.hl_messages());
+        self.drain_messages_settling(true);
+    }
+
+    /// [`Self::drain_messages`]; without `settle`, only what is there (when stopping).
+    fn drain_messages_settling(&mut self, settle: bool) {
+        let mut hl: Vec<HlMessage> = Vec::new();
+        let mut states: Vec<VehicleState> = Vec::new();
+        let mut trajectories = Vec::new();
+        let deadline = Instant::now() + SETTLE;
+        loop {
+            hl.extend(Self::received(self.bus.hl_messages()));
+            states.extend(Self::received(self.bus.states()));
+            trajectories.extend(Self::received(self.bus.trajectories()));
+            let received = self.bus.received();
+            let missing = self
+                .agents
+                .iter()
+                .zip(&received)
+                .position(|(a, got)| a.sent.iter().zip(got).any(|(sent, got)| got < sent));
+            let Some(agent) = missing.filter(|_| settle) else {
+                break;
+            };
+            if Instant::now() > deadline {
+                let text = format!(
+                    "{}: of the messages it sent (HL, states, trajectories: {:?}), only {:?} \
+                     arrived within {:.0} s",
+                    self.agents[agent].name,
+                    self.agents[agent].sent,
+                    received[agent],
+                    SETTLE.as_secs_f64()
+                );
+                eprintln!("warning: {text}");
+                self.failures.push(text);
+                break;
+            }
+            std::thread::yield_now();
+        }
         // Messages of different agents arrive interleaved arbitrarily; each agent's are in order.
         hl.sort_by_key(|m| m.agent);
         for m in &hl {
             self.log_hl(m);
         }
-        let mut states: Vec<VehicleState> = Self::received(self.bus.states());
         states.sort_by_key(|s| (s.tick, s.agent));
         for s in &states {
             self.observe_state(s);
         }
-        let mut published: Vec<(u32, u32, u32, usize, f64)> =
-            Self::received(self.bus.trajectories())
-                .into_iter()
-                .map(|(h, points, end)| (h.agent, h.segment, h.intent, points, end))
-                .collect();
+        let mut published: Vec<(u32, u32, u32, usize, f64)> = trajectories
+            .into_iter()
+            .map(|(h, points, end)| (h.agent, h.segment, h.intent, points, end))
+            .collect();
         published.sort_by_key(|p| (p.0, p.1, p.2));
         let t = self.tick as f64 * self.args.settings.tick_s;
         for (agent, segment, intent, points, end) in published {
@@ -779,12 +1021,12 @@ impl<'a> Coordinator<'a> {
 
     /// The backstop of coordination: a cycle in the wait-for graph is broken by telling its agent of
     /// lowest priority (the latest in the mission) to move aside, logged where the user sees it.
-    fn break_wait_cycle(&mut self) {
+    fn break_wait_cycle(&mut self) -> Result<(), Fault> {
         let Some(cycle) = wait_cycle(&self.waits_for) else {
-            return;
+            return Ok(());
         };
         let Some(&last) = cycle.iter().max() else {
-            return;
+            return Ok(());
         };
         let names: Vec<String> = cycle
             .iter()
@@ -809,6 +1051,25 @@ impl<'a> Coordinator<'a> {
         // It is no longer waiting for anyone until it says so again.
         self.waits_for[last] = None;
         self.send(CommandKind::Yield, last, &text);
+        // Everyone plans around where it went only once it is there (and its trajectory is out).
+        let tick = self.tick;
+        let moved = Cell::new(false);
+        let collected = self.collect(
+            Duration::from_secs(60),
+            &format!("move aside in tick {tick}"),
+            |_, r| {
+                if ReplyKind::from_code(r.kind) == Some(ReplyKind::Yielded)
+                    && r.agent as usize == last
+                    && r.tick == tick
+                {
+                    moved.set(true);
+                }
+                Ok(())
+            },
+            |_| (!moved.get()).then_some(last),
+        );
+        self.drain_messages();
+        collected
     }
 
     fn log_hl(&mut self, m: &HlMessage) {
@@ -921,39 +1182,99 @@ impl<'a> Coordinator<'a> {
     }
 
     /// Stops every agent (politely, then by force) and removes what dead ones left in shared memory.
+    /// Agents on other hosts are stopped by the same command; their hosts report how they ended.
     fn shutdown(&mut self) {
         self.send(CommandKind::Stop, 0, "run over");
         let deadline = Instant::now() + Duration::from_secs(5);
         loop {
             for a in &mut self.agents {
                 if a.exit.is_none()
-                    && let Ok(Some(status)) = a.child.try_wait()
+                    && let Some(child) = a.child.as_mut()
+                    && let Ok(Some(status)) = child.try_wait()
                 {
                     a.exit = Some(exit_text(&status));
                 }
             }
+            for h in Self::received(self.bus.heartbeats()) {
+                if let Some(a) = self.agents.get_mut(h.agent as usize) {
+                    a.last_heartbeat = Some(Instant::now());
+                }
+            }
+            let timeout = self.args.settings.heartbeat_timeout_s;
+            for a in &mut self.agents {
+                let lost = a
+                    .last_heartbeat
+                    .is_none_or(|t| t.elapsed().as_secs_f64() > timeout);
+                if a.child.is_none() && a.exit.is_none() && lost {
+                    a.exit = Some("lost: no heartbeat from its host".into());
+                }
+            }
+            for r in Self::received(self.bus.replies()) {
+                if ReplyKind::from_code(r.kind) == Some(ReplyKind::Exited)
+                    && let Some(a) = self.agents.get_mut(r.agent as usize)
+                    && a.child.is_none()
+                {
+                    a.exit = Some(r.text.as_str().to_string());
+                }
+            }
+            self.collect_summaries();
             if self.agents.iter().all(|a| a.exit.is_some()) || Instant::now() > deadline {
                 break;
             }
             std::thread::sleep(Duration::from_millis(10));
         }
         for a in &mut self.agents {
-            if a.exit.is_none() {
-                let _ = a.child.kill();
-                a.exit = match a.child.wait() {
-                    Ok(s) => Some(format!(
-                        "{} (killed after no response to stop)",
-                        exit_text(&s)
-                    )),
-                    Err(e) => Some(format!("unknown ({e})")),
-                };
+            if a.exit.is_some() {
+                continue;
             }
+            let Some(child) = a.child.as_mut() else {
+                a.exit = Some("no exit reported by its host within 5 s".into());
+                continue;
+            };
+            let _ = child.kill();
+            a.exit = match child.wait() {
+                Ok(s) => Some(format!(
+                    "{} (killed after no response to stop)",
+                    exit_text(&s)
+                )),
+                Err(e) => Some(format!("unknown ({e})")),
+            };
         }
         // Drain the last messages (the agents' Done/Failed), then clean up after dead processes.
-        self.drain_messages();
+        self.drain_messages_settling(false);
+        self.collect_summaries();
+        self.release_hosts();
         self.bus.clean_dead_nodes();
         for b in &self.bars {
             b.finish_and_clear();
+        }
+    }
+
+    /// Reads the agents' summaries from the bus (agents on other hosts leave their files there).
+    fn collect_summaries(&mut self) {
+        for document in Self::received(self.bus.summaries()) {
+            let Ok(summary) = serde_json::from_slice::<AgentSummary>(&document) else {
+                eprintln!("warning: an agent's summary cannot be read");
+                continue;
+            };
+            if let Some(a) = self.agents.iter_mut().find(|a| a.name == summary.name) {
+                a.summary = Some(summary);
+            }
+        }
+    }
+
+    /// Tells the hosts that serve agents that the run is over, then closes the link.
+    fn release_hosts(&mut self) {
+        if !self.linked {
+            return;
+        }
+        self.linked = false;
+        self.send(CommandKind::Release, 0, "run over");
+        #[cfg(feature = "multi-host")]
+        if let Some(link) = self.link.take() {
+            // The link carries the release (its hot phase polls every few microseconds).
+            std::thread::sleep(Duration::from_millis(200));
+            link.stop();
         }
     }
 
@@ -968,11 +1289,14 @@ impl<'a> Coordinator<'a> {
         let mut agents = Vec::new();
         for (i, a) in mission.agents.iter().enumerate() {
             let path = run_dir.join(format!("{}.json", a.name));
-            let summary: Option<AgentSummary> = std::fs::read_to_string(&path)
-                .ok()
-                .and_then(|t| serde_json::from_str(&t).ok());
             let process = self.agents.get(i);
-            let pid = process.map_or(0, |p| p.child.id());
+            let summary: Option<AgentSummary> =
+                process.and_then(|p| p.summary.clone()).or_else(|| {
+                    std::fs::read_to_string(&path)
+                        .ok()
+                        .and_then(|t| serde_json::from_str(&t).ok())
+                });
+            let pid = process.and_then(|p| p.child.as_ref()).map_or(0, Child::id);
             let agent = summary.unwrap_or_else(|| AgentSummary {
                 name: a.name.clone(),
                 task: a.task.display(),
@@ -1007,6 +1331,7 @@ impl<'a> Coordinator<'a> {
                 exit: process
                     .and_then(|p| p.exit.clone())
                     .unwrap_or_else(|| "not started".into()),
+                hl_round_trip_us: process.and_then(|p| p.round_trip_us),
             };
             agents.push(report);
         }
@@ -1073,7 +1398,9 @@ impl<'a> Coordinator<'a> {
                 serde_json::to_string_pretty(&report).unwrap_or_default(),
             ),
         )?;
-        // Last: the coordinator's own ports and node go, then whatever the run left in shared memory.
+        // Last: the link, the coordinator's own ports and node go, then whatever the run left in
+        // shared memory.
+        self.release_hosts();
         let config = self.config.clone();
         drop(self);
         services::release_run(&config);
@@ -1084,7 +1411,7 @@ impl<'a> Coordinator<'a> {
     }
 }
 
-fn exit_text(status: &std::process::ExitStatus) -> String {
+pub(crate) fn exit_text(status: &std::process::ExitStatus) -> String {
     use std::os::unix::process::ExitStatusExt;
     match (status.code(), status.signal()) {
         (Some(c), _) => format!("exit {c}"),

@@ -4,8 +4,10 @@
 
 pub mod agent;
 pub mod coordinator;
+pub mod deployment;
 pub mod protocol;
 pub mod report;
+pub mod serve;
 
 /// Settings of a run (command-line flags of `kestrel run`; passed on to every agent).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -49,6 +51,15 @@ pub struct RunSettings {
     /// cycles of waits), for comparison and for tests of it.
     #[serde(default = "yes")]
     pub yield_to_intents: bool,
+    /// Agents on other hosts must send their first heartbeat within this long of the start (their
+    /// host's `kestrel serve` hears of the run, starts them, and they open the services), s.
+    /// Default 15.
+    #[serde(default = "host_join_timeout")]
+    pub host_join_timeout_s: f64,
+}
+
+fn host_join_timeout() -> f64 {
+    15.0
 }
 
 fn yes() -> bool {
@@ -75,6 +86,7 @@ impl Default for RunSettings {
             spin_us: 50,
             ping_rounds: 0,
             yield_to_intents: true,
+            host_join_timeout_s: host_join_timeout(),
         }
     }
 }

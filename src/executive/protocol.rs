@@ -31,6 +31,8 @@ codes! {
         Ping = 5,
         /// Agent `agent` moves aside now: it is part of a cycle of waits (`text` names it).
         Yield = 6,
+        /// The run is over and its report written: hosts serving agents may end.
+        Release = 7,
     }
 }
 
@@ -49,6 +51,12 @@ codes! {
         Failed = 5,
         /// The agent stopped on request.
         Stopped = 6,
+        /// The start trajectory is published.
+        Started = 7,
+        /// From the host that serves agent `agent`: its process ended (`text`: how).
+        Exited = 8,
+        /// The agent has moved aside (its new trajectory, if any, is published).
+        Yielded = 9,
     }
 }
 

@@ -78,6 +78,9 @@ pub struct AgentReport {
     /// Smallest distance from the centre to an obstacle's surface, m.
     pub min_clearance_m: f64,
     pub safety_radius_m: f64,
+    /// The HL round trip to this agent (median, p95), µs, when timed.
+    #[serde(default)]
+    pub hl_round_trip_us: Option<[f64; 2]>,
     /// How the process ended ("exit 0", "signal 9", …).
     pub exit: String,
 }

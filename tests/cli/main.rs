@@ -8,6 +8,8 @@ mod corridor_flight;
 mod dmoc_reference;
 mod fuzz_inputs;
 mod ltl_semantics;
+#[cfg(feature = "multi-host")]
+mod multi_host;
 mod plan_product;
 mod run_mission;
 mod show_world;
