@@ -311,6 +311,51 @@ fn parts(row: &Row) -> (bool, bool) {
     )
 }
 
+/// One number per row of every stage (the final rows last), in one allocation: slacks, multipliers,
+/// residuals and their steps, indexed `v[k][i]` like nested vectors without an allocation per stage.
+#[derive(Debug, Clone, PartialEq)]
+struct PerRow {
+    values: Vec<f64>,
+    /// Where stage k's rows start in `values`; one more entry for the end.
+    start: std::rc::Rc<[usize]>,
+}
+
+impl PerRow {
+    /// `f(k, i)` for row i of stage k, in the layout `start`.
+    fn from_fn(start: &std::rc::Rc<[usize]>, mut f: impl FnMut(usize, usize) -> f64) -> Self {
+        let mut values = Vec::with_capacity(start.last().copied().unwrap_or(0));
+        for k in 0..start.len().saturating_sub(1) {
+            for i in 0..start[k + 1] - start[k] {
+                values.push(f(k, i));
+            }
+        }
+        Self {
+            values,
+            start: start.clone(),
+        }
+    }
+
+    /// The nested layout of [`OcpSolution`].
+    fn to_nested(&self) -> Vec<Vec<f64>> {
+        (0..self.start.len() - 1)
+            .map(|k| self[k].to_vec())
+            .collect()
+    }
+}
+
+impl std::ops::Index<usize> for PerRow {
+    type Output = [f64];
+    fn index(&self, k: usize) -> &[f64] {
+        &self.values[self.start[k]..self.start[k + 1]]
+    }
+}
+
+impl std::ops::IndexMut<usize> for PerRow {
+    fn index_mut(&mut self, k: usize) -> &mut [f64] {
+        &mut self.values[self.start[k]..self.start[k + 1]]
+    }
+}
+
 /// A row's value at (x, u).
 fn row_value(row: &Row, x: &StateVector, u: &ControlVector) -> f64 {
     row.constant + row.x.dot(x) + row.u.dot(u)
@@ -337,41 +382,37 @@ pub fn solve(qp: &OcpQp, settings: &IpmSettings) -> Result<OcpSolution, RiccatiE
     let mut costate = vec![StateVector::zeros(); n];
     let mut nu = StateVector::zeros();
     let mut fac = Factorization::with_stages(n);
-    // Slacks and multipliers, row by row: s = max(value, 1), λ = 1.
-    let mut s: Vec<Vec<f64>> = (0..=n)
-        .map(|k| {
-            let uk = if k < n { u[k] } else { ControlVector::zeros() };
-            rows_of(k)
-                .iter()
-                .map(|r| row_value(r, &x[k], &uk).max(1.0))
-                .collect()
-        })
+    // The layout of every per-row quantity: stage k's rows start at start[k].
+    let start: std::rc::Rc<[usize]> = std::iter::once(0)
+        .chain((0..=n).scan(0, |end, k| {
+            *end += rows_of(k).len();
+            Some(*end)
+        }))
         .collect();
+    // Slacks and multipliers, row by row: s = max(value, 1), λ = 1.
+    let mut s = PerRow::from_fn(&start, |k, i| {
+        let uk = if k < n { u[k] } else { ControlVector::zeros() };
+        row_value(&rows_of(k)[i], &x[k], &uk).max(1.0)
+    });
     // Elastic rows (the ℓ1 elastic form of SNOPT's elastic mode): value + t − s = 0 with
     // t ≥ 0 at cost ν t; t's own multiplier w = ν − λ is kept implicit, so 0 < λ < ν.
     let weight_of = |k: usize, i: usize| rows_of(k)[i].elastic;
-    let mut t: Vec<Vec<f64>> = (0..=n)
-        .map(|k| {
-            rows_of(k)
-                .iter()
-                .map(|r| if r.elastic.is_some() { 1.0 } else { 0.0 })
-                .collect()
-        })
-        .collect();
-    let mut lam: Vec<Vec<f64>> = (0..=n)
-        .map(|k| {
-            rows_of(k)
-                .iter()
-                .map(|r| r.elastic.map_or(1.0, |nu| (nu / 2.0).min(1.0)))
-                .collect()
-        })
-        .collect();
+    let mut t = PerRow::from_fn(&start, |k, i| {
+        if rows_of(k)[i].elastic.is_some() {
+            1.0
+        } else {
+            0.0
+        }
+    });
+    let mut lam = PerRow::from_fn(&start, |k, i| {
+        rows_of(k)[i].elastic.map_or(1.0, |nu| (nu / 2.0).min(1.0))
+    });
     // Complementarity pairs: every s λ, and t w for the elastic rows.
-    let m: usize = s.iter().map(Vec::len).sum::<usize>()
+    let m: usize = s.values.len()
         + (0..=n)
             .map(|k| rows_of(k).iter().filter(|r| r.elastic.is_some()).count())
             .sum::<usize>();
-    let products = |s: &[Vec<f64>], t: &[Vec<f64>], lam: &[Vec<f64>]| -> Vec<f64> {
+    let products = |s: &PerRow, t: &PerRow, lam: &PerRow| -> Vec<f64> {
         let mut out = Vec::with_capacity(m);
         for k in 0..=n {
             for i in 0..s[k].len() {
@@ -388,17 +429,10 @@ pub fn solve(qp: &OcpQp, settings: &IpmSettings) -> Result<OcpSolution, RiccatiE
     let mut best: Option<(f64, OcpSolution)> = None;
     for iteration in 0..settings.max_iterations {
         // Residuals of the current iterate.
-        let mut r_p: Vec<Vec<f64>> = Vec::with_capacity(n + 1);
-        for k in 0..=n {
+        let r_p = PerRow::from_fn(&start, |k, i| {
             let uk = control(&u, k);
-            r_p.push(
-                rows_of(k)
-                    .iter()
-                    .zip(s[k].iter().zip(&t[k]))
-                    .map(|(r, (sk, tk))| row_value(r, &x[k], &uk) + tk - sk)
-                    .collect(),
-            );
-        }
+            row_value(&rows_of(k)[i], &x[k], &uk) + t[k][i] - s[k][i]
+        });
         let pairs = products(&s, &t, &lam);
         let gap: f64 = pairs.iter().sum();
         let mu = if m > 0 { gap / m as f64 } else { 0.0 };
@@ -442,13 +476,13 @@ pub fn solve(qp: &OcpQp, settings: &IpmSettings) -> Result<OcpSolution, RiccatiE
             stationarity = stationarity.max((grad_x[n] - costate[n - 1]).amax());
         }
         let terminal_error = qp.terminal.map_or(0.0, |t| (t - x[n]).amax());
-        let row_error = r_p.iter().flatten().fold(0.0f64, |acc, v| acc.max(v.abs()));
+        let row_error = r_p.values.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
         // Stationarity relative to the multipliers' size: it is a sum of terms that large, and
         // rounding leaves residuals in proportion.
         let scale = costate
             .iter()
             .map(|p| p.amax())
-            .chain(lam.iter().flatten().copied())
+            .chain(lam.values.iter().copied())
             .fold(1.0 + nu.amax(), f64::max);
         residual = (stationarity / scale)
             .max(dynamics)
@@ -465,8 +499,8 @@ pub fn solve(qp: &OcpQp, settings: &IpmSettings) -> Result<OcpSolution, RiccatiE
                 u: u.clone(),
                 costate: costate.clone(),
                 terminal_multiplier: nu,
-                row_multipliers: lam.clone(),
-                elastic_slacks: t.clone(),
+                row_multipliers: lam.to_nested(),
+                elastic_slacks: t.to_nested(),
                 iterations: iteration,
             };
             if done {
@@ -525,7 +559,7 @@ pub fn solve(qp: &OcpQp, settings: &IpmSettings) -> Result<OcpSolution, RiccatiE
         let e_n = qp.terminal.map(|t| t - x[n]);
         // One Newton direction for complementarity targets r_c (s∘λ − target) and r_c2 (t∘w − target,
         // elastic rows): returns the steps.
-        let direction = |r_c: &[Vec<f64>], r_c2: &[Vec<f64>]| {
+        let direction = |r_c: &PerRow, r_c2: &PerRow| {
             let mut g_x = grad_x.clone();
             let mut g_u = grad_u.clone();
             for k in 0..=n {
@@ -583,33 +617,28 @@ pub fn solve(qp: &OcpQp, settings: &IpmSettings) -> Result<OcpSolution, RiccatiE
                 }
                 nu_new += cnu;
             }
-            let mut ds: Vec<Vec<f64>> = Vec::with_capacity(n + 1);
-            let mut dl: Vec<Vec<f64>> = Vec::with_capacity(n + 1);
-            let mut dt: Vec<Vec<f64>> = Vec::with_capacity(n + 1);
+            let mut ds = PerRow::from_fn(&start, |_, _| 0.0);
+            let mut dl = ds.clone();
+            let mut dt = ds.clone();
             for k in 0..=n {
                 let duk = if k < n { du[k] } else { ControlVector::zeros() };
-                let (mut a, mut b, mut c) = (Vec::new(), Vec::new(), Vec::new());
                 for (i, r) in rows_of(k).iter().enumerate() {
                     let dv = r.x.dot(&dx[k]) + r.u.dot(&duk);
                     match weight_of(k, i) {
                         None => {
                             let dsi = dv + r_p[k][i];
-                            a.push(dsi);
-                            b.push(-(r_c[k][i] + lam[k][i] * dsi) / s[k][i]);
-                            c.push(0.0);
+                            ds[k][i] = dsi;
+                            dl[k][i] = -(r_c[k][i] + lam[k][i] * dsi) / s[k][i];
                         }
                         Some(nu) => {
                             let dli = -row_weight(k, i)
                                 * (dv + r_p[k][i] + row_shift(k, i, r_c[k][i], r_c2[k][i]));
-                            a.push((-r_c[k][i] - s[k][i] * dli) / lam[k][i]);
-                            b.push(dli);
-                            c.push((-r_c2[k][i] + t[k][i] * dli) / (nu - lam[k][i]));
+                            ds[k][i] = (-r_c[k][i] - s[k][i] * dli) / lam[k][i];
+                            dl[k][i] = dli;
+                            dt[k][i] = (-r_c2[k][i] + t[k][i] * dli) / (nu - lam[k][i]);
                         }
                     }
                 }
-                ds.push(a);
-                dl.push(b);
-                dt.push(c);
             }
             // The costates from the stationarity of the full-step point in the states, backwards from
             // the final one: the Riccati form π = Px + p loses digits once barrier weights are huge.
@@ -627,7 +656,7 @@ pub fn solve(qp: &OcpQp, settings: &IpmSettings) -> Result<OcpSolution, RiccatiE
             }
             (dx, du, pi, nu_new, ds, dl, dt)
         };
-        let max_step = |ds: &[Vec<f64>], dl: &[Vec<f64>], dt: &[Vec<f64>]| {
+        let max_step = |ds: &PerRow, dl: &PerRow, dt: &PerRow| {
             let mut alpha = 1.0f64;
             for k in 0..=n {
                 for i in 0..s[k].len() {
@@ -650,16 +679,10 @@ pub fn solve(qp: &OcpQp, settings: &IpmSettings) -> Result<OcpSolution, RiccatiE
             }
             alpha
         };
-        let r_c_affine: Vec<Vec<f64>> = (0..=n)
-            .map(|k| (0..s[k].len()).map(|i| s[k][i] * lam[k][i]).collect())
-            .collect();
-        let r_c2_affine: Vec<Vec<f64>> = (0..=n)
-            .map(|k| {
-                (0..s[k].len())
-                    .map(|i| weight_of(k, i).map_or(0.0, |nu| t[k][i] * (nu - lam[k][i])))
-                    .collect()
-            })
-            .collect();
+        let r_c_affine = PerRow::from_fn(&start, |k, i| s[k][i] * lam[k][i]);
+        let r_c2_affine = PerRow::from_fn(&start, |k, i| {
+            weight_of(k, i).map_or(0.0, |nu| t[k][i] * (nu - lam[k][i]))
+        });
         let mut step = direction(&r_c_affine, &r_c2_affine);
         if m > 0 {
             let alpha = max_step(&step.4, &step.5, &step.6);
@@ -678,24 +701,14 @@ pub fn solve(qp: &OcpQp, settings: &IpmSettings) -> Result<OcpSolution, RiccatiE
             // Centring never aims below a tenth of the tolerance: a smaller gap only inflates the
             // barrier weights of the active rows and costs digits in the multipliers.
             let target = (sigma_c * mu).max(0.1 * settings.tolerance);
-            let r_c: Vec<Vec<f64>> = (0..=n)
-                .map(|k| {
-                    (0..s[k].len())
-                        .map(|i| s[k][i] * lam[k][i] + step.4[k][i] * step.5[k][i] - target)
-                        .collect()
+            let r_c = PerRow::from_fn(&start, |k, i| {
+                s[k][i] * lam[k][i] + step.4[k][i] * step.5[k][i] - target
+            });
+            let r_c2 = PerRow::from_fn(&start, |k, i| {
+                weight_of(k, i).map_or(0.0, |nu| {
+                    t[k][i] * (nu - lam[k][i]) - step.6[k][i] * step.5[k][i] - target
                 })
-                .collect();
-            let r_c2: Vec<Vec<f64>> = (0..=n)
-                .map(|k| {
-                    (0..s[k].len())
-                        .map(|i| {
-                            weight_of(k, i).map_or(0.0, |nu| {
-                                t[k][i] * (nu - lam[k][i]) - step.6[k][i] * step.5[k][i] - target
-                            })
-                        })
-                        .collect()
-                })
-                .collect();
+            });
             step = direction(&r_c, &r_c2);
         }
         let (dx, du, pi, nu_new, ds, dl, dt) = step;
