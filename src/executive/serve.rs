@@ -58,6 +58,9 @@ pub struct ServeOutcome {
 /// How often the host looks at its agents, the coordinator's heartbeat and its commands.
 const POLL: Duration = Duration::from_millis(20);
 
+/// How long the link stays up after the host's last report, so that it reaches the coordinator.
+const LINGER: Duration = Duration::from_millis(200);
+
 /// How long agents get to finish after a termination signal before they are killed.
 const STOP_GRACE: Duration = Duration::from_secs(5);
 
@@ -97,7 +100,9 @@ pub fn serve(args: &ServeArgs) -> Result<ServeOutcome, RunError> {
     let code = host.serve_run();
     host.stop_agents();
     let outcome = host.outcome(code);
-    // The link's node and the host's own go before what the run left in shared memory is released.
+    // The last reports (an exit, a refusal) cross before the link goes; the link's node and the
+    // host's own go before what the run left in shared memory is released.
+    std::thread::sleep(LINGER);
     link.stop();
     drop(host);
     services::release_run(&config);
