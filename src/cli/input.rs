@@ -97,7 +97,7 @@ pub fn find_region<'m>(mission: &'m Mission, name: Option<&str>) -> Result<&'m R
 }
 
 /// The indices of the agents `names` (as given to `option`), in mission order, or a usage error
-/// naming the unknown one, suggesting the closest name and listing the agents.
+/// naming the unknown one with the closest name or the list of agents.
 pub fn agent_indices(
     mission: &Mission,
     names: &[String],
@@ -107,15 +107,9 @@ pub fn agent_indices(
     let mut indices = Vec::new();
     for name in names.iter().map(|n| n.trim()).filter(|n| !n.is_empty()) {
         let Some(i) = known.iter().position(|k| *k == name) else {
-            let closest = known
-                .iter()
-                .map(|k| (strsim::levenshtein(k, name), *k))
-                .min()
-                .filter(|(d, _)| *d <= 2)
-                .map_or_else(String::new, |(_, k)| format!("did you mean `{k}`? "));
             return Err(usage_error(format!(
-                "{option}: no agent `{name}` in the mission; {closest}(agents: {})",
-                known.join(", ")
+                "{option}: no agent `{name}` in the mission; {}",
+                mission::suggestion(name, &known)
             )));
         };
         if !indices.contains(&i) {

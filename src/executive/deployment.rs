@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use super::RunSettings;
+use super::{Fnv1a, RunSettings};
 use crate::mission::Mission;
 
 /// Which agents fly on other hosts, served there by `kestrel serve`, and how this host's link
@@ -36,23 +36,15 @@ pub struct Announcement {
 /// (tasks may come from spec files beside it). 64-bit FNV-1a, in hexadecimal: a check that two hosts
 /// hold the same files, not a security measure.
 pub fn mission_digest(file: &Path, mission: &Mission) -> String {
-    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
-    const PRIME: u64 = 0x0100_0000_01b3;
-    let mut hash = OFFSET;
-    let mut feed = |bytes: &[u8]| {
-        for &b in bytes {
-            hash ^= u64::from(b);
-            hash = hash.wrapping_mul(PRIME);
-        }
-    };
-    feed(&std::fs::read(file).unwrap_or_default());
+    let mut hash = Fnv1a::default();
+    hash.feed(&std::fs::read(file).unwrap_or_default());
     for agent in &mission.agents {
-        feed(agent.name.as_bytes());
-        feed(&[0]);
-        feed(agent.task.display().as_bytes());
-        feed(&[0]);
+        hash.feed(agent.name.as_bytes())
+            .feed(&[0])
+            .feed(agent.task.display().as_bytes())
+            .feed(&[0]);
     }
-    format!("{hash:016x}")
+    format!("{:016x}", hash.finish())
 }
 
 #[cfg(test)]

@@ -18,7 +18,7 @@ use crate::world::World;
 
 pub use diagnostic::{Diagnostic, DiagnosticKind, SourceFile};
 pub use settings::PlannerSettings;
-pub use validate::check_source;
+pub use validate::{check_source, suggestion};
 
 /// A validated mission.
 #[derive(Debug, Clone, PartialEq)]

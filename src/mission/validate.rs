@@ -1499,7 +1499,7 @@ fn valid_entity_name(s: &str) -> bool {
 }
 
 /// "did you mean …" from the closest known name, else the list of known names.
-fn suggestion(word: &str, known: &[&str]) -> String {
+pub fn suggestion(word: &str, known: &[&str]) -> String {
     let best = known
         .iter()
         .map(|k| (strsim::damerau_levenshtein(word, k), *k))
