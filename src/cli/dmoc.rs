@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use kestrel::dmoc::free_time::{self, FreeTimeSettings};
-use kestrel::dmoc::on_group::{self, GroupTranscription};
+use kestrel::dmoc::on_group::{self, GroupMethod, GroupTranscription};
 use kestrel::dmoc::settings::{Objective, Transcription};
 use kestrel::dmoc::so3xr3::{
     DiscreteTrajectory, FlownCheck, So3xr3Nlp, So3xr3Problem, VariableLayout,
@@ -149,6 +149,10 @@ pub struct Args {
     /// continued to full size, which finds better optima.
     #[arg(long)]
     direct: bool,
+    /// How the on-group program is solved (default: the mission's `[planner.dmoc] method`):
+    /// `interior-point`, one Riccati factorization per iteration with the SQP as fallback, or `sqp`.
+    #[arg(long, value_enum)]
+    method: Option<GroupMethod>,
     /// With `--qp clarabel`: weight ρ of the step-local augmented-Lagrangian term added to each
     /// Hessian block before it is convexified (0: the exact blocks).
     #[arg(long, default_value_t = 10.0)]
@@ -165,10 +169,13 @@ pub fn run(args: Args) -> Status {
             augmentation: args.augmentation,
         },
     };
-    let mission = match load_mission(&args.mission) {
+    let mut mission = match load_mission(&args.mission) {
         Ok(m) => m,
         Err(status) => return status,
     };
+    if let Some(method) = args.method {
+        mission.planner.dmoc.method = method;
+    }
     solve(
         qp,
         args.corridor,
@@ -395,7 +402,7 @@ fn solve(
     } else {
         for (i, it) in result.iterations.iter().enumerate() {
             println!(
-                "{i:>3} f {:>14.8} viol {:>9.2e} kkt {:>9.2e} step {:>6.4} qp {:>3} δ {:>7.1e}{}{}",
+                "{i:>3} f {:>14.8} viol {:>9.2e} kkt {:>9.2e} step {:>6.4} qp {:>3} δ {:>7.1e}{}{}{}",
                 it.objective,
                 it.constraint_violation,
                 it.kkt_residual,
@@ -407,7 +414,8 @@ fn solve(
                 } else {
                     ""
                 },
-                if it.elastic { " elastic" } else { "" }
+                if it.elastic { " elastic" } else { "" },
+                if it.interior_point { " ipm" } else { "" }
             );
         }
         println!(

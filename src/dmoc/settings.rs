@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::on_group::{GroupSqpSettings, GroupTranscription};
+use super::on_group::{GroupMethod, GroupSqpSettings, GroupTranscription};
 use super::segment::SegmentSettings;
 use crate::settings::{SettingsProblem, positive};
 
@@ -68,6 +68,10 @@ pub struct DmocSettings {
     pub segment_kkt_tolerance: f64,
     /// SQP iteration budget. Default 200.
     pub max_iterations: u32,
+    /// `interior_point` (IPOPT's algorithm on the program, one Riccati factorization per iteration,
+    /// the SQP as its fallback) or `sqp` (the SQP alone, a whole QP per iteration). Default
+    /// `interior_point`.
+    pub method: GroupMethod,
 }
 
 impl Default for DmocSettings {
@@ -84,6 +88,7 @@ impl Default for DmocSettings {
             kkt_tolerance: 1e-8,
             segment_kkt_tolerance: 1e-6,
             max_iterations: 200,
+            method: GroupMethod::InteriorPoint,
         }
     }
 }
@@ -107,6 +112,7 @@ impl DmocSettings {
         tolerance: f64,
     ) -> GroupSqpSettings {
         GroupSqpSettings {
+            method: self.method,
             tolerance,
             max_iterations: self.max_iterations,
             transcription,

@@ -363,6 +363,65 @@ fn row_value(row: &Row, x: &StateVector, u: &ControlVector) -> f64 {
 
 /// Solves `qp` from the zero trajectory.
 pub fn solve(qp: &OcpQp, settings: &IpmSettings) -> Result<OcpSolution, RiccatiError> {
+    match interior_point(qp, settings, None, None)? {
+        Outcome::Solved(solution) => Ok(solution),
+        Outcome::Direction(_) => unreachable!("only a single step returns a direction"),
+    }
+}
+
+/// One Newton step of the primal-dual barrier equations of a nonlinear program whose linearization
+/// at the current point is `qp` (the QP's zero step is that point): the rows' slacks s and
+/// multipliers λ are the program's own, and complementarity aims at sᵢλᵢ = `mu` (the barrier
+/// parameter; Wächter & Biegler, "On the implementation of an interior-point filter line-search
+/// algorithm for large-scale nonlinear programming", 2006, eq. 11). Rows must be hard.
+pub fn barrier_direction(
+    qp: &OcpQp,
+    settings: &IpmSettings,
+    slacks: &[Vec<f64>],
+    multipliers: &[Vec<f64>],
+    mu: f64,
+) -> Result<BarrierDirection, RiccatiError> {
+    let start = Start {
+        slacks,
+        multipliers,
+    };
+    match interior_point(qp, settings, Some(start), Some(mu))? {
+        Outcome::Direction(d) => Ok(d),
+        Outcome::Solved(_) => unreachable!("a single step never iterates to a solution"),
+    }
+}
+
+/// The Newton step of [`barrier_direction`]: the primal step, the new equality multipliers (full
+/// values, not increments), and the steps of the rows' slacks and multipliers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BarrierDirection {
+    pub x: Vec<StateVector>,
+    pub u: Vec<ControlVector>,
+    pub costate: Vec<StateVector>,
+    pub terminal_multiplier: StateVector,
+    pub slack_step: Vec<Vec<f64>>,
+    pub multiplier_step: Vec<Vec<f64>>,
+}
+
+/// The rows' slacks and multipliers to start from (instead of s = max(value, 1), λ = 1).
+#[derive(Debug, Clone, Copy)]
+struct Start<'a> {
+    slacks: &'a [Vec<f64>],
+    multipliers: &'a [Vec<f64>],
+}
+
+enum Outcome {
+    Solved(OcpSolution),
+    Direction(BarrierDirection),
+}
+
+/// Mehrotra's iterations to a solution, or with `single` = μ one Newton step towards sλ = μ.
+fn interior_point(
+    qp: &OcpQp,
+    settings: &IpmSettings,
+    start_from: Option<Start>,
+    single: Option<f64>,
+) -> Result<Outcome, RiccatiError> {
     let n = qp.stages.len();
     let rho = if qp.terminal.is_some() {
         settings.terminal_penalty
@@ -389,10 +448,15 @@ pub fn solve(qp: &OcpQp, settings: &IpmSettings) -> Result<OcpSolution, RiccatiE
             Some(*end)
         }))
         .collect();
-    // Slacks and multipliers, row by row: s = max(value, 1), λ = 1.
-    let mut s = PerRow::from_fn(&start, |k, i| {
-        let uk = if k < n { u[k] } else { ControlVector::zeros() };
-        row_value(&rows_of(k)[i], &x[k], &uk).max(1.0)
+    let fits = |v: &[Vec<f64>]| v.len() == n + 1 && (0..=n).all(|k| v[k].len() == rows_of(k).len());
+    let given = start_from.filter(|w| fits(w.multipliers) && fits(w.slacks));
+    // Slacks and multipliers, row by row: s = max(value, 1), λ = 1, unless given.
+    let mut s = PerRow::from_fn(&start, |k, i| match given {
+        Some(w) => w.slacks[k][i],
+        None => {
+            let uk = if k < n { u[k] } else { ControlVector::zeros() };
+            row_value(&rows_of(k)[i], &x[k], &uk).max(1.0)
+        }
     });
     // Elastic rows (the ℓ1 elastic form of SNOPT's elastic mode): value + t − s = 0 with
     // t ≥ 0 at cost ν t; t's own multiplier w = ν − λ is kept implicit, so 0 < λ < ν.
@@ -404,8 +468,10 @@ pub fn solve(qp: &OcpQp, settings: &IpmSettings) -> Result<OcpSolution, RiccatiE
             0.0
         }
     });
-    let mut lam = PerRow::from_fn(&start, |k, i| {
-        rows_of(k)[i].elastic.map_or(1.0, |nu| (nu / 2.0).min(1.0))
+    let mut lam = PerRow::from_fn(&start, |k, i| match (rows_of(k)[i].elastic, given) {
+        (Some(nu), _) => (nu / 2.0).min(1.0),
+        (None, Some(w)) => w.multipliers[k][i],
+        (None, None) => 1.0,
     });
     // Complementarity pairs: every s λ, and t w for the elastic rows.
     let m: usize = s.values.len()
@@ -504,7 +570,7 @@ pub fn solve(qp: &OcpQp, settings: &IpmSettings) -> Result<OcpSolution, RiccatiE
                 iterations: iteration,
             };
             if done {
-                return Ok(solution);
+                return Ok(Outcome::Solved(solution));
             }
             best = Some((residual, solution));
         }
@@ -679,6 +745,19 @@ pub fn solve(qp: &OcpQp, settings: &IpmSettings) -> Result<OcpSolution, RiccatiE
             }
             alpha
         };
+        if let Some(target) = single {
+            let r_c = PerRow::from_fn(&start, |k, i| s[k][i] * lam[k][i] - target);
+            let zero = PerRow::from_fn(&start, |_, _| 0.0);
+            let (dx, du, pi, nu_new, ds, dl, _) = direction(&r_c, &zero);
+            return Ok(Outcome::Direction(BarrierDirection {
+                x: x.iter().zip(&dx).map(|(a, b)| a + b).collect(),
+                u: du,
+                costate: pi,
+                terminal_multiplier: nu_new,
+                slack_step: ds.to_nested(),
+                multiplier_step: dl.to_nested(),
+            }));
+        }
         let r_c_affine = PerRow::from_fn(&start, |k, i| s[k][i] * lam[k][i]);
         let r_c2_affine = PerRow::from_fn(&start, |k, i| {
             weight_of(k, i).map_or(0.0, |nu| t[k][i] * (nu - lam[k][i]))
@@ -734,7 +813,7 @@ pub fn solve(qp: &OcpQp, settings: &IpmSettings) -> Result<OcpSolution, RiccatiE
     match best {
         Some((r, mut solution)) if r <= settings.acceptable_tolerance => {
             solution.iterations = settings.max_iterations;
-            Ok(solution)
+            Ok(Outcome::Solved(solution))
         }
         _ => Err(RiccatiError::NotConverged {
             iterations: settings.max_iterations,
@@ -950,6 +1029,76 @@ mod tests {
         assert!(g_n.amax() < 1e-7, "stationarity at x_N: {}", g_n.amax());
         for lam in s.row_multipliers.iter().flatten() {
             assert!(*lam >= 0.0);
+        }
+    }
+
+    /// One barrier Newton step from random slacks and multipliers satisfies the Newton equations:
+    /// the dynamics and end states exactly, the rows' linearization s + Δs = row(x, u), the
+    /// linearized complementarity λΔs + sΔλ = μ − sλ, and stationarity in the controls and the final
+    /// state with the new multipliers (the costates are recovered from the states' stationarity,
+    /// so the controls' is the independent check).
+    #[test]
+    fn a_barrier_step_solves_the_newton_equations() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for terminal in [false, true] {
+            let qp = random_qp(&mut rng, 12, terminal);
+            let n = qp.stages.len();
+            let rows = |k: usize| -> &[Row] {
+                if k < n {
+                    &qp.stages[k].rows
+                } else {
+                    &qp.final_rows
+                }
+            };
+            let random_rows = |rng: &mut ChaCha8Rng| -> Vec<Vec<f64>> {
+                (0..=n)
+                    .map(|k| rows(k).iter().map(|_| rng.random_range(0.1..2.0)).collect())
+                    .collect()
+            };
+            let (s, lam) = (random_rows(&mut rng), random_rows(&mut rng));
+            let mu = 0.05;
+            let d = barrier_direction(&qp, &IpmSettings::default(), &s, &lam, mu).expect("step");
+            assert!((d.x[0] - qp.initial).amax() < 1e-12);
+            if let Some(t) = qp.terminal {
+                assert!((d.x[n] - t).amax() < 1e-9, "{}", (d.x[n] - t).amax());
+            }
+            for k in 0..=n {
+                let uk = if k < n {
+                    d.u[k]
+                } else {
+                    ControlVector::zeros()
+                };
+                if k < n {
+                    let st = &qp.stages[k];
+                    let defect = st.a * d.x[k] + st.b * d.u[k] + st.c - d.x[k + 1];
+                    assert!(defect.amax() < 1e-9, "dynamics {k}: {}", defect.amax());
+                    let mut g = st.q_uu * d.u[k]
+                        + st.q_ux * d.x[k]
+                        + st.q_u
+                        + st.b.transpose() * d.costate[k];
+                    for (i, r) in st.rows.iter().enumerate() {
+                        g -= r.u * (lam[k][i] + d.multiplier_step[k][i]);
+                    }
+                    assert!(g.amax() < 1e-8, "stationarity in u[{k}]: {}", g.amax());
+                }
+                for (i, r) in rows(k).iter().enumerate() {
+                    let (ds, dl) = (d.slack_step[k][i], d.multiplier_step[k][i]);
+                    let linearized = s[k][i] + ds - row_value(r, &d.x[k], &uk);
+                    assert!(linearized.abs() < 1e-9, "row {k}.{i}: {linearized}");
+                    let complementarity =
+                        lam[k][i] * ds + s[k][i] * dl - (mu - s[k][i] * lam[k][i]);
+                    assert!(complementarity.abs() < 1e-9, "complementarity {k}.{i}");
+                }
+            }
+            let rho = if terminal {
+                IpmSettings::default().terminal_penalty
+            } else {
+                0.0
+            };
+            let g_n = qp.final_xx * d.x[n] + qp.final_x + d.terminal_multiplier - d.costate[n - 1]
+                + qp.terminal
+                    .map_or(StateVector::zeros(), |t| (d.x[n] - t) * rho);
+            assert!(g_n.amax() < 1e-7, "stationarity at x_N: {}", g_n.amax());
         }
     }
 

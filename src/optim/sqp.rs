@@ -97,6 +97,9 @@ pub struct SqpIteration {
     pub elastic: bool,
     /// δ added to the Hessian's diagonal so the QP is convex on the dynamics' null space (0: none).
     pub regularization: f64,
+    /// An iteration of the interior point on the program itself (one Newton step, no QP), not of
+    /// the SQP.
+    pub interior_point: bool,
 }
 
 /// The result of a solve.
@@ -391,6 +394,7 @@ pub fn solve(nlp: &dyn Nlp, x0: &[f64], settings: &SqpSettings) -> SqpResult {
             second_order_correction: soc,
             elastic,
             regularization: 0.0,
+            interior_point: false,
         });
     }
 

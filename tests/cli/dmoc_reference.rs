@@ -489,11 +489,10 @@ fn dmoc_keeps_clear_of_a_box_and_a_cylinder_by_their_signed_distance() {
             )
         };
         assert_eq!(r.status, SqpStatus::Solved, "continuation {continuation}");
-        assert!(
-            r.iterations.len() <= 30,
-            "{} iterations",
-            r.iterations.len()
-        );
+        // Interior-point iterations are single Newton steps: more of them, each far cheaper.
+        let interior = r.iterations.iter().filter(|i| i.interior_point).count();
+        let sqp = r.iterations.len() - interior;
+        assert!(interior <= 60 && sqp <= 30, "{interior} + {sqp} iterations");
         assert!(r.kkt_residual <= 1e-8 && r.constraint_violation <= 1e-8);
         // Every interior node keeps the margin from both shapes, and both constrain the optimum.
         for o in &problem.shaped {
@@ -642,29 +641,42 @@ fn the_angular_velocity_optimum_without_active_obstacles_is_found_and_certified(
 
 #[test]
 fn continuation_in_the_spheres_size_reaches_the_ipopt_optima() {
-    use kestrel::dmoc::on_group::{self, GroupSqpSettings};
+    use kestrel::dmoc::on_group::{self, GroupMethod, GroupSqpSettings};
     use kestrel::dmoc::settings::Objective;
     use kestrel::optim::sqp::SqpStatus;
     let problem = So3xr3Problem::chapter3();
-    for (objective, ipopt) in [
-        (Objective::Energy, 96.871437),
-        (Objective::Angvel, 0.060845),
-    ] {
-        let r = on_group::solve_by_continuation(
-            &problem,
-            objective,
-            &problem.initial_guess(),
-            &GroupSqpSettings::default(),
-            &[0.05, 1.0],
-        );
-        assert_eq!(r.status, SqpStatus::Solved, "{objective:?}");
-        assert!(r.constraint_violation <= 1e-8 && r.kkt_residual <= 1e-8);
-        // IPOPT's figures have 6 decimals: the same optimum to all of them.
-        assert!(
-            (r.objective - ipopt).abs() < 5e-7,
-            "{objective:?}: {} vs IPOPT {ipopt}",
-            r.objective
-        );
+    for method in [GroupMethod::InteriorPoint, GroupMethod::Sqp] {
+        for (objective, ipopt) in [
+            (Objective::Energy, 96.871437),
+            (Objective::Angvel, 0.060845),
+        ] {
+            let r = on_group::solve_by_continuation(
+                &problem,
+                objective,
+                &problem.initial_guess(),
+                &GroupSqpSettings {
+                    method,
+                    ..GroupSqpSettings::default()
+                },
+                &[0.05, 1.0],
+            );
+            assert_eq!(r.status, SqpStatus::Solved, "{method:?} {objective:?}");
+            assert!(r.constraint_violation <= 1e-8 && r.kkt_residual <= 1e-8);
+            // Each method on its own: the interior point needed no SQP fallback (the SQP only
+            // refines a stage whose start is already feasible: the angular-velocity optimum keeps
+            // 1.7 m from the full spheres, so the small spheres' solution is feasible for them).
+            let sqp = r.iterations.iter().filter(|i| !i.interior_point).count();
+            match method {
+                GroupMethod::InteriorPoint => assert!(sqp <= 4, "{objective:?}: {sqp}"),
+                GroupMethod::Sqp => assert_eq!(sqp, r.iterations.len()),
+            }
+            // IPOPT's figures have 6 decimals: the same optimum to all of them.
+            assert!(
+                (r.objective - ipopt).abs() < 5e-7,
+                "{method:?} {objective:?}: {} vs IPOPT {ipopt}",
+                r.objective
+            );
+        }
     }
     // The energy optimum is IPOPT's own: above both spheres, as in the reference.
     let r = on_group::solve_by_continuation(

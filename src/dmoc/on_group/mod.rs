@@ -29,6 +29,7 @@ use crate::optim::ocp_qp::{
 };
 use crate::optim::sqp::{SqpIteration, SqpStatus};
 
+mod interior;
 mod se3;
 
 /// Which equations the solver imposes.
@@ -64,9 +65,34 @@ const R_ROT: usize = 3;
 const R_VEL: usize = 6;
 const R_POS: usize = 9;
 
-/// Settings of the on-group SQP.
+/// How the program on the group is solved.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    serde::Deserialize,
+    serde::Serialize,
+    clap::ValueEnum,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum GroupMethod {
+    /// IPOPT's primal-dual interior point on the program itself, one Riccati factorization per
+    /// iteration ([`interior`]); when it stalls (steps cut short by the boundary, where IPOPT would
+    /// restore feasibility) the SQP solves the problem again from the same guess.
+    #[default]
+    InteriorPoint,
+    /// The SQP alone: every iteration a whole QP, solved by the Riccati interior point.
+    Sqp,
+}
+
+/// Settings of the on-group solvers.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GroupSqpSettings {
+    /// Default [`GroupMethod::InteriorPoint`].
+    pub method: GroupMethod,
     /// KKT tolerance (scaled stationarity, primal feasibility, complementarity). Default 1e-8.
     pub tolerance: f64,
     /// Largest constraint violation at termination, at most `tolerance`. Default 1e-11: open-loop
@@ -91,6 +117,7 @@ pub struct GroupSqpSettings {
 impl Default for GroupSqpSettings {
     fn default() -> Self {
         Self {
+            method: GroupMethod::InteriorPoint,
             tolerance: 1e-8,
             feasibility_tolerance: 1e-11,
             max_iterations: 100,
@@ -272,25 +299,19 @@ fn rotation_hessian(q: &Matrix3<f64>, mu: &Vector3<f64>) -> SMatrix<f64, 6, 6> {
     let s0 = 1.0 + q.trace();
     let w0 = vee(q);
     let e = basis();
-    // Direction i: (a, b) with a = e_i for i < 3, b = e_{i−3} otherwise.
-    let split = |i: usize| -> (Matrix3<f64>, Matrix3<f64>) {
-        if i < 3 {
-            (e[i], Matrix3::zeros())
-        } else {
-            (Matrix3::zeros(), e[i - 3])
-        }
-    };
-    let first: [Matrix3<f64>; 6] = std::array::from_fn(|i| {
-        let (a, b) = split(i);
-        -a * q + q * b
-    });
+    // Direction i: (a, b) with a = e_i for i < 3, b = e_{i−3} otherwise; the first variation is
+    // −a Q + Q b and the second ¼(a a' + a' a)Q − ½(a Q b' + a' Q b) + ¼ Q(b b' + b' b), of which
+    // only one term is nonzero for each pair (a or b of each direction vanishes).
+    let first: [Matrix3<f64>; 6] =
+        std::array::from_fn(|i| if i < 3 { -e[i] * q } else { q * e[i - 3] });
     let mut h = SMatrix::<f64, 6, 6>::zeros();
     for i in 0..6 {
         for j in i..6 {
-            let (a, b) = split(i);
-            let (a2, b2) = split(j);
-            let e2 = (a * a2 + a2 * a) * q * 0.25 - (a * q * b2 + a2 * q * b) * 0.5
-                + q * (b * b2 + b2 * b) * 0.25;
+            let e2 = match (i < 3, j < 3) {
+                (true, true) => (e[i] * e[j] + e[j] * e[i]) * q * 0.25,
+                (true, false) => -(e[i] * q * e[j - 3]) * 0.5,
+                _ => q * (e[i - 3] * e[j - 3] + e[j - 3] * e[i - 3]) * 0.25,
+            };
             let (e1i, e1j) = (&first[i], &first[j]);
             let bilinear = (vee(&e2)
                 - w0 * (e2.trace() / s0)
@@ -417,6 +438,62 @@ fn step_linearization(c: &Constants, x: &DiscreteTrajectory, k: usize) -> StepLi
         a,
         b,
         e: ee,
+    }
+}
+
+/// How [`build_qp`] inverts each step's E_k: by a 12×12 LU, or by [`StepInverse`] where the form
+/// allows. The SQP keeps the LU: its infeasible-corridor path in elastic mode is sensitive to the
+/// last bits (with the block inverse it ends on an indefinite QP instead of reporting the problem
+/// infeasible).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum StepInversion {
+    Lu,
+    Blocks,
+}
+
+/// E_k⁻¹ of a so3xr3 step by its block structure: E has the momentum block M on ω, the rotation
+/// blocks D on δ and −hI on ω, and identities on v and p with −hI from p's row on v, so
+/// E z = r is solved by two 3×3 inverses, z_ω = M⁻¹r_mom, z_v = r_vel, z_δ = D⁻¹(r_rot + h z_ω),
+/// z_p = r_pos + h z_v, instead of a 12×12 LU (and applied in 3×3 blocks, not 12×12 products).
+struct StepInverse {
+    momentum: Matrix3<f64>,
+    rotation: Matrix3<f64>,
+    h: f64,
+}
+
+impl StepInverse {
+    /// `None` for the thesis form or a singular block.
+    fn of(c: &Constants, s: &StepLinearization) -> Option<Self> {
+        if c.form != GroupTranscription::So3xr3 {
+            return None;
+        }
+        Some(Self {
+            momentum: s
+                .e
+                .fixed_view::<3, 3>(R_MOM, ANG)
+                .into_owned()
+                .try_inverse()?,
+            rotation: s
+                .e
+                .fixed_view::<3, 3>(R_ROT, ATT)
+                .into_owned()
+                .try_inverse()?,
+            h: c.h,
+        })
+    }
+
+    /// E⁻¹ r for every column of r.
+    fn apply<const C: usize>(&self, r: &SMatrix<f64, 12, C>) -> SMatrix<f64, 12, C> {
+        let w = self.momentum * r.fixed_rows::<3>(R_MOM);
+        let v = r.fixed_rows::<3>(R_VEL).into_owned();
+        let d = self.rotation * (r.fixed_rows::<3>(R_ROT) + w * self.h);
+        let p = r.fixed_rows::<3>(R_POS) + v * self.h;
+        let mut z = SMatrix::<f64, 12, C>::zeros();
+        z.fixed_rows_mut::<3>(ATT).copy_from(&d);
+        z.fixed_rows_mut::<3>(POS).copy_from(&p);
+        z.fixed_rows_mut::<3>(ANG).copy_from(&w);
+        z.fixed_rows_mut::<3>(VEL).copy_from(&v);
+        z
     }
 }
 
@@ -658,6 +735,7 @@ fn build_qp(
     gradient: &(Vec<StateVector>, Vec<ControlVector>),
     regularization: f64,
     elastic: Option<f64>,
+    inversion: StepInversion,
 ) -> (OcpQp, Vec<StateMatrix>) {
     let n = problem.phases;
     let mut stages = Vec::with_capacity(n);
@@ -674,10 +752,22 @@ fn build_qp(
         });
     }
     for (k, (s, rows)) in lin.steps.iter().zip(&mut rows_at).enumerate() {
-        let inv = s.e.try_inverse().unwrap_or_else(StateMatrix::identity);
-        let a = -inv * s.a;
-        let b = -inv * s.b;
-        let cc = -inv * offsets.steps[k];
+        let blocks = match inversion {
+            StepInversion::Blocks => StepInverse::of(c, s),
+            StepInversion::Lu => None,
+        };
+        let (inv, a, b, cc) = match blocks {
+            Some(si) => (
+                si.apply(&StateMatrix::identity()),
+                -si.apply(&s.a),
+                -si.apply(&s.b),
+                -si.apply(&offsets.steps[k]),
+            ),
+            None => {
+                let inv = s.e.try_inverse().unwrap_or_else(StateMatrix::identity);
+                (inv, -inv * s.a, -inv * s.b, -inv * offsets.steps[k])
+            }
+        };
         let mut st = Stage::new(a, b, cc);
         let mut coupling = StateMatrix::zeros();
         coupling
@@ -780,6 +870,36 @@ fn kkt_residual(
     gradient: &(Vec<StateVector>, Vec<ControlVector>),
 ) -> (f64, f64) {
     let n = problem.phases;
+    let stationarity = scaled_stationarity(problem, lin, y, gradient);
+    let mut primal = lin.terminal.amax().max(initial_residual(problem, x).amax());
+    for s in &lin.steps {
+        primal = primal.max(s.residual.amax());
+    }
+    let mut complementarity = 0.0f64;
+    for (row, z) in lin.obstacles.iter().zip(&y.obstacles) {
+        primal = primal.max(-row.value);
+        complementarity = complementarity.max((z * row.value).abs());
+    }
+    for k in 0..n {
+        for i in 0..4 {
+            let u = x.controls[k][i];
+            primal = primal.max(c.lo - u).max(u - c.hi);
+            complementarity = complementarity
+                .max((y.lower[k][i] * (u - c.lo)).abs())
+                .max((y.upper[k][i] * (c.hi - u)).abs());
+        }
+    }
+    (stationarity.max(primal).max(complementarity), primal)
+}
+
+/// |∇f + Jᵀy|∞ over the free variables, scaled as IPOPT's s_d (s_max = 100).
+fn scaled_stationarity(
+    problem: &So3xr3Problem,
+    lin: &Linearization,
+    y: &Multipliers,
+    gradient: &(Vec<StateVector>, Vec<ControlVector>),
+) -> f64 {
+    let n = problem.phases;
     let mut gx = gradient.0.clone();
     let mut gu = gradient.1.clone();
     for k in 0..n {
@@ -801,28 +921,7 @@ fn kkt_residual(
         stationarity = stationarity.max(g.amax());
     }
     let s_d = (y.mean_magnitude().max(100.0)) / 100.0;
-    let mut primal = lin.terminal.amax().max(initial_residual(problem, x).amax());
-    for s in &lin.steps {
-        primal = primal.max(s.residual.amax());
-    }
-    let mut complementarity = 0.0f64;
-    for (row, z) in lin.obstacles.iter().zip(&y.obstacles) {
-        primal = primal.max(-row.value);
-        complementarity = complementarity.max((z * row.value).abs());
-    }
-    for k in 0..n {
-        for i in 0..4 {
-            let u = x.controls[k][i];
-            primal = primal.max(c.lo - u).max(u - c.hi);
-            complementarity = complementarity
-                .max((y.lower[k][i] * (u - c.lo)).abs())
-                .max((y.upper[k][i] * (c.hi - u)).abs());
-        }
-    }
-    (
-        (stationarity / s_d).max(primal).max(complementarity),
-        primal,
-    )
+    stationarity / s_d
 }
 
 /// Solves the QP, growing the regularization δ until the Riccati recursion finds the Hessian positive
@@ -844,7 +943,18 @@ fn solve_regularized(
 ) -> Result<(ocp_qp::OcpSolution, Vec<StateMatrix>, f64), RiccatiError> {
     let mut delta = first;
     loop {
-        let (qp, e_inv) = build_qp(problem, c, x, lin, hess, offsets, gradient, delta, elastic);
+        let (qp, e_inv) = build_qp(
+            problem,
+            c,
+            x,
+            lin,
+            hess,
+            offsets,
+            gradient,
+            delta,
+            elastic,
+            StepInversion::Lu,
+        );
         match ocp_qp::solve(&qp, settings) {
             Ok(sol) => return Ok((sol, e_inv, delta)),
             Err(RiccatiError::Indefinite { .. }) if delta < 1e8 => {
@@ -887,7 +997,18 @@ fn least_squares_multipliers(
         terminal: StateVector::zeros(),
         obstacles: Vec::new(),
     };
-    let (mut qp, e_inv) = build_qp(problem, c, x, &lin, &hess, &offsets, &gradient, 0.0, None);
+    let (mut qp, e_inv) = build_qp(
+        problem,
+        c,
+        x,
+        &lin,
+        &hess,
+        &offsets,
+        &gradient,
+        0.0,
+        None,
+        StepInversion::Lu,
+    );
     for st in &mut qp.stages {
         st.rows.clear();
     }
@@ -897,8 +1018,63 @@ fn least_squares_multipliers(
     (y.largest() <= 1e3).then_some(y)
 }
 
-/// Solves `problem` from the initial guess `initial` (which need not satisfy any constraint).
+/// Solves `problem` from the initial guess `initial` (which need not satisfy any constraint) by
+/// `settings.method`. With the interior point and its SQP fallback, the iterations of both are
+/// reported (the interior point's first, marked).
 pub fn solve(
+    problem: &So3xr3Problem,
+    objective: Objective,
+    initial: &DiscreteTrajectory,
+    settings: &GroupSqpSettings,
+) -> GroupSqpResult {
+    // A guess that already satisfies every constraint (a previous solution) is refined by the SQP:
+    // near a solution its QPs settle in a few iterations, where the interior point would first
+    // move into the interior at its initial barrier and come back.
+    if settings.method == GroupMethod::Sqp || is_feasible(problem, settings, initial) {
+        return solve_sqp(problem, objective, initial, settings);
+    }
+    let r = interior::solve(problem, objective, initial, settings);
+    if r.status == SqpStatus::Solved {
+        return r;
+    }
+    let mut fallback = solve_sqp(problem, objective, initial, settings);
+    let mut iterations = r.iterations;
+    iterations.append(&mut fallback.iterations);
+    fallback.iterations = iterations;
+    fallback.qp_solves += r.qp_solves;
+    fallback.qp_iterations += r.qp_iterations;
+    fallback
+}
+
+/// Whether `x` satisfies the equalities, the rows and the bounds to within
+/// [`FEASIBLE_GUESS_TOLERANCE`].
+fn is_feasible(
+    problem: &So3xr3Problem,
+    settings: &GroupSqpSettings,
+    x: &DiscreteTrajectory,
+) -> bool {
+    let c = Constants::of(problem, settings.transcription);
+    let x = match c.form {
+        GroupTranscription::So3xr3 => x.clone(),
+        GroupTranscription::Thesis { .. } => so3xr3_to_thesis(x),
+    };
+    let r = residuals(problem, &c, &x);
+    let tol = FEASIBLE_GUESS_TOLERANCE;
+    r.initial.amax() <= tol
+        && r.terminal.amax() <= tol
+        && r.steps.iter().all(|s| s.amax() <= tol)
+        && r.obstacles.iter().all(|g| *g >= -tol)
+        && x.controls
+            .iter()
+            .flat_map(|u| u.iter())
+            .all(|u| *u >= c.lo - tol && *u <= c.hi + tol)
+}
+
+/// The largest violation of a guess that [`solve`] treats as feasible.
+const FEASIBLE_GUESS_TOLERANCE: f64 = 1e-6;
+
+/// [`solve`] by sequential quadratic programming.
+fn solve_sqp(
     problem: &So3xr3Problem,
     objective: Objective,
     initial: &DiscreteTrajectory,
@@ -1115,6 +1291,7 @@ pub fn solve(
             second_order_correction: soc,
             elastic: elastic.is_some(),
             regularization: delta,
+            interior_point: false,
         });
         let Some(next) = accepted else {
             // In elastic mode a step the merit refuses means the violation cannot fall further here.
@@ -1355,7 +1532,8 @@ mod tests {
 
     /// Linearized rows the bounds cannot satisfy: a sphere holding the start, which node 1, one step
     /// from rest, cannot leave. The hard QP fails; elastic QPs take the SQP to the least violation
-    /// one step allows, and it stops there as locally infeasible instead of running out.
+    /// one step allows, and it stops there as locally infeasible instead of running out (after the
+    /// interior point, which has no elastic mode, stalled).
     #[test]
     fn elastic_qps_reduce_the_violation_of_an_infeasible_problem_and_report_it() {
         let mut p = So3xr3Problem::chapter3();
@@ -1369,8 +1547,12 @@ mod tests {
         };
         let r = solve(&p, Objective::Energy, &p.initial_guess(), &settings);
         assert_eq!(r.status, SqpStatus::Infeasible);
-        assert!(r.iterations.iter().all(|i| i.elastic));
-        assert!(r.iterations.len() < 15, "{} iterations", r.iterations.len());
+        // The interior point stalls against the sphere and hands over to the SQP.
+        let interior = r.iterations.iter().filter(|i| i.interior_point).count();
+        assert!(interior <= 30, "{interior} interior-point iterations");
+        let sqp = &r.iterations[interior..];
+        assert!(sqp.iter().all(|i| i.elastic && !i.interior_point));
+        assert!(sqp.len() < 15, "{} iterations", sqp.len());
         // Node 1 gets as far out as one step allows: the violation drops from 2.06 to about 0.157.
         let first = r.iterations[0].constraint_violation;
         assert!(
@@ -1462,6 +1644,23 @@ mod tests {
             d.u[node][i - 12] = eps;
         }
         retract(x, &d, 1.0)
+    }
+
+    #[test]
+    fn the_block_inverse_of_a_step_is_its_inverse() {
+        let problem = small_problem();
+        let c = Constants::of(&problem, GroupTranscription::So3xr3);
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for _ in 0..5 {
+            let x = random_trajectory(&problem, &mut rng);
+            for k in 0..problem.phases {
+                let s = step_linearization(&c, &x, k);
+                let inv = StepInverse::of(&c, &s).expect("regular blocks");
+                let dense = s.e.try_inverse().expect("regular E");
+                assert!((inv.apply(&StateMatrix::identity()) - dense).amax() < 1e-9 * dense.amax());
+                assert!((inv.apply(&s.e) - StateMatrix::identity()).amax() < 1e-9);
+            }
+        }
     }
 
     #[test]
