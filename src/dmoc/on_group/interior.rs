@@ -15,8 +15,8 @@ use super::{
     Constants, DiscreteTrajectory, GroupSqpResult, GroupSqpSettings, GroupTranscription,
     Linearization, Multipliers, Objective, Offsets, So3xr3Problem, StepInversion, build_qp,
     flat_violation, hessian, kkt_residual, least_squares_multipliers, linearize,
-    objective_gradient, recover, residuals, retract, scaled_stationarity, so3xr3_to_thesis,
-    thesis_to_so3xr3,
+    next_regularization, objective_gradient, recover, residuals, retract, scaled_stationarity,
+    start_of, thesis_to_so3xr3,
 };
 use crate::optim::ocp_qp::{self, ControlMatrix, OcpQp, OcpSolution, RiccatiError, StateMatrix};
 use crate::optim::sqp::{SqpIteration, SqpStatus};
@@ -153,13 +153,7 @@ pub(super) fn solve(
 ) -> GroupSqpResult {
     let n = problem.phases;
     let c = Constants::of(problem, settings.transcription);
-    let mut x = match c.form {
-        GroupTranscription::So3xr3 => initial.clone(),
-        GroupTranscription::Thesis { .. } => so3xr3_to_thesis(initial),
-    };
-    for u in &mut x.controls {
-        *u = u.map(|v| v.clamp(c.lo, c.hi));
-    }
+    let mut x = start_of(&c, initial);
     let mut lin = linearize(problem, &c, &x);
     let nodes: Vec<usize> = lin.obstacles.iter().map(|r| r.node).collect();
     let mut iterations = Vec::new();
@@ -267,11 +261,7 @@ pub(super) fn solve(
             match ocp_qp::barrier_direction(&qp, &settings.qp, &s, &lam, mu) {
                 Ok(d) => break Ok(d),
                 Err(RiccatiError::Indefinite { .. }) if delta < 1e8 => {
-                    delta = match (delta == 0.0, last_delta > 0.0) {
-                        (true, true) => (last_delta / 3.0).max(1e-8),
-                        (true, false) => 1e-4,
-                        (false, _) => delta * 8.0,
-                    };
+                    delta = next_regularization(delta, last_delta);
                 }
                 Err(e) => break Err(e),
             }

@@ -958,15 +958,34 @@ fn solve_regularized(
         match ocp_qp::solve(&qp, settings) {
             Ok(sol) => return Ok((sol, e_inv, delta)),
             Err(RiccatiError::Indefinite { .. }) if delta < 1e8 => {
-                delta = match (delta == 0.0, last > 0.0) {
-                    (true, true) => (last / 3.0).max(1e-8),
-                    (true, false) => 1e-4,
-                    (false, _) => delta * 8.0,
-                };
+                delta = next_regularization(delta, last);
             }
             Err(e) => return Err(e),
         }
     }
+}
+
+/// The δ to try after δ failed the inertia check (IPOPT's rule): from the exact Hessian, a third of
+/// the last iteration's δ (`last`; 1e-4 if none), otherwise ×8.
+fn next_regularization(delta: f64, last: f64) -> f64 {
+    match (delta == 0.0, last > 0.0) {
+        (true, true) => (last / 3.0).max(1e-8),
+        (true, false) => 1e-4,
+        (false, _) => delta * 8.0,
+    }
+}
+
+/// `x` (in the so3xr3 convention) in the form the solver iterates on, with its controls clipped
+/// into their bounds.
+fn start_of(c: &Constants, x: &DiscreteTrajectory) -> DiscreteTrajectory {
+    let mut x = match c.form {
+        GroupTranscription::So3xr3 => x.clone(),
+        GroupTranscription::Thesis { .. } => so3xr3_to_thesis(x),
+    };
+    for u in &mut x.controls {
+        *u = u.map(|v| v.clamp(c.lo, c.hi));
+    }
+    x
 }
 
 /// Initial multipliers of the equality constraints by least squares, min |∇f + Jᵀy|, as IPOPT
@@ -1054,20 +1073,18 @@ fn is_feasible(
     x: &DiscreteTrajectory,
 ) -> bool {
     let c = Constants::of(problem, settings.transcription);
-    let x = match c.form {
-        GroupTranscription::So3xr3 => x.clone(),
-        GroupTranscription::Thesis { .. } => so3xr3_to_thesis(x),
-    };
-    let r = residuals(problem, &c, &x);
     let tol = FEASIBLE_GUESS_TOLERANCE;
-    r.initial.amax() <= tol
+    let within_bounds = x
+        .controls
+        .iter()
+        .flat_map(|u| u.iter())
+        .all(|u| *u >= c.lo - tol && *u <= c.hi + tol);
+    let r = residuals(problem, &c, &start_of(&c, x));
+    within_bounds
+        && r.initial.amax() <= tol
         && r.terminal.amax() <= tol
         && r.steps.iter().all(|s| s.amax() <= tol)
         && r.obstacles.iter().all(|g| *g >= -tol)
-        && x.controls
-            .iter()
-            .flat_map(|u| u.iter())
-            .all(|u| *u >= c.lo - tol && *u <= c.hi + tol)
 }
 
 /// The largest violation of a guess that [`solve`] treats as feasible.
@@ -1082,13 +1099,7 @@ fn solve_sqp(
 ) -> GroupSqpResult {
     let n = problem.phases;
     let c = Constants::of(problem, settings.transcription);
-    let mut x = match c.form {
-        GroupTranscription::So3xr3 => initial.clone(),
-        GroupTranscription::Thesis { .. } => so3xr3_to_thesis(initial),
-    };
-    for u in &mut x.controls {
-        *u = u.map(|v| v.clamp(c.lo, c.hi));
-    }
+    let mut x = start_of(&c, initial);
     let rows = obstacle_rows(problem, &x).len();
     let mut y = least_squares_multipliers(problem, &c, &x, objective, &settings.qp)
         .unwrap_or_else(|| Multipliers::zeros(n, rows));
