@@ -769,19 +769,26 @@ fn build_qp(
             }
         };
         let mut st = Stage::new(a, b, cc);
-        let mut coupling = StateMatrix::zeros();
-        coupling
-            .fixed_view_mut::<3, 3>(ATT, ATT)
-            .copy_from(&hess.coupling[k]);
-        let ma = coupling * a;
+        // M (the coupling, nonzero only on δ_k × δ_{k+1}) times the rows of a, b, c that give
+        // δ_{k+1}: 3×3 blocks instead of 12×12 products with a mostly zero matrix.
+        let m = &hess.coupling[k];
+        let mut ma = StateMatrix::zeros();
+        ma.fixed_rows_mut::<3>(ATT)
+            .copy_from(&(m * a.fixed_rows::<3>(ATT)));
+        let mut mb = InputMatrix::zeros();
+        mb.fixed_rows_mut::<3>(ATT)
+            .copy_from(&(m * b.fixed_rows::<3>(ATT)));
+        let mut mc = StateVector::zeros();
+        mc.fixed_rows_mut::<3>(ATT)
+            .copy_from(&(m * cc.fixed_rows::<3>(ATT)));
         st.q_xx = hess.node[k] + ma + ma.transpose();
-        st.q_ux = hess.cross[k] + (coupling * b).transpose();
+        st.q_ux = hess.cross[k] + mb.transpose();
         st.q_uu = hess.control[k];
         if k > 0 {
             st.q_xx += StateMatrix::identity() * regularization;
         }
         st.q_uu += ControlMatrix::identity() * regularization;
-        st.q_x = gradient.0[k] + coupling * cc;
+        st.q_x = gradient.0[k] + mc;
         st.q_u = gradient.1[k];
         for i in 0..4 {
             let unit = ControlVector::ith(i, 1.0);
