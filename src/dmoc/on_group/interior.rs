@@ -117,9 +117,7 @@ fn regularized(qp: &OcpQp, delta: f64) -> OcpQp {
 
 /// θ = |c(x)|₁ + |g(x) − s|₁.
 fn violation(offsets: &Offsets, g: &Rows, s: &Rows) -> f64 {
-    let equalities = offsets.initial.abs().sum()
-        + offsets.terminal.abs().sum()
-        + offsets.steps.iter().map(|r| r.abs().sum()).sum::<f64>();
+    let equalities = offsets.equality_l1();
     let rows: f64 = g
         .iter()
         .flatten()

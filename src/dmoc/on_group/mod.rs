@@ -713,10 +713,14 @@ struct Offsets {
 impl Offsets {
     /// ℓ1 norm θ of the violation these residuals show: equalities, end conditions, rows.
     fn l1_violation(&self) -> f64 {
+        self.equality_l1() + self.obstacles.iter().map(|g| (-g).max(0.0)).sum::<f64>()
+    }
+
+    /// ℓ1 norm of the equality residuals alone: initial, terminal and step conditions.
+    fn equality_l1(&self) -> f64 {
         self.initial.abs().sum()
             + self.terminal.abs().sum()
             + self.steps.iter().map(|r| r.abs().sum()).sum::<f64>()
-            + self.obstacles.iter().map(|g| (-g).max(0.0)).sum::<f64>()
     }
 }
 
