@@ -98,7 +98,8 @@ pub struct SqpIteration {
     /// δ added to the Hessian's diagonal so the QP is convex on the dynamics' null space (0: none).
     pub regularization: f64,
     /// An iteration of the interior point on the program itself (one Newton step, no QP), not of
-    /// the SQP.
+    /// the SQP; `qp_iterations` then counts its factorizations (inertia-correction retries
+    /// included).
     pub interior_point: bool,
 }
 

@@ -6,17 +6,17 @@
 //!
 //! The rows (rotor bounds, obstacles, corridor balls) get slacks s > 0, g(x) − s = 0, and the
 //! barrier −μ Σ ln s; μ falls monotonically (Fiacco–McCormick) once the barrier problem is solved to
-//! κ_ε μ. The step is globalized by backtracking on the ℓ1 merit of the barrier problem
-//! (Nocedal & Wright, ch. 19.4) after the fraction-to-the-boundary rule, and the Hessian's inertia is
-//! corrected as in the SQP. A run that does not converge returns its status: the caller falls back
-//! to the SQP.
+//! κ_ε μ. After the fraction-to-the-boundary rule the step is backtracked until the filter of
+//! (violation, barrier objective) pairs accepts it (their section 2.3; an ℓ1 merit stalled on the
+//! chapter-3 problem), and the Hessian's inertia is corrected as in the SQP. A run that stalls or
+//! fails returns its status: the caller falls back to the SQP.
 
 use super::{
     Constants, DiscreteTrajectory, GroupSqpResult, GroupSqpSettings, GroupTranscription,
-    Linearization, Multipliers, Objective, Offsets, So3xr3Problem, StepInversion, build_qp,
-    flat_violation, hessian, kkt_residual, least_squares_multipliers, linearize,
-    next_regularization, objective_gradient, recover, residuals, retract, scaled_stationarity,
-    start_of, thesis_to_so3xr3,
+    KktResidual, Linearization, Multipliers, Objective, Offsets, So3xr3Problem, StepInversion,
+    build_qp, flat_violation, hessian, kkt_residual, least_squares_multipliers, linearize,
+    next_regularization, objective_gradient, recover, residuals, retract, start_of,
+    thesis_to_so3xr3,
 };
 use crate::optim::ocp_qp::{self, ControlMatrix, OcpQp, OcpSolution, RiccatiError, StateMatrix};
 use crate::optim::sqp::{SqpIteration, SqpStatus};
@@ -184,7 +184,11 @@ pub(super) fn solve(
     for _ in 0..MAX_ITERATIONS {
         let gradient = objective_gradient(objective, c.h, &x);
         let full = with_bounds(&y, &lam);
-        let (residual, primal) = kkt_residual(problem, &c, &x, &lin, &full, &gradient);
+        let KktResidual {
+            total: residual,
+            primal,
+            stationarity,
+        } = kkt_residual(problem, &c, &x, &lin, &full, &gradient);
         kkt = residual;
         let f = problem.objective(&x, objective);
         if kkt <= settings.tolerance
@@ -194,7 +198,6 @@ pub(super) fn solve(
             break;
         }
         // The barrier problem's error; μ falls while it is solved to κ_ε μ.
-        let stationarity = scaled_stationarity(problem, &lin, &full, &gradient);
         let mut equality_error = offsets.initial.amax().max(offsets.terminal.amax());
         for r in &offsets.steps {
             equality_error = equality_error.max(r.amax());
@@ -430,7 +433,7 @@ fn finish(
             let lin: Linearization = linearize(problem, c, &x);
             let gradient = objective_gradient(objective, c.h, &x);
             let none = Multipliers::zeros(problem.phases, lin.obstacles.len());
-            let (_, primal) = kkt_residual(problem, c, &x, &lin, &none, &gradient);
+            let primal = kkt_residual(problem, c, &x, &lin, &none, &gradient).primal;
             (primal, thesis_to_so3xr3(c.h, &x))
         }
     };

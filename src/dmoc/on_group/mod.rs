@@ -879,7 +879,7 @@ fn kkt_residual(
     lin: &Linearization,
     y: &Multipliers,
     gradient: &(Vec<StateVector>, Vec<ControlVector>),
-) -> (f64, f64) {
+) -> KktResidual {
     let n = problem.phases;
     let stationarity = scaled_stationarity(problem, lin, y, gradient);
     let mut primal = lin.terminal.amax().max(initial_residual(problem, x).amax());
@@ -900,7 +900,21 @@ fn kkt_residual(
                 .max((y.upper[k][i] * (c.hi - u)).abs());
         }
     }
-    (stationarity.max(primal).max(complementarity), primal)
+    KktResidual {
+        total: stationarity.max(primal).max(complementarity),
+        primal,
+        stationarity,
+    }
+}
+
+/// The parts of [`kkt_residual`] its callers use.
+struct KktResidual {
+    /// The largest of the three.
+    total: f64,
+    /// Primal infeasibility.
+    primal: f64,
+    /// Scaled stationarity ([`scaled_stationarity`]).
+    stationarity: f64,
 }
 
 /// |∇f + Jᵀy|∞ over the free variables, scaled as IPOPT's s_d (s_max = 100).
@@ -1134,7 +1148,11 @@ fn solve_sqp(
     'major: for _ in 0..settings.max_iterations {
         let lin = linearize(problem, &c, &x);
         let gradient = objective_gradient(objective, c.h, &x);
-        let (residual, primal) = kkt_residual(problem, &c, &x, &lin, &y, &gradient);
+        let KktResidual {
+            total: residual,
+            primal,
+            ..
+        } = kkt_residual(problem, &c, &x, &lin, &y, &gradient);
         kkt = residual;
         let f = problem.objective(&x, objective);
         if kkt <= settings.tolerance
@@ -1349,7 +1367,7 @@ fn solve_sqp(
         GroupTranscription::Thesis { .. } => {
             let lin = linearize(problem, &c, &x);
             let gradient = objective_gradient(objective, c.h, &x);
-            let (_, primal) = kkt_residual(problem, &c, &x, &lin, &y, &gradient);
+            let primal = kkt_residual(problem, &c, &x, &lin, &y, &gradient).primal;
             (primal, thesis_to_so3xr3(c.h, &x))
         }
     };
