@@ -2,10 +2,18 @@
 //! propositions; acceptance of ultimately periodic words, emptiness, and the reductions applied after
 //! translation.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
+
+use rustc_hash::FxHashMap as HashMap;
+
+use super::letters;
+use super::simulation::{LetterEdge, backward_quotient, simulation_quotient};
 
 /// Largest automaton the quadratic simulation reduction is applied to.
 const SIMULATION_LIMIT: usize = 150;
+
+/// Most rounds of forward and backward simulation reduction.
+const SIMULATION_ROUNDS: usize = 4;
 
 /// A conjunction of literals: the atoms in `pos` true, those in `neg` false (bit i = atom i).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Default)]
@@ -48,6 +56,30 @@ impl Cube {
     /// True when the valuation `v` (bit i = atom i true) satisfies the cube.
     pub fn holds(self, v: u64) -> bool {
         v & self.pos == self.pos && v & self.neg == 0
+    }
+
+    /// True when every valuation satisfying `self` satisfies one of `cubes` (exact: Shannon
+    /// expansion on the atoms the cubes still constrain).
+    pub fn covered_by(self, cubes: &[Cube]) -> bool {
+        let inside: Vec<Cube> = cubes.iter().filter_map(|d| d.and(self)).collect();
+        if inside.iter().any(|d| self.implies(*d)) {
+            return true;
+        }
+        // An atom some remaining cube fixes and `self` leaves free.
+        let free = inside
+            .iter()
+            .map(|d| (d.pos | d.neg) & !(self.pos | self.neg))
+            .find(|m| *m != 0);
+        match free {
+            None => false,
+            Some(m) => {
+                let atom = m.trailing_zeros() as usize;
+                [true, false].into_iter().all(|positive| {
+                    self.and(Cube::literal(atom, positive))
+                        .is_none_or(|half| half.covered_by(&inside))
+                })
+            }
+        }
     }
 
     pub fn literal_count(self) -> u32 {
@@ -225,12 +257,20 @@ impl BuchiAutomaton {
     pub fn reduce(&mut self) {
         self.prune_useless();
         self.normalize_transient_acceptance();
-        if self.states.len() <= SIMULATION_LIMIT {
+        // Each reduction can enable the other: repeat while the automaton shrinks.
+        for _ in 0..SIMULATION_ROUNDS {
+            let before = self.states.len();
+            if before > SIMULATION_LIMIT {
+                break;
+            }
             self.simulation_reduce();
             self.prune_useless();
+            if self.states.len() >= before {
+                break;
+            }
         }
         loop {
-            let mut signature: HashMap<(bool, Vec<(usize, Label)>), usize> = HashMap::new();
+            let mut signature: HashMap<(bool, Vec<(usize, Label)>), usize> = HashMap::default();
             let mut rename: Vec<usize> = (0..self.states.len()).collect();
             let mut merged = false;
             for (q, s) in self.states.iter().enumerate() {
@@ -298,10 +338,19 @@ impl BuchiAutomaton {
                         continue;
                     }
                     let matched = self.states[q].edges.iter().all(|e| {
+                        let mut cover: Option<Vec<Cube>> = None;
                         e.label.0.iter().all(|c| {
-                            self.states[r].edges.iter().any(|f| {
-                                sim[e.target][f.target] && f.label.0.iter().any(|d| c.implies(*d))
-                            })
+                            let into = || {
+                                self.states[r]
+                                    .edges
+                                    .iter()
+                                    .filter(|f| sim[e.target][f.target])
+                            };
+                            // Usually one weaker cube suffices; the exact cover check otherwise.
+                            into().any(|f| f.label.0.iter().any(|d| c.implies(*d)))
+                                || c.covered_by(cover.get_or_insert_with(|| {
+                                    into().flat_map(|f| f.label.0.iter().copied()).collect()
+                                }))
                         })
                     });
                     if !matched {
@@ -320,6 +369,10 @@ impl BuchiAutomaton {
     /// dropped when the same source has a move on a weaker-or-equal condition into a state simulating q
     /// (Somenzi and Bloem, CAV 2000). Both preserve the language.
     fn simulation_reduce(&mut self) {
+        if self.atoms.len() <= letters::MAX_ATOMS {
+            self.letter_simulation_reduce();
+            return;
+        }
         let sim = self.direct_simulation();
         let n = self.states.len();
         let mut class: Vec<usize> = (0..n).collect();
@@ -338,12 +391,17 @@ impl BuchiAutomaton {
                     .iter()
                     .copied()
                     .filter(|c| {
-                        !edges.iter().enumerate().any(|(j, f)| {
-                            j != i
-                                && class[f.target] != class[e.target]
-                                && sim[e.target][f.target]
-                                && f.label.0.iter().any(|d| c.implies(*d))
-                        })
+                        let cover: Vec<Cube> = edges
+                            .iter()
+                            .enumerate()
+                            .filter(|&(j, f)| {
+                                j != i
+                                    && class[f.target] != class[e.target]
+                                    && sim[e.target][f.target]
+                            })
+                            .flat_map(|(_, f)| f.label.0.iter().copied())
+                            .collect();
+                        !c.covered_by(&cover)
                     })
                     .collect();
                 if !cubes.is_empty() {
@@ -356,6 +414,83 @@ impl BuchiAutomaton {
             st.edges = kept;
         }
         self.rename(&class);
+    }
+
+    /// [`Self::simulation_reduce`] with exact, letter-wise simulation (few propositions): a state's
+    /// acceptance is a mark on each of its edges.
+    fn letter_simulation_reduce(&mut self) {
+        let atoms = self.atoms.len();
+        let mut edges = self.letter_edges(|q, _| u64::from(self.states[q].accepting));
+        // Letter sets that stay as they were keep their labels when those are single cubes (the
+        // degeneralization's labels are unions of the generalized automaton's, worth rewriting).
+        let mut labels: HashMap<letters::Letters, Label> = HashMap::default();
+        for (out, st) in edges.iter().zip(&self.states) {
+            for (e, original) in out.iter().zip(&st.edges) {
+                if original.label.0.len() == 1 {
+                    labels
+                        .entry(e.letters)
+                        .or_insert_with(|| original.label.clone());
+                }
+            }
+        }
+        let class = simulation_quotient(&mut edges);
+        self.write_letter_edges(edges, &mut labels, atoms);
+        self.rename(&class);
+        self.prune_useless();
+        // Backward simulation, with a state's acceptance as a mark on the edges into it.
+        {
+            let mut edges = self.letter_edges(|_, target| u64::from(self.states[target].accepting));
+            let class = backward_quotient(&mut edges, self.initial);
+            if class.iter().enumerate().any(|(q, &c)| c != q) {
+                for out in &mut edges {
+                    for e in out.iter_mut() {
+                        e.marks = 0;
+                    }
+                }
+                self.write_letter_edges(edges, &mut labels, atoms);
+                self.rename(&class);
+            }
+        }
+    }
+
+    /// The edges as letter sets, with the marks `marks(source, target)`.
+    fn letter_edges(&self, marks: impl Fn(usize, usize) -> u64) -> Vec<Vec<LetterEdge>> {
+        let atoms = self.atoms.len();
+        self.states
+            .iter()
+            .enumerate()
+            .map(|(q, s)| {
+                s.edges
+                    .iter()
+                    .map(|e| LetterEdge {
+                        target: e.target,
+                        letters: letters::of_label(&e.label, atoms),
+                        marks: marks(q, e.target),
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// Replaces every state's edges by `edges` (letter sets back to labels, memoized in `labels`).
+    fn write_letter_edges(
+        &mut self,
+        edges: Vec<Vec<LetterEdge>>,
+        labels: &mut HashMap<letters::Letters, Label>,
+        atoms: usize,
+    ) {
+        for (st, out) in self.states.iter_mut().zip(edges) {
+            st.edges = out
+                .into_iter()
+                .map(|e| Edge {
+                    label: labels
+                        .entry(e.letters)
+                        .or_insert_with(|| letters::to_label(e.letters, atoms))
+                        .clone(),
+                    target: e.target,
+                })
+                .collect();
+        }
     }
 
     fn prune_useless(&mut self) {

@@ -5,8 +5,10 @@
 pub mod automaton;
 pub mod hoa;
 pub mod lasso;
+pub mod letters;
 pub mod nnf;
 pub mod parser;
+pub mod simulation;
 pub mod syntax;
 pub mod translate;
 pub mod wdba;

@@ -5,9 +5,104 @@
 //! xor expanded into U, R and the Boolean connectives. Pure eventualities e (e ≡ F e), purely universal
 //! formulas u (u ≡ G u) and suspendable ones s (both) are recognized syntactically (Etessami and
 //! Holzmann 2000; Babiak et al., TACAS 2012): a U e ≡ e, a R u ≡ u, X s ≡ s, F (a ∨ e) ≡ F a ∨ e,
-//! F (a ∧ s) ≡ F a ∧ s, G (a ∧ u) ≡ G a ∧ u, G (a ∨ s) ≡ G a ∨ s.
+//! F (a ∧ s) ≡ F a ∧ s, G (a ∧ u) ≡ G a ∧ u, G (a ∨ s) ≡ G a ∨ s, a U (b ∧ s) ≡ (a U b) ∧ s and the
+//! like. Spot's basic rules (F (a U b) ≡ F b, G F (a ∨ X b) ≡ G F (a ∨ b), F X a ≡ X F a,
+//! (X a) R b ≡ b ∧ X (b W a), G a ∨ (a U b) ≡ a W b, operands shared in ∧/∨ merged) and syntactic
+//! implication (Somenzi and Bloem, CAV 2000: a U b ≡ b when a ⇒ b, implied conjuncts dropped, x ∧ ¬x ≡ ⊥)
+//! apply too. Every rule is an equivalence; the lasso-semantics test checks them on random formulas.
 
 use super::syntax::Formula;
+
+/// Largest conjunction or disjunction whose items are compared pairwise by syntactic implication.
+const IMPLICATION_ITEMS: usize = 16;
+
+/// How deep [`implies`] follows the structure of its two formulas.
+const IMPLICATION_DEPTH: u32 = 8;
+
+/// Most propositions a Boolean implication is decided for by enumerating valuations.
+const TRUTH_TABLE_ATOMS: usize = 10;
+
+/// Syntactic implication (Somenzi and Bloem, CAV 2000, with the rules for X and F of Spot's
+/// `synt_impl`): true only when every word satisfying `a` satisfies `b`; incomplete.
+pub(crate) fn implies(a: &Nnf, b: &Nnf) -> bool {
+    implies_within(a, b, IMPLICATION_DEPTH)
+}
+
+fn implies_within(a: &Nnf, b: &Nnf, depth: u32) -> bool {
+    if a == b || *b == Nnf::True || *a == Nnf::False {
+        return true;
+    }
+    if depth == 0 {
+        return false;
+    }
+    let d = depth - 1;
+    let imp = |x: &Nnf, y: &Nnf| implies_within(x, y, d);
+    if a.is_propositional()
+        && b.is_propositional()
+        && let Some(answer) = propositional_implies(a, b)
+    {
+        return answer;
+    }
+    if let Nnf::Or(v) = a
+        && v.iter().all(|x| imp(x, b))
+    {
+        return true;
+    }
+    if let Nnf::And(v) = b
+        && v.iter().all(|y| imp(a, y))
+    {
+        return true;
+    }
+    if let Nnf::Or(v) = b
+        && v.iter().any(|y| imp(a, y))
+    {
+        return true;
+    }
+    if let Nnf::And(v) = a
+        && v.iter().any(|x| imp(x, b))
+    {
+        return true;
+    }
+    match (a, b) {
+        // a ⇒ b₂ ⇒ b₁ U b₂.
+        (_, Nnf::Until(_, b2)) if imp(a, b2) => true,
+        (Nnf::Until(a1, a2), Nnf::Until(b1, b2)) if imp(a1, b1) && imp(a2, b2) => true,
+        // a₁ U a₂ ⇒ a₁ ∨ a₂.
+        (Nnf::Until(a1, a2), _) if imp(a1, b) && imp(a2, b) => true,
+        // a₁ R a₂ ⇒ a₂.
+        (Nnf::Release(_, a2), _) if imp(a2, b) => true,
+        // b₁ ∧ b₂ ⇒ b₁ R b₂.
+        (_, Nnf::Release(b1, b2)) if imp(a, b1) && imp(a, b2) => true,
+        (Nnf::Release(a1, a2), Nnf::Release(b1, b2)) if imp(a1, b1) && imp(a2, b2) => true,
+        (Nnf::Next(x), Nnf::Next(y)) => imp(x, y),
+        // X x ⇒ F y when x ⇒ F y.
+        (Nnf::Next(x), Nnf::Until(t, _)) if **t == Nnf::True => imp(x, b),
+        // G x ⇒ X y when G x ⇒ y.
+        (Nnf::Release(f, _), Nnf::Next(y)) if **f == Nnf::False => imp(a, y),
+        _ => false,
+    }
+}
+
+/// Implication between Boolean formulas by their truth tables; `None` over too many propositions.
+fn propositional_implies(a: &Nnf, b: &Nnf) -> Option<bool> {
+    let mut atoms = Vec::new();
+    a.collect_atoms(&mut atoms);
+    b.collect_atoms(&mut atoms);
+    atoms.sort_unstable();
+    atoms.dedup();
+    if atoms.len() > TRUTH_TABLE_ATOMS {
+        return None;
+    }
+    Some((0u64..1 << atoms.len()).all(|v| {
+        let value = |atom: usize| {
+            atoms
+                .iter()
+                .position(|&x| x == atom)
+                .is_some_and(|i| v >> i & 1 == 1)
+        };
+        !a.holds(&value) || b.holds(&value)
+    }))
+}
 
 /// A formula in negation normal form; atoms are indices into the translator's proposition list.
 #[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -79,6 +174,30 @@ impl Nnf {
         junction(out)
     }
 
+    fn collect_atoms(&self, out: &mut Vec<usize>) {
+        match self {
+            Nnf::Lit { atom, .. } => out.push(*atom),
+            Nnf::And(v) | Nnf::Or(v) => v.iter().for_each(|g| g.collect_atoms(out)),
+            Nnf::Next(a) => a.collect_atoms(out),
+            Nnf::Until(a, b) | Nnf::Release(a, b) => {
+                a.collect_atoms(out);
+                b.collect_atoms(out);
+            }
+            Nnf::True | Nnf::False => {}
+        }
+    }
+
+    /// The value of a Boolean formula under `value` (temporal subformulas count as false).
+    fn holds(&self, value: &dyn Fn(usize) -> bool) -> bool {
+        match self {
+            Nnf::True => true,
+            Nnf::Lit { atom, positive } => value(*atom) == *positive,
+            Nnf::And(v) => v.iter().all(|g| g.holds(value)),
+            Nnf::Or(v) => v.iter().any(|g| g.holds(value)),
+            _ => false,
+        }
+    }
+
     /// True when the formula has no temporal operator.
     pub fn is_propositional(&self) -> bool {
         match self {
@@ -102,6 +221,50 @@ impl Nnf {
             _ if a == b => b,
             // a U e ≡ e (e ⇒ a U e, and a U e ⇒ F e ≡ e); F F b and F G F b among them.
             _ if b.is_eventual() => b,
+            // a U (b ∧ s) ≡ (a U b) ∧ s and a U (b ∨ s) ≡ (a U b) ∨ s: s does not depend on the position.
+            (_, Nnf::And(items) | Nnf::Or(items)) if items.iter().any(Nnf::is_suspendable) => {
+                let conj = matches!(b, Nnf::And(_));
+                let junction = if conj { Nnf::and } else { Nnf::or };
+                let (mut out, rest): (Vec<Nnf>, Vec<Nnf>) =
+                    items.iter().cloned().partition(Nnf::is_suspendable);
+                out.push(Nnf::until(a.clone(), junction(rest)));
+                junction(out)
+            }
+            // s U b ≡ b ∨ (s ∧ F b).
+            (s, _) if !matches!(s, Nnf::True | Nnf::False) && s.is_suspendable() => Nnf::or(vec![
+                b.clone(),
+                Nnf::and(vec![a.clone(), Nnf::finally(b.clone())]),
+            ]),
+            // X a U X b ≡ X (a U b).
+            (Nnf::Next(x), Nnf::Next(y)) => Nnf::next(Nnf::until((**x).clone(), (**y).clone())),
+            // (X c) U d ≡ d ∨ X (c U (c ∧ d)): the X moves out, where it meets the other X.
+            (Nnf::Next(c), _) => Nnf::or(vec![
+                b.clone(),
+                Nnf::next(Nnf::until(
+                    (**c).clone(),
+                    Nnf::and(vec![(**c).clone(), b.clone()]),
+                )),
+            ]),
+            // F X a ≡ X F a, so that X meets the other X and the suspendable rules.
+            (Nnf::True, Nnf::Next(x)) => Nnf::next(Nnf::finally((**x).clone())),
+            // F (a U b) ≡ F b.
+            (Nnf::True, Nnf::Until(_, y)) => Nnf::finally((**y).clone()),
+            // F (c ∨ a U b) ≡ F (c ∨ b).
+            (Nnf::True, Nnf::Or(items)) if items.iter().any(|g| matches!(g, Nnf::Until(..))) => {
+                Nnf::finally(Nnf::or(
+                    items
+                        .iter()
+                        .map(|g| match g {
+                            Nnf::Until(_, y) => (**y).clone(),
+                            g => g.clone(),
+                        })
+                        .collect(),
+                ))
+            }
+            // F G (a ∧ X b) ≡ F G (a ∧ b): what holds from some point on holds from the next one on.
+            (Nnf::True, Nnf::Release(f, body)) if **f == Nnf::False && body.has_next_item(true) => {
+                Nnf::finally(Nnf::globally(body.without_next_items(true)))
+            }
             // F (a ∨ e) ≡ F a ∨ e.
             (Nnf::True, Nnf::Or(items)) if items.iter().any(Nnf::is_eventual) => {
                 Nnf::hoist(items, Nnf::is_eventual, Nnf::finally, Nnf::or)
@@ -110,6 +273,27 @@ impl Nnf {
             (Nnf::True, Nnf::And(items)) if items.iter().any(Nnf::is_suspendable) => {
                 Nnf::hoist(items, Nnf::is_suspendable, Nnf::finally, Nnf::and)
             }
+            // a U (b ∨ G a) ≡ a W b.
+            (_, Nnf::Or(items))
+                if items
+                    .iter()
+                    .any(|g| matches!(g, Nnf::Release(f, x) if **f == Nnf::False && **x == a)) =>
+            {
+                let rest = Nnf::or(
+                    items
+                        .iter()
+                        .filter(
+                            |g| !matches!(g, Nnf::Release(f, x) if **f == Nnf::False && **x == a),
+                        )
+                        .cloned()
+                        .collect(),
+                );
+                Nnf::release(rest.clone(), Nnf::or(vec![a, rest]))
+            }
+            // a ⇒ b: a U b ≡ b (a U b ⇒ a ∨ b ⇒ b).
+            _ if implies(&a, &b) => b,
+            // ¬b ⇒ a: a U b ≡ F b (a holds at every position before the first b).
+            (x, _) if *x != Nnf::True && implies(&b.negated(), &a) => Nnf::finally(b),
             _ => Nnf::Until(Box::new(a), Box::new(b)),
         }
     }
@@ -120,6 +304,64 @@ impl Nnf {
             _ if a == b => b,
             // a R u ≡ u (a R u ⇒ u, and u ≡ G u ⇒ a R u); G G b and G F G b among them.
             _ if b.is_universal() => b,
+            // a R (b ∧ s) ≡ (a R b) ∧ s and a R (b ∨ s) ≡ (a R b) ∨ s.
+            (_, Nnf::And(items) | Nnf::Or(items)) if items.iter().any(Nnf::is_suspendable) => {
+                let conj = matches!(b, Nnf::And(_));
+                let junction = if conj { Nnf::and } else { Nnf::or };
+                let (mut out, rest): (Vec<Nnf>, Vec<Nnf>) =
+                    items.iter().cloned().partition(Nnf::is_suspendable);
+                out.push(Nnf::release(a.clone(), junction(rest)));
+                junction(out)
+            }
+            // s R b ≡ b ∧ (s ∨ G b).
+            (s, _) if !matches!(s, Nnf::True | Nnf::False) && s.is_suspendable() => Nnf::and(vec![
+                b.clone(),
+                Nnf::or(vec![a.clone(), Nnf::globally(b.clone())]),
+            ]),
+            // X a R X b ≡ X (a R b).
+            (Nnf::Next(x), Nnf::Next(y)) => Nnf::next(Nnf::release((**x).clone(), (**y).clone())),
+            // (X a) R b ≡ b ∧ X (a R (a ∨ b)) = b ∧ X (b W a).
+            (Nnf::Next(x), _) => Nnf::and(vec![
+                b.clone(),
+                Nnf::next(Nnf::release(
+                    (**x).clone(),
+                    Nnf::or(vec![(**x).clone(), b.clone()]),
+                )),
+            ]),
+            // G X a ≡ X G a.
+            (Nnf::False, Nnf::Next(x)) => Nnf::next(Nnf::globally((**x).clone())),
+            // G (a R b) ≡ G b.
+            (Nnf::False, Nnf::Release(_, y)) => Nnf::globally((**y).clone()),
+            // G (c ∧ a R b) ≡ G (c ∧ b).
+            (Nnf::False, Nnf::And(items))
+                if items.iter().any(|g| matches!(g, Nnf::Release(..))) =>
+            {
+                Nnf::globally(Nnf::and(
+                    items
+                        .iter()
+                        .map(|g| match g {
+                            Nnf::Release(_, y) => (**y).clone(),
+                            g => g.clone(),
+                        })
+                        .collect(),
+                ))
+            }
+            // G F (e W c) ≡ G F (e ∨ c) for e eventual (e W c = c R (e ∨ c)): an eventuality that
+            // holds infinitely often holds everywhere.
+            (Nnf::False, Nnf::Until(t, body))
+                if **t == Nnf::True
+                    && matches!(&**body, Nnf::Release(c, y) if matches!(&**y, Nnf::Or(items)
+                        if items.contains(c) && items.iter().all(|x| x == &**c || x.is_eventual()))) =>
+            {
+                match &**body {
+                    Nnf::Release(_, y) => Nnf::globally(Nnf::finally((**y).clone())),
+                    other => Nnf::globally(Nnf::finally(other.clone())),
+                }
+            }
+            // G F (a ∨ X b) ≡ G F (a ∨ b): infinitely often now or infinitely often next.
+            (Nnf::False, Nnf::Until(t, body)) if **t == Nnf::True && body.has_next_item(false) => {
+                Nnf::globally(Nnf::finally(body.without_next_items(false)))
+            }
             // G (a ∧ u) ≡ G a ∧ u.
             (Nnf::False, Nnf::And(items)) if items.iter().any(Nnf::is_universal) => {
                 Nnf::hoist(items, Nnf::is_universal, Nnf::globally, Nnf::and)
@@ -128,7 +370,68 @@ impl Nnf {
             (Nnf::False, Nnf::Or(items)) if items.iter().any(Nnf::is_suspendable) => {
                 Nnf::hoist(items, Nnf::is_suspendable, Nnf::globally, Nnf::or)
             }
+            // a R (b ∧ F a) ≡ a M b.
+            (_, Nnf::And(items))
+                if items
+                    .iter()
+                    .any(|g| matches!(g, Nnf::Until(t, x) if **t == Nnf::True && **x == a)) =>
+            {
+                let rest = Nnf::and(
+                    items
+                        .iter()
+                        .filter(|g| !matches!(g, Nnf::Until(t, x) if **t == Nnf::True && **x == a))
+                        .cloned()
+                        .collect(),
+                );
+                Nnf::until(rest.clone(), Nnf::and(vec![a, rest]))
+            }
+            // b ⇒ a: a R b ≡ b (b at the first position releases it).
+            _ if implies(&b, &a) => b,
+            // b ⇒ ¬a: a R b ≡ G b (dual of the until rule).
+            (x, _) if *x != Nnf::False && implies(&b, &a.negated()) => Nnf::globally(b),
             _ => Nnf::Release(Box::new(a), Box::new(b)),
+        }
+    }
+
+    /// Whether `self` (or one of its items, when it is a conjunction for `conj`, a disjunction
+    /// otherwise) is an X formula.
+    fn has_next_item(&self, conj: bool) -> bool {
+        match self {
+            Nnf::Next(_) => true,
+            Nnf::And(v) if conj => v.iter().any(|g| matches!(g, Nnf::Next(_))),
+            Nnf::Or(v) if !conj => v.iter().any(|g| matches!(g, Nnf::Next(_))),
+            _ => false,
+        }
+    }
+
+    /// `self` with the X removed from itself or its items (see [`Self::has_next_item`]).
+    fn without_next_items(&self, conj: bool) -> Nnf {
+        let strip = |g: &Nnf| match g {
+            Nnf::Next(x) => (**x).clone(),
+            g => g.clone(),
+        };
+        match self {
+            Nnf::Next(x) => (**x).clone(),
+            Nnf::And(v) if conj => Nnf::and(v.iter().map(strip).collect()),
+            Nnf::Or(v) if !conj => Nnf::or(v.iter().map(strip).collect()),
+            other => other.clone(),
+        }
+    }
+
+    /// The negation, pushed to the literals without further rewriting (for implication checks).
+    pub fn negated(&self) -> Nnf {
+        match self {
+            Nnf::True => Nnf::False,
+            Nnf::False => Nnf::True,
+            Nnf::Lit { atom, positive } => Nnf::Lit {
+                atom: *atom,
+                positive: !positive,
+            },
+            Nnf::And(v) => Nnf::Or(v.iter().map(Nnf::negated).collect()),
+            Nnf::Or(v) => Nnf::And(v.iter().map(Nnf::negated).collect()),
+            Nnf::Next(a) => Nnf::Next(Box::new(a.negated())),
+            Nnf::Until(a, b) => Nnf::Release(Box::new(a.negated()), Box::new(b.negated())),
+            Nnf::Release(a, b) => Nnf::Until(Box::new(a.negated()), Box::new(b.negated())),
         }
     }
 
@@ -185,12 +488,160 @@ impl Nnf {
                 return zero;
             }
         }
+        if let Some(merged) = Nnf::merge_temporal(&flat, conj) {
+            return Nnf::junction(merged, conj);
+        }
+        if let Some(weak) = Nnf::weak_forms(&flat, conj) {
+            return Nnf::junction(weak, conj);
+        }
+        if flat.len() <= IMPLICATION_ITEMS {
+            // x ∧ ¬x ≡ ⊥ and x ∨ ¬x ≡ ⊤, up to syntactic implication.
+            for (i, x) in flat.iter().enumerate() {
+                let nx = x.negated();
+                for y in &flat[i + 1..] {
+                    if (conj && implies(y, &nx)) || (!conj && implies(&nx, y)) {
+                        return zero;
+                    }
+                }
+            }
+            // In a conjunction an item implied by another is redundant; in a disjunction, one that
+            // implies another.
+            let mut dropped = vec![false; flat.len()];
+            for i in 0..flat.len() {
+                dropped[i] = (0..flat.len()).any(|j| {
+                    j != i
+                        && !dropped[j]
+                        && if conj {
+                            implies(&flat[j], &flat[i])
+                        } else {
+                            implies(&flat[i], &flat[j])
+                        }
+                });
+            }
+            let mut keep = dropped.iter().map(|d| !d);
+            flat.retain(|_| keep.next().unwrap_or(true));
+        }
         match flat.len() {
             0 => unit,
             1 => flat.pop().unwrap_or(unit),
             _ if conj => Nnf::And(flat),
             _ => Nnf::Or(flat),
         }
+    }
+
+    /// G a ∨ (a U b) ≡ a W b and, dually, F a ∧ (a R b) ≡ a M b, on the items of a disjunction
+    /// (or a conjunction when `conj`); `None` when no pair matches.
+    fn weak_forms(items: &[Nnf], conj: bool) -> Option<Vec<Nnf>> {
+        let always = if conj { Nnf::True } else { Nnf::False };
+        // The body a of G a (F a when `conj`).
+        let body = |f: &Nnf| match (f, conj) {
+            (Nnf::Release(x, a), false) | (Nnf::Until(x, a), true) if **x == always => {
+                Some((**a).clone())
+            }
+            _ => None,
+        };
+        for (i, g) in items.iter().enumerate() {
+            let Some(a) = body(g) else { continue };
+            let partner = items.iter().position(|f| match (f, conj) {
+                (Nnf::Until(x, _), false) | (Nnf::Release(x, _), true) => **x == a,
+                _ => false,
+            });
+            // G a ∨ F (¬a ∧ e) with e eventual: F (¬a ∧ e) ≡ a U (¬a ∧ e) (e holds at the first ¬a
+            // if at a later one), so the pair is a W (¬a ∧ e).
+            let partner = partner.or_else(|| {
+                if conj {
+                    return None;
+                }
+                let not_a = a.negated();
+                items.iter().position(|f| match f {
+                    Nnf::Until(t, body) if **t == Nnf::True => match &**body {
+                        Nnf::And(v) => {
+                            v.contains(&not_a) && v.iter().all(|x| *x == not_a || x.is_eventual())
+                        }
+                        _ => false,
+                    },
+                    _ => false,
+                })
+            });
+            if let Some(j) = partner {
+                let b = match &items[j] {
+                    Nnf::Until(_, b) | Nnf::Release(_, b) => (**b).clone(),
+                    other => other.clone(),
+                };
+                let weak = if conj {
+                    Nnf::until(b.clone(), Nnf::and(vec![a, b]))
+                } else {
+                    Nnf::release(b.clone(), Nnf::or(vec![a, b]))
+                };
+                let mut out: Vec<Nnf> = items
+                    .iter()
+                    .enumerate()
+                    .filter(|&(k, _)| k != i && k != j)
+                    .map(|(_, f)| f.clone())
+                    .collect();
+                out.push(weak);
+                return Some(out);
+            }
+        }
+        None
+    }
+
+    /// Items of a conjunction (`conj`) or disjunction merged when they share an operand:
+    /// (a U c) ∧ (b U c) ≡ (a ∧ b) U c, (a R b) ∧ (a R c) ≡ a R (b ∧ c), and dually
+    /// (a U b) ∨ (a U c) ≡ a U (b ∨ c), (a R c) ∨ (b R c) ≡ (a ∨ b) R c — so G a ∧ G b ≡ G (a ∧ b) and
+    /// F a ∨ F b ≡ F (a ∨ b). Recurrences G F a stay apart (each is one obligation of the automaton).
+    /// `None` when nothing merges.
+    fn merge_temporal(items: &[Nnf], conj: bool) -> Option<Vec<Nnf>> {
+        let recurrence = |f: &Nnf| matches!(f, Nnf::Until(t, _) if **t == Nnf::True);
+        // The key an item merges on, and whether it is an until (else a release).
+        let key = |f: &Nnf| -> Option<(bool, Nnf)> {
+            match f {
+                Nnf::Until(a, b) if conj => Some((true, (**b).clone())),
+                Nnf::Until(a, _) => Some((true, (**a).clone())),
+                Nnf::Release(a, b) if conj => {
+                    (!(**a == Nnf::False && recurrence(b))).then(|| (false, (**a).clone()))
+                }
+                Nnf::Release(_, b) => Some((false, (**b).clone())),
+                _ => None,
+            }
+        };
+        let keys: Vec<Option<(bool, Nnf)>> = items.iter().map(key).collect();
+        let shared = (0..items.len())
+            .any(|i| keys[i].is_some() && (i + 1..items.len()).any(|j| keys[j] == keys[i]));
+        if !shared {
+            return None;
+        }
+        let mut out: Vec<Nnf> = Vec::with_capacity(items.len());
+        let mut used = vec![false; items.len()];
+        for i in 0..items.len() {
+            if used[i] {
+                continue;
+            }
+            let Some((is_until, shared_operand)) = keys[i].clone() else {
+                out.push(items[i].clone());
+                continue;
+            };
+            let group: Vec<usize> = (i..items.len()).filter(|&j| keys[j] == keys[i]).collect();
+            let others: Vec<Nnf> = group
+                .iter()
+                .map(|&j| {
+                    used[j] = true;
+                    match (&items[j], is_until == conj) {
+                        (Nnf::Until(a, _) | Nnf::Release(a, _), true) => (**a).clone(),
+                        (Nnf::Until(_, b) | Nnf::Release(_, b), _) => (**b).clone(),
+                        (other, _) => other.clone(),
+                    }
+                })
+                .collect();
+            let merged = Nnf::junction(others, conj);
+            out.push(match (is_until, is_until == conj) {
+                (true, true) => Nnf::until(merged, shared_operand),
+                (true, false) => Nnf::until(shared_operand, merged),
+                (false, true) => Nnf::release(merged, shared_operand),
+                (false, false) => Nnf::release(shared_operand, merged),
+            });
+        }
+        Some(out)
     }
 
     /// The negation normal form of `f` (or of ¬f when `negate`), atoms numbered by `atom_index`.
@@ -287,10 +738,45 @@ mod tests {
         ] {
             assert_eq!(nnf(text), nnf(simpler), "{text}");
         }
+        // Spot's basic rules, the weak forms and syntactic implication.
+        for (text, simpler) in [
+            ("F (a U b)", "F b"),
+            ("G (a R b)", "G b"),
+            ("F (c | (a U b))", "F (c | b)"),
+            ("G F (a | X b)", "G F (a | b)"),
+            ("F G (a & X b)", "F G (a & b)"),
+            ("G F ((F a) W b)", "G F (F a | b)"),
+            ("X a U X b", "X (a U b)"),
+            ("F X a", "X F a"),
+            ("(X a) R b", "b & X (b W a)"),
+            ("(X a) U b", "b | X (b M a)"),
+            ("G a | (a U b)", "a W b"),
+            ("F a & (a R b)", "a M b"),
+            ("a U (b | G a)", "a W b"),
+            ("G !a | F (a & F b)", "!a W (a & F b)"),
+            ("(a U c) & (b U c)", "(a & b) U c"),
+            ("(a R b) & (a R c)", "a R (b & c)"),
+            ("F a | F b", "F (a | b)"),
+            ("G a & G b", "G (a & b)"),
+            ("a U (b & G F c)", "(a U b) & G F c"),
+            ("(G F c) U b", "b | (G F c & F b)"),
+            ("(a & b) U b", "b"),
+            ("b R (a & b)", "a & b"),
+            ("!b U b", "F b"),
+            ("a & (a | F b)", "a"),
+            ("a | (a & G b)", "a"),
+            ("F a & G !a", "false"),
+            ("G a | F !a", "true"),
+        ] {
+            assert_eq!(nnf(text), nnf(simpler), "{text}");
+        }
+        // Recurrences stay apart: each is one obligation of the automaton.
+        assert!(matches!(nnf("G F a & G F b"), Nnf::And(v) if v.len() == 2));
         // Not eventual, universal or suspendable: left alone.
         for (text, other) in [
             ("a U b", "b"),
             ("X F a", "F a"),
+            ("G F (a W b)", "G F (a | b)"),
             ("F (a & G b)", "F a & G b"),
             ("G (a | F b)", "G a | F b"),
         ] {

@@ -6,9 +6,12 @@
 //! 2. the alternating automaton becomes a transition-based generalized Büchi automaton (TGBA) whose
 //!    states are conjunctions (sets) of alternating states, built on the fly from the initial formula,
 //!    with one acceptance set per "until" obligation and dominated transitions removed;
-//! 3. the TGBA is degeneralized with a level counter into a state-based Büchi automaton, and reduced
-//!    ([`BuchiAutomaton::reduce`]); with at most four acceptance sets every order of the sets is tried
-//!    and the smallest result kept (the size depends on the order);
+//! 3. the TGBA is reduced where it is smallest ([`Tgba::reduce`]: states that reach no accepting
+//!    component removed, the quotient by letter-wise direct simulation, little brothers dropped),
+//!    its acceptance marks simplified per component, then degeneralized with a level counter into a
+//!    state-based Büchi automaton and reduced again ([`BuchiAutomaton::reduce`]: forward and backward
+//!    simulation); with at most four acceptance sets every order of the sets is tried and the smallest
+//!    result kept (the size depends on the order);
 //! 4. for obligation properties, the result is replaced by a minimized weak deterministic automaton
 //!    when that is smaller ([`super::wdba`]; equivalence is checked, not assumed).
 //!
@@ -25,7 +28,9 @@
 use rustc_hash::FxHashMap as HashMap;
 
 use super::automaton::{BuchiAutomaton, Cube, Edge, Label, State};
+use super::letters;
 use super::nnf::Nnf;
+use super::simulation::{self, LetterEdge};
 use super::syntax::Formula;
 
 /// Why a formula could not be translated.
@@ -71,15 +76,19 @@ pub fn translate(f: &Formula, options: TranslateOptions) -> Result<BuchiAutomato
     if vwaa.obligations.len() > 64 {
         return Err(TranslateError::TooManyObligations(vwaa.obligations.len()));
     }
-    let tgba = Tgba::build(&mut vwaa, init);
+    let mut tgba = Tgba::build(&mut vwaa, init);
+    if options.reduce {
+        tgba.reduce(atoms.len());
+    }
     let k = tgba.obligations;
     let identity: Vec<usize> = (0..k).collect();
     let mut ba = tgba.degeneralize(atoms.clone(), &identity);
     if options.reduce {
         ba.reduce();
-        // With few acceptance marks and a small result, every order of the marks is tried and the
-        // smallest reduced automaton kept (at most 4! = 24 degeneralizations).
-        if (2..=4).contains(&k) && ba.states.len() <= 64 {
+        // With few acceptance marks, a small result and few propositions (where the reduction is
+        // letter-exact and cheap), every order of the marks is tried and the smallest reduced
+        // automaton kept (at most 4! = 24 degeneralizations).
+        if (2..=4).contains(&k) && ba.states.len() <= 64 && atoms.len() <= letters::MAX_ATOMS {
             for order in permutations(k).into_iter().skip(1) {
                 let mut other = tgba.degeneralize(atoms.clone(), &order);
                 other.reduce();
@@ -92,17 +101,18 @@ pub fn translate(f: &Formula, options: TranslateOptions) -> Result<BuchiAutomato
         // letters); large ones (F p1 ∧ … ∧ F pn) are left as they are.
         let work = ba.states.len() << ba.atoms.len();
         if options.obligations && ba.states.len() > 1 && ba.atoms.len() <= 8 && work <= 4096 {
-            let negated = Formula::Not(Box::new(f.clone()));
-            let negation = translate(
-                &negated,
-                TranslateOptions {
-                    reduce: true,
-                    obligations: false,
-                },
-            )?;
-            if let Some(w) = super::wdba::minimize_obligation(&ba, &negation)
-                && w.states.len() < ba.states.len()
-            {
+            // The negation has as many atoms and obligations as `f`, so it translates too.
+            let negation = || {
+                translate(
+                    &Formula::Not(Box::new(f.clone())),
+                    TranslateOptions {
+                        reduce: true,
+                        obligations: false,
+                    },
+                )
+                .ok()
+            };
+            if let Some(w) = super::wdba::minimize_obligation(&ba, negation) {
                 ba = w;
             }
         }
@@ -270,6 +280,9 @@ impl Vwaa {
         match f {
             Nnf::True => vec![vec![]],
             Nnf::False => vec![],
+            // A Boolean condition on the next letter is one state (its moves are its cubes), not one
+            // alternative per cube.
+            Nnf::Or(_) if f.is_propositional() => vec![vec![self.state(f)]],
             Nnf::And(items) => {
                 let mut acc: Vec<StateSet> = vec![vec![]];
                 for g in items {
@@ -507,6 +520,76 @@ impl Tgba {
         }
     }
 
+    /// Language-preserving reductions before degeneralization, where they are cheapest and matter
+    /// most (every TGBA state becomes up to k + 1 Büchi states): removal of the states that reach no
+    /// accepting component and the quotient by letter-wise direct simulation with little brothers
+    /// dropped, repeated while the automaton shrinks; then the marks simplified per component
+    /// ([`simplify_marks`]). Exact with at most [`letters::MAX_ATOMS`] propositions; skipped otherwise.
+    fn reduce(&mut self, atoms: usize) {
+        if atoms > letters::MAX_ATOMS || self.edges.len() > TGBA_SIMULATION_LIMIT {
+            return;
+        }
+        let full = self.full_marks();
+        let mut edges: Vec<Vec<LetterEdge>> = self
+            .edges
+            .iter()
+            .map(|out| {
+                simulation::merged(
+                    out.iter()
+                        .map(|e| LetterEdge {
+                            target: e.target,
+                            letters: letters::of_cube(e.cube, atoms),
+                            marks: e.marks,
+                        })
+                        .collect(),
+                )
+            })
+            .collect();
+        let mut live = edges.iter().filter(|o| !o.is_empty()).count() + 1;
+        loop {
+            let scc = scc_of(&edges);
+            let useful = useful_states(&edges, &scc, full);
+            for (q, out) in edges.iter_mut().enumerate() {
+                if !useful[q] {
+                    out.clear();
+                    continue;
+                }
+                out.retain(|e| useful[e.target]);
+            }
+            let class = simulation::simulation_quotient(&mut edges);
+            self.initial = class[self.initial];
+            let now = edges.iter().filter(|o| !o.is_empty()).count();
+            if now >= live {
+                break;
+            }
+            live = now;
+        }
+        let scc = scc_of(&edges);
+        simplify_marks(&mut edges, &scc, full);
+        let mut labels: HashMap<letters::Letters, Label> = HashMap::default();
+        for (out, letter_edges) in self.edges.iter_mut().zip(edges) {
+            out.clear();
+            for e in letter_edges {
+                let label = labels
+                    .entry(e.letters)
+                    .or_insert_with(|| letters::to_label(e.letters, atoms));
+                out.extend(label.0.iter().map(|&cube| TEdge {
+                    cube,
+                    target: e.target,
+                    marks: e.marks,
+                }));
+            }
+        }
+    }
+
+    fn full_marks(&self) -> u64 {
+        if self.obligations == 64 {
+            u64::MAX
+        } else {
+            (1u64 << self.obligations) - 1
+        }
+    }
+
     /// Strongly connected component of every TGBA state (Tarjan, via petgraph).
     fn scc_index(&self) -> Vec<usize> {
         let mut g = petgraph::graph::DiGraph::<(), ()>::new();
@@ -551,8 +634,9 @@ impl Tgba {
             *slot
         };
         // Levels only matter within a strongly connected component of the TGBA (an accepting run ends
-        // in one): an edge into another component may enter at any level, so it reuses the level its
-        // target was first created with instead of making a new copy.
+        // in one): an edge into another component may enter at any level. The first one sets it, counting
+        // from level 0 the marks it carries (Spot's degen-reset), and later ones reuse it instead of
+        // making a new copy.
         let scc = self.scc_index();
         let mut first_level: Vec<Option<usize>> = vec![None; self.edges.len()];
         first_level[self.initial] = Some(0);
@@ -571,7 +655,11 @@ impl Tgba {
                     j += 1;
                 }
                 if scc[e.target] != scc[q] {
-                    j = *first_level[e.target].get_or_insert(j);
+                    let mut reset = 0;
+                    while reset < k && e.marks >> order[reset] & 1 == 1 {
+                        reset += 1;
+                    }
+                    j = *first_level[e.target].get_or_insert(reset);
                 }
                 let t = intern((e.target, j), &mut states, &mut queue);
                 by_target.entry(t).or_default().push(e.cube);
@@ -591,6 +679,108 @@ impl Tgba {
             atoms,
             states,
             initial,
+        }
+    }
+}
+
+/// Largest TGBA the quadratic simulation reduction is applied to.
+const TGBA_SIMULATION_LIMIT: usize = 200;
+
+/// Strongly connected component of every state of a letter-edge automaton (Tarjan, via petgraph).
+fn scc_of(edges: &[Vec<LetterEdge>]) -> Vec<usize> {
+    let mut g = petgraph::graph::DiGraph::<(), ()>::new();
+    let nodes: Vec<_> = (0..edges.len()).map(|_| g.add_node(())).collect();
+    for (q, out) in edges.iter().enumerate() {
+        for e in out {
+            g.add_edge(nodes[q], nodes[e.target], ());
+        }
+    }
+    let mut index = vec![0; edges.len()];
+    for (i, comp) in petgraph::algo::tarjan_scc(&g).into_iter().enumerate() {
+        for n in comp {
+            index[n.index()] = i;
+        }
+    }
+    index
+}
+
+/// The states from which a run can reach a component whose internal edges carry every mark in `full`
+/// (an accepting cycle). Tarjan numbers components successors first, so one pass in that order.
+fn useful_states(edges: &[Vec<LetterEdge>], scc: &[usize], full: u64) -> Vec<bool> {
+    let count = scc.iter().max().map_or(0, |m| m + 1);
+    let mut internal_marks = vec![0u64; count];
+    let mut cyclic = vec![false; count];
+    for (q, out) in edges.iter().enumerate() {
+        for e in out {
+            if scc[e.target] == scc[q] {
+                cyclic[scc[q]] = true;
+                internal_marks[scc[q]] |= e.marks;
+            }
+        }
+    }
+    let mut useful_scc: Vec<bool> = (0..count)
+        .map(|c| cyclic[c] && internal_marks[c] & full == full)
+        .collect();
+    let mut members: Vec<Vec<usize>> = vec![Vec::new(); count];
+    for (q, &c) in scc.iter().enumerate() {
+        members[c].push(q);
+    }
+    for c in 0..count {
+        if !useful_scc[c] {
+            useful_scc[c] = members[c].iter().any(|&q| {
+                edges[q]
+                    .iter()
+                    .any(|e| scc[e.target] != c && useful_scc[scc[e.target]])
+            });
+        }
+    }
+    scc.iter().map(|&c| useful_scc[c]).collect()
+}
+
+/// Acceptance marks simplified inside each strongly connected component: in a component that lacks a
+/// mark (no accepting run stays in it) every internal edge loses its marks; in the others a mark that
+/// every internal edge carrying another mark also carries is implied by it (visited infinitely often
+/// whenever the other one is), so it is put on every internal edge and costs the degeneralization no
+/// level there. Edges between components keep their marks.
+fn simplify_marks(edges: &mut [Vec<LetterEdge>], scc: &[usize], full: u64) {
+    let count = scc.iter().max().map_or(0, |m| m + 1);
+    let mut internal: Vec<Vec<(usize, usize)>> = vec![Vec::new(); count];
+    for (q, out) in edges.iter().enumerate() {
+        for (i, e) in out.iter().enumerate() {
+            if scc[e.target] == scc[q] {
+                internal[scc[q]].push((q, i));
+            }
+        }
+    }
+    for members in internal.iter().filter(|m| !m.is_empty()) {
+        let present = members
+            .iter()
+            .fold(0u64, |acc, &(q, i)| acc | edges[q][i].marks);
+        if present & full != full {
+            for &(q, i) in members {
+                edges[q][i].marks = 0;
+            }
+            continue;
+        }
+        let mut implied = 0u64;
+        for j in (0..64).filter(|j| full >> j & 1 == 1) {
+            let by_another = (0..64).any(|i| {
+                i != j
+                    && full >> i & 1 == 1
+                    && implied >> i & 1 == 0
+                    && members.iter().all(|&(q, e)| {
+                        let m = edges[q][e].marks;
+                        m >> i & 1 == 0 || m >> j & 1 == 1
+                    })
+            });
+            if by_another {
+                implied |= 1 << j;
+            }
+        }
+        if implied != 0 {
+            for &(q, i) in members {
+                edges[q][i].marks |= implied;
+            }
         }
     }
 }

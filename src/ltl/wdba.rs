@@ -180,10 +180,21 @@ fn merge_cubes(mut cubes: Vec<Cube>) -> Vec<Cube> {
 }
 
 /// A weak deterministic Büchi automaton equivalent to `ba`, when `ba`'s language is an obligation
-/// and the construction stays small; `negation` must recognize the complement of `ba`'s language.
+/// and the construction stays small and smaller than `ba`; `negation` gives an automaton of the
+/// complement of `ba`'s language (built only when a smaller candidate needs checking).
 pub fn minimize_obligation(
     ba: &BuchiAutomaton,
-    negation: &BuchiAutomaton,
+    negation: impl FnOnce() -> Option<BuchiAutomaton>,
+) -> Option<BuchiAutomaton> {
+    minimize(ba, negation, true)
+}
+
+/// [`minimize_obligation`], also checking (and returning) candidates no smaller than `ba` unless
+/// `smaller_only`.
+fn minimize(
+    ba: &BuchiAutomaton,
+    negation: impl FnOnce() -> Option<BuchiAutomaton>,
+    smaller_only: bool,
 ) -> Option<BuchiAutomaton> {
     let k = ba.atoms.len();
     if k > MAX_ATOMS {
@@ -272,25 +283,6 @@ pub fn minimize_obligation(
         .map(|s| comp_accepting[comp[s]])
         .collect();
 
-    // Equivalence: L(W) ∩ L(¬φ) = ∅ and L(φ) ∩ complement(L(W)) = ∅.
-    let w_next = |s: usize, v: u64| vec![delta[s][v as usize]];
-    let n_next = |q: usize, v: u64| -> Vec<usize> {
-        post(negation, q, remap(v, &ba.atoms, &negation.atoms)).collect()
-    };
-    let ba_next = |q: usize, v: u64| -> Vec<usize> { post(ba, q, v).collect() };
-    let bad_1 = product_nonempty((0, negation.initial), letters, &w_next, &n_next, &|m| {
-        accepting[m[0].0] && m.iter().any(|&(_, q)| negation.states[q].accepting)
-    });
-    if bad_1 {
-        return None;
-    }
-    let bad_2 = product_nonempty((ba.initial, 0), letters, &ba_next, &w_next, &|m| {
-        !accepting[m[0].1] && m.iter().any(|&(q, _)| ba.states[q].accepting)
-    });
-    if bad_2 {
-        return None;
-    }
-
     // Partition refinement (Moore) on the complete deterministic automaton.
     let mut class: Vec<usize> = accepting.iter().map(|&a| usize::from(a)).collect();
     loop {
@@ -348,6 +340,29 @@ pub fn minimize_obligation(
         initial: class[0],
     };
     w.reduce();
+    if smaller_only && w.states.len() >= ba.states.len() {
+        return None;
+    }
+    // Only a smaller candidate is worth the negation's automaton and the check. Equivalence: L(W) ∩ L(¬φ) = ∅ and L(φ) ∩ complement(L(W)) = ∅.
+    let w_next = |s: usize, v: u64| vec![delta[s][v as usize]];
+    let negation = &negation()?;
+    let n_next = |q: usize, v: u64| -> Vec<usize> {
+        post(negation, q, remap(v, &ba.atoms, &negation.atoms)).collect()
+    };
+    let ba_next = |q: usize, v: u64| -> Vec<usize> { post(ba, q, v).collect() };
+    let bad_1 = product_nonempty((0, negation.initial), letters, &w_next, &n_next, &|m| {
+        accepting[m[0].0] && m.iter().any(|&(_, q)| negation.states[q].accepting)
+    });
+    if bad_1 {
+        return None;
+    }
+    let bad_2 = product_nonempty((ba.initial, 0), letters, &ba_next, &w_next, &|m| {
+        !accepting[m[0].1] && m.iter().any(|&(q, _)| ba.states[q].accepting)
+    });
+    if bad_2 {
+        return None;
+    }
+
     Some(w)
 }
 
@@ -373,7 +388,7 @@ mod tests {
     fn obligations_become_small_deterministic_automata_with_the_same_words() {
         let (f, ba, neg) = automata("F p0 -> (p1 U p0)");
         assert_eq!(ba.states.len(), 4);
-        let w = minimize_obligation(&ba, &neg).expect("an obligation");
+        let w = minimize(&ba, || Some(neg.clone()), false).expect("an obligation");
         assert_eq!(w.states.len(), 3, "Spot's size");
         for s in &w.states {
             for v in 0..4u64 {
@@ -409,10 +424,10 @@ mod tests {
     fn recurrence_properties_are_left_alone() {
         let (_, ba, neg) = automata("G F p0 & G F p1");
         assert!(
-            minimize_obligation(&ba, &neg).is_none(),
+            minimize(&ba, || Some(neg.clone()), false).is_none(),
             "GF is not an obligation"
         );
         let (_, ba, neg) = automata("G (p0 -> F p1)");
-        assert!(minimize_obligation(&ba, &neg).is_none());
+        assert!(minimize(&ba, || Some(neg.clone()), false).is_none());
     }
 }

@@ -58,7 +58,7 @@ fn automata_accept_exactly_the_satisfying_lassos() {
     let mut rng = ChaCha8Rng::seed_from_u64(0x4c544c);
     let mut pairs = 0;
     let mut satisfied = 0;
-    for round in 0..2000 {
+    for round in 0..5000 {
         let atoms = 3 + round % 2;
         let size = rng.random_range(1..=15);
         let f = random_formula(&mut rng, size, atoms);
@@ -106,10 +106,10 @@ fn automata_accept_exactly_the_satisfying_lassos() {
             satisfied += usize::from(truth);
         }
     }
-    assert_eq!(pairs, 20_000);
+    assert_eq!(pairs, 50_000);
     // Both outcomes are well represented, so the comparison is not vacuous.
     assert!(
-        satisfied > 4000 && satisfied < 16_000,
+        satisfied > 10_000 && satisfied < 40_000,
         "{satisfied} of {pairs} satisfied"
     );
 }

@@ -1,0 +1,216 @@
+//! Direct simulation, letter by letter, on automata with transition-based acceptance marks (a
+//! state-based Büchi automaton is the case where every edge of an accepting state carries mark 0), and
+//! the two reductions it justifies: the quotient by simulation equivalence and the removal of "little
+//! brothers" (Somenzi and Bloem, CAV 2000; Etessami, Wilke and Schuller, SIAM J. Comput. 2005). Exact
+//! for conditions over at most [`super::letters::MAX_ATOMS`] propositions.
+
+use super::letters::Letters;
+
+/// An edge: into `target` on any letter of `letters`, carrying the acceptance marks `marks`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub struct LetterEdge {
+    pub target: usize,
+    pub letters: Letters,
+    pub marks: u64,
+}
+
+/// The direct simulation preorder: `sim[q][r]` when r simulates q — for every edge of q and every
+/// letter of it, r has an edge on that letter with at least q's marks into a state simulating q's
+/// target. Greatest fixpoint by refinement.
+pub fn direct_simulation(edges: &[Vec<LetterEdge>]) -> Vec<Vec<bool>> {
+    let n = edges.len();
+    let mut sim = vec![vec![true; n]; n];
+    loop {
+        let mut changed = false;
+        for q in 0..n {
+            for r in 0..n {
+                if q == r || !sim[q][r] {
+                    continue;
+                }
+                let matched = edges[q].iter().all(|e| {
+                    let cover = edges[r]
+                        .iter()
+                        .filter(|f| e.marks & !f.marks == 0 && sim[e.target][f.target])
+                        .fold(0, |acc, f| acc | f.letters);
+                    e.letters & !cover == 0
+                });
+                if !matched {
+                    sim[q][r] = false;
+                    changed = true;
+                }
+            }
+        }
+        if !changed {
+            return sim;
+        }
+    }
+}
+
+/// Merges simulation-equivalent states and drops little brothers: the letters of an edge that
+/// another edge of the same state covers with at least its marks, into a state strictly simulating
+/// its target (or into the same state with strictly more marks). Both preserve the language. Returns
+/// each state's class representative (the smallest equivalent state); `edges` holds the quotient,
+/// with the states that are not representatives left without edges.
+pub fn simulation_quotient(edges: &mut [Vec<LetterEdge>]) -> Vec<usize> {
+    let sim = direct_simulation(edges);
+    let n = edges.len();
+    let mut class: Vec<usize> = (0..n).collect();
+    for q in 0..n {
+        if let Some(r) = (0..q).find(|&r| class[r] == r && sim[q][r] && sim[r][q]) {
+            class[q] = r;
+        }
+    }
+    for q in 0..n {
+        if class[q] != q {
+            let moved = std::mem::take(&mut edges[q]);
+            edges[class[q]].extend(moved);
+        }
+    }
+    for out in edges.iter_mut() {
+        for e in out.iter_mut() {
+            e.target = class[e.target];
+        }
+        *out = merged(std::mem::take(out));
+        // On representatives the preorder is a partial order, so every letter keeps a maximal edge.
+        let covered: Vec<Letters> = out
+            .iter()
+            .map(|e| {
+                out.iter()
+                    .filter(|f| {
+                        (f.target, f.marks) != (e.target, e.marks)
+                            && e.marks & !f.marks == 0
+                            && sim[e.target][f.target]
+                    })
+                    .fold(0, |acc, f| acc | f.letters)
+            })
+            .collect();
+        for (e, c) in out.iter_mut().zip(covered) {
+            e.letters &= !c;
+        }
+        out.retain(|e| e.letters != 0);
+    }
+    class
+}
+
+/// The backward (reverse) simulation preorder with the marks on the edges *into* a state and
+/// `initial` the initial state: `sim[q][r]` when r is initial if q is, and every edge into q is
+/// matched, letter by letter, by edges into r with at least its marks from states that simulate its
+/// source backwards (Somenzi and Bloem, CAV 2000; Spot's cosimulation). Greatest fixpoint.
+pub fn backward_simulation(edges: &[Vec<LetterEdge>], initial: usize) -> Vec<Vec<bool>> {
+    let n = edges.len();
+    // Edges into each state, as (source, letters, marks).
+    let mut into: Vec<Vec<LetterEdge>> = vec![Vec::new(); n];
+    for (p, out) in edges.iter().enumerate() {
+        for e in out {
+            into[e.target].push(LetterEdge {
+                target: p,
+                letters: e.letters,
+                marks: e.marks,
+            });
+        }
+    }
+    let mut sim: Vec<Vec<bool>> = (0..n)
+        .map(|q| (0..n).map(|r| q != initial || r == initial).collect())
+        .collect();
+    loop {
+        let mut changed = false;
+        for q in 0..n {
+            for r in 0..n {
+                if q == r || !sim[q][r] {
+                    continue;
+                }
+                let matched = into[q].iter().all(|e| {
+                    let cover = into[r]
+                        .iter()
+                        .filter(|f| e.marks & !f.marks == 0 && sim[e.target][f.target])
+                        .fold(0, |acc, f| acc | f.letters);
+                    e.letters & !cover == 0
+                });
+                if !matched {
+                    sim[q][r] = false;
+                    changed = true;
+                }
+            }
+        }
+        if !changed {
+            return sim;
+        }
+    }
+}
+
+/// Merges backward-simulation-equivalent states (language-preserving for Büchi automata with the
+/// marks on the edges into states). Returns each state's representative, `edges` as for
+/// [`simulation_quotient`].
+pub fn backward_quotient(edges: &mut [Vec<LetterEdge>], initial: usize) -> Vec<usize> {
+    let sim = backward_simulation(edges, initial);
+    let n = edges.len();
+    let mut class: Vec<usize> = (0..n).collect();
+    for q in 0..n {
+        if let Some(r) = (0..q).find(|&r| class[r] == r && sim[q][r] && sim[r][q]) {
+            class[q] = r;
+        }
+    }
+    for q in 0..n {
+        if class[q] != q {
+            let moved = std::mem::take(&mut edges[q]);
+            edges[class[q]].extend(moved);
+        }
+    }
+    for out in edges.iter_mut() {
+        for e in out.iter_mut() {
+            e.target = class[e.target];
+        }
+        *out = merged(std::mem::take(out));
+    }
+    class
+}
+
+/// One edge per (target, marks), letters united, sorted.
+pub fn merged(mut edges: Vec<LetterEdge>) -> Vec<LetterEdge> {
+    edges.sort_by_key(|e| (e.target, e.marks));
+    let mut out: Vec<LetterEdge> = Vec::with_capacity(edges.len());
+    for e in edges {
+        match out.last_mut() {
+            Some(last) if (last.target, last.marks) == (e.target, e.marks) => {
+                last.letters |= e.letters;
+            }
+            _ => out.push(e),
+        }
+    }
+    out.retain(|e| e.letters != 0);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn edge(target: usize, letters: Letters, marks: u64) -> LetterEdge {
+        LetterEdge {
+            target,
+            letters,
+            marks,
+        }
+    }
+
+    #[test]
+    fn simulation_is_letter_wise_and_respects_marks() {
+        // 0 --{a}/m--> 2, 0 --{b}--> 2; 1 --{a,b}/m--> 2; 2 --all/m--> 2. 1 simulates 0, not back? 0
+        // lacks the mark on b, so 0 does not simulate 1.
+        let edges = vec![
+            vec![edge(2, 0b01, 1), edge(2, 0b10, 0)],
+            vec![edge(2, 0b11, 1)],
+            vec![edge(2, 0b11, 1)],
+        ];
+        let sim = direct_simulation(&edges);
+        assert!(sim[0][1]);
+        assert!(!sim[1][0]);
+        assert!(sim[1][2] && sim[2][1], "1 and 2 are equivalent");
+        let mut quotient = edges.clone();
+        let class = simulation_quotient(&mut quotient);
+        assert_eq!(class, vec![0, 1, 1]);
+        assert_eq!(quotient[1], vec![edge(1, 0b11, 1)]);
+        // 0's unmarked edge on b is a little brother of nothing (no edge of 0 covers b with the mark).
+        assert_eq!(quotient[0], vec![edge(1, 0b10, 0), edge(1, 0b01, 1)]);
+    }
+}
