@@ -19,7 +19,14 @@ pub struct LetterEdge {
 /// target. Greatest fixpoint by refinement.
 pub fn direct_simulation(edges: &[Vec<LetterEdge>]) -> Vec<Vec<bool>> {
     let n = edges.len();
-    let mut sim = vec![vec![true; n]; n];
+    greatest_fixpoint(edges, vec![vec![true; n]; n])
+}
+
+/// Refines `sim` until, for every pair it relates, each edge of q (its `target` being the state the
+/// relation continues at) is matched letter by letter by edges of r with at least its marks whose
+/// `target` is related to it.
+fn greatest_fixpoint(edges: &[Vec<LetterEdge>], mut sim: Vec<Vec<bool>>) -> Vec<Vec<bool>> {
+    let n = edges.len();
     loop {
         let mut changed = false;
         for q in 0..n {
@@ -46,13 +53,9 @@ pub fn direct_simulation(edges: &[Vec<LetterEdge>]) -> Vec<Vec<bool>> {
     }
 }
 
-/// Merges simulation-equivalent states and drops little brothers: the letters of an edge that
-/// another edge of the same state covers with at least its marks, into a state strictly simulating
-/// its target (or into the same state with strictly more marks). Both preserve the language. Returns
-/// each state's class representative (the smallest equivalent state); `edges` holds the quotient,
-/// with the states that are not representatives left without edges.
-pub fn simulation_quotient(edges: &mut [Vec<LetterEdge>]) -> Vec<usize> {
-    let sim = direct_simulation(edges);
+/// The classes of the equivalence of a preorder (each state's smallest equivalent state), and the
+/// edges of every state of a class moved to its representative, targets redirected and merged.
+fn merge_classes(edges: &mut [Vec<LetterEdge>], sim: &[Vec<bool>]) -> Vec<usize> {
     let n = edges.len();
     let mut class: Vec<usize> = (0..n).collect();
     for q in 0..n {
@@ -71,6 +74,19 @@ pub fn simulation_quotient(edges: &mut [Vec<LetterEdge>]) -> Vec<usize> {
             e.target = class[e.target];
         }
         *out = merged(std::mem::take(out));
+    }
+    class
+}
+
+/// Merges simulation-equivalent states and drops little brothers: the letters of an edge that
+/// another edge of the same state covers with at least its marks, into a state strictly simulating
+/// its target (or into the same state with strictly more marks). Both preserve the language. Returns
+/// each state's class representative (the smallest equivalent state); `edges` holds the quotient,
+/// with the states that are not representatives left without edges.
+pub fn simulation_quotient(edges: &mut [Vec<LetterEdge>]) -> Vec<usize> {
+    let sim = direct_simulation(edges);
+    let class = merge_classes(edges, &sim);
+    for out in edges.iter_mut() {
         // On representatives the preorder is a partial order, so every letter keeps a maximal edge.
         let covered: Vec<Letters> = out
             .iter()
@@ -109,33 +125,10 @@ pub fn backward_simulation(edges: &[Vec<LetterEdge>], initial: usize) -> Vec<Vec
             });
         }
     }
-    let mut sim: Vec<Vec<bool>> = (0..n)
+    let sim: Vec<Vec<bool>> = (0..n)
         .map(|q| (0..n).map(|r| q != initial || r == initial).collect())
         .collect();
-    loop {
-        let mut changed = false;
-        for q in 0..n {
-            for r in 0..n {
-                if q == r || !sim[q][r] {
-                    continue;
-                }
-                let matched = into[q].iter().all(|e| {
-                    let cover = into[r]
-                        .iter()
-                        .filter(|f| e.marks & !f.marks == 0 && sim[e.target][f.target])
-                        .fold(0, |acc, f| acc | f.letters);
-                    e.letters & !cover == 0
-                });
-                if !matched {
-                    sim[q][r] = false;
-                    changed = true;
-                }
-            }
-        }
-        if !changed {
-            return sim;
-        }
-    }
+    greatest_fixpoint(&into, sim)
 }
 
 /// Merges backward-simulation-equivalent states (language-preserving for Büchi automata with the
@@ -143,26 +136,7 @@ pub fn backward_simulation(edges: &[Vec<LetterEdge>], initial: usize) -> Vec<Vec
 /// [`simulation_quotient`].
 pub fn backward_quotient(edges: &mut [Vec<LetterEdge>], initial: usize) -> Vec<usize> {
     let sim = backward_simulation(edges, initial);
-    let n = edges.len();
-    let mut class: Vec<usize> = (0..n).collect();
-    for q in 0..n {
-        if let Some(r) = (0..q).find(|&r| class[r] == r && sim[q][r] && sim[r][q]) {
-            class[q] = r;
-        }
-    }
-    for q in 0..n {
-        if class[q] != q {
-            let moved = std::mem::take(&mut edges[q]);
-            edges[class[q]].extend(moved);
-        }
-    }
-    for out in edges.iter_mut() {
-        for e in out.iter_mut() {
-            e.target = class[e.target];
-        }
-        *out = merged(std::mem::take(out));
-    }
-    class
+    merge_classes(edges, &sim)
 }
 
 /// One edge per (target, marks), letters united, sorted.
