@@ -617,3 +617,46 @@ impl BuchiAutomaton {
             .join(" | ")
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::Cube;
+
+    #[test]
+    fn cube_cover_agrees_with_enumerating_the_valuations() {
+        let atoms = 8;
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let mut random_cube = |literals: u64| {
+            let (mask, sign) = (next() & next() & literals, next());
+            Cube {
+                pos: mask & sign,
+                neg: mask & !sign,
+            }
+        };
+        let (mut covered, mut not_covered) = (0, 0);
+        for _ in 0..2000 {
+            let c = random_cube(0xFF);
+            let count = random_cube(0xFF).pos % 6;
+            let cubes: Vec<Cube> = (0..count).map(|_| random_cube(0xFF)).collect();
+            let truth = (0..1u64 << atoms)
+                .filter(|v| c.holds(*v))
+                .all(|v| cubes.iter().any(|d| d.holds(v)));
+            assert_eq!(c.covered_by(&cubes), truth, "{c:?} by {cubes:?}");
+            if truth {
+                covered += 1;
+            } else {
+                not_covered += 1;
+            }
+        }
+        assert!(
+            covered > 100 && not_covered > 100,
+            "{covered} / {not_covered}"
+        );
+    }
+}
