@@ -592,20 +592,13 @@ impl Tgba {
 
     /// Strongly connected component of every TGBA state (Tarjan, via petgraph).
     fn scc_index(&self) -> Vec<usize> {
-        let mut g = petgraph::graph::DiGraph::<(), ()>::new();
-        let nodes: Vec<_> = (0..self.edges.len()).map(|_| g.add_node(())).collect();
-        for (q, out) in self.edges.iter().enumerate() {
-            for e in out {
-                g.add_edge(nodes[q], nodes[e.target], ());
-            }
-        }
-        let mut index = vec![0; self.edges.len()];
-        for (i, comp) in petgraph::algo::tarjan_scc(&g).into_iter().enumerate() {
-            for n in comp {
-                index[n.index()] = i;
-            }
-        }
-        index
+        component_index(
+            self.edges.len(),
+            self.edges
+                .iter()
+                .enumerate()
+                .flat_map(|(q, out)| out.iter().map(move |e| (q, e.target))),
+        )
     }
 
     /// Level-counter degeneralization into a state-based Büchi automaton: state (q, i) waits for
@@ -686,19 +679,29 @@ impl Tgba {
 /// Largest TGBA the quadratic simulation reduction is applied to.
 const TGBA_SIMULATION_LIMIT: usize = 200;
 
-/// Strongly connected component of every state of a letter-edge automaton (Tarjan, via petgraph).
+/// Strongly connected component of every state of a letter-edge automaton.
 fn scc_of(edges: &[Vec<LetterEdge>]) -> Vec<usize> {
+    component_index(
+        edges.len(),
+        edges
+            .iter()
+            .enumerate()
+            .flat_map(|(q, out)| out.iter().map(move |e| (q, e.target))),
+    )
+}
+
+/// The strongly connected component of each of `n` nodes joined by `arcs` (Tarjan, via petgraph),
+/// numbered successors first.
+fn component_index(n: usize, arcs: impl Iterator<Item = (usize, usize)>) -> Vec<usize> {
     let mut g = petgraph::graph::DiGraph::<(), ()>::new();
-    let nodes: Vec<_> = (0..edges.len()).map(|_| g.add_node(())).collect();
-    for (q, out) in edges.iter().enumerate() {
-        for e in out {
-            g.add_edge(nodes[q], nodes[e.target], ());
-        }
+    let nodes: Vec<_> = (0..n).map(|_| g.add_node(())).collect();
+    for (from, to) in arcs {
+        g.add_edge(nodes[from], nodes[to], ());
     }
-    let mut index = vec![0; edges.len()];
+    let mut index = vec![0; n];
     for (i, comp) in petgraph::algo::tarjan_scc(&g).into_iter().enumerate() {
-        for n in comp {
-            index[n.index()] = i;
+        for node in comp {
+            index[node.index()] = i;
         }
     }
     index
