@@ -14,7 +14,7 @@ use crate::optim::sqp::SqpStatus;
 #[derive(Debug, Clone, Serialize)]
 pub struct DmocRow {
     pub transcription: &'static str,
-    /// Solved by continuation in the obstacles' size (5 %, then 100 %).
+    /// Solved by continuation in the obstacles' size (1 %, then 100 %).
     pub continuation: bool,
     pub objective_kind: &'static str,
     pub runs: usize,
@@ -102,7 +102,7 @@ pub fn run(reps: usize) -> Vec<DmocRow> {
                         case.objective,
                         &guess,
                         &settings,
-                        &[0.05, 1.0],
+                        &on_group::CONTINUATION_SCALES,
                     )
                 } else {
                     on_group::solve(&problem, case.objective, &guess, &settings)

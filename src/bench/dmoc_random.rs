@@ -125,7 +125,7 @@ pub fn run(n: usize, first_seed: u64) -> RandomDmocBench {
                 Objective::Energy,
                 &guess,
                 &settings,
-                &[0.05, 1.0],
+                &on_group::CONTINUATION_SCALES,
             );
             let solve_s = started.elapsed().as_secs_f64();
             RandomDmocRow {

@@ -22,7 +22,7 @@ struct DmocReport {
     qp_solver: &'static str,
     /// Obstacles kept out by a corridor around a BiTRRT path instead of sphere constraints.
     corridor: bool,
-    /// Solved by continuation in the spheres' size (5 %, then full).
+    /// Solved by continuation in the spheres' size (1 %, then full).
     continuation: bool,
     /// Final time T, s (optimized with `free_final_time`).
     duration_s: f64,
@@ -145,7 +145,7 @@ pub struct Args {
     #[arg(long)]
     corridor: bool,
     /// Solve at the spheres' full size straight from the initial guess. By default (with
-    /// `--qp riccati`) the spheres are first shrunk to 5 % of their radius and the solution
+    /// `--qp riccati`) the spheres are first shrunk to 1 % of their radius and the solution
     /// continued to full size, which finds better optima.
     #[arg(long)]
     direct: bool,
@@ -310,7 +310,7 @@ fn solve(
                     objective,
                     &problem.initial_guess(),
                     &sqp,
-                    &[0.05, 1.0],
+                    &on_group::CONTINUATION_SCALES,
                 )
             } else {
                 on_group::solve(&problem, objective, &problem.initial_guess(), &sqp)

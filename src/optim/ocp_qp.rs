@@ -15,6 +15,8 @@
 
 use nalgebra::{Cholesky, SMatrix, SVector};
 
+use super::stage_kernels::{Cholesky4, mul_add, tr_mul_add};
+
 /// State dimension (attitude increment, position, angular velocity, velocity).
 pub const NX: usize = 12;
 /// Control dimension (four rotors).
@@ -165,7 +167,7 @@ struct Factorization {
     /// Value-function Hessians P₀…P_N.
     p: Vec<StateMatrix>,
     /// Cholesky factors of Rₖ + BₖᵀPₖ₊₁Bₖ.
-    chol: Vec<Cholesky<f64, nalgebra::Const<NU>>>,
+    chol: Vec<Cholesky4>,
     /// Feedback gains K and Ŝ = S + BᵀPA.
     gain: Vec<CrossMatrix>,
     s_hat: Vec<CrossMatrix>,
@@ -200,7 +202,19 @@ impl Factorization {
     }
 }
 
+/// `m` ← (m + mᵀ)/2, in place.
+fn symmetrize(m: &mut StateMatrix) {
+    for j in 0..NX {
+        for i in 0..j {
+            let v = 0.5 * (m[(i, j)] + m[(j, i)]);
+            m[(i, j)] = v;
+            m[(j, i)] = v;
+        }
+    }
+}
+
 /// Factorizes the Newton system into `f` (sized by [`Factorization::with_stages`] for `qp`).
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 fn factorize(
     qp: &OcpQp,
     blocks: &[Blocks],
@@ -214,32 +228,49 @@ fn factorize(
     f.chol.clear();
     f.terminal = None;
     let mut gramian = StateMatrix::zeros();
+    // Products are formed in place (no temporaries of 12 × 12 copied on return).
+    let mut pb = InputMatrix::zeros();
+    let mut closed = StateMatrix::zeros();
+    let mut p_closed = StateMatrix::zeros();
+    let mut z = CrossMatrix::zeros();
+    let mut bs = CrossMatrix::zeros();
     for k in (0..n).rev() {
         let st = &qp.stages[k];
-        let pb = f.p[k + 1] * st.b;
-        let r_hat = blocks[k].q_uu + st.b.transpose() * pb;
+        let (p_now, p_next) = f.p.split_at_mut(k + 1);
+        let p_next = &p_next[0];
+        mul_add(&mut pb, 1.0, p_next, &st.b, 0.0);
+        let mut r_hat = blocks[k].q_uu;
+        tr_mul_add(&mut r_hat, 1.0, &st.b, &pb, 1.0);
+        let sh = &mut f.s_hat[k];
+        sh.copy_from(&blocks[k].q_ux);
+        tr_mul_add(sh, 1.0, &pb, &st.a, 1.0);
         let r_hat = (r_hat + r_hat.transpose()) * 0.5;
-        let sh = blocks[k].q_ux + pb.transpose() * st.a;
-        let c = Cholesky::new(r_hat).ok_or(RiccatiError::Indefinite { stage: k })?;
-        let kk = -c.solve(&sh);
+        let c = Cholesky4::new(&r_hat).ok_or(RiccatiError::Indefinite { stage: k })?;
+        let kk = &mut f.gain[k];
+        kk.copy_from(sh);
+        c.solve_negated(kk);
         // Joseph form [I; K]ᵀ H [I; K] + (A + BK)ᵀP(A + BK): positive semi-definite in floating point
         // even when barrier weights of active rows reach 1e12, where Q + AᵀPA − ŜᵀR̂⁻¹Ŝ is not.
-        let closed = st.a + st.b * kk;
-        let sk = blocks[k].q_ux.transpose() * kk;
-        let pk = blocks[k].q_xx
-            + sk
-            + sk.transpose()
-            + kk.transpose() * blocks[k].q_uu * kk
-            + closed.transpose() * f.p[k + 1] * closed;
-        f.p[k] = (pk + pk.transpose()) * 0.5;
+        // With Z = S + ½RK, the cross and control terms KᵀS + SᵀK + KᵀRK are KᵀZ + ZᵀK.
+        closed.copy_from(&st.a);
+        mul_add(&mut closed, 1.0, &st.b, kk, 1.0);
+        mul_add(&mut p_closed, 1.0, p_next, &closed, 0.0);
+        z.copy_from(&blocks[k].q_ux);
+        mul_add(&mut z, 0.5, &blocks[k].q_uu, kk, 1.0);
+        let pk = &mut p_now[k];
+        pk.copy_from(&blocks[k].q_xx);
+        tr_mul_add(pk, 1.0, &closed, &p_closed, 1.0);
+        tr_mul_add(pk, 2.0, kk, &z, 1.0);
+        symmetrize(pk);
         if qp.terminal.is_some() {
-            let bs = st.b.transpose() * f.sigma[k + 1];
-            f.k_sigma[k] = -c.solve(&bs);
-            gramian -= bs.transpose() * f.k_sigma[k];
-            f.sigma[k] = closed.transpose() * f.sigma[k + 1];
+            let (s_now, s_next) = f.sigma.split_at_mut(k + 1);
+            tr_mul_add(&mut bs, 1.0, &st.b, &s_next[0], 0.0);
+            let ks = &mut f.k_sigma[k];
+            ks.copy_from(&bs);
+            c.solve_negated(ks);
+            tr_mul_add(&mut gramian, -1.0, &bs, ks, 1.0);
+            tr_mul_add(&mut s_now[k], 1.0, &closed, &s_next[0], 0.0);
         }
-        f.gain[k] = kk;
-        f.s_hat[k] = sh;
         f.chol.push(c);
     }
     f.chol.reverse();
@@ -253,6 +284,7 @@ fn factorize(
 /// The solution of one equality-constrained LQ problem with the factorized Hessian: gradients g_x, g_u,
 /// dynamics offsets c, initial state e₀ and final state e_N. Returns (x, u, π, ν).
 #[allow(clippy::type_complexity, clippy::too_many_arguments)]
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 fn solve_lq(
     qp: &OcpQp,
     f: &Factorization,
@@ -274,32 +306,63 @@ fn solve_lq(
     let mut feed = vec![ControlVector::zeros(); n];
     for k in (0..n).rev() {
         let st = &qp.stages[k];
-        let v = f.p[k + 1] * offsets[k] + pv[k + 1];
-        let r_hat = g_u[k] + st.b.transpose() * v;
-        let q_hat = g_x[k] + st.a.transpose() * v;
-        feed[k] = -f.chol[k].solve(&r_hat);
-        pv[k] = q_hat + f.s_hat[k].transpose() * feed[k];
+        let mut v = pv[k + 1];
+        mul_add(&mut v, 1.0, &f.p[k + 1], &offsets[k], 1.0);
+        let mut r_hat = g_u[k];
+        tr_mul_add(&mut r_hat, 1.0, &st.b, &v, 1.0);
+        f.chol[k].solve_negated(&mut r_hat);
+        feed[k] = r_hat;
+        let mut q_hat = g_x[k];
+        tr_mul_add(&mut q_hat, 1.0, &st.a, &v, 1.0);
+        tr_mul_add(&mut q_hat, 1.0, &f.s_hat[k], &feed[k], 1.0);
+        pv[k] = q_hat;
     }
     let mut x = vec![StateVector::zeros(); n + 1];
     let mut u = vec![ControlVector::zeros(); n];
     x[0] = *e0;
-    for k in 0..n {
-        u[k] = f.gain[k] * x[k] + feed[k];
-        x[k + 1] = qp.stages[k].a * x[k] + qp.stages[k].b * u[k] + offsets[k];
-    }
+    forward(qp, f, &feed, offsets, None, &mut x, &mut u);
     let mut nu = StateVector::zeros();
     if let (Some(target), Some(gramian)) = (e_n, &f.terminal) {
         // x_N(ν) = x_N(0) − Gν: solve for the ν that reaches the target, then fly again with it.
         nu = -gramian.solve(&(target - x[n]));
-        for k in 0..n {
-            u[k] = f.gain[k] * x[k] + feed[k] + f.k_sigma[k] * nu;
-            x[k + 1] = qp.stages[k].a * x[k] + qp.stages[k].b * u[k] + offsets[k];
-        }
+        forward(qp, f, &feed, offsets, Some(&nu), &mut x, &mut u);
     }
     let costate = (1..=n)
-        .map(|k| f.p[k] * x[k] + pv[k] + f.sigma[k] * nu)
+        .map(|k| {
+            let mut pi = pv[k];
+            mul_add(&mut pi, 1.0, &f.p[k], &x[k], 1.0);
+            if f.terminal.is_some() {
+                mul_add(&mut pi, 1.0, &f.sigma[k], &nu, 1.0);
+            }
+            pi
+        })
         .collect();
     (x, u, costate, nu)
+}
+
+/// The forward pass of [`solve_lq`]: uₖ = Kₖxₖ + kₖ (+ K_ν,k ν) and the dynamics, from x₀ as given.
+#[inline(always)]
+fn forward(
+    qp: &OcpQp,
+    f: &Factorization,
+    feed: &[ControlVector],
+    offsets: &[StateVector],
+    nu: Option<&StateVector>,
+    x: &mut [StateVector],
+    u: &mut [ControlVector],
+) {
+    for (k, st) in qp.stages.iter().enumerate() {
+        let mut uk = feed[k];
+        mul_add(&mut uk, 1.0, &f.gain[k], &x[k], 1.0);
+        if let Some(nu) = nu {
+            mul_add(&mut uk, 1.0, &f.k_sigma[k], nu, 1.0);
+        }
+        u[k] = uk;
+        let mut next = offsets[k];
+        mul_add(&mut next, 1.0, &st.a, &x[k], 1.0);
+        mul_add(&mut next, 1.0, &st.b, &uk, 1.0);
+        x[k + 1] = next;
+    }
 }
 
 /// Whether a row involves the state and the control (bounds on u and rows on x are most rows; their
@@ -309,6 +372,24 @@ fn parts(row: &Row) -> (bool, bool) {
         row.x.iter().any(|v| *v != 0.0),
         row.u.iter().any(|v| *v != 0.0),
     )
+}
+
+/// `m` ← `m` + w a bᵀ, skipping the zero entries of b (an obstacle row touches 3 of 12 states).
+#[inline(always)]
+fn add_outer<const R: usize, const C: usize>(
+    m: &mut SMatrix<f64, R, C>,
+    w: f64,
+    a: &SVector<f64, R>,
+    b: &SVector<f64, C>,
+) {
+    for (j, bj) in b.iter().enumerate() {
+        if *bj != 0.0 {
+            let scale = w * bj;
+            for (o, ai) in m.column_mut(j).iter_mut().zip(a.iter()) {
+                *o += ai * scale;
+            }
+        }
+    }
 }
 
 /// One number per row of every stage (the final rows last), in one allocation: slacks, multipliers,
@@ -363,7 +444,7 @@ fn row_value(row: &Row, x: &StateVector, u: &ControlVector) -> f64 {
 
 /// Solves `qp` from the zero trajectory.
 pub fn solve(qp: &OcpQp, settings: &IpmSettings) -> Result<OcpSolution, RiccatiError> {
-    match interior_point(qp, settings, None, None)? {
+    match interior_point(qp, settings, None, None, 0.0)? {
         Outcome::Solved(solution) => Ok(solution),
         Outcome::Direction(_) => unreachable!("only a single step returns a direction"),
     }
@@ -374,18 +455,21 @@ pub fn solve(qp: &OcpQp, settings: &IpmSettings) -> Result<OcpSolution, RiccatiE
 /// multipliers λ are the program's own, and complementarity aims at sᵢλᵢ = `mu` (the barrier
 /// parameter; Wächter & Biegler, "On the implementation of an interior-point filter line-search
 /// algorithm for large-scale nonlinear programming", 2006, eq. 11). Rows must be hard.
+/// `regularization` δ is added to the Hessian's diagonal at every free state (k > 0) and every
+/// control (IPOPT's inertia correction), without copying the QP.
 pub fn barrier_direction(
     qp: &OcpQp,
     settings: &IpmSettings,
     slacks: &[Vec<f64>],
     multipliers: &[Vec<f64>],
     mu: f64,
+    regularization: f64,
 ) -> Result<BarrierDirection, RiccatiError> {
     let start = Start {
         slacks,
         multipliers,
     };
-    match interior_point(qp, settings, Some(start), Some(mu))? {
+    match interior_point(qp, settings, Some(start), Some(mu), regularization)? {
         Outcome::Direction(d) => Ok(d),
         Outcome::Solved(_) => unreachable!("a single step never iterates to a solution"),
     }
@@ -416,11 +500,13 @@ enum Outcome {
 }
 
 /// Mehrotra's iterations to a solution, or with `single` = μ one Newton step towards sλ = μ.
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 fn interior_point(
     qp: &OcpQp,
     settings: &IpmSettings,
     start_from: Option<Start>,
     single: Option<f64>,
+    delta: f64,
 ) -> Result<Outcome, RiccatiError> {
     let n = qp.stages.len();
     let rho = if qp.terminal.is_some() {
@@ -491,6 +577,10 @@ fn interior_point(
         out
     };
     let control = |u: &[ControlVector], k: usize| if k < n { u[k] } else { ControlVector::zeros() };
+    // Which parts each row involves, looked up once (every iteration skips the zero parts).
+    let row_parts: Vec<Vec<(bool, bool)>> = (0..=n)
+        .map(|k| rows_of(k).iter().map(parts).collect())
+        .collect();
     let mut residual = f64::INFINITY;
     let mut best: Option<(f64, OcpSolution)> = None;
     for iteration in 0..settings.max_iterations {
@@ -510,12 +600,14 @@ fn interior_point(
         for k in 0..n {
             let st = &qp.stages[k];
             grad_x[k] = st.q_xx * x[k] + st.q_ux.transpose() * u[k] + st.q_x;
-            grad_u[k] = st.q_ux * x[k] + st.q_uu * u[k] + st.q_u;
+            if k > 0 {
+                grad_x[k] += x[k] * delta;
+            }
+            grad_u[k] = st.q_ux * x[k] + st.q_uu * u[k] + st.q_u + u[k] * delta;
         }
-        grad_x[n] = qp.final_xx * x[n] + qp.final_x;
+        grad_x[n] = qp.final_xx * x[n] + qp.final_x + x[n] * delta;
         for k in 0..=n {
-            for (r, l) in rows_of(k).iter().zip(&lam[k]) {
-                let (hx, hu) = parts(r);
+            for ((r, l), &(hx, hu)) in rows_of(k).iter().zip(&lam[k]).zip(&row_parts[k]) {
                 if hx {
                     grad_x[k] -= r.x * *l;
                 }
@@ -524,10 +616,11 @@ fn interior_point(
                 }
             }
         }
-        // Convergence: stationarity at the free states and controls, dynamics, rows, gap.
+        // Convergence: stationarity at the free states and controls, dynamics, rows, gap (not
+        // needed for a single Newton step, which never stops early).
         let mut stationarity = 0.0f64;
         let mut dynamics = 0.0f64;
-        for k in 0..n {
+        for k in (0..n).filter(|_| single.is_none()) {
             let st = &qp.stages[k];
             let su = grad_u[k] + st.b.transpose() * costate[k];
             stationarity = stationarity.max(su.amax());
@@ -578,13 +671,18 @@ fn interior_point(
         let mut blocks: Vec<Blocks> = qp
             .stages
             .iter()
-            .map(|st| Blocks {
-                q_xx: st.q_xx,
+            .enumerate()
+            .map(|(k, st)| Blocks {
+                q_xx: if k > 0 {
+                    st.q_xx + StateMatrix::identity() * delta
+                } else {
+                    st.q_xx
+                },
                 q_ux: st.q_ux,
-                q_uu: st.q_uu,
+                q_uu: st.q_uu + ControlMatrix::identity() * delta,
             })
             .collect();
-        let mut final_xx = qp.final_xx;
+        let mut final_xx = qp.final_xx + StateMatrix::identity() * delta;
         // The row's weight in the condensed system: λ/s, or 1/(s/λ + t/w) for an elastic row.
         let row_weight = |k: usize, i: usize| match weight_of(k, i) {
             None => lam[k][i] / s[k][i],
@@ -595,22 +693,21 @@ fn interior_point(
             None => r_c / lam[k][i],
             Some(nu) => r_c / lam[k][i] - r_c2 / (nu - lam[k][i]),
         };
-        for k in 0..=n {
-            for (i, r) in rows_of(k).iter().enumerate() {
+        for (k, parts_k) in row_parts.iter().enumerate() {
+            for (i, (r, &(hx, hu))) in rows_of(k).iter().zip(parts_k).enumerate() {
                 let w = row_weight(k, i);
-                let (hx, hu) = parts(r);
                 if let Some(b) = blocks.get_mut(k) {
                     if hx {
-                        b.q_xx += (r.x * w) * r.x.transpose();
+                        add_outer(&mut b.q_xx, w, &r.x, &r.x);
                     }
                     if hx && hu {
-                        b.q_ux += (r.u * w) * r.x.transpose();
+                        add_outer(&mut b.q_ux, w, &r.u, &r.x);
                     }
                     if hu {
-                        b.q_uu += (r.u * w) * r.u.transpose();
+                        add_outer(&mut b.q_uu, w, &r.u, &r.u);
                     }
                 } else if hx {
-                    final_xx += (r.x * w) * r.x.transpose();
+                    add_outer(&mut final_xx, w, &r.x, &r.x);
                 }
             }
         }
@@ -632,7 +729,7 @@ fn interior_point(
                 for (i, r) in rows_of(k).iter().enumerate() {
                     let extra =
                         row_weight(k, i) * (r_p[k][i] + row_shift(k, i, r_c[k][i], r_c2[k][i]));
-                    let (hx, hu) = parts(r);
+                    let (hx, hu) = row_parts[k][i];
                     if hx {
                         g_x[k] += r.x * extra;
                     }
@@ -711,10 +808,13 @@ fn interior_point(
             for k in (1..n).rev() {
                 let st = &qp.stages[k];
                 let (xk, uk) = (x[k] + dx[k], u[k] + du[k]);
-                let mut g =
-                    st.q_xx * xk + st.q_ux.transpose() * uk + st.q_x + st.a.transpose() * pi[k];
+                let mut g = st.q_xx * xk
+                    + xk * delta
+                    + st.q_ux.transpose() * uk
+                    + st.q_x
+                    + st.a.transpose() * pi[k];
                 for (i, r) in st.rows.iter().enumerate() {
-                    if parts(r).0 {
+                    if row_parts[k][i].0 {
                         g -= r.x * (lam[k][i] + dl[k][i]);
                     }
                 }
@@ -1057,7 +1157,8 @@ mod tests {
             };
             let (s, lam) = (random_rows(&mut rng), random_rows(&mut rng));
             let mu = 0.05;
-            let d = barrier_direction(&qp, &IpmSettings::default(), &s, &lam, mu).expect("step");
+            let d =
+                barrier_direction(&qp, &IpmSettings::default(), &s, &lam, mu, 0.0).expect("step");
             assert!((d.x[0] - qp.initial).amax() < 1e-12);
             if let Some(t) = qp.terminal {
                 assert!((d.x[n] - t).amax() < 1e-9, "{}", (d.x[n] - t).amax());
@@ -1166,6 +1267,50 @@ mod tests {
                 }
             }
             assert!(ours.iterations < 40, "case {case}: {}", ours.iterations);
+        }
+    }
+
+    /// The regularization argument is the QP with δ on the diagonal of every free state's and
+    /// control's Hessian, without the copy.
+    #[test]
+    fn a_regularized_barrier_step_is_the_step_of_the_regularized_qp() {
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        for terminal in [false, true] {
+            let qp = random_qp(&mut rng, 10, terminal);
+            let n = qp.stages.len();
+            let per_row = |rng: &mut ChaCha8Rng| -> Vec<Vec<f64>> {
+                (0..=n)
+                    .map(|k| {
+                        let rows = if k < n { qp.stages[k].rows.len() } else { 0 };
+                        (0..rows).map(|_| rng.random_range(0.1..2.0)).collect()
+                    })
+                    .collect()
+            };
+            let (s, lam) = (per_row(&mut rng), per_row(&mut rng));
+            let delta = 0.37;
+            let mut explicit = qp.clone();
+            for (k, st) in explicit.stages.iter_mut().enumerate() {
+                if k > 0 {
+                    st.q_xx += StateMatrix::identity() * delta;
+                }
+                st.q_uu += ControlMatrix::identity() * delta;
+            }
+            explicit.final_xx += StateMatrix::identity() * delta;
+            let settings = IpmSettings::default();
+            let a = barrier_direction(&qp, &settings, &s, &lam, 0.05, delta).expect("step");
+            let b = barrier_direction(&explicit, &settings, &s, &lam, 0.05, 0.0).expect("step");
+            let gap = |p: &[StateVector], q: &[StateVector]| {
+                p.iter()
+                    .zip(q)
+                    .map(|(p, q)| (p - q).amax())
+                    .fold(0.0, f64::max)
+            };
+            assert!(gap(&a.x, &b.x) < 1e-10 && gap(&a.costate, &b.costate) < 1e-10);
+            let du = a.u.iter().zip(&b.u).map(|(p, q)| (p - q).amax());
+            assert!(du.fold(0.0, f64::max) < 1e-10);
+            // A different δ gives a different step: the argument is used.
+            let c = barrier_direction(&qp, &settings, &s, &lam, 0.05, 0.0).expect("step");
+            assert!(gap(&a.x, &c.x) > 1e-6);
         }
     }
 

@@ -478,7 +478,7 @@ fn dmoc_keeps_clear_of_a_box_and_a_cylinder_by_their_signed_distance() {
                 Objective::Energy,
                 &problem.initial_guess(),
                 &settings,
-                &[0.05, 1.0],
+                &on_group::CONTINUATION_SCALES,
             )
         } else {
             on_group::solve(
@@ -658,7 +658,7 @@ fn continuation_in_the_spheres_size_reaches_the_ipopt_optima() {
                     method,
                     ..GroupSqpSettings::default()
                 },
-                &[0.05, 1.0],
+                &on_group::CONTINUATION_SCALES,
             );
             assert_eq!(r.status, SqpStatus::Solved, "{method:?} {objective:?}");
             assert!(r.constraint_violation <= 1e-8 && r.kkt_residual <= 1e-8);
@@ -684,7 +684,7 @@ fn continuation_in_the_spheres_size_reaches_the_ipopt_optima() {
         Objective::Energy,
         &problem.initial_guess(),
         &GroupSqpSettings::default(),
-        &[0.05, 1.0],
+        &on_group::CONTINUATION_SCALES,
     );
     let reference = load("dmoc_so3xr3_energy_ipopt.csv");
     let worst = (0..=problem.phases)
@@ -694,9 +694,9 @@ fn continuation_in_the_spheres_size_reaches_the_ipopt_optima() {
 }
 
 /// A sphere centred exactly on the straight line (#20): at the middle node of the guess the row
-/// |p − c|² ≥ r² has a zero gradient. The continuation's full-size stage starts deep inside the
-/// sphere and its QP fails; the stages inserted halfway reach an optimum at least as good as
-/// IPOPT's (76.1023, 68 iterations), verified by re-simulating its controls and flying it.
+/// |p − c|² ≥ r² has a zero gradient. A continuation stage that starts deep inside the sphere, where
+/// its QP fails, is preceded by one halfway; the result is an optimum at least as good as IPOPT's
+/// (76.1023, 68 iterations), verified by re-simulating its controls and flying it.
 #[test]
 fn a_sphere_centred_on_the_straight_line_is_solved_by_continuation() {
     use kestrel::dmoc::on_group::{self, GroupSqpSettings};
@@ -722,7 +722,7 @@ fn a_sphere_centred_on_the_straight_line_is_solved_by_continuation() {
         Objective::Energy,
         &guess,
         &GroupSqpSettings::default(),
-        &[0.05, 1.0],
+        &on_group::CONTINUATION_SCALES,
     );
     assert_eq!(r.status, SqpStatus::Solved, "{:?}", r.qp_error);
     assert!(r.constraint_violation <= 1e-8 && r.kkt_residual <= 1e-8);
@@ -742,9 +742,9 @@ fn a_sphere_centred_on_the_straight_line_is_solved_by_continuation() {
 
 /// `kestrel bench dmoc --random`'s first 100 problems against IPOPT's results on the same problems
 /// (tests/data/reference/dmoc_random_ipopt.csv, from tests/tools/dmoc_crosscheck.py): every one is
-/// solved to 1e-8; none ends more than 0.2 % above IPOPT's objective (a different local optimum), and
-/// at least 95 reach IPOPT's optimum to 1e-6 relative or a better one. A wrong transcription or
-/// solver would miss these values.
+/// solved to 1e-8 and reaches IPOPT's optimum to 1e-6 relative or a better one (issue #20's target;
+/// the continuation from 5 % of the radii stopped 0.026 % above it on seed 69). A wrong
+/// transcription or solver would miss these values.
 #[test]
 fn the_random_problems_are_all_solved_at_or_near_ipopts_optima() {
     use kestrel::bench::dmoc_random::random_problem;
@@ -756,7 +756,6 @@ fn the_random_problems_are_all_solved_at_or_near_ipopts_optima() {
             .join("tests/data/reference/dmoc_random_ipopt.csv"),
     )
     .expect("the IPOPT results");
-    let mut as_good = 0;
     let mut rows = 0;
     for line in text.lines().filter(|l| !l.starts_with('#')).skip(1) {
         let fields: Vec<&str> = line.split(',').collect();
@@ -768,7 +767,7 @@ fn the_random_problems_are_all_solved_at_or_near_ipopts_optima() {
             Objective::Energy,
             &problem.initial_guess(),
             &GroupSqpSettings::default(),
-            &[0.05, 1.0],
+            &on_group::CONTINUATION_SCALES,
         );
         assert_eq!(r.status, SqpStatus::Solved, "seed {seed}: {:?}", r.qp_error);
         assert!(
@@ -776,18 +775,11 @@ fn the_random_problems_are_all_solved_at_or_near_ipopts_optima() {
             "seed {seed}"
         );
         assert!(
-            r.objective <= ipopt * 1.002,
+            r.objective <= ipopt * (1.0 + 1e-6),
             "seed {seed}: {} against IPOPT's {ipopt}",
             r.objective
         );
-        if r.objective <= ipopt * (1.0 + 1e-6) + 1e-6 {
-            as_good += 1;
-        }
         rows += 1;
     }
     assert_eq!(rows, 100);
-    assert!(
-        as_good >= 95,
-        "{as_good} of 100 at or below IPOPT's objective"
-    );
 }

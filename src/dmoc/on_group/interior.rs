@@ -18,7 +18,7 @@ use super::{
     next_regularization, objective_gradient, recover, residuals, retract, start_of,
     thesis_to_so3xr3,
 };
-use crate::optim::ocp_qp::{self, ControlMatrix, OcpQp, OcpSolution, RiccatiError, StateMatrix};
+use crate::optim::ocp_qp::{self, OcpSolution, RiccatiError};
 use crate::optim::sqp::{SqpIteration, SqpStatus};
 
 /// The initial barrier parameter (IPOPT's `mu_init`).
@@ -99,20 +99,6 @@ fn obstacle_entries(rows: &Rows, nodes: &[usize]) -> Vec<f64> {
             rows[k][seen[k] - 1]
         })
         .collect()
-}
-
-/// `qp` with δ added to the Hessian's diagonal as [`build_qp`] adds it (every free state and
-/// control).
-fn regularized(qp: &OcpQp, delta: f64) -> OcpQp {
-    let mut qp = qp.clone();
-    for (k, st) in qp.stages.iter_mut().enumerate() {
-        if k > 0 {
-            st.q_xx += StateMatrix::identity() * delta;
-        }
-        st.q_uu += ControlMatrix::identity() * delta;
-    }
-    qp.final_xx += StateMatrix::identity() * delta;
-    qp
 }
 
 /// θ = |c(x)|₁ + |g(x) − s|₁.
@@ -254,12 +240,7 @@ pub(super) fn solve(
         let step = loop {
             factorizations += 1;
             qp_iterations += 1;
-            let qp = if delta > 0.0 {
-                std::borrow::Cow::Owned(regularized(&exact, delta))
-            } else {
-                std::borrow::Cow::Borrowed(&exact)
-            };
-            match ocp_qp::barrier_direction(&qp, &settings.qp, &s, &lam, mu) {
+            match ocp_qp::barrier_direction(&exact, &settings.qp, &s, &lam, mu, delta) {
                 Ok(d) => break Ok(d),
                 Err(RiccatiError::Indefinite { .. }) if delta < 1e8 => {
                     delta = next_regularization(delta, last_delta);

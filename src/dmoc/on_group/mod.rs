@@ -483,6 +483,7 @@ impl StepInverse {
     }
 
     /// E⁻¹ r for every column of r.
+    #[inline(always)]
     fn apply<const C: usize>(&self, r: &SMatrix<f64, 12, C>) -> SMatrix<f64, 12, C> {
         let w = self.momentum * r.fixed_rows::<3>(R_MOM);
         let v = r.fixed_rows::<3>(R_VEL).into_owned();
@@ -572,6 +573,7 @@ fn obstacle_rows(problem: &So3xr3Problem, x: &DiscreteTrajectory) -> Vec<Obstacl
         .collect()
 }
 
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 fn linearize(problem: &So3xr3Problem, c: &Constants, x: &DiscreteTrajectory) -> Linearization {
     Linearization {
         steps: (0..problem.phases)
@@ -584,6 +586,7 @@ fn linearize(problem: &So3xr3Problem, c: &Constants, x: &DiscreteTrajectory) -> 
 }
 
 /// Every constraint's residual at x.
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 fn residuals(problem: &So3xr3Problem, c: &Constants, x: &DiscreteTrajectory) -> Offsets {
     Offsets {
         initial: initial_residual(problem, x),
@@ -627,6 +630,7 @@ struct Hessian {
     coupling: Vec<Matrix3<f64>>,
 }
 
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 fn hessian(
     problem: &So3xr3Problem,
     c: &Constants,
@@ -729,6 +733,7 @@ impl Offsets {
 /// With `elastic`, the obstacle and corridor rows may be violated at that cost per unit (the bounds
 /// stay hard). Also returns E_k⁻¹ for recovering the multipliers.
 #[allow(clippy::too_many_arguments)]
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 fn build_qp(
     problem: &So3xr3Problem,
     c: &Constants,
@@ -773,6 +778,7 @@ fn build_qp(
             }
         };
         let mut st = Stage::new(a, b, cc);
+        st.rows.reserve_exact(8 + rows.len());
         // M (the coupling, nonzero only on δ_k × δ_{k+1}) times the rows of a, b, c that give
         // δ_{k+1}: 3×3 blocks instead of 12×12 products with a mostly zero matrix.
         let m = &hess.coupling[k];
@@ -827,6 +833,7 @@ fn build_qp(
 }
 
 /// The SQP step and the multipliers its QP gives.
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 fn recover(
     problem: &So3xr3Problem,
     lin: &Linearization,
@@ -872,6 +879,7 @@ fn recover(
 
 /// The KKT residual at x with multipliers y: scaled stationarity (IPOPT's s_d with s_max = 100),
 /// primal infeasibility and complementarity, in the ∞-norm.
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 fn kkt_residual(
     problem: &So3xr3Problem,
     c: &Constants,
@@ -1383,6 +1391,12 @@ fn solve_sqp(
         qp_error,
     }
 }
+
+/// The spheres' scales of [`solve_by_continuation`] as `kestrel dmoc` and the benchmarks use it:
+/// 1 % of the radius first, then full size. Of the 100 problems of `bench dmoc --random`, 5 % as
+/// the first stage left one (seed 69) at a local optimum 0.026 % above IPOPT's; 1 % and 2 % reach
+/// IPOPT's optimum or a better one on all 100 at the same cost, and 30 % is worse on 8.
+pub const CONTINUATION_SCALES: [f64; 2] = [0.01, 1.0];
 
 /// Stages inserted halfway when a continuation stage fails, before the direct solve is tried.
 const MAX_CONTINUATION_HALVINGS: usize = 4;
