@@ -14,6 +14,10 @@
 //! first multipliers are IPOPT's least-squares estimate. The globalization is an ℓ1-merit
 //! backtracking line search along the retraction with a second-order correction (Nocedal & Wright,
 //! Numerical Optimization, §18.3–18.4), full steps judged against the last few merits (nonmonotone).
+//!
+//! The functions every iteration runs (linearization, residuals, Hessian, QP assembly, multiplier
+//! recovery) are compiled a second time for AVX2 + FMA and chosen at run time (`multiversion`), as
+//! the Riccati recursion is (see `optim::stage_kernels`).
 
 use nalgebra::{Matrix3, Matrix4, SMatrix, Vector3, Vector4};
 
