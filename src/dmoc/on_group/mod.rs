@@ -487,17 +487,31 @@ impl StepInverse {
     }
 
     /// E⁻¹ r for every column of r.
-    #[inline(always)]
     fn apply<const C: usize>(&self, r: &SMatrix<f64, 12, C>) -> SMatrix<f64, 12, C> {
-        let w = self.momentum * r.fixed_rows::<3>(R_MOM);
-        let v = r.fixed_rows::<3>(R_VEL).into_owned();
-        let d = self.rotation * (r.fixed_rows::<3>(R_ROT) + w * self.h);
-        let p = r.fixed_rows::<3>(R_POS) + v * self.h;
+        self.apply_signed(r, 1.0)
+    }
+
+    /// sign · E⁻¹ r, sign = ±1 (exact), column by column on 3-vectors: no 12-row temporaries.
+    #[inline(always)]
+    fn apply_signed<const C: usize>(
+        &self,
+        r: &SMatrix<f64, 12, C>,
+        sign: f64,
+    ) -> SMatrix<f64, 12, C> {
         let mut z = SMatrix::<f64, 12, C>::zeros();
-        z.fixed_rows_mut::<3>(ATT).copy_from(&d);
-        z.fixed_rows_mut::<3>(POS).copy_from(&p);
-        z.fixed_rows_mut::<3>(ANG).copy_from(&w);
-        z.fixed_rows_mut::<3>(VEL).copy_from(&v);
+        for j in 0..C {
+            let block = |at: usize| Vector3::new(r[(at, j)], r[(at + 1, j)], r[(at + 2, j)]);
+            let w = self.momentum * block(R_MOM);
+            let v = block(R_VEL);
+            let d = self.rotation * (block(R_ROT) + w * self.h);
+            let p = block(R_POS) + v * self.h;
+            for i in 0..3 {
+                z[(ATT + i, j)] = sign * d[i];
+                z[(POS + i, j)] = sign * p[i];
+                z[(ANG + i, j)] = sign * w[i];
+                z[(VEL + i, j)] = sign * v[i];
+            }
+        }
         z
     }
 }
@@ -772,9 +786,9 @@ fn build_qp(
         let (inv, a, b, cc) = match blocks {
             Some(si) => (
                 si.apply(&StateMatrix::identity()),
-                -si.apply(&s.a),
-                -si.apply(&s.b),
-                -si.apply(&offsets.steps[k]),
+                si.apply_signed(&s.a, -1.0),
+                si.apply_signed(&s.b, -1.0),
+                si.apply_signed(&offsets.steps[k], -1.0),
             ),
             None => {
                 let inv = s.e.try_inverse().unwrap_or_else(StateMatrix::identity);
@@ -785,24 +799,32 @@ fn build_qp(
         st.rows.reserve_exact(8 + rows.len());
         // M (the coupling, nonzero only on δ_k × δ_{k+1}) times the rows of a, b, c that give
         // δ_{k+1}: 3×3 blocks instead of 12×12 products with a mostly zero matrix.
+        // Added to the attitude rows, then columns, only (the same sums as with the zero-padded
+        // 12 × 12 products, without forming them).
         let m = &hess.coupling[k];
-        let mut ma = StateMatrix::zeros();
-        ma.fixed_rows_mut::<3>(ATT)
-            .copy_from(&(m * a.fixed_rows::<3>(ATT)));
-        let mut mb = InputMatrix::zeros();
-        mb.fixed_rows_mut::<3>(ATT)
-            .copy_from(&(m * b.fixed_rows::<3>(ATT)));
-        let mut mc = StateVector::zeros();
-        mc.fixed_rows_mut::<3>(ATT)
-            .copy_from(&(m * cc.fixed_rows::<3>(ATT)));
-        st.q_xx = hess.node[k] + ma + ma.transpose();
-        st.q_ux = hess.cross[k] + mb.transpose();
+        let ma = m * a.fixed_rows::<3>(ATT);
+        let mb = m * b.fixed_rows::<3>(ATT);
+        let mc = m * cc.fixed_rows::<3>(ATT);
+        st.q_xx = hess.node[k];
+        let mut rows_att = st.q_xx.fixed_rows_mut::<3>(ATT);
+        rows_att += ma;
+        let mut columns_att = st.q_xx.fixed_columns_mut::<3>(ATT);
+        columns_att += ma.transpose();
+        st.q_ux = hess.cross[k];
+        let mut columns_att = st.q_ux.fixed_columns_mut::<3>(ATT);
+        columns_att += mb.transpose();
         st.q_uu = hess.control[k];
-        if k > 0 {
-            st.q_xx += StateMatrix::identity() * regularization;
+        for i in 0..ocp_qp::NU {
+            st.q_uu[(i, i)] += regularization;
         }
-        st.q_uu += ControlMatrix::identity() * regularization;
-        st.q_x = gradient.0[k] + mc;
+        if k > 0 {
+            for i in 0..ocp_qp::NX {
+                st.q_xx[(i, i)] += regularization;
+            }
+        }
+        st.q_x = gradient.0[k];
+        let mut rows_att = st.q_x.fixed_rows_mut::<3>(ATT);
+        rows_att += mc;
         st.q_u = gradient.1[k];
         for i in 0..4 {
             let unit = ControlVector::ith(i, 1.0);
@@ -854,7 +876,9 @@ fn recover(
         for i in 0..3 {
             pi[ATT + i] += correction[i];
         }
-        y.steps[k] = -inv.transpose() * pi;
+        // −E⁻ᵀπ by columns of E⁻¹, summed in the order the transposed product sums them.
+        y.steps[k] =
+            StateVector::from_fn(|i, _| -(0..12).fold(0.0, |acc, l| acc + inv[(l, i)] * pi[l]));
         let lam = &sol.row_multipliers[k];
         for i in 0..4 {
             y.lower[k][i] = lam.get(2 * i).copied().unwrap_or(0.0);
