@@ -964,6 +964,17 @@ mod tests {
         }
     }
 
+    /// One random value in [0.1, 2) per row of every stage, the final rows last (slacks or
+    /// multipliers to take a barrier step from).
+    fn row_values(qp: &OcpQp, rng: &mut ChaCha8Rng) -> Vec<Vec<f64>> {
+        qp.stages
+            .iter()
+            .map(|st| st.rows.as_slice())
+            .chain(std::iter::once(qp.final_rows.as_slice()))
+            .map(|rows| rows.iter().map(|_| rng.random_range(0.1..2.0)).collect())
+            .collect()
+    }
+
     /// The same QP in Clarabel's sparse form over (x₀, u₀, x₁, …, x_N), with one explicit slack
     /// variable t ≥ 0 of cost ν t per elastic row after them: the independent oracle.
     fn clarabel_solution(qp: &OcpQp) -> (Vec<f64>, f64) {
@@ -1150,12 +1161,7 @@ mod tests {
                     &qp.final_rows
                 }
             };
-            let random_rows = |rng: &mut ChaCha8Rng| -> Vec<Vec<f64>> {
-                (0..=n)
-                    .map(|k| rows(k).iter().map(|_| rng.random_range(0.1..2.0)).collect())
-                    .collect()
-            };
-            let (s, lam) = (random_rows(&mut rng), random_rows(&mut rng));
+            let (s, lam) = (row_values(&qp, &mut rng), row_values(&qp, &mut rng));
             let mu = 0.05;
             let d =
                 barrier_direction(&qp, &IpmSettings::default(), &s, &lam, mu, 0.0).expect("step");
@@ -1277,16 +1283,7 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(8);
         for terminal in [false, true] {
             let qp = random_qp(&mut rng, 10, terminal);
-            let n = qp.stages.len();
-            let per_row = |rng: &mut ChaCha8Rng| -> Vec<Vec<f64>> {
-                (0..=n)
-                    .map(|k| {
-                        let rows = if k < n { qp.stages[k].rows.len() } else { 0 };
-                        (0..rows).map(|_| rng.random_range(0.1..2.0)).collect()
-                    })
-                    .collect()
-            };
-            let (s, lam) = (per_row(&mut rng), per_row(&mut rng));
+            let (s, lam) = (row_values(&qp, &mut rng), row_values(&qp, &mut rng));
             let delta = 0.37;
             let mut explicit = qp.clone();
             for (k, st) in explicit.stages.iter_mut().enumerate() {

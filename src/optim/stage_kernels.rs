@@ -2,8 +2,8 @@
 //! plain column loops that are always inlined: inside the recursion (compiled once more for AVX2 and
 //! FMA, chosen at run time) they vectorize, where nalgebra's generic products stay out-of-line calls
 //! on the baseline instruction set. Every output entry is summed in the same order whichever
-//! instruction set runs (no reassociation, no fused multiply–add), so results do not depend on the
-//! machine.
+//! instruction set runs (LLVM neither reassociates nor fuses floating-point operations unless asked),
+//! so both versions should give the same bits (not yet checked on a machine without AVX2).
 
 use nalgebra::SMatrix;
 

@@ -798,9 +798,8 @@ fn build_qp(
         let mut st = Stage::new(a, b, cc);
         st.rows.reserve_exact(8 + rows.len());
         // M (the coupling, nonzero only on δ_k × δ_{k+1}) times the rows of a, b, c that give
-        // δ_{k+1}: 3×3 blocks instead of 12×12 products with a mostly zero matrix.
-        // Added to the attitude rows, then columns, only (the same sums as with the zero-padded
-        // 12 × 12 products, without forming them).
+        // δ_{k+1}: 3×3 blocks added to the attitude rows, then columns (the same sums as with
+        // zero-padded 12×12 products, without forming them).
         let m = &hess.coupling[k];
         let ma = m * a.fixed_rows::<3>(ATT);
         let mb = m * b.fixed_rows::<3>(ATT);
