@@ -6,14 +6,48 @@ use std::collections::BTreeMap;
 
 use rustc_hash::FxHashMap as HashMap;
 
+use super::classes::{ClassSet, LetterClasses};
 use super::letters;
-use super::simulation::{LetterEdge, backward_quotient, simulation_quotient};
+use super::simulation::{
+    ClassTable, LetterEdge, backward_quotient, class_fixpoint, simulation_quotient,
+};
 
 /// Largest automaton the quadratic simulation reduction is applied to.
-const SIMULATION_LIMIT: usize = 150;
+const SIMULATION_LIMIT: usize = 300;
+
+/// Largest automaton (past six propositions) whose simulation is computed over letter classes, or
+/// refined cube by cube when no two states are candidates for merging.
+const CUBE_SIMULATION_LIMIT: usize = 150;
 
 /// Most rounds of forward and backward simulation reduction.
 const SIMULATION_ROUNDS: usize = 4;
+
+/// Most sample letters [`sample_letters`] draws.
+const SAMPLE_LETTERS: usize = 128;
+
+/// Letters for over-approximating a simulation: for up to [`SAMPLE_LETTERS`] of the distinct cubes of
+/// the labels (evenly spaced in their order), a letter satisfying the cube, its free atoms drawn from a
+/// fixed pseudo-random sequence. Every letter is read by some edge.
+fn sample_letters(states: &[State]) -> Vec<u64> {
+    let mut cubes: Vec<Cube> = states
+        .iter()
+        .flat_map(|s| s.edges.iter().flat_map(|e| e.label.0.iter().copied()))
+        .collect();
+    cubes.sort_unstable();
+    cubes.dedup();
+    let step = cubes.len().div_ceil(SAMPLE_LETTERS).max(1);
+    let mut bits = 0x9E37_79B9_7F4A_7C15u64;
+    cubes
+        .iter()
+        .step_by(step)
+        .map(|c| {
+            bits ^= bits << 13;
+            bits ^= bits >> 7;
+            bits ^= bits << 17;
+            c.pos | (bits & !c.neg)
+        })
+        .collect()
+}
 
 /// A conjunction of literals: the atoms in `pos` true, those in `neg` false (bit i = atom i).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Default)]
@@ -252,8 +286,10 @@ impl BuchiAutomaton {
         useful
     }
 
-    /// Removes states that cannot reach an accepting cycle (and the edges into them), then merges states
-    /// with the same acceptance and the same outgoing edges until nothing changes. Language-preserving.
+    /// Removes states that cannot reach an accepting cycle (and the edges into them), reduces by
+    /// forward and backward simulation (letter-wise up to six propositions, over letter classes up to
+    /// twelve, cube by cube past them), then merges states with the same acceptance and the same
+    /// outgoing edges until nothing changes. Language-preserving.
     pub fn reduce(&mut self) {
         self.prune_useless();
         self.normalize_transient_acceptance();
@@ -269,24 +305,38 @@ impl BuchiAutomaton {
                 break;
             }
         }
+        // States with the same acceptance and the same edges are merged; a state on no cycle merges
+        // with any state with its edges (a run visits it at most once, so its acceptance is irrelevant,
+        // and it reaches no state that reaches it, so the merge closes no new cycle).
         loop {
+            let transient = self.transient_states();
             let mut signature: HashMap<(bool, Vec<(usize, Label)>), usize> = HashMap::default();
             let mut rename: Vec<usize> = (0..self.states.len()).collect();
             let mut merged = false;
-            for (q, s) in self.states.iter().enumerate() {
+            let order = (0..self.states.len())
+                .filter(|&q| !transient[q])
+                .chain((0..self.states.len()).filter(|&q| transient[q]));
+            for q in order {
+                let s = &self.states[q];
                 let mut edges: Vec<(usize, Label)> = s
                     .edges
                     .iter()
                     .map(|e| (e.target, e.label.clone()))
                     .collect();
                 edges.sort();
-                match signature.get(&(s.accepting, edges.clone())) {
-                    Some(&r) => {
+                let key = (s.accepting, edges);
+                let found = signature.get(&key).copied().or_else(|| {
+                    transient[q]
+                        .then(|| signature.get(&(!key.0, key.1.clone())).copied())
+                        .flatten()
+                });
+                match found {
+                    Some(r) => {
                         rename[q] = r;
                         merged = true;
                     }
                     None => {
-                        signature.insert((s.accepting, edges), q);
+                        signature.insert(key, q);
                     }
                 }
             }
@@ -297,9 +347,8 @@ impl BuchiAutomaton {
         }
     }
 
-    /// Marks accepting every state on no cycle: a run visits it at most once, so its acceptance is
-    /// irrelevant, and uniform acceptance lets such states merge with others.
-    fn normalize_transient_acceptance(&mut self) {
+    /// The states on no cycle (not in a strongly connected component with an internal edge).
+    fn transient_states(&self) -> Vec<bool> {
         let mut g = petgraph::graph::DiGraph::<(), ()>::new();
         let nodes: Vec<_> = (0..self.states.len()).map(|_| g.add_node(())).collect();
         for (q, s) in self.states.iter().enumerate() {
@@ -307,12 +356,22 @@ impl BuchiAutomaton {
                 g.add_edge(nodes[q], nodes[e.target], ());
             }
         }
+        let mut transient = vec![false; self.states.len()];
         for comp in petgraph::algo::tarjan_scc(&g) {
             if let [only] = comp.as_slice() {
                 let q = only.index();
-                if !self.states[q].edges.iter().any(|e| e.target == q) {
-                    self.states[q].accepting = true;
-                }
+                transient[q] = !self.states[q].edges.iter().any(|e| e.target == q);
+            }
+        }
+        transient
+    }
+
+    /// Marks accepting every state on no cycle: a run visits it at most once, so its acceptance is
+    /// irrelevant, and uniform acceptance lets such states merge with others.
+    fn normalize_transient_acceptance(&mut self) {
+        for (q, transient) in self.transient_states().into_iter().enumerate() {
+            if transient {
+                self.states[q].accepting = true;
             }
         }
     }
@@ -323,13 +382,20 @@ impl BuchiAutomaton {
     /// relation is sound.) Greatest fixpoint by refinement.
     pub fn direct_simulation(&self) -> Vec<Vec<bool>> {
         let n = self.states.len();
-        let mut sim: Vec<Vec<bool>> = (0..n)
+        let sim: Vec<Vec<bool>> = (0..n)
             .map(|q| {
                 (0..n)
                     .map(|r| !self.states[q].accepting || self.states[r].accepting)
                     .collect()
             })
             .collect();
+        self.direct_simulation_below(sim)
+    }
+
+    /// [`Self::direct_simulation`] refined from `sim` instead of the acceptance preorder (the result is
+    /// the same when `sim` contains it and is contained in the acceptance preorder).
+    fn direct_simulation_below(&self, mut sim: Vec<Vec<bool>>) -> Vec<Vec<bool>> {
+        let n = self.states.len();
         loop {
             let mut changed = false;
             for q in 0..n {
@@ -373,7 +439,38 @@ impl BuchiAutomaton {
             self.letter_simulation_reduce();
             return;
         }
-        let sim = self.direct_simulation();
+        // Exact with letter classes; cube by cube (sound, incomplete) past their limits.
+        let classes = (self.states.len() <= CUBE_SIMULATION_LIMIT)
+            .then(|| {
+                LetterClasses::of_labels(
+                    self.atoms.len(),
+                    self.states
+                        .iter()
+                        .flat_map(|s| s.edges.iter().map(|e| &e.label)),
+                )
+            })
+            .flatten();
+        let sim = match &classes {
+            Some(classes) => self.class_simulation(classes.count, |l| classes.of_label(l), false),
+            None => {
+                // The simulation over sample letters contains the letter-wise one, which contains the
+                // cube-wise one: refining from it skips most of the cube comparisons.
+                let samples = sample_letters(&self.states);
+                let over = self.class_simulation(
+                    samples.len(),
+                    |l| ClassSet::of_letters(samples.iter().map(|&v| l.holds(v))),
+                    false,
+                );
+                // On large automata the cube comparisons are worth making only where they may merge
+                // states: where the sample letters leave two states equivalent.
+                let n = over.len();
+                let candidates = (0..n).any(|q| (0..q).any(|r| over[q][r] && over[r][q]));
+                if n > CUBE_SIMULATION_LIMIT && !candidates {
+                    return;
+                }
+                self.direct_simulation_below(over)
+            }
+        };
         let n = self.states.len();
         let mut class: Vec<usize> = (0..n).collect();
         for q in 0..n {
@@ -385,25 +482,28 @@ impl BuchiAutomaton {
             let edges = std::mem::take(&mut st.edges);
             let mut kept: Vec<Edge> = Vec::with_capacity(edges.len());
             for (i, e) in edges.iter().enumerate() {
-                let cubes: Vec<Cube> = e
-                    .label
-                    .0
-                    .iter()
-                    .copied()
-                    .filter(|c| {
-                        let cover: Vec<Cube> = edges
-                            .iter()
-                            .enumerate()
-                            .filter(|&(j, f)| {
-                                j != i
-                                    && class[f.target] != class[e.target]
-                                    && sim[e.target][f.target]
-                            })
+                let bigger = || {
+                    edges.iter().enumerate().filter(|&(j, f)| {
+                        j != i && class[f.target] != class[e.target] && sim[e.target][f.target]
+                    })
+                };
+                let covered: Box<dyn Fn(Cube) -> bool> = match &classes {
+                    Some(classes) => {
+                        let cover =
+                            bigger().fold(ClassSet::empty(classes.count), |mut s, (_, f)| {
+                                s.union_with(&classes.of_label(&f.label));
+                                s
+                            });
+                        Box::new(move |c| classes.of_cube(c).is_subset(&cover))
+                    }
+                    None => {
+                        let cover: Vec<Cube> = bigger()
                             .flat_map(|(_, f)| f.label.0.iter().copied())
                             .collect();
-                        !c.covered_by(&cover)
-                    })
-                    .collect();
+                        Box::new(move |c| c.covered_by(&cover))
+                    }
+                };
+                let cubes: Vec<Cube> = e.label.0.iter().copied().filter(|c| !covered(*c)).collect();
                 if !cubes.is_empty() {
                     kept.push(Edge {
                         label: Label(cubes),
@@ -414,6 +514,75 @@ impl BuchiAutomaton {
             st.edges = kept;
         }
         self.rename(&class);
+        // Backward simulation (exact with classes only): equivalent states merged with all their edges.
+        // Renaming keeps every label's cubes among those the classes were formed from.
+        if let Some(classes) = &classes {
+            self.prune_useless();
+            let sim = self.class_simulation(classes.count, |l| classes.of_label(l), true);
+            let n = self.states.len();
+            let mut class: Vec<usize> = (0..n).collect();
+            for q in 0..n {
+                if let Some(r) = (0..q).find(|&r| class[r] == r && sim[q][r] && sim[r][q]) {
+                    class[q] = r;
+                    let moved = std::mem::take(&mut self.states[q].edges);
+                    self.states[r].edges.extend(moved);
+                }
+            }
+            if class.iter().enumerate().any(|(q, &c)| c != q) {
+                self.rename(&class);
+            }
+        }
+    }
+
+    /// Direct (or, with `backward`, backward) simulation over letter classes, with a state's
+    /// acceptance as a mark on its edges (on the edges into it).
+    fn class_simulation(
+        &self,
+        count: usize,
+        classes_of: impl Fn(&Label) -> ClassSet,
+        backward: bool,
+    ) -> Vec<Vec<bool>> {
+        let n = self.states.len();
+        let sets: Vec<Vec<ClassSet>> = self
+            .states
+            .iter()
+            .map(|s| s.edges.iter().map(|e| classes_of(&e.label)).collect())
+            .collect();
+        let mut moves = Vec::new();
+        for (q, s) in self.states.iter().enumerate() {
+            for (e, set) in s.edges.iter().zip(&sets[q]) {
+                moves.push(if backward {
+                    (e.target, set, q)
+                } else {
+                    (q, set, e.target)
+                });
+            }
+        }
+        let table = ClassTable::new(n, count, &moves);
+        // Forwards, an accepting state's edges carry the mark; backwards, the edges into it (and a
+        // state entered by no edge needs no match but the initial condition).
+        let mut entered = vec![false; n];
+        for s in &self.states {
+            for e in &s.edges {
+                entered[e.target] = true;
+            }
+        }
+        let accepting = |q: usize| self.states[q].accepting;
+        let sim: Vec<Vec<bool>> = (0..n)
+            .map(|q| {
+                (0..n)
+                    .map(|r| {
+                        if backward {
+                            (q != self.initial || r == self.initial)
+                                && (!entered[q] || !accepting(q) || accepting(r))
+                        } else {
+                            !accepting(q) || accepting(r)
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        class_fixpoint(&table, sim)
     }
 
     /// [`Self::simulation_reduce`] with exact, letter-wise simulation (few propositions): a state's
@@ -620,7 +789,51 @@ impl BuchiAutomaton {
 
 #[cfg(test)]
 mod tests {
-    use super::Cube;
+    use super::{BuchiAutomaton, Cube, Edge, Label, State};
+
+    #[test]
+    fn a_state_on_no_cycle_merges_with_a_state_with_its_edges_whatever_its_acceptance() {
+        let (a, b) = (Cube::literal(0, true), Cube::literal(1, true));
+        let edge = |cube: Cube, target: usize| Edge {
+            label: Label(vec![cube]),
+            target,
+        };
+        let state = |accepting: bool, edges: Vec<Edge>| State { accepting, edges };
+        // 0 → 1 on anything; 1 (accepting, on no cycle) and 2 (rejecting, looping on a) both go to 2
+        // on a and to the accepting sink 3 on b. No simulation relates 1 and 2 (the marks differ).
+        let mut ba = BuchiAutomaton {
+            atoms: vec!["a".into(), "b".into()],
+            states: vec![
+                state(false, vec![edge(Cube::TRUE, 1)]),
+                state(true, vec![edge(a, 2), edge(b, 3)]),
+                state(false, vec![edge(a, 2), edge(b, 3)]),
+                state(true, vec![edge(Cube::TRUE, 3)]),
+            ],
+            initial: 0,
+        };
+        let words: [(&[u64], &[u64], bool); 4] = [
+            (&[0, 0b10], &[0], true),
+            (&[0, 0b01, 0b01, 0b10], &[0], true),
+            (&[0], &[0b01], false),
+            (&[0, 0], &[0b10], false),
+        ];
+        for (prefix, cycle, accepted) in words {
+            assert_eq!(
+                ba.accepts_lasso(prefix, cycle),
+                accepted,
+                "{prefix:?} {cycle:?}"
+            );
+        }
+        ba.reduce();
+        assert_eq!(ba.states.len(), 3, "{ba:?}");
+        for (prefix, cycle, accepted) in words {
+            assert_eq!(
+                ba.accepts_lasso(prefix, cycle),
+                accepted,
+                "{prefix:?} {cycle:?}"
+            );
+        }
+    }
 
     #[test]
     fn cube_cover_agrees_with_enumerating_the_valuations() {

@@ -3,6 +3,8 @@
 //! the lasso semantics used as the translator's independent test oracle.
 
 pub mod automaton;
+mod classes;
+mod containment;
 pub mod hoa;
 pub mod lasso;
 pub mod letters;

@@ -4,6 +4,7 @@
 //! brothers" (Somenzi and Bloem, CAV 2000; Etessami, Wilke and Schuller, SIAM J. Comput. 2005). Exact
 //! for conditions over at most [`super::letters::MAX_ATOMS`] propositions.
 
+use super::classes::ClassSet;
 use super::letters::Letters;
 
 /// An edge: into `target` on any letter of `letters`, carrying the acceptance marks `marks`.
@@ -137,6 +138,131 @@ pub fn backward_simulation(edges: &[Vec<LetterEdge>], initial: usize) -> Vec<Vec
 pub fn backward_quotient(edges: &mut [Vec<LetterEdge>], initial: usize) -> Vec<usize> {
     let sim = backward_simulation(edges, initial);
     merge_classes(edges, &sim)
+}
+
+/// The moves of every state per letter class, for automata whose conditions are sets of classes
+/// ([`super::classes`]): row (q, k) is the set of states q can move to on a letter of class k, as a
+/// bitset. Acceptance is left to the relation the refinement starts from (each row's moves carry the
+/// same marks in a state-based automaton, forwards and backwards).
+pub struct ClassTable {
+    classes: usize,
+    /// Words of a bitset over the states.
+    words: usize,
+    /// Row (q, k) is `rows[(q * classes + k) * words..][..words]`.
+    rows: Vec<u64>,
+}
+
+impl ClassTable {
+    /// The table of `states` states with the moves `(state, classes, target)`.
+    pub fn new(states: usize, classes: usize, moves: &[(usize, &ClassSet, usize)]) -> Self {
+        let words = states.div_ceil(64);
+        let mut rows = vec![0u64; states * classes * words];
+        for &(q, set, target) in moves {
+            for k in set.iter() {
+                rows[(q * classes + k) * words + target / 64] |= 1 << (target % 64);
+            }
+        }
+        ClassTable {
+            classes,
+            words,
+            rows,
+        }
+    }
+
+    fn row(&self, q: usize, k: usize) -> &[u64] {
+        &self.rows[(q * self.classes + k) * self.words..][..self.words]
+    }
+}
+
+/// The greatest relation below `sim` such that for every pair (q, r) it relates and every class k,
+/// each state q moves to on k is related to one r moves to on k: the direct simulation when the table
+/// holds the edges, the backward one when it holds them reversed. Each round first forms, for every
+/// row of r, the states related to one of its targets, so a pair costs one bitset inclusion per class.
+pub fn class_fixpoint(table: &ClassTable, sim: Vec<Vec<bool>>) -> Vec<Vec<bool>> {
+    let n = sim.len();
+    let words = table.words;
+    let set = |v: &mut [u64], i: usize| v[i / 64] |= 1 << (i % 64);
+    let meets = |a: &[u64], b: &[u64]| a.iter().zip(b).any(|(x, y)| x & y != 0);
+    let mut bits: Vec<u64> = vec![0; n * words];
+    for (q, row) in sim.iter().enumerate() {
+        for (r, &related) in row.iter().enumerate() {
+            if related {
+                set(&mut bits[q * words..][..words], r);
+            }
+        }
+    }
+    let related = |bits: &[u64], q: usize, r: usize| bits[q * words + r / 64] >> (r % 64) & 1 == 1;
+    // Every state q moves to, on any class.
+    let mut successors = vec![0u64; n * words];
+    for q in 0..n {
+        for k in 0..table.classes {
+            for (s, r) in successors[q * words..][..words]
+                .iter_mut()
+                .zip(table.row(q, k))
+            {
+                *s |= r;
+            }
+        }
+    }
+    let mut covered = vec![0u64; table.rows.len()];
+    let mut column = vec![0u64; n * words];
+    // The states whose row (related states) and column (states related to them) changed in the last
+    // round: only pairs whose q moves to a changed row can change, only covers of rows through a
+    // changed column must be formed again.
+    let mut changed_rows = vec![u64::MAX; words];
+    let mut changed_columns = vec![u64::MAX; words];
+    loop {
+        column.fill(0);
+        for t in 0..n {
+            for u in (0..n).filter(|&u| related(&bits, t, u)) {
+                set(&mut column[u * words..][..words], t);
+            }
+        }
+        for (row, out) in table.rows.chunks(words).zip(covered.chunks_mut(words)) {
+            if !meets(row, &changed_columns) {
+                continue;
+            }
+            out.fill(0);
+            for (w, &word) in row.iter().enumerate() {
+                let mut targets = word;
+                while targets != 0 {
+                    let u = w * 64 + targets.trailing_zeros() as usize;
+                    targets &= targets - 1;
+                    for (o, c) in out.iter_mut().zip(&column[u * words..][..words]) {
+                        *o |= c;
+                    }
+                }
+            }
+        }
+        let mut rows_now = vec![0u64; words];
+        let mut columns_now = vec![0u64; words];
+        for q in 0..n {
+            if !meets(&successors[q * words..][..words], &changed_rows) {
+                continue;
+            }
+            for r in 0..n {
+                if q == r || !related(&bits, q, r) {
+                    continue;
+                }
+                let matched = (0..table.classes).all(|k| {
+                    let cover = &covered[(r * table.classes + k) * words..][..words];
+                    table.row(q, k).iter().zip(cover).all(|(a, c)| a & !c == 0)
+                });
+                if !matched {
+                    bits[q * words + r / 64] &= !(1 << (r % 64));
+                    set(&mut rows_now, q);
+                    set(&mut columns_now, r);
+                }
+            }
+        }
+        if rows_now.iter().all(|w| *w == 0) {
+            return (0..n)
+                .map(|q| (0..n).map(|r| related(&bits, q, r)).collect())
+                .collect();
+        }
+        changed_rows = rows_now;
+        changed_columns = columns_now;
+    }
 }
 
 /// One edge per (target, marks), letters united, sorted.

@@ -1,7 +1,8 @@
 //! LTL → Büchi automaton by the method of Gastin and Oddoux ("Fast LTL to Büchi automata translation",
 //! CAV 2001), the algorithm behind LTL2BA and LTL3BA:
 //!
-//! 1. the formula in negation normal form ([`Nnf`], simplified by rewriting) becomes a very weak
+//! 1. the formula in negation normal form ([`Nnf`], simplified by rewriting, then by implications
+//!    decided on automata of its small subformulas, [`super::containment`]) becomes a very weak
 //!    alternating automaton whose states are its temporal subformulas;
 //! 2. the alternating automaton becomes a transition-based generalized Büchi automaton (TGBA) whose
 //!    states are conjunctions (sets) of alternating states, built on the fly from the initial formula,
@@ -11,7 +12,8 @@
 //!    its acceptance marks simplified per component, then degeneralized with a level counter into a
 //!    state-based Büchi automaton and reduced again ([`BuchiAutomaton::reduce`]: forward and backward
 //!    simulation); with at most four acceptance sets every order of the sets is tried and the smallest
-//!    result kept (the size depends on the order);
+//!    result kept (the size depends on the order); the result is read back as a one-mark TGBA, reduced
+//!    with backward simulation on the marked edges and degeneralized again, where that is smaller;
 //! 4. for obligation properties, the result is replaced by a minimized weak deterministic automaton
 //!    when that is smaller ([`super::wdba`]; equivalence is checked, not assumed).
 //!
@@ -50,6 +52,9 @@ pub struct TranslateOptions {
     /// With `reduce`: replace the automaton by a minimized weak deterministic one when the property
     /// is an obligation (checked against the negation's automaton; see [`super::wdba`]).
     pub obligations: bool,
+    /// With `reduce`: first simplify the formula with implications decided by automata
+    /// ([`super::containment`]).
+    pub containment: bool,
 }
 
 impl Default for TranslateOptions {
@@ -57,6 +62,7 @@ impl Default for TranslateOptions {
         Self {
             reduce: true,
             obligations: true,
+            containment: true,
         }
     }
 }
@@ -69,6 +75,11 @@ pub fn translate(f: &Formula, options: TranslateOptions) -> Result<BuchiAutomato
     }
     let index = |a: &str| atoms.iter().position(|x| x == a).unwrap_or(0);
     let nnf = Nnf::from_formula(f, false, &index);
+    let nnf = if options.reduce && options.containment {
+        super::containment::simplify(&nnf)
+    } else {
+        nnf
+    };
     let mut vwaa = Vwaa::default();
     // Every obligation must be known before the TGBA is built, so intern all temporal subformulas now.
     vwaa.intern_temporal(&nnf);
@@ -76,9 +87,11 @@ pub fn translate(f: &Formula, options: TranslateOptions) -> Result<BuchiAutomato
     if vwaa.obligations.len() > 64 {
         return Err(TranslateError::TooManyObligations(vwaa.obligations.len()));
     }
-    let mut tgba = Tgba::build(&mut vwaa, init);
+    let Some(mut tgba) = Tgba::build(&mut vwaa, init, usize::MAX) else {
+        unreachable!("a construction without a state limit always completes")
+    };
     if options.reduce {
-        tgba.reduce(atoms.len());
+        tgba.reduce(atoms.len(), false);
     }
     let k = tgba.obligations;
     let identity: Vec<usize> = (0..k).collect();
@@ -97,6 +110,18 @@ pub fn translate(f: &Formula, options: TranslateOptions) -> Result<BuchiAutomato
                 }
             }
         }
+        // The result read as a one-mark TGBA (the mark on the edges leaving accepting states), reduced
+        // with backward simulation too, and degeneralized again: with the mark on edges, states of
+        // different acceptance can be backward-equivalent, and the edges between components lose it.
+        if atoms.len() <= letters::MAX_ATOMS && ba.states.len() <= TGBA_SIMULATION_LIMIT {
+            let mut t = Tgba::of_buchi(&ba);
+            t.reduce(atoms.len(), true);
+            let mut other = t.degeneralize(atoms.clone(), &[0]);
+            other.reduce();
+            if other.states.len() < ba.states.len() {
+                ba = other;
+            }
+        }
         // Worth trying only on small automata over few atoms (the subset construction enumerates
         // letters); large ones (F p1 ∧ … ∧ F pn) are left as they are.
         let work = ba.states.len() << ba.atoms.len();
@@ -108,6 +133,7 @@ pub fn translate(f: &Formula, options: TranslateOptions) -> Result<BuchiAutomato
                     TranslateOptions {
                         reduce: true,
                         obligations: false,
+                        containment: false,
                     },
                 )
                 .ok()
@@ -118,6 +144,18 @@ pub fn translate(f: &Formula, options: TranslateOptions) -> Result<BuchiAutomato
         }
     }
     Ok(ba)
+}
+
+/// Whether some word satisfies `f`, decided on its generalized Büchi automaton; `None` when that
+/// automaton has more than `limit` states or too many obligations (see [`super::containment`]).
+pub(crate) fn satisfiable(f: &Nnf, limit: usize) -> Option<bool> {
+    let mut vwaa = Vwaa::default();
+    vwaa.intern_temporal(f);
+    if vwaa.obligations.len() > 64 {
+        return None;
+    }
+    let init = vwaa.initial_sets(f);
+    Tgba::build(&mut vwaa, init, limit).map(|tgba| tgba.nonempty())
 }
 
 /// Every permutation of 0…k−1, the identity first (Heap's algorithm).
@@ -436,7 +474,9 @@ struct Tgba {
 }
 
 impl Tgba {
-    fn build(vwaa: &mut Vwaa, initial: Vec<StateSet>) -> Tgba {
+    /// The automaton of the sets reachable from `initial`; `None` when it would have more than
+    /// `limit` states.
+    fn build(vwaa: &mut Vwaa, initial: Vec<StateSet>, limit: usize) -> Option<Tgba> {
         let mut ids: HashMap<StateSet, usize> = HashMap::default();
         let mut sets: Vec<StateSet> = Vec::new();
         let mut edges: Vec<Vec<TEdge>> = vec![Vec::new()];
@@ -463,6 +503,9 @@ impl Tgba {
             (1u64 << all) - 1
         };
         while let Some(q) = queue.pop() {
+            if sets.len() > limit {
+                return None;
+            }
             let set = sets[q - 1].clone();
             // Marks collect the obligations whose chosen move fulfils them; the obligations absent from
             // the target are added when the transition is complete.
@@ -513,11 +556,26 @@ impl Tgba {
                 0
             }
         };
-        Tgba {
+        Some(Tgba {
             edges,
             obligations: all,
             initial,
+        })
+    }
+
+    /// Whether some run visits every acceptance mark infinitely often: a reachable strongly connected
+    /// component whose internal edges carry all marks (every state is reachable by construction).
+    fn nonempty(&self) -> bool {
+        let scc = self.scc_index();
+        let count = scc.iter().max().map_or(0, |m| m + 1);
+        let mut internal = vec![None::<u64>; count];
+        for (q, out) in self.edges.iter().enumerate() {
+            for e in out.iter().filter(|e| scc[e.target] == scc[q]) {
+                *internal[scc[q]].get_or_insert(0) |= e.marks;
+            }
         }
+        let full = self.full_marks();
+        internal.iter().any(|m| m.is_some_and(|m| m & full == full))
     }
 
     /// Language-preserving reductions before degeneralization, where they are cheapest and matter
@@ -525,7 +583,7 @@ impl Tgba {
     /// accepting component and the quotient by letter-wise direct simulation with little brothers
     /// dropped, repeated while the automaton shrinks; then the marks simplified per component
     /// ([`simplify_marks`]). Exact with at most [`letters::MAX_ATOMS`] propositions; skipped otherwise.
-    fn reduce(&mut self, atoms: usize) {
+    fn reduce(&mut self, atoms: usize, backward: bool) {
         if atoms > letters::MAX_ATOMS || self.edges.len() > TGBA_SIMULATION_LIMIT {
             return;
         }
@@ -558,6 +616,10 @@ impl Tgba {
             }
             let class = simulation::simulation_quotient(&mut edges);
             self.initial = class[self.initial];
+            if backward {
+                let class = simulation::backward_quotient(&mut edges, self.initial);
+                self.initial = class[self.initial];
+            }
             let now = edges.iter().filter(|o| !o.is_empty()).count();
             if now >= live {
                 break;
@@ -579,6 +641,31 @@ impl Tgba {
                     marks: e.marks,
                 }));
             }
+        }
+    }
+
+    /// `ba` as a one-mark TGBA: the edges leaving an accepting state carry the mark.
+    fn of_buchi(ba: &BuchiAutomaton) -> Tgba {
+        let mut edges: Vec<Vec<TEdge>> = vec![Vec::new()];
+        for st in &ba.states {
+            let marks = u64::from(st.accepting);
+            edges.push(
+                st.edges
+                    .iter()
+                    .flat_map(|e| {
+                        e.label.0.iter().map(move |&cube| TEdge {
+                            cube,
+                            target: e.target + 1,
+                            marks,
+                        })
+                    })
+                    .collect(),
+            );
+        }
+        Tgba {
+            edges,
+            initial: ba.initial + 1,
+            obligations: 1,
         }
     }
 

@@ -377,6 +377,7 @@ mod tests {
         let plain = TranslateOptions {
             reduce: true,
             obligations: false,
+            containment: true,
         };
         let ba = translate(&f, plain).expect("translates");
         let neg =

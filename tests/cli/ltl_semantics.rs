@@ -8,7 +8,7 @@ use rand_chacha::ChaCha8Rng;
 use kestrel::ltl::lasso::Lasso;
 use kestrel::ltl::{Formula, TranslateOptions, hoa, translate};
 
-const ATOMS: [&str; 4] = ["a", "b", "c", "d"];
+const ATOMS: [&str; 12] = ["a", "b", "c", "d", "e", "f", "g", "h", "i", "j", "k", "l"];
 
 fn random_formula(rng: &mut ChaCha8Rng, size: usize, atoms: usize) -> Formula {
     let b = Box::new;
@@ -67,6 +67,7 @@ fn automata_accept_exactly_the_satisfying_lassos() {
             TranslateOptions {
                 reduce: false,
                 obligations: false,
+                containment: false,
             },
         )
         .expect("translates");
@@ -112,6 +113,82 @@ fn automata_accept_exactly_the_satisfying_lassos() {
         satisfied > 10_000 && satisfied < 40_000,
         "{satisfied} of {pairs} satisfied"
     );
+}
+
+/// Checks `reduced` against the lasso semantics of `f` on `words` random words over `atoms` atoms;
+/// returns how many satisfy `f`.
+fn agrees_on_random_words(
+    f: &Formula,
+    reduced: &kestrel::ltl::BuchiAutomaton,
+    rng: &mut ChaCha8Rng,
+    atoms: usize,
+    words: usize,
+) -> usize {
+    let mut satisfied = 0;
+    for _ in 0..words {
+        let prefix: Vec<Vec<&str>> = (0..rng.random_range(0..4))
+            .map(|_| random_letter(rng, atoms))
+            .collect();
+        let cycle: Vec<Vec<&str>> = (0..rng.random_range(1..4))
+            .map(|_| random_letter(rng, atoms))
+            .collect();
+        let truth = Lasso {
+            prefix: prefix.clone(),
+            cycle: cycle.clone(),
+        }
+        .satisfies(f);
+        let valuations = |w: &[Vec<&str>]| -> Vec<u64> {
+            w.iter()
+                .map(|l| reduced.valuation(l.iter().copied()))
+                .collect()
+        };
+        assert_eq!(
+            reduced.accepts_lasso(&valuations(&prefix), &valuations(&cycle)),
+            truth,
+            "{f} on {prefix:?} ({cycle:?})^ω"
+        );
+        satisfied += usize::from(truth);
+    }
+    satisfied
+}
+
+/// Past six propositions the reductions compare conditions by letter classes, or by sample letters and
+/// cubes on large automata: conjunctions of random formulas over 7–12 propositions, and
+/// G (p1 → F q1) ∧ … ∧ G (p6 → F q6) (257 states before reduction), against the lasso semantics.
+#[test]
+fn automata_over_many_propositions_accept_exactly_the_satisfying_lassos() {
+    let mut rng = ChaCha8Rng::seed_from_u64(0x6d616e79);
+    let (mut words, mut satisfied) = (0, 0);
+    for round in 0..300 {
+        let atoms = 7 + round % 6;
+        let f = (0..3)
+            .map(|_| {
+                let size = rng.random_range(3..=8);
+                random_formula(&mut rng, size, atoms)
+            })
+            .reduce(|a, b| Formula::And(Box::new(a), Box::new(b)))
+            .expect("three conjuncts");
+        let reduced = translate(&f, TranslateOptions::default()).expect("translates");
+        satisfied += agrees_on_random_words(&f, &reduced, &mut rng, atoms, 20);
+        words += 20;
+    }
+    assert!(
+        satisfied > words / 20 && satisfied < words * 19 / 20,
+        "{satisfied} of {words} satisfied"
+    );
+    let text = (1..=6)
+        .map(|i| format!("G ({} -> F {})", ATOMS[i - 1], ATOMS[i + 5]))
+        .collect::<Vec<_>>()
+        .join(" & ");
+    let f = kestrel::ltl::parse(&text).expect("parses").formula;
+    let reduced = translate(&f, TranslateOptions::default()).expect("translates");
+    assert!(
+        reduced.states.len() <= 224,
+        "{text}: {}",
+        reduced.states.len()
+    );
+    let satisfied = agrees_on_random_words(&f, &reduced, &mut rng, 12, 3000);
+    assert!(satisfied > 100 && satisfied < 2900, "{satisfied} of 3000");
 }
 
 #[test]
