@@ -113,14 +113,15 @@ pub fn translate(f: &Formula, options: TranslateOptions) -> Result<BuchiAutomato
         // The result read as a one-mark TGBA (the mark on the edges leaving accepting states), reduced
         // with backward simulation too, and degeneralized again: with the mark on edges, states of
         // different acceptance can be backward-equivalent, and the edges between components lose it.
-        if atoms.len() <= letters::MAX_ATOMS && ba.states.len() <= TGBA_SIMULATION_LIMIT {
+        while atoms.len() <= letters::MAX_ATOMS && ba.states.len() <= TGBA_SIMULATION_LIMIT {
             let mut t = Tgba::of_buchi(&ba);
             t.reduce(atoms.len(), true);
             let mut other = t.degeneralize(atoms.clone(), &[0]);
             other.reduce();
-            if other.states.len() < ba.states.len() {
-                ba = other;
+            if other.states.len() >= ba.states.len() {
+                break;
             }
+            ba = other;
         }
         // Worth trying only on small automata over few atoms (the subset construction enumerates
         // letters); large ones (F p1 ∧ … ∧ F pn) are left as they are.
