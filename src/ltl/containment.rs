@@ -13,7 +13,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rustc_hash::FxHashMap as HashMap;
 
-use super::nnf::Nnf;
+use super::nnf::{Nnf, redundant_items};
 use super::translate::satisfiable;
 
 /// Largest subformula (in nodes) whose implications are decided by automata.
@@ -289,31 +289,9 @@ fn junction(items: Vec<Nnf>, conj: bool, oracle: &mut Oracle) -> Nnf {
         return joined;
     }
     let zero = if conj { Nnf::False } else { Nnf::True };
-    for i in 0..flat.len() {
-        for j in i + 1..flat.len() {
-            let (x, y) = (&flat[i], &flat[j]);
-            let clash = if conj {
-                oracle.implies(x, &y.negated())
-            } else {
-                oracle.implies(&x.negated(), y)
-            };
-            if clash {
-                return zero;
-            }
-        }
-    }
-    let mut dropped = vec![false; flat.len()];
-    for i in 0..flat.len() {
-        dropped[i] = (0..flat.len()).any(|j| {
-            j != i
-                && !dropped[j]
-                && if conj {
-                    oracle.implies(&flat[j], &flat[i])
-                } else {
-                    oracle.implies(&flat[i], &flat[j])
-                }
-        });
-    }
+    let Some(dropped) = redundant_items(&flat, conj, |a, b| oracle.implies(a, b)) else {
+        return zero;
+    };
     if !dropped.contains(&true) {
         return joined;
     }

@@ -83,6 +83,38 @@ fn implies_within(a: &Nnf, b: &Nnf, depth: u32) -> bool {
     }
 }
 
+/// The items of a conjunction (`conj`) or disjunction that the implication test `implies` makes
+/// redundant (in a conjunction an item implied by another, in a disjunction one that implies another;
+/// of equivalent items the last is kept), or `None` when two items collapse the junction: x ∧ ¬x ≡ ⊥,
+/// x ∨ ¬x ≡ ⊤, up to `implies`.
+pub(crate) fn redundant_items(
+    items: &[Nnf],
+    conj: bool,
+    mut implies: impl FnMut(&Nnf, &Nnf) -> bool,
+) -> Option<Vec<bool>> {
+    for (i, x) in items.iter().enumerate() {
+        let nx = x.negated();
+        for y in &items[i + 1..] {
+            if (conj && implies(y, &nx)) || (!conj && implies(&nx, y)) {
+                return None;
+            }
+        }
+    }
+    let mut dropped = vec![false; items.len()];
+    for i in 0..items.len() {
+        dropped[i] = (0..items.len()).any(|j| {
+            j != i
+                && !dropped[j]
+                && if conj {
+                    implies(&items[j], &items[i])
+                } else {
+                    implies(&items[i], &items[j])
+                }
+        });
+    }
+    Some(dropped)
+}
+
 /// Implication between Boolean formulas by their truth tables; `None` over too many propositions.
 fn propositional_implies(a: &Nnf, b: &Nnf) -> Option<bool> {
     let mut atoms = Vec::new();
@@ -495,31 +527,13 @@ impl Nnf {
             return Nnf::junction(weak, conj);
         }
         if flat.len() <= IMPLICATION_ITEMS {
-            // x ∧ ¬x ≡ ⊥ and x ∨ ¬x ≡ ⊤, up to syntactic implication.
-            for (i, x) in flat.iter().enumerate() {
-                let nx = x.negated();
-                for y in &flat[i + 1..] {
-                    if (conj && implies(y, &nx)) || (!conj && implies(&nx, y)) {
-                        return zero;
-                    }
+            match redundant_items(&flat, conj, implies) {
+                None => return zero,
+                Some(dropped) => {
+                    let mut keep = dropped.iter().map(|d| !d);
+                    flat.retain(|_| keep.next().unwrap_or(true));
                 }
             }
-            // In a conjunction an item implied by another is redundant; in a disjunction, one that
-            // implies another.
-            let mut dropped = vec![false; flat.len()];
-            for i in 0..flat.len() {
-                dropped[i] = (0..flat.len()).any(|j| {
-                    j != i
-                        && !dropped[j]
-                        && if conj {
-                            implies(&flat[j], &flat[i])
-                        } else {
-                            implies(&flat[i], &flat[j])
-                        }
-                });
-            }
-            let mut keep = dropped.iter().map(|d| !d);
-            flat.retain(|_| keep.next().unwrap_or(true));
         }
         match flat.len() {
             0 => unit,
