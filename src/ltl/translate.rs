@@ -111,12 +111,16 @@ pub fn translate(f: &Formula, options: TranslateOptions) -> Result<BuchiAutomato
             }
         }
         // The result read as a one-mark TGBA (the mark on the edges leaving accepting states), reduced
-        // with backward simulation too, and degeneralized again: with the mark on edges, states of
+        // with backward simulation too, and made state-based again: with the mark on edges, states of
         // different acceptance can be backward-equivalent, and the edges between components lose it.
+        // Where every state's edges inside its component are all marked or all unmarked, the states
+        // stay as they are; otherwise the level counter splits them.
         while atoms.len() <= letters::MAX_ATOMS && ba.states.len() <= TGBA_SIMULATION_LIMIT {
             let mut t = Tgba::of_buchi(&ba);
             t.reduce(atoms.len(), true);
-            let mut other = t.degeneralize(atoms.clone(), &[0]);
+            let mut other = t
+                .by_source_marks(atoms.clone())
+                .unwrap_or_else(|| t.degeneralize(atoms.clone(), &[0]));
             other.reduce();
             if other.states.len() >= ba.states.len() {
                 break;
@@ -670,6 +674,60 @@ impl Tgba {
         }
     }
 
+    /// A one-mark TGBA whose every state has its edges inside its component all marked or all
+    /// unmarked, as the state-based automaton with the same states, accepting where they are marked: a
+    /// run ends in one component, where it crosses marked edges exactly when it visits accepting
+    /// states. `None` when some state has both kinds (then [`Self::degeneralize`] splits it).
+    fn by_source_marks(&self, atoms: Vec<String>) -> Option<BuchiAutomaton> {
+        if self.obligations != 1 {
+            return None;
+        }
+        let scc = self.scc_index();
+        let mut accepting = vec![false; self.edges.len()];
+        for (q, out) in self.edges.iter().enumerate() {
+            let mut inside = out
+                .iter()
+                .filter(|e| scc[e.target] == scc[q])
+                .map(|e| e.marks & 1);
+            if let Some(first) = inside.next() {
+                if inside.any(|m| m != first) {
+                    return None;
+                }
+                accepting[q] = first == 1;
+            }
+        }
+        let states = self
+            .edges
+            .iter()
+            .zip(&accepting)
+            .map(|(out, &accepting)| {
+                let mut by_target: std::collections::BTreeMap<usize, Vec<Cube>> =
+                    std::collections::BTreeMap::new();
+                for e in out {
+                    by_target.entry(e.target).or_default().push(e.cube);
+                }
+                State {
+                    accepting,
+                    edges: by_target
+                        .into_iter()
+                        .map(|(target, cubes)| {
+                            let mut label = Label(cubes);
+                            label.absorb();
+                            Edge { label, target }
+                        })
+                        .collect(),
+                }
+            })
+            .collect();
+        let mut ba = BuchiAutomaton {
+            atoms,
+            states,
+            initial: self.initial,
+        };
+        ba.reduce();
+        Some(ba)
+    }
+
     fn full_marks(&self) -> u64 {
         if self.obligations == 64 {
             u64::MAX
@@ -920,7 +978,48 @@ fn prune_marked(mut v: Vec<(Cube, StateSet, u64)>) -> Vec<(Cube, StateSet, u64)>
 
 #[cfg(test)]
 mod order_tests {
-    use super::permutations;
+    use super::{Cube, TEdge, Tgba, permutations};
+
+    #[test]
+    fn a_tgba_with_uniform_marks_per_state_keeps_its_states() {
+        let (a, b) = (Cube::literal(0, true), Cube::literal(1, true));
+        let edge = |cube, target, marks| TEdge {
+            cube,
+            target,
+            marks,
+        };
+        // 1 loops on a (with the mark or not) and leaves on b without it (between components, so it
+        // does not count); 2 loops on anything with the mark. State 0 is the unused virtual start.
+        let tgba = |loop_marks| Tgba {
+            edges: vec![
+                vec![],
+                vec![edge(a, 1, loop_marks), edge(b, 2, 0)],
+                vec![edge(Cube::TRUE, 2, 1)],
+            ],
+            initial: 1,
+            obligations: 1,
+        };
+        let atoms = vec!["a".to_string(), "b".to_string()];
+        for loop_marks in [0, 1] {
+            let ba = tgba(loop_marks)
+                .by_source_marks(atoms.clone())
+                .expect("uniform");
+            assert_eq!(ba.states.len(), 2);
+            assert_eq!(ba.accepts_lasso(&[], &[0b01]), loop_marks == 1, "a^ω");
+            assert!(
+                ba.accepts_lasso(&[0b01, 0b10], &[0b00]),
+                "a b then anything"
+            );
+            assert!(!ba.accepts_lasso(&[0b01], &[0b00]), "a then neither");
+        }
+        // A state looping both with and without the mark must be split: no state-based reading.
+        let mixed = Tgba {
+            edges: vec![vec![], vec![edge(a, 1, 1), edge(b, 1, 0)]],
+            initial: 1,
+            obligations: 1,
+        };
+        assert!(mixed.by_source_marks(atoms).is_none());
+    }
 
     #[test]
     fn every_order_of_the_marks_once_identity_first() {
