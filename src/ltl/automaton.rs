@@ -514,10 +514,18 @@ impl BuchiAutomaton {
             st.edges = kept;
         }
         self.rename(&class);
-        // Backward simulation (exact with classes only): equivalent states merged with all their edges.
-        // Renaming keeps every label's cubes among those the classes were formed from.
-        if let Some(classes) = &classes {
+        // Backward simulation (exact with classes only, formed again from the renamed labels):
+        // equivalent states merged with all their edges.
+        if classes.is_some() {
             self.prune_useless();
+            let Some(classes) = LetterClasses::of_labels(
+                self.atoms.len(),
+                self.states
+                    .iter()
+                    .flat_map(|s| s.edges.iter().map(|e| &e.label)),
+            ) else {
+                return;
+            };
             let sim = self.class_simulation(classes.count, |l| classes.of_label(l), true);
             let n = self.states.len();
             let mut class: Vec<usize> = (0..n).collect();
