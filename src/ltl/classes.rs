@@ -2,8 +2,10 @@
 //! they satisfy. Two letters of one class are read alike everywhere in the automaton, so a condition is
 //! exactly a set of classes, and letter-wise comparisons (simulation, covering one condition by others)
 //! become set operations, exact where cube-by-cube matching is not. Past six propositions this stands in
-//! for [`super::letters`]' one-word letter sets: `G (p1 → F q1) ∧ … ∧ G (p6 → F q6)` has 4096 letters but
-//! 729 classes.
+//! for [`super::letters`]' one-word letter sets, up to [`MAX_CLASSES`] classes: a cube-defined class
+//! can be finer than needed (the degeneralized `G (p1 → F q1) ∧ … ∧ G (p6 → F q6)` splits its 4096
+//! letters into 4096 classes, its labels into 729), and such automata take the sampled route of
+//! [`super::automaton`].
 
 use rustc_hash::FxHashMap as HashMap;
 
@@ -128,7 +130,8 @@ impl LetterClasses {
         set
     }
 
-    /// The classes of `cube` (one the classes were formed from; empty otherwise).
+    /// The classes of `cube`, which must be one of the cubes the classes were formed from (any other
+    /// gets the empty set, which would under-approximate it).
     pub fn of_cube(&self, cube: Cube) -> ClassSet {
         self.cubes
             .get(&cube)

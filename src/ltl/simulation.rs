@@ -2,7 +2,8 @@
 //! state-based Büchi automaton is the case where every edge of an accepting state carries mark 0), and
 //! the two reductions it justifies: the quotient by simulation equivalence and the removal of "little
 //! brothers" (Somenzi and Bloem, CAV 2000; Etessami, Wilke and Schuller, SIAM J. Comput. 2005). Exact
-//! for conditions over at most [`super::letters::MAX_ATOMS`] propositions.
+//! for conditions over at most [`super::letters::MAX_ATOMS`] propositions; [`class_fixpoint`] computes
+//! the same preorders on letter classes ([`super::classes`]) past them.
 
 use super::classes::ClassSet;
 use super::letters::Letters;

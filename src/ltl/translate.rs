@@ -13,7 +13,8 @@
 //!    state-based Büchi automaton and reduced again ([`BuchiAutomaton::reduce`]: forward and backward
 //!    simulation); with at most four acceptance sets every order of the sets is tried and the smallest
 //!    result kept (the size depends on the order); the result is read back as a one-mark TGBA, reduced
-//!    with backward simulation on the marked edges and degeneralized again, where that is smaller;
+//!    with backward simulation on the marked edges and made state-based again (its states kept where
+//!    each one's marks are uniform, [`Tgba::by_source_marks`]), while that makes it smaller;
 //! 4. for obligation properties, the result is replaced by a minimized weak deterministic automaton
 //!    when that is smaller ([`super::wdba`]; equivalence is checked, not assumed).
 //!
@@ -121,6 +122,8 @@ pub fn translate(f: &Formula, options: TranslateOptions) -> Result<BuchiAutomato
             let mut other = t
                 .by_source_marks(atoms.clone())
                 .unwrap_or_else(|| t.degeneralize(atoms.clone(), &[0]));
+            // A second reduction of `by_source_marks`' (already reduced) result is not idle: the final
+            // merges of one reduction can let simulation merge more in the next.
             other.reduce();
             if other.states.len() >= ba.states.len() {
                 break;
@@ -677,7 +680,8 @@ impl Tgba {
     /// A one-mark TGBA whose every state has its edges inside its component all marked or all
     /// unmarked, as the state-based automaton with the same states, accepting where they are marked: a
     /// run ends in one component, where it crosses marked edges exactly when it visits accepting
-    /// states. `None` when some state has both kinds (then [`Self::degeneralize`] splits it).
+    /// states. Reduced ([`BuchiAutomaton::reduce`]). `None` when some state has both kinds (then
+    /// [`Self::degeneralize`] splits it).
     fn by_source_marks(&self, atoms: Vec<String>) -> Option<BuchiAutomaton> {
         if self.obligations != 1 {
             return None;
@@ -700,23 +704,9 @@ impl Tgba {
             .edges
             .iter()
             .zip(&accepting)
-            .map(|(out, &accepting)| {
-                let mut by_target: std::collections::BTreeMap<usize, Vec<Cube>> =
-                    std::collections::BTreeMap::new();
-                for e in out {
-                    by_target.entry(e.target).or_default().push(e.cube);
-                }
-                State {
-                    accepting,
-                    edges: by_target
-                        .into_iter()
-                        .map(|(target, cubes)| {
-                            let mut label = Label(cubes);
-                            label.absorb();
-                            Edge { label, target }
-                        })
-                        .collect(),
-                }
+            .map(|(out, &accepting)| State {
+                accepting,
+                edges: edges_by_target(out.iter().map(|e| (e.target, e.cube))),
             })
             .collect();
         let mut ba = BuchiAutomaton {
@@ -786,8 +776,7 @@ impl Tgba {
         }
         while let Some(((q, level), from)) = queue.pop() {
             let start = if level == k { 0 } else { level };
-            let mut by_target: std::collections::BTreeMap<usize, Vec<Cube>> =
-                std::collections::BTreeMap::new();
+            let mut moves: Vec<(usize, Cube)> = Vec::with_capacity(self.edges[q].len());
             for e in &self.edges[q] {
                 let mut j = start;
                 while j < k && e.marks >> order[j] & 1 == 1 {
@@ -801,18 +790,9 @@ impl Tgba {
                     j = *first_level[e.target].get_or_insert(reset);
                 }
                 let t = intern((e.target, j), &mut states, &mut queue);
-                by_target.entry(t).or_default().push(e.cube);
+                moves.push((t, e.cube));
             }
-            let mut edges: Vec<Edge> = by_target
-                .into_iter()
-                .map(|(target, cubes)| {
-                    let mut label = Label(cubes);
-                    label.absorb();
-                    Edge { label, target }
-                })
-                .collect();
-            edges.sort_by_key(|e| e.target);
-            states[from].edges = edges;
+            states[from].edges = edges_by_target(moves);
         }
         BuchiAutomaton {
             atoms,
@@ -820,6 +800,24 @@ impl Tgba {
             initial,
         }
     }
+}
+
+/// One edge per target (in increasing order), labelled by the disjunction of the cubes of `moves`
+/// into it, absorbed.
+fn edges_by_target(moves: impl IntoIterator<Item = (usize, Cube)>) -> Vec<Edge> {
+    let mut by_target: std::collections::BTreeMap<usize, Vec<Cube>> =
+        std::collections::BTreeMap::new();
+    for (target, cube) in moves {
+        by_target.entry(target).or_default().push(cube);
+    }
+    by_target
+        .into_iter()
+        .map(|(target, cubes)| {
+            let mut label = Label(cubes);
+            label.absorb();
+            Edge { label, target }
+        })
+        .collect()
 }
 
 /// Largest TGBA the quadratic simulation reduction is applied to.
