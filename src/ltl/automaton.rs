@@ -2,8 +2,6 @@
 //! propositions; acceptance of ultimately periodic words, emptiness, and the reductions applied after
 //! translation.
 
-use std::collections::BTreeMap;
-
 use rustc_hash::FxHashMap as HashMap;
 
 use super::classes::{ClassSet, LetterClasses};
@@ -23,7 +21,7 @@ const CUBE_SIMULATION_LIMIT: usize = 150;
 const SIMULATION_ROUNDS: usize = 4;
 
 /// Most sample letters [`sample_letters`] draws.
-const SAMPLE_LETTERS: usize = 128;
+const SAMPLE_LETTERS: usize = 32;
 
 /// Letters for over-approximating a simulation: for up to [`SAMPLE_LETTERS`] of the distinct cubes of
 /// the labels (evenly spaced in their order), a letter satisfying the cube, its free atoms drawn from a
@@ -95,25 +93,39 @@ impl Cube {
     /// True when every valuation satisfying `self` satisfies one of `cubes` (exact: Shannon
     /// expansion on the atoms the cubes still constrain).
     pub fn covered_by(self, cubes: &[Cube]) -> bool {
-        let inside: Vec<Cube> = cubes.iter().filter_map(|d| d.and(self)).collect();
-        if inside.iter().any(|d| self.implies(*d)) {
+        let mut inside: Vec<Cube> = cubes.iter().filter_map(|d| d.and(self)).collect();
+        self.covered_by_tail(&mut inside, 0)
+    }
+
+    /// [`Cube::covered_by`] on `cubes[start..]`, each already conjoined with `self`; the halves'
+    /// cubes are pushed past them and truncated again, so the recursion allocates nothing new.
+    fn covered_by_tail(self, cubes: &mut Vec<Cube>, start: usize) -> bool {
+        let end = cubes.len();
+        if cubes[start..].iter().any(|d| self.implies(*d)) {
             return true;
         }
         // An atom some remaining cube fixes and `self` leaves free.
-        let free = inside
+        let free = cubes[start..]
             .iter()
             .map(|d| (d.pos | d.neg) & !(self.pos | self.neg))
             .find(|m| *m != 0);
-        match free {
-            None => false,
-            Some(m) => {
-                let atom = m.trailing_zeros() as usize;
-                [true, false].into_iter().all(|positive| {
-                    self.and(Cube::literal(atom, positive))
-                        .is_none_or(|half| half.covered_by(&inside))
-                })
+        let Some(m) = free else {
+            return false;
+        };
+        let atom = m.trailing_zeros() as usize;
+        [true, false].into_iter().all(|positive| {
+            let Some(half) = self.and(Cube::literal(atom, positive)) else {
+                return true;
+            };
+            for i in start..end {
+                if let Some(d) = cubes[i].and(half) {
+                    cubes.push(d);
+                }
             }
-        }
+            let covered = half.covered_by_tail(cubes, end);
+            cubes.truncate(end);
+            covered
+        })
     }
 
     pub fn literal_count(self) -> u32 {
@@ -133,6 +145,9 @@ impl Label {
     /// Removes cubes implied by (absorbed into) another cube, and sorts.
     pub fn absorb(&mut self) {
         let cubes = &mut self.0;
+        if cubes.len() <= 1 {
+            return;
+        }
         cubes.sort_by_key(|c| (c.literal_count(), *c));
         cubes.dedup();
         let mut kept: Vec<Cube> = Vec::with_capacity(cubes.len());
@@ -345,6 +360,23 @@ impl BuchiAutomaton {
             }
             self.rename(&rename);
         }
+    }
+
+    /// Whether some strongly connected component holds both accepting and rejecting states (only then
+    /// do the marks on the edges leaving accepting states and on those entering them differ inside
+    /// components).
+    pub fn has_mixed_component(&self) -> bool {
+        let mut g = petgraph::graph::DiGraph::<(), ()>::new();
+        let nodes: Vec<_> = (0..self.states.len()).map(|_| g.add_node(())).collect();
+        for (q, s) in self.states.iter().enumerate() {
+            for e in &s.edges {
+                g.add_edge(nodes[q], nodes[e.target], ());
+            }
+        }
+        petgraph::algo::tarjan_scc(&g).iter().any(|comp| {
+            let accepting = |n: &petgraph::graph::NodeIndex| self.states[n.index()].accepting;
+            comp.iter().any(accepting) && !comp.iter().all(accepting)
+        })
     }
 
     /// The states on no cycle (not in a strongly connected component with an internal edge).
@@ -610,7 +642,7 @@ impl BuchiAutomaton {
                 }
             }
         }
-        let class = simulation_quotient(&mut edges);
+        let (class, _) = simulation_quotient(&mut edges);
         self.write_letter_edges(edges, &mut labels, atoms);
         self.rename(&class);
         self.prune_useless();
@@ -701,29 +733,36 @@ impl BuchiAutomaton {
                 }
             }
         }
+        let mut old = std::mem::take(&mut self.states);
         let states = order
             .iter()
             .map(|&q| {
-                let mut by_target: BTreeMap<usize, Label> = BTreeMap::new();
-                for e in &self.states[q].edges {
-                    let t = rename[e.target];
-                    if t != usize::MAX {
-                        by_target
-                            .entry(new_index[t])
-                            .or_default()
-                            .0
-                            .extend(e.label.0.iter().copied());
+                let st = std::mem::take(&mut old[q]);
+                let mut edges: Vec<Edge> = st
+                    .edges
+                    .into_iter()
+                    .filter_map(|mut e| {
+                        let t = rename[e.target];
+                        (t != usize::MAX).then(|| {
+                            e.target = new_index[t];
+                            e
+                        })
+                    })
+                    .collect();
+                edges.sort_by_key(|e| e.target);
+                let mut merged: Vec<Edge> = Vec::with_capacity(edges.len());
+                for e in edges {
+                    match merged.last_mut() {
+                        Some(last) if last.target == e.target => last.label.0.extend(e.label.0),
+                        _ => merged.push(e),
                     }
                 }
+                for e in &mut merged {
+                    e.label.absorb();
+                }
                 State {
-                    accepting: self.states[q].accepting,
-                    edges: by_target
-                        .into_iter()
-                        .map(|(target, mut label)| {
-                            label.absorb();
-                            Edge { label, target }
-                        })
-                        .collect(),
+                    accepting: st.accepting,
+                    edges: merged,
                 }
             })
             .collect();

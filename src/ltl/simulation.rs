@@ -29,9 +29,19 @@ pub fn direct_simulation(edges: &[Vec<LetterEdge>]) -> Vec<Vec<bool>> {
 /// `target` is related to it.
 fn greatest_fixpoint(edges: &[Vec<LetterEdge>], mut sim: Vec<Vec<bool>>) -> Vec<Vec<bool>> {
     let n = edges.len();
+    // A pair that held stays held until a row of one of q's targets changes: rows changed in the
+    // previous round or earlier in this one select the states q checked again.
+    let mut changed_before = vec![true; n];
     loop {
-        let mut changed = false;
+        let mut changed = vec![false; n];
+        let mut any = false;
         for q in 0..n {
+            if !edges[q]
+                .iter()
+                .any(|e| changed_before[e.target] || changed[e.target])
+            {
+                continue;
+            }
             for r in 0..n {
                 if q == r || !sim[q][r] {
                     continue;
@@ -45,13 +55,15 @@ fn greatest_fixpoint(edges: &[Vec<LetterEdge>], mut sim: Vec<Vec<bool>>) -> Vec<
                 });
                 if !matched {
                     sim[q][r] = false;
-                    changed = true;
+                    changed[q] = true;
+                    any = true;
                 }
             }
         }
-        if !changed {
+        if !any {
             return sim;
         }
+        changed_before = changed;
     }
 }
 
@@ -83,9 +95,10 @@ fn merge_classes(edges: &mut [Vec<LetterEdge>], sim: &[Vec<bool>]) -> Vec<usize>
 /// Merges simulation-equivalent states and drops little brothers: the letters of an edge that
 /// another edge of the same state covers with at least its marks, into a state strictly simulating
 /// its target (or into the same state with strictly more marks). Both preserve the language. Returns
-/// each state's class representative (the smallest equivalent state); `edges` holds the quotient,
-/// with the states that are not representatives left without edges.
-pub fn simulation_quotient(edges: &mut [Vec<LetterEdge>]) -> Vec<usize> {
+/// each state's class representative (the smallest equivalent state) and the preorder (on
+/// representatives, language inclusion in the quotient too); `edges` holds the quotient, with the
+/// states that are not representatives left without edges.
+pub fn simulation_quotient(edges: &mut [Vec<LetterEdge>]) -> (Vec<usize>, Vec<Vec<bool>>) {
     let sim = direct_simulation(edges);
     let class = merge_classes(edges, &sim);
     for out in edges.iter_mut() {
@@ -107,7 +120,101 @@ pub fn simulation_quotient(edges: &mut [Vec<LetterEdge>]) -> Vec<usize> {
         }
         out.retain(|e| e.letters != 0);
     }
-    class
+    (class, sim)
+}
+
+/// Whether every word of q is one of r's, seen one step ahead: each letter of an edge of q is on an
+/// edge of r into a state simulating its target (`sim` a preorder implying language inclusion).
+/// The marks of that first step are ignored, which is sound where they cannot matter.
+fn included_one_step(edges: &[Vec<LetterEdge>], sim: &[Vec<bool>], q: usize, r: usize) -> bool {
+    edges[q].iter().all(|e| {
+        let cover = edges[r]
+            .iter()
+            .filter(|f| sim[e.target][f.target])
+            .fold(0, |acc, f| acc | f.letters);
+        e.letters & !cover == 0
+    })
+}
+
+/// Replaces each state on no cycle by a state with the same language that does not reach it (the
+/// edges into it and the initial state redirected; its own edges dropped). A run crosses a state on
+/// no cycle at most once, so the marks of its edges are irrelevant and the languages are compared
+/// one step ahead ([`included_one_step`] both ways), which direct simulation cannot do when the
+/// other state's edges carry marks. Redirecting closes no cycle: a new one would pass through the
+/// replacement and so reach the replaced state. Returns whether a state was replaced.
+pub fn replace_transient(
+    edges: &mut [Vec<LetterEdge>],
+    sim: &[Vec<bool>],
+    initial: &mut usize,
+) -> bool {
+    let n = edges.len();
+    let on_cycle = on_cycle(edges);
+    let mut replaced = false;
+    for q in 0..n {
+        if edges[q].is_empty() || on_cycle[q] {
+            continue;
+        }
+        let reaches = |edges: &[Vec<LetterEdge>], from: usize, to: usize| {
+            let mut seen = vec![false; n];
+            let mut stack = vec![from];
+            seen[from] = true;
+            while let Some(s) = stack.pop() {
+                if s == to {
+                    return true;
+                }
+                for e in &edges[s] {
+                    if !seen[e.target] {
+                        seen[e.target] = true;
+                        stack.push(e.target);
+                    }
+                }
+            }
+            false
+        };
+        let Some(r) = (0..n).find(|&r| {
+            r != q
+                && !edges[r].is_empty()
+                && included_one_step(edges, sim, q, r)
+                && included_one_step(edges, sim, r, q)
+                && !reaches(edges, r, q)
+        }) else {
+            continue;
+        };
+        for out in edges.iter_mut() {
+            if out.iter().any(|e| e.target == q) {
+                for e in out.iter_mut().filter(|e| e.target == q) {
+                    e.target = r;
+                }
+                *out = merged(std::mem::take(out));
+            }
+        }
+        edges[q].clear();
+        if *initial == q {
+            *initial = r;
+        }
+        replaced = true;
+    }
+    replaced
+}
+
+/// Whether each state lies on a cycle (Tarjan, via petgraph).
+fn on_cycle(edges: &[Vec<LetterEdge>]) -> Vec<bool> {
+    let mut g = petgraph::graph::DiGraph::<(), ()>::new();
+    let nodes: Vec<_> = (0..edges.len()).map(|_| g.add_node(())).collect();
+    for (q, out) in edges.iter().enumerate() {
+        for e in out {
+            g.add_edge(nodes[q], nodes[e.target], ());
+        }
+    }
+    let mut cyclic = vec![false; edges.len()];
+    for comp in petgraph::algo::tarjan_scc(&g) {
+        let single = comp.len() == 1;
+        for node in comp {
+            let q = node.index();
+            cyclic[q] = !single || edges[q].iter().any(|e| e.target == q);
+        }
+    }
+    cyclic
 }
 
 /// The backward (reverse) simulation preorder with the marks on the edges *into* a state and
@@ -308,10 +415,118 @@ mod tests {
         assert!(!sim[1][0]);
         assert!(sim[1][2] && sim[2][1], "1 and 2 are equivalent");
         let mut quotient = edges.clone();
-        let class = simulation_quotient(&mut quotient);
+        let (class, _) = simulation_quotient(&mut quotient);
         assert_eq!(class, vec![0, 1, 1]);
         assert_eq!(quotient[1], vec![edge(1, 0b11, 1)]);
         // 0's unmarked edge on b is a little brother of nothing (no edge of 0 covers b with the mark).
         assert_eq!(quotient[0], vec![edge(1, 0b10, 0), edge(1, 0b01, 1)]);
+    }
+
+    /// Whether the one-mark automaton `edges` from `initial` accepts `prefix · cycle^ω` (letters are
+    /// letter indices): some strongly connected part of its product with the lasso, reachable and
+    /// within the cycle, holds a marked edge.
+    fn accepts(edges: &[Vec<LetterEdge>], initial: usize, prefix: &[u32], cycle: &[u32]) -> bool {
+        let len = prefix.len() + cycle.len();
+        let letter = |i: usize| {
+            prefix
+                .get(i)
+                .copied()
+                .unwrap_or_else(|| cycle[i - prefix.len()])
+        };
+        let succ = |i: usize| if i + 1 < len { i + 1 } else { prefix.len() };
+        let mut g = petgraph::graph::DiGraph::<(), bool>::new();
+        let nodes: Vec<_> = (0..edges.len() * len).map(|_| g.add_node(())).collect();
+        let mut seen = vec![false; edges.len() * len];
+        let mut stack = vec![(initial, 0)];
+        seen[initial * len] = true;
+        while let Some((q, i)) = stack.pop() {
+            for e in edges[q].iter().filter(|e| e.letters >> letter(i) & 1 == 1) {
+                let (t, j) = (e.target, succ(i));
+                g.add_edge(nodes[q * len + i], nodes[t * len + j], e.marks & 1 == 1);
+                if !std::mem::replace(&mut seen[t * len + j], true) {
+                    stack.push((t, j));
+                }
+            }
+        }
+        let scc = petgraph::algo::tarjan_scc(&g);
+        let mut component = vec![0; nodes.len()];
+        for (c, comp) in scc.iter().enumerate() {
+            for n in comp {
+                component[n.index()] = c;
+            }
+        }
+        g.raw_edges()
+            .iter()
+            .any(|e| e.weight && component[e.source().index()] == component[e.target().index()])
+    }
+
+    /// Random one-mark automata over two propositions: the quotient followed by the replacement of
+    /// transient states accepts exactly the lassos (prefix and cycle up to two letters) the original
+    /// does, and the replacement fires on some of them.
+    #[test]
+    fn replacing_transient_states_keeps_the_language() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(19);
+        let words: Vec<Vec<u32>> = (0..4u32)
+            .map(|a| vec![a])
+            .chain((0..16u32).map(|w| vec![w / 4, w % 4]))
+            .collect();
+        let mut fired = 0;
+        for _ in 0..400 {
+            let n = rng.random_range(2..=5usize);
+            let mut edges: Vec<Vec<LetterEdge>> = (0..n)
+                .map(|q| {
+                    let mut out: Vec<LetterEdge> = (0..rng.random_range(1..=3))
+                        .map(|_| {
+                            // Targets mostly forward, so that many states lie on no cycle.
+                            let target = if rng.random_bool(0.7) {
+                                rng.random_range(q..n)
+                            } else {
+                                rng.random_range(0..n)
+                            };
+                            edge(target, rng.random_range(1..16), rng.random_range(0..2))
+                        })
+                        .collect();
+                    out.sort();
+                    out
+                })
+                .collect();
+            // Half the time state 0 copies another state's edges without their marks: a state on
+            // no cycle whose language is that state's, which direct simulation cannot merge.
+            if rng.random_bool(0.5) {
+                let model = rng.random_range(1..n);
+                edges[0] = edges[model]
+                    .iter()
+                    .map(|e| edge(e.target, e.letters, 0))
+                    .collect();
+            }
+            let original = edges.clone();
+            let (class, sim) = simulation_quotient(&mut edges);
+            let mut initial = class[0];
+            fired += usize::from(replace_transient(&mut edges, &sim, &mut initial));
+            for prefix in std::iter::once(&vec![]).chain(&words) {
+                for cycle in &words {
+                    assert_eq!(
+                        accepts(&original, 0, prefix, cycle),
+                        accepts(&edges, initial, prefix, cycle),
+                        "{original:?} on {prefix:?}·{cycle:?}ω"
+                    );
+                }
+            }
+        }
+        assert!(fired > 100, "the replacement fired only {fired} times");
+    }
+
+    /// The case direct simulation cannot merge: a transient initial state with the same edges as
+    /// its accepting successor but without the mark is replaced by it.
+    #[test]
+    fn a_transient_state_differing_only_in_first_marks_is_replaced() {
+        let mut edges = vec![vec![edge(1, 0b11, 0)], vec![edge(1, 0b11, 1)]];
+        let (class, sim) = simulation_quotient(&mut edges);
+        assert_eq!(class, vec![0, 1], "direct simulation keeps both");
+        let mut initial = 0;
+        assert!(replace_transient(&mut edges, &sim, &mut initial));
+        assert_eq!(initial, 1);
+        assert!(edges[0].is_empty());
     }
 }

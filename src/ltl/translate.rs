@@ -8,11 +8,14 @@
 //!    states are conjunctions (sets) of alternating states, built on the fly from the initial formula,
 //!    with one acceptance set per "until" obligation and dominated transitions removed;
 //! 3. the TGBA is reduced where it is smallest ([`Tgba::reduce`]: states that reach no accepting
-//!    component removed, the quotient by letter-wise direct simulation, little brothers dropped),
+//!    component removed, the quotient by letter-wise direct simulation, little brothers dropped, states
+//!    on no cycle replaced by equivalent ones, [`simulation::replace_transient`]),
 //!    its acceptance marks simplified per component, then degeneralized with a level counter into a
 //!    state-based Büchi automaton and reduced again ([`BuchiAutomaton::reduce`]: forward and backward
 //!    simulation); with at most four acceptance sets every order of the sets is tried and the smallest
-//!    result kept (the size depends on the order); the result is read back as a one-mark TGBA, reduced
+//!    result kept (the size depends on the order); the result is read back as a one-mark TGBA (the
+//!    mark on the edges leaving accepting states and, where a component mixes accepting and rejecting
+//!    states, also the other reading, on the edges entering them, the smaller result kept), reduced
 //!    with backward simulation on the marked edges and made state-based again (its states kept where
 //!    each one's marks are uniform, [`Tgba::by_source_marks`]), while that makes it smaller;
 //! 4. for obligation properties, the result is replaced by a minimized weak deterministic automaton
@@ -115,16 +118,32 @@ pub fn translate(f: &Formula, options: TranslateOptions) -> Result<BuchiAutomato
         // with backward simulation too, and made state-based again: with the mark on edges, states of
         // different acceptance can be backward-equivalent, and the edges between components lose it.
         // Where every state's edges inside its component are all marked or all unmarked, the states
-        // stay as they are; otherwise the level counter splits them.
+        // stay as they are; otherwise the level counter splits them. Where a component mixes accepting
+        // and rejecting states, the mark on the edges entering accepting states is the other reading
+        // (elsewhere the two agree inside components): both are tried, the smaller result kept.
         while atoms.len() <= letters::MAX_ATOMS && ba.states.len() <= TGBA_SIMULATION_LIMIT {
-            let mut t = Tgba::of_buchi(&ba);
-            t.reduce(atoms.len(), true);
-            let mut other = t
-                .by_source_marks(atoms.clone())
-                .unwrap_or_else(|| t.degeneralize(atoms.clone(), &[0]));
-            // A second reduction of `by_source_marks`' (already reduced) result is not idle: the final
-            // merges of one reduction can let simulation merge more in the next.
-            other.reduce();
+            let readings: &[bool] = if ba.has_mixed_component() {
+                &[false, true]
+            } else {
+                &[false]
+            };
+            let Some(other) = readings
+                .iter()
+                .map(|&entering| {
+                    let mut t = Tgba::of_buchi(&ba, entering);
+                    t.reduce(atoms.len(), true);
+                    let mut other = t
+                        .by_source_marks(atoms.clone())
+                        .unwrap_or_else(|| t.degeneralize(atoms.clone(), &[0]));
+                    // A second reduction of `by_source_marks`' (already reduced) result is not idle:
+                    // the final merges of one reduction can let simulation merge more in the next.
+                    other.reduce();
+                    other
+                })
+                .min_by_key(|other| other.states.len())
+            else {
+                break;
+            };
             if other.states.len() >= ba.states.len() {
                 break;
             }
@@ -134,12 +153,14 @@ pub fn translate(f: &Formula, options: TranslateOptions) -> Result<BuchiAutomato
         // letters); large ones (F p1 ∧ … ∧ F pn) are left as they are.
         let work = ba.states.len() << ba.atoms.len();
         if options.obligations && ba.states.len() > 1 && ba.atoms.len() <= 8 && work <= 4096 {
-            // The negation has as many atoms and obligations as `f`, so it translates too.
+            // The negation has as many atoms and obligations as `f`, so it translates too. It serves
+            // only the two emptiness checks, which are exact on any automaton of it: unreduced, it is
+            // cheaper to build than to reduce (12 % of the random family's time).
             let negation = || {
                 translate(
                     &Formula::Not(Box::new(f.clone())),
                     TranslateOptions {
-                        reduce: true,
+                        reduce: false,
                         obligations: false,
                         containment: false,
                     },
@@ -622,8 +643,9 @@ impl Tgba {
                 }
                 out.retain(|e| useful[e.target]);
             }
-            let class = simulation::simulation_quotient(&mut edges);
+            let (class, sim) = simulation::simulation_quotient(&mut edges);
             self.initial = class[self.initial];
+            simulation::replace_transient(&mut edges, &sim, &mut self.initial);
             if backward {
                 let class = simulation::backward_quotient(&mut edges, self.initial);
                 self.initial = class[self.initial];
@@ -652,15 +674,21 @@ impl Tgba {
         }
     }
 
-    /// `ba` as a one-mark TGBA: the edges leaving an accepting state carry the mark.
-    fn of_buchi(ba: &BuchiAutomaton) -> Tgba {
+    /// `ba` as a one-mark TGBA: the edges leaving an accepting state carry the mark, or with
+    /// `entering` the edges into one (a run crosses infinitely many of either kind exactly when it
+    /// visits accepting states infinitely often).
+    fn of_buchi(ba: &BuchiAutomaton, entering: bool) -> Tgba {
         let mut edges: Vec<Vec<TEdge>> = vec![Vec::new()];
         for st in &ba.states {
-            let marks = u64::from(st.accepting);
             edges.push(
                 st.edges
                     .iter()
                     .flat_map(|e| {
+                        let marks = u64::from(if entering {
+                            ba.states[e.target].accepting
+                        } else {
+                            st.accepting
+                        });
                         e.label.0.iter().map(move |&cube| TEdge {
                             cube,
                             target: e.target + 1,
@@ -976,7 +1004,8 @@ fn prune_marked(mut v: Vec<(Cube, StateSet, u64)>) -> Vec<(Cube, StateSet, u64)>
 
 #[cfg(test)]
 mod order_tests {
-    use super::{Cube, TEdge, Tgba, permutations};
+    use super::{BuchiAutomaton, Cube, TEdge, Tgba, permutations};
+    use crate::ltl::automaton::{Edge, Label, State};
 
     #[test]
     fn a_tgba_with_uniform_marks_per_state_keeps_its_states() {
@@ -1034,6 +1063,57 @@ mod order_tests {
                 s.sort();
                 s == (0..k).collect::<Vec<_>>()
             }));
+        }
+    }
+
+    /// Both one-mark readings of a Büchi automaton whose component mixes accepting and rejecting
+    /// states (marks on the edges leaving accepting states, or entering them) degeneralize to
+    /// automata accepting exactly its lassos.
+    #[test]
+    fn both_readings_of_a_buchi_automaton_keep_its_language() {
+        let (a, not_a) = (Cube::literal(0, true), Cube::literal(0, false));
+        let edge = |cube, target| Edge {
+            label: Label(vec![cube]),
+            target,
+        };
+        // 0 accepting and 1 rejecting in one component (¬a moves between them, a stays in 0 or
+        // leaves 1 for the rejecting sink 2): the runs that stay in {0, 1} see a infinitely often.
+        let ba = BuchiAutomaton {
+            atoms: vec!["a".into()],
+            states: vec![
+                State {
+                    accepting: true,
+                    edges: vec![edge(a, 0), edge(not_a, 1)],
+                },
+                State {
+                    accepting: false,
+                    edges: vec![edge(a, 2), edge(not_a, 0)],
+                },
+                State {
+                    accepting: false,
+                    edges: vec![edge(Cube::TRUE, 2)],
+                },
+            ],
+            initial: 1,
+        };
+        assert!(ba.has_mixed_component());
+        let words: Vec<Vec<u64>> = (0..2)
+            .map(|x| vec![x])
+            .chain((0..4).map(|w| vec![w / 2, w % 2]))
+            .chain((0..8).map(|w| vec![w / 4, w / 2 % 2, w % 2]))
+            .collect();
+        for entering in [false, true] {
+            let t = Tgba::of_buchi(&ba, entering);
+            let back = t.degeneralize(ba.atoms.clone(), &[0]);
+            for prefix in std::iter::once(&vec![]).chain(&words) {
+                for cycle in &words {
+                    assert_eq!(
+                        ba.accepts_lasso(prefix, cycle),
+                        back.accepts_lasso(prefix, cycle),
+                        "entering {entering}: {prefix:?}·{cycle:?}ω"
+                    );
+                }
+            }
         }
     }
 }
