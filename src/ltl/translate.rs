@@ -122,28 +122,13 @@ pub fn translate(f: &Formula, options: TranslateOptions) -> Result<BuchiAutomato
         // and rejecting states, the mark on the edges entering accepting states is the other reading
         // (elsewhere the two agree inside components): both are tried, the smaller result kept.
         while atoms.len() <= letters::MAX_ATOMS && ba.states.len() <= TGBA_SIMULATION_LIMIT {
-            let readings: &[bool] = if ba.has_mixed_component() {
-                &[false, true]
-            } else {
-                &[false]
-            };
-            let Some(other) = readings
-                .iter()
-                .map(|&entering| {
-                    let mut t = Tgba::of_buchi(&ba, entering);
-                    t.reduce(atoms.len(), true);
-                    let mut other = t
-                        .by_source_marks(atoms.clone())
-                        .unwrap_or_else(|| t.degeneralize(atoms.clone(), &[0]));
-                    // A second reduction of `by_source_marks`' (already reduced) result is not idle:
-                    // the final merges of one reduction can let simulation merge more in the next.
-                    other.reduce();
-                    other
-                })
-                .min_by_key(|other| other.states.len())
-            else {
-                break;
-            };
+            let mut other = Tgba::one_mark_round(&ba, &atoms, false);
+            if ba.has_mixed_component() {
+                let entering = Tgba::one_mark_round(&ba, &atoms, true);
+                if entering.states.len() < other.states.len() {
+                    other = entering;
+                }
+            }
             if other.states.len() >= ba.states.len() {
                 break;
             }
@@ -674,6 +659,20 @@ impl Tgba {
         }
     }
 
+    /// One round of the re-reduction in [`translate`]: `ba` read as a one-mark TGBA ([`Tgba::of_buchi`]),
+    /// reduced with backward simulation too and made state-based again.
+    fn one_mark_round(ba: &BuchiAutomaton, atoms: &[String], entering: bool) -> BuchiAutomaton {
+        let mut t = Tgba::of_buchi(ba, entering);
+        t.reduce(atoms.len(), true);
+        let mut other = t
+            .by_source_marks(atoms.to_vec())
+            .unwrap_or_else(|| t.degeneralize(atoms.to_vec(), &[0]));
+        // A second reduction of `by_source_marks`' (already reduced) result is not idle: the final
+        // merges of one reduction can let simulation merge more in the next.
+        other.reduce();
+        other
+    }
+
     /// `ba` as a one-mark TGBA: the edges leaving an accepting state carry the mark, or with
     /// `entering` the edges into one (a run crosses infinitely many of either kind exactly when it
     /// visits accepting states infinitely often).
@@ -1076,8 +1075,8 @@ mod order_tests {
             label: Label(vec![cube]),
             target,
         };
-        // 0 accepting and 1 rejecting in one component (¬a moves between them, a stays in 0 or
-        // leaves 1 for the rejecting sink 2): the runs that stay in {0, 1} see a infinitely often.
+        // G F a: 0 (accepting) is entered on a, 1 (rejecting) on ¬a, one component. Marking every
+        // edge of it would accept ¬a^ω; marking the edges into 1 would also lose a^ω.
         let ba = BuchiAutomaton {
             atoms: vec!["a".into()],
             states: vec![
@@ -1087,11 +1086,7 @@ mod order_tests {
                 },
                 State {
                     accepting: false,
-                    edges: vec![edge(a, 2), edge(not_a, 0)],
-                },
-                State {
-                    accepting: false,
-                    edges: vec![edge(Cube::TRUE, 2)],
+                    edges: vec![edge(a, 0), edge(not_a, 1)],
                 },
             ],
             initial: 1,
