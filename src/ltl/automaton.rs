@@ -366,36 +366,35 @@ impl BuchiAutomaton {
     /// do the marks on the edges leaving accepting states and on those entering them differ inside
     /// components).
     pub fn has_mixed_component(&self) -> bool {
-        let mut g = petgraph::graph::DiGraph::<(), ()>::new();
-        let nodes: Vec<_> = (0..self.states.len()).map(|_| g.add_node(())).collect();
+        let index = super::components::component_index(self.states.len(), self.arcs());
+        // Per component: (holds an accepting state, holds a rejecting one).
+        let mut seen = vec![(false, false); self.states.len()];
         for (q, s) in self.states.iter().enumerate() {
-            for e in &s.edges {
-                g.add_edge(nodes[q], nodes[e.target], ());
+            let c = &mut seen[index[q]];
+            if s.accepting {
+                c.0 = true;
+            } else {
+                c.1 = true;
             }
         }
-        petgraph::algo::tarjan_scc(&g).iter().any(|comp| {
-            let accepting = |n: &petgraph::graph::NodeIndex| self.states[n.index()].accepting;
-            comp.iter().any(accepting) && !comp.iter().all(accepting)
-        })
+        seen.iter()
+            .any(|&(accepting, rejecting)| accepting && rejecting)
     }
 
     /// The states on no cycle (not in a strongly connected component with an internal edge).
     fn transient_states(&self) -> Vec<bool> {
-        let mut g = petgraph::graph::DiGraph::<(), ()>::new();
-        let nodes: Vec<_> = (0..self.states.len()).map(|_| g.add_node(())).collect();
-        for (q, s) in self.states.iter().enumerate() {
-            for e in &s.edges {
-                g.add_edge(nodes[q], nodes[e.target], ());
-            }
-        }
-        let mut transient = vec![false; self.states.len()];
-        for comp in petgraph::algo::tarjan_scc(&g) {
-            if let [only] = comp.as_slice() {
-                let q = only.index();
-                transient[q] = !self.states[q].edges.iter().any(|e| e.target == q);
-            }
-        }
-        transient
+        super::components::on_cycle(self.states.len(), self.arcs())
+            .into_iter()
+            .map(|cyclic| !cyclic)
+            .collect()
+    }
+
+    /// Every edge as (source, target).
+    fn arcs(&self) -> impl Iterator<Item = (usize, usize)> + Clone + '_ {
+        self.states
+            .iter()
+            .enumerate()
+            .flat_map(|(q, s)| s.edges.iter().map(move |e| (q, e.target)))
     }
 
     /// Marks accepting every state on no cycle: a run visits it at most once, so its acceptance is

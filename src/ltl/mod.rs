@@ -4,6 +4,7 @@
 
 pub mod automaton;
 mod classes;
+mod components;
 mod containment;
 pub mod hoa;
 pub mod lasso;

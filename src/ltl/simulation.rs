@@ -197,24 +197,15 @@ pub fn replace_transient(
     replaced
 }
 
-/// Whether each state lies on a cycle (Tarjan, via petgraph).
+/// Whether each state lies on a cycle.
 fn on_cycle(edges: &[Vec<LetterEdge>]) -> Vec<bool> {
-    let mut g = petgraph::graph::DiGraph::<(), ()>::new();
-    let nodes: Vec<_> = (0..edges.len()).map(|_| g.add_node(())).collect();
-    for (q, out) in edges.iter().enumerate() {
-        for e in out {
-            g.add_edge(nodes[q], nodes[e.target], ());
-        }
-    }
-    let mut cyclic = vec![false; edges.len()];
-    for comp in petgraph::algo::tarjan_scc(&g) {
-        let single = comp.len() == 1;
-        for node in comp {
-            let q = node.index();
-            cyclic[q] = !single || edges[q].iter().any(|e| e.target == q);
-        }
-    }
-    cyclic
+    super::components::on_cycle(
+        edges.len(),
+        edges
+            .iter()
+            .enumerate()
+            .flat_map(|(q, out)| out.iter().map(move |e| (q, e.target))),
+    )
 }
 
 /// The backward (reverse) simulation preorder with the marks on the edges *into* a state and

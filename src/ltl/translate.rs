@@ -34,6 +34,7 @@
 use rustc_hash::FxHashMap as HashMap;
 
 use super::automaton::{BuchiAutomaton, Cube, Edge, Label, State};
+use super::components::component_index;
 use super::letters;
 use super::nnf::Nnf;
 use super::simulation::{self, LetterEdge};
@@ -859,23 +860,6 @@ fn scc_of(edges: &[Vec<LetterEdge>]) -> Vec<usize> {
             .enumerate()
             .flat_map(|(q, out)| out.iter().map(move |e| (q, e.target))),
     )
-}
-
-/// The strongly connected component of each of `n` nodes joined by `arcs` (Tarjan, via petgraph),
-/// numbered successors first.
-fn component_index(n: usize, arcs: impl Iterator<Item = (usize, usize)>) -> Vec<usize> {
-    let mut g = petgraph::graph::DiGraph::<(), ()>::new();
-    let nodes: Vec<_> = (0..n).map(|_| g.add_node(())).collect();
-    for (from, to) in arcs {
-        g.add_edge(nodes[from], nodes[to], ());
-    }
-    let mut index = vec![0; n];
-    for (i, comp) in petgraph::algo::tarjan_scc(&g).into_iter().enumerate() {
-        for node in comp {
-            index[node.index()] = i;
-        }
-    }
-    index
 }
 
 /// The states from which a run can reach a component whose internal edges carry every mark in `full`
