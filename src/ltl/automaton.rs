@@ -314,9 +314,9 @@ impl BuchiAutomaton {
             if before > SIMULATION_LIMIT {
                 break;
             }
-            self.simulation_reduce();
+            let settled = self.simulation_reduce();
             self.prune_useless();
-            if self.states.len() >= before {
+            if self.states.len() >= before || settled && self.states.len() > CUBE_SIMULATION_LIMIT {
                 break;
             }
         }
@@ -408,9 +408,9 @@ impl BuchiAutomaton {
     }
 
     /// The direct simulation preorder: `sim[q][r]` when r simulates q — r is accepting if q is, and every
-    /// move of q on a cube is matched by one move of r on a weaker cube into a state simulating q's
-    /// target. (Matching a cube by a single weaker cube under-approximates letter-wise simulation, so the
-    /// relation is sound.) Greatest fixpoint by refinement.
+    /// letter of a move of q is on a move of r into a state simulating q's target (each cube of q's
+    /// move covered by the cubes of those moves of r: letter-wise, exactly). Greatest fixpoint by
+    /// refinement.
     pub fn direct_simulation(&self) -> Vec<Vec<bool>> {
         let n = self.states.len();
         let sim: Vec<Vec<bool>> = (0..n)
@@ -465,12 +465,18 @@ impl BuchiAutomaton {
     /// Quotient by direct-simulation equivalence, then removal of "little brothers": a move into q is
     /// dropped when the same source has a move on a weaker-or-equal condition into a state simulating q
     /// (Somenzi and Bloem, CAV 2000). Both preserve the language.
-    fn simulation_reduce(&mut self) {
+    ///
+    /// Returns whether the result is settled for another round that takes the cube-by-cube way:
+    /// when this one took it too (no backward simulation), since neither the quotient by the greatest
+    /// direct simulation nor the removal of letters it dominates changes that simulation, the next
+    /// round would find the same relation, without equivalent states or more to remove.
+    fn simulation_reduce(&mut self) -> bool {
         if self.atoms.len() <= letters::MAX_ATOMS {
             self.letter_simulation_reduce();
-            return;
+            return false;
         }
-        // Exact with letter classes; cube by cube (sound, incomplete) past their limits.
+        // Exact with letter classes; cube by cube past their limits (the simulation exact too, the
+        // little brothers only those whose whole cubes are dominated).
         let classes = (self.states.len() <= CUBE_SIMULATION_LIMIT)
             .then(|| {
                 LetterClasses::of_labels(
@@ -497,7 +503,7 @@ impl BuchiAutomaton {
                 let n = over.len();
                 let candidates = (0..n).any(|q| (0..q).any(|r| over[q][r] && over[r][q]));
                 if n > CUBE_SIMULATION_LIMIT && !candidates {
-                    return;
+                    return true;
                 }
                 self.direct_simulation_below(over)
             }
@@ -547,30 +553,32 @@ impl BuchiAutomaton {
         self.rename(&class);
         // Backward simulation (exact with classes only, formed again from the renamed labels):
         // equivalent states merged with all their edges.
-        if classes.is_some() {
-            self.prune_useless();
-            let Some(classes) = LetterClasses::of_labels(
-                self.atoms.len(),
-                self.states
-                    .iter()
-                    .flat_map(|s| s.edges.iter().map(|e| &e.label)),
-            ) else {
-                return;
-            };
-            let sim = self.class_simulation(classes.count, |l| classes.of_label(l), true);
-            let n = self.states.len();
-            let mut class: Vec<usize> = (0..n).collect();
-            for q in 0..n {
-                if let Some(r) = (0..q).find(|&r| class[r] == r && sim[q][r] && sim[r][q]) {
-                    class[q] = r;
-                    let moved = std::mem::take(&mut self.states[q].edges);
-                    self.states[r].edges.extend(moved);
-                }
-            }
-            if class.iter().enumerate().any(|(q, &c)| c != q) {
-                self.rename(&class);
+        if classes.is_none() {
+            return true;
+        }
+        self.prune_useless();
+        let Some(classes) = LetterClasses::of_labels(
+            self.atoms.len(),
+            self.states
+                .iter()
+                .flat_map(|s| s.edges.iter().map(|e| &e.label)),
+        ) else {
+            return false;
+        };
+        let sim = self.class_simulation(classes.count, |l| classes.of_label(l), true);
+        let n = self.states.len();
+        let mut class: Vec<usize> = (0..n).collect();
+        for q in 0..n {
+            if let Some(r) = (0..q).find(|&r| class[r] == r && sim[q][r] && sim[r][q]) {
+                class[q] = r;
+                let moved = std::mem::take(&mut self.states[q].edges);
+                self.states[r].edges.extend(moved);
             }
         }
+        if class.iter().enumerate().any(|(q, &c)| c != q) {
+            self.rename(&class);
+        }
+        false
     }
 
     /// Direct (or, with `backward`, backward) simulation over letter classes, with a state's

@@ -943,26 +943,59 @@ fn simplify_marks(edges: &mut [Vec<LetterEdge>], scc: &[usize], full: u64) {
     }
 }
 
-/// Above this many partial transitions, dominance is only checked between transitions with the same
-/// target set and marks (pruning is an optimization; the quadratic full check would dominate the time on
-/// products like G F p1 ∧ … ∧ G F p12, where nothing is dominated).
+/// Above this many partial transitions, dominance is checked by absorption among transitions with the
+/// same target set and marks, and between such groups only for a repeated cube (pruning is an
+/// optimization; the quadratic full check would dominate the time on products like
+/// G F p1 ∧ … ∧ G F p12, where nothing is dominated).
 const FULL_PRUNE_LIMIT: usize = 512;
 
 /// Dominance pruning of partial product transitions: drop one whose condition implies another's, whose
 /// target set contains the other's, and whose fulfilled obligations are among the other's.
 fn prune_marked(mut v: Vec<(Cube, StateSet, u64)>) -> Vec<(Cube, StateSet, u64)> {
     if v.len() > FULL_PRUNE_LIMIT {
+        let given = v.len();
         let mut groups: HashMap<(StateSet, u64), Vec<Cube>> = HashMap::default();
         for (c, s, m) in v {
             groups.entry((s, m)).or_default().push(c);
         }
-        let mut out: Vec<(Cube, StateSet, u64)> = Vec::new();
-        for ((s, m), cubes) in groups {
-            let mut label = Label(cubes);
-            label.absorb();
-            out.extend(label.0.into_iter().map(|c| (c, s.clone(), m)));
+        let mut grouped: Vec<((StateSet, u64), Vec<Cube>)> = groups
+            .into_iter()
+            .map(|(key, cubes)| {
+                let mut label = Label(cubes);
+                label.absorb();
+                (key, label.0)
+            })
+            .collect();
+        grouped.sort_by(|a, b| (a.0.0.len(), &a.0.0, a.0.1).cmp(&(b.0.0.len(), &b.0.0, b.0.1)));
+        let mut out: Vec<(Cube, StateSet, u64)> = Vec::with_capacity(given);
+        // Dominance between groups, found by cube: a cube is dropped when a group with a subset of its
+        // set and at least its marks holds the same cube. Where the full check would also find weaker
+        // cubes, this one costs a sort instead of a comparison per pair of groups; in products the
+        // dominated transitions repeat the dominating one's cube (G(p → F q) conjuncts: the move that
+        // fulfils F q while G re-opens it, beside the one that leaves F q out).
+        let mut by_cube: Vec<(Cube, usize)> = grouped
+            .iter()
+            .enumerate()
+            .flat_map(|(j, (_, cubes))| cubes.iter().map(move |c| (*c, j)))
+            .collect();
+        by_cube.sort_unstable();
+        for (i, ((s, m), cubes)) in grouped.iter().enumerate() {
+            for c in cubes {
+                let first = by_cube.partition_point(|(d, _)| d < c);
+                let dominated =
+                    by_cube[first..]
+                        .iter()
+                        .take_while(|(d, _)| d == c)
+                        .any(|&(_, j)| {
+                            let (ks, km) = &grouped[j].0;
+                            j != i && m & !km == 0 && is_subset(ks, s)
+                        });
+                if !dominated {
+                    out.push((*c, s.clone(), *m));
+                }
+            }
         }
-        out.sort_by(|a, b| (a.1.len(), &a.1, a.2, a.0).cmp(&(b.1.len(), &b.1, b.2, b.0)));
+        // In order of (set size, set, marks, cube): the groups are sorted, and so are absorbed cubes.
         return out;
     }
     v.sort_by_key(|(c, s, m)| {
@@ -1094,5 +1127,79 @@ mod order_tests {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod prune_tests {
+    use super::{Cube, FULL_PRUNE_LIMIT, StateSet, is_subset, prune_marked};
+    use rand::{RngExt, SeedableRng};
+
+    /// Whether `(c, s, m)` is dominated by some transition of `by`: a weaker-or-equal cube, a subset
+    /// of the states and at least the marks.
+    fn dominated(by: &[(Cube, StateSet, u64)], (c, s, m): &(Cube, StateSet, u64)) -> bool {
+        by.iter()
+            .any(|(kc, ks, km)| c.implies(*kc) && is_subset(ks, s) && m & !km == 0)
+    }
+
+    /// Both ways of pruning (pairwise below [`FULL_PRUNE_LIMIT`] transitions, by groups above it)
+    /// against the definition, on random transitions whose cubes, sets and marks repeat (so that
+    /// many are dominated): everything kept was given, everything dropped is dominated by something
+    /// kept, and the large way drops the transitions that repeat a dominating one's cube.
+    #[test]
+    fn pruning_drops_only_dominated_transitions() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x7072756e);
+        let cubes: Vec<Cube> = (0..40)
+            .map(|_| {
+                let pos = rng.random_range(0..64u64);
+                Cube {
+                    pos,
+                    neg: rng.random_range(0..64u64) & !pos,
+                }
+            })
+            .collect();
+        let (mut dropped_large, mut dropped_small) = (0, 0);
+        for round in 0..40 {
+            let n = if round % 2 == 0 {
+                rng.random_range(FULL_PRUNE_LIMIT + 1..3 * FULL_PRUNE_LIMIT)
+            } else {
+                rng.random_range(50..FULL_PRUNE_LIMIT)
+            };
+            let given: Vec<(Cube, StateSet, u64)> = (0..n)
+                .map(|_| {
+                    let set: StateSet = (0..5).filter(|_| rng.random_bool(0.5)).collect();
+                    (
+                        cubes[rng.random_range(0..cubes.len())],
+                        set,
+                        rng.random_range(0..4u64),
+                    )
+                })
+                .collect();
+            let kept = prune_marked(given.clone());
+            for t in &kept {
+                assert!(given.contains(t), "{t:?} was not given");
+            }
+            let mut dropped = 0;
+            for t in given.iter().filter(|t| !kept.contains(t)) {
+                assert!(dominated(&kept, t), "{t:?} dropped but not dominated");
+                dropped += 1;
+            }
+            // A repeated cube of a dominating group is always found, whichever way.
+            for t in &kept {
+                let repeated = kept.iter().any(|(kc, ks, km)| {
+                    kc == &t.0 && (ks, km) != (&t.1, &t.2) && is_subset(ks, &t.1) && t.2 & !km == 0
+                });
+                assert!(!repeated, "{t:?} kept beside a dominating copy of its cube");
+            }
+            if n > FULL_PRUNE_LIMIT {
+                dropped_large += dropped;
+            } else {
+                dropped_small += dropped;
+            }
+        }
+        assert!(
+            dropped_large > 1000 && dropped_small > 1000,
+            "{dropped_large} {dropped_small}"
+        );
     }
 }
