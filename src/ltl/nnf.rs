@@ -253,6 +253,9 @@ impl Nnf {
             _ if a == b => b,
             // a U e ≡ e (e ⇒ a U e, and a U e ⇒ F e ≡ e); F F b and F G F b among them.
             _ if b.is_eventual() => b,
+            // e U b ≡ F b for e eventual with b ⇒ e: e holds where b first does, so at every position
+            // before it too (a M e ≡ F (a ∧ e) among them).
+            (e, _) if *e != Nnf::True && e.is_eventual() && implies(&b, &a) => Nnf::finally(b),
             // a U (b ∧ s) ≡ (a U b) ∧ s and a U (b ∨ s) ≡ (a U b) ∨ s: s does not depend on the position.
             (_, Nnf::And(items) | Nnf::Or(items)) if items.iter().any(Nnf::is_suspendable) => {
                 let conj = matches!(b, Nnf::And(_));
@@ -336,6 +339,8 @@ impl Nnf {
             _ if a == b => b,
             // a R u ≡ u (a R u ⇒ u, and u ≡ G u ⇒ a R u); G G b and G F G b among them.
             _ if b.is_universal() => b,
+            // u R b ≡ G b for u universal with u ⇒ b (the dual of the until rule).
+            (u, _) if *u != Nnf::False && u.is_universal() && implies(&a, &b) => Nnf::globally(b),
             // a R (b ∧ s) ≡ (a R b) ∧ s and a R (b ∨ s) ≡ (a R b) ∨ s.
             (_, Nnf::And(items) | Nnf::Or(items)) if items.iter().any(Nnf::is_suspendable) => {
                 let conj = matches!(b, Nnf::And(_));
@@ -749,6 +754,9 @@ mod tests {
             ("G (a | G F b)", "G a | G F b"),
             ("F G F a", "G F a"),
             ("G F G a", "F G a"),
+            ("a M X F b", "F (a & X F b)"),
+            ("(G a) R (a | b)", "G (a | b)"),
+            ("F G (c M X F d)", "G F (c & X F d)"),
         ] {
             assert_eq!(nnf(text), nnf(simpler), "{text}");
         }
