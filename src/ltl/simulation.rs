@@ -425,30 +425,26 @@ mod tests {
                 .unwrap_or_else(|| cycle[i - prefix.len()])
         };
         let succ = |i: usize| if i + 1 < len { i + 1 } else { prefix.len() };
-        let mut g = petgraph::graph::DiGraph::<(), bool>::new();
-        let nodes: Vec<_> = (0..edges.len() * len).map(|_| g.add_node(())).collect();
+        // The reachable product edges (source, target, marked), then their components.
+        let mut arcs: Vec<(usize, usize, bool)> = Vec::new();
         let mut seen = vec![false; edges.len() * len];
         let mut stack = vec![(initial, 0)];
         seen[initial * len] = true;
         while let Some((q, i)) = stack.pop() {
             for e in edges[q].iter().filter(|e| e.letters >> letter(i) & 1 == 1) {
                 let (t, j) = (e.target, succ(i));
-                g.add_edge(nodes[q * len + i], nodes[t * len + j], e.marks & 1 == 1);
+                arcs.push((q * len + i, t * len + j, e.marks & 1 == 1));
                 if !std::mem::replace(&mut seen[t * len + j], true) {
                     stack.push((t, j));
                 }
             }
         }
-        let scc = petgraph::algo::tarjan_scc(&g);
-        let mut component = vec![0; nodes.len()];
-        for (c, comp) in scc.iter().enumerate() {
-            for n in comp {
-                component[n.index()] = c;
-            }
-        }
-        g.raw_edges()
-            .iter()
-            .any(|e| e.weight && component[e.source().index()] == component[e.target().index()])
+        let component = crate::ltl::components::component_index(
+            edges.len() * len,
+            arcs.iter().map(|&(from, to, _)| (from, to)),
+        );
+        arcs.iter()
+            .any(|&(from, to, marked)| marked && component[from] == component[to])
     }
 
     /// Random one-mark automata over two propositions: the quotient followed by the replacement of

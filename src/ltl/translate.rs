@@ -949,54 +949,59 @@ fn simplify_marks(edges: &mut [Vec<LetterEdge>], scc: &[usize], full: u64) {
 /// G F p1 ∧ … ∧ G F p12, where nothing is dominated).
 const FULL_PRUNE_LIMIT: usize = 512;
 
+/// [`prune_marked`] past [`FULL_PRUNE_LIMIT`] transitions: absorption inside each group of one target
+/// set and marks, and between groups only for a repeated cube.
+fn prune_grouped(v: Vec<(Cube, StateSet, u64)>) -> Vec<(Cube, StateSet, u64)> {
+    let given = v.len();
+    let mut groups: HashMap<(StateSet, u64), Vec<Cube>> = HashMap::default();
+    for (c, s, m) in v {
+        groups.entry((s, m)).or_default().push(c);
+    }
+    let mut grouped: Vec<((StateSet, u64), Vec<Cube>)> = groups
+        .into_iter()
+        .map(|(key, cubes)| {
+            let mut label = Label(cubes);
+            label.absorb();
+            (key, label.0)
+        })
+        .collect();
+    grouped.sort_by(|a, b| (a.0.0.len(), &a.0.0, a.0.1).cmp(&(b.0.0.len(), &b.0.0, b.0.1)));
+    let mut out: Vec<(Cube, StateSet, u64)> = Vec::with_capacity(given);
+    // Dominance between groups, found by cube: a cube is dropped when a group with a subset of its
+    // set and at least its marks holds the same cube. Where the full check would also find weaker
+    // cubes, this one costs a sort instead of a comparison per pair of groups; in products the
+    // dominated transitions repeat the dominating one's cube (G(p → F q) conjuncts: the move that
+    // fulfils F q while G re-opens it, beside the one that leaves F q out).
+    let mut by_cube: Vec<(Cube, usize)> = grouped
+        .iter()
+        .enumerate()
+        .flat_map(|(j, (_, cubes))| cubes.iter().map(move |c| (*c, j)))
+        .collect();
+    by_cube.sort_unstable();
+    for (i, ((s, m), cubes)) in grouped.iter().enumerate() {
+        for c in cubes {
+            let first = by_cube.partition_point(|(d, _)| d < c);
+            let dominated = by_cube[first..]
+                .iter()
+                .take_while(|(d, _)| d == c)
+                .any(|&(_, j)| {
+                    let (ks, km) = &grouped[j].0;
+                    j != i && m & !km == 0 && is_subset(ks, s)
+                });
+            if !dominated {
+                out.push((*c, s.clone(), *m));
+            }
+        }
+    }
+    // In order of (set size, set, marks, cube): the groups are sorted, and so are absorbed cubes.
+    out
+}
+
 /// Dominance pruning of partial product transitions: drop one whose condition implies another's, whose
 /// target set contains the other's, and whose fulfilled obligations are among the other's.
 fn prune_marked(mut v: Vec<(Cube, StateSet, u64)>) -> Vec<(Cube, StateSet, u64)> {
     if v.len() > FULL_PRUNE_LIMIT {
-        let given = v.len();
-        let mut groups: HashMap<(StateSet, u64), Vec<Cube>> = HashMap::default();
-        for (c, s, m) in v {
-            groups.entry((s, m)).or_default().push(c);
-        }
-        let mut grouped: Vec<((StateSet, u64), Vec<Cube>)> = groups
-            .into_iter()
-            .map(|(key, cubes)| {
-                let mut label = Label(cubes);
-                label.absorb();
-                (key, label.0)
-            })
-            .collect();
-        grouped.sort_by(|a, b| (a.0.0.len(), &a.0.0, a.0.1).cmp(&(b.0.0.len(), &b.0.0, b.0.1)));
-        let mut out: Vec<(Cube, StateSet, u64)> = Vec::with_capacity(given);
-        // Dominance between groups, found by cube: a cube is dropped when a group with a subset of its
-        // set and at least its marks holds the same cube. Where the full check would also find weaker
-        // cubes, this one costs a sort instead of a comparison per pair of groups; in products the
-        // dominated transitions repeat the dominating one's cube (G(p → F q) conjuncts: the move that
-        // fulfils F q while G re-opens it, beside the one that leaves F q out).
-        let mut by_cube: Vec<(Cube, usize)> = grouped
-            .iter()
-            .enumerate()
-            .flat_map(|(j, (_, cubes))| cubes.iter().map(move |c| (*c, j)))
-            .collect();
-        by_cube.sort_unstable();
-        for (i, ((s, m), cubes)) in grouped.iter().enumerate() {
-            for c in cubes {
-                let first = by_cube.partition_point(|(d, _)| d < c);
-                let dominated =
-                    by_cube[first..]
-                        .iter()
-                        .take_while(|(d, _)| d == c)
-                        .any(|&(_, j)| {
-                            let (ks, km) = &grouped[j].0;
-                            j != i && m & !km == 0 && is_subset(ks, s)
-                        });
-                if !dominated {
-                    out.push((*c, s.clone(), *m));
-                }
-            }
-        }
-        // In order of (set size, set, marks, cube): the groups are sorted, and so are absorbed cubes.
-        return out;
+        return prune_grouped(v);
     }
     v.sort_by_key(|(c, s, m)| {
         (
