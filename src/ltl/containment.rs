@@ -244,7 +244,16 @@ fn simplify_with(f: &Nnf, oracle: &mut Oracle) -> Nnf {
                 // a holds wherever b does not: a U b ≡ F b.
                 Nnf::finally(b)
             } else {
-                Nnf::until(a, b)
+                let u = Nnf::until(a.clone(), b.clone());
+                if oracle.implies(&u, &b) {
+                    // b ⇒ a U b always, so the converse makes them equal.
+                    b
+                } else if oracle.implies(&a, &u) {
+                    // a U b ⇒ a ∨ b always, and a ∨ b ⇒ a U b here.
+                    Nnf::or(vec![a, b])
+                } else {
+                    u
+                }
             }
         }
         Nnf::Release(a, b) => {
@@ -256,7 +265,16 @@ fn simplify_with(f: &Nnf, oracle: &mut Oracle) -> Nnf {
                 // a can never hold together with b: a R b ≡ G b.
                 Nnf::globally(b)
             } else {
-                Nnf::release(a, b)
+                let r = Nnf::release(a.clone(), b.clone());
+                if oracle.implies(&b, &r) {
+                    // a R b ⇒ b always, so the converse makes them equal.
+                    b
+                } else if oracle.implies(&r, &a) {
+                    // a ∧ b ⇒ a R b always, and a R b ⇒ a ∧ b here.
+                    Nnf::and(vec![a, b])
+                } else {
+                    r
+                }
             }
         }
     };
@@ -363,6 +381,19 @@ mod tests {
             ("(G F p0 & F G p1) | F (p0 & X F p1)", "F (p0 & X F p1)"),
             // G F a ⇒ F (a ∧ X F a): the conjunction is its stronger item.
             ("G F p0 & F (p0 & X F p0)", "G F p0"),
+            // p0 ∨ X F p0 ≡ F p0 is an eventuality: a U e ≡ e.
+            ("p1 U (p0 | X F p0)", "p0 | X F p0"),
+            // p0 ∧ X G p0 ≡ G p0 is universal: a R u ≡ u.
+            ("p1 R (p0 & X G p0)", "p0 & X G p0"),
+            // p0 ∧ X G (p0 ∧ F p1) ≡ G (p0 ∧ F p1) holds wherever it holds once, and implies F p1.
+            ("(p0 & X G (p0 & F p1)) U p1", "p1 | (p0 & X G (p0 & F p1))"),
+            // The dual: F (p1 ∧ X G p1) R p1 implies its left operand.
+            ("F (p1 & X G p1) R p1", "p1 & F (p1 & X G p1)"),
+            // G X (p0 xor X X G p0) is unsatisfiable, so x W e ≡ e ∨ G x is the eventuality e.
+            (
+                "(X (p0 xor X X G p0) W (F p0 R F p1)) U p1",
+                "(F p0 R F p1) U p1",
+            ),
         ] {
             let (f, g) = (nnf(text), nnf(simpler));
             assert_ne!(f, g, "{text}: already simplified by the syntactic rules");

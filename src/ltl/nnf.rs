@@ -167,10 +167,11 @@ impl Nnf {
             Nnf::Lit { .. } => false,
             Nnf::And(v) | Nnf::Or(v) => v.iter().all(Nnf::is_eventual),
             Nnf::Next(a) => a.is_eventual(),
-            // F a; G e ≡ F G e when e is eventual.
+            // F a; a R e ≡ G e ∨ F (a ∧ e) when e is eventual (e holds before any position where it
+            // does), and G e ≡ F G e among them.
             Nnf::Until(a, _) if **a == Nnf::True => true,
-            Nnf::Release(a, b) if **a == Nnf::False => b.is_eventual(),
-            Nnf::Until(..) | Nnf::Release(..) => false,
+            Nnf::Release(_, b) => b.is_eventual(),
+            Nnf::Until(..) => false,
         }
     }
 
@@ -181,10 +182,11 @@ impl Nnf {
             Nnf::Lit { .. } => false,
             Nnf::And(v) | Nnf::Or(v) => v.iter().all(Nnf::is_universal),
             Nnf::Next(a) => a.is_universal(),
-            // G a; F u ≡ G F u when u is universal.
+            // G a; a U u ≡ F u ∧ G (a ∨ u) when u is universal (the dual), and F u ≡ G F u among
+            // them.
             Nnf::Release(a, _) if **a == Nnf::False => true,
-            Nnf::Until(a, b) if **a == Nnf::True => b.is_universal(),
-            Nnf::Until(..) | Nnf::Release(..) => false,
+            Nnf::Until(_, b) => b.is_universal(),
+            Nnf::Release(..) => false,
         }
     }
 
@@ -256,17 +258,21 @@ impl Nnf {
             // e U b ≡ F b for e eventual with b ⇒ e: e holds where b first does, so at every position
             // before it too (a M e ≡ F (a ∧ e) among them).
             (e, _) if *e != Nnf::True && e.is_eventual() && implies(&b, &a) => Nnf::finally(b),
-            // a U (b ∧ s) ≡ (a U b) ∧ s and a U (b ∨ s) ≡ (a U b) ∨ s: s does not depend on the position.
-            (_, Nnf::And(items) | Nnf::Or(items)) if items.iter().any(Nnf::is_suspendable) => {
-                let conj = matches!(b, Nnf::And(_));
-                let junction = if conj { Nnf::and } else { Nnf::or };
+            // x M u = u U (x ∧ u) ≡ u ∧ F x for u universal (the dual of the W rule in `release`).
+            (u, Nnf::And(items)) if u.is_universal() && items.contains(u) => {
+                let x = Nnf::and(items.iter().filter(|g| *g != u).cloned().collect());
+                Nnf::and(vec![a.clone(), Nnf::finally(x)])
+            }
+            // a U (b ∧ s) ≡ (a U b) ∧ s: s does not depend on the position. (a U (b ∨ s) ≡ (a U b) ∨ s
+            // too, but splits one until into two obligations: larger automata, so it is left alone.)
+            (_, Nnf::And(items)) if items.iter().any(Nnf::is_suspendable) => {
                 let (mut out, rest): (Vec<Nnf>, Vec<Nnf>) =
                     items.iter().cloned().partition(Nnf::is_suspendable);
-                out.push(Nnf::until(a.clone(), junction(rest)));
-                junction(out)
+                out.push(Nnf::until(a.clone(), Nnf::and(rest)));
+                Nnf::and(out)
             }
-            // s U b ≡ b ∨ (s ∧ F b).
-            (s, _) if !matches!(s, Nnf::True | Nnf::False) && s.is_suspendable() => Nnf::or(vec![
+            // u U b ≡ b ∨ (u ∧ F b) for u universal: u holding now holds at every position.
+            (u, _) if !matches!(u, Nnf::True | Nnf::False) && u.is_universal() => Nnf::or(vec![
                 b.clone(),
                 Nnf::and(vec![a.clone(), Nnf::finally(b.clone())]),
             ]),
@@ -341,14 +347,17 @@ impl Nnf {
             _ if b.is_universal() => b,
             // u R b ≡ G b for u universal with u ⇒ b (the dual of the until rule).
             (u, _) if *u != Nnf::False && u.is_universal() && implies(&a, &b) => Nnf::globally(b),
-            // a R (b ∧ s) ≡ (a R b) ∧ s and a R (b ∨ s) ≡ (a R b) ∨ s.
-            (_, Nnf::And(items) | Nnf::Or(items)) if items.iter().any(Nnf::is_suspendable) => {
-                let conj = matches!(b, Nnf::And(_));
-                let junction = if conj { Nnf::and } else { Nnf::or };
+            // x W e = e R (x ∨ e) ≡ e ∨ G x for e eventual: x U e ≡ e, and x W e ≡ x U e ∨ G x.
+            (e, Nnf::Or(items)) if e.is_eventual() && items.contains(e) => {
+                let x = Nnf::or(items.iter().filter(|g| *g != e).cloned().collect());
+                Nnf::or(vec![a.clone(), Nnf::globally(x)])
+            }
+            // a R (b ∨ s) ≡ (a R b) ∨ s (and, the dual left alone, a R (b ∧ s) ≡ (a R b) ∧ s).
+            (_, Nnf::Or(items)) if items.iter().any(Nnf::is_suspendable) => {
                 let (mut out, rest): (Vec<Nnf>, Vec<Nnf>) =
                     items.iter().cloned().partition(Nnf::is_suspendable);
-                out.push(Nnf::release(a.clone(), junction(rest)));
-                junction(out)
+                out.push(Nnf::release(a.clone(), Nnf::or(rest)));
+                Nnf::or(out)
             }
             // s R b ≡ b ∧ (s ∨ G b).
             (s, _) if !matches!(s, Nnf::True | Nnf::False) && s.is_suspendable() => Nnf::and(vec![
@@ -757,6 +766,14 @@ mod tests {
             ("a M X F b", "F (a & X F b)"),
             ("(G a) R (a | b)", "G (a | b)"),
             ("F G (c M X F d)", "G F (c & X F d)"),
+            // x W e ≡ e ∨ G x and x M u ≡ u ∧ F x.
+            ("a W F b", "F b | G a"),
+            ("a M G b", "G b & F a"),
+            // a R e is an eventuality and a U u universal: c U e ≡ e, c R u ≡ u.
+            ("c U (a R F b)", "a R F b"),
+            ("c R (a U G b)", "a U G b"),
+            // u U b ≡ b ∨ (u ∧ F b) for u universal.
+            ("G a U b", "b | (G a & F b)"),
         ] {
             assert_eq!(nnf(text), nnf(simpler), "{text}");
         }
@@ -801,6 +818,9 @@ mod tests {
             ("G F (a W b)", "G F (a | b)"),
             ("F (a & G b)", "F a & G b"),
             ("G (a | F b)", "G a | F b"),
+            // Equivalent, but one until (release) in place of two.
+            ("a U (b | G F c)", "(a U b) | G F c"),
+            ("a R (b & G F c)", "(a R b) & G F c"),
         ] {
             assert_ne!(nnf(text), nnf(other), "{text}");
         }
