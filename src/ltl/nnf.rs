@@ -278,14 +278,23 @@ impl Nnf {
             ]),
             // X a U X b ≡ X (a U b).
             (Nnf::Next(x), Nnf::Next(y)) => Nnf::next(Nnf::until((**x).clone(), (**y).clone())),
-            // (X c) U d ≡ d ∨ X (c U (c ∧ d)): the X moves out, where it meets the other X.
-            (Nnf::Next(c), _) => Nnf::or(vec![
-                b.clone(),
-                Nnf::next(Nnf::until(
-                    (**c).clone(),
-                    Nnf::and(vec![(**c).clone(), b.clone()]),
-                )),
-            ]),
+            // (X c) U d ≡ d ∨ X (c U (c ∧ d)): the X moves out, where it meets the other X. Only where
+            // d is propositional, universal, eventual or holds X c as an item: elsewhere the copy of d
+            // it makes costs more states than it saves (measured on the cross-check set).
+            (Nnf::Next(c), _)
+                if b.is_propositional()
+                    || b.is_universal()
+                    || b.is_eventual()
+                    || matches!(&b, Nnf::And(v) | Nnf::Or(v) if v.contains(&a)) =>
+            {
+                Nnf::or(vec![
+                    b.clone(),
+                    Nnf::next(Nnf::until(
+                        (**c).clone(),
+                        Nnf::and(vec![(**c).clone(), b.clone()]),
+                    )),
+                ])
+            }
             // F X a ≡ X F a, so that X meets the other X and the suspendable rules.
             (Nnf::True, Nnf::Next(x)) => Nnf::next(Nnf::finally((**x).clone())),
             // F (a U b) ≡ F b.
@@ -366,14 +375,21 @@ impl Nnf {
             ]),
             // X a R X b ≡ X (a R b).
             (Nnf::Next(x), Nnf::Next(y)) => Nnf::next(Nnf::release((**x).clone(), (**y).clone())),
-            // (X a) R b ≡ b ∧ X (a R (a ∨ b)) = b ∧ X (b W a).
-            (Nnf::Next(x), _) => Nnf::and(vec![
-                b.clone(),
-                Nnf::next(Nnf::release(
-                    (**x).clone(),
-                    Nnf::or(vec![(**x).clone(), b.clone()]),
-                )),
-            ]),
+            // (X a) R b ≡ b ∧ X (a R (a ∨ b)) = b ∧ X (b W a), where the until rule applies its dual.
+            (Nnf::Next(x), _)
+                if b.is_propositional()
+                    || b.is_universal()
+                    || b.is_eventual()
+                    || matches!(&b, Nnf::And(v) | Nnf::Or(v) if v.contains(&a)) =>
+            {
+                Nnf::and(vec![
+                    b.clone(),
+                    Nnf::next(Nnf::release(
+                        (**x).clone(),
+                        Nnf::or(vec![(**x).clone(), b.clone()]),
+                    )),
+                ])
+            }
             // G X a ≡ X G a.
             (Nnf::False, Nnf::Next(x)) => Nnf::next(Nnf::globally((**x).clone())),
             // G (a R b) ≡ G b.
@@ -818,7 +834,8 @@ mod tests {
             ("G F (a W b)", "G F (a | b)"),
             ("F (a & G b)", "F a & G b"),
             ("G (a | F b)", "G a | F b"),
-            // Equivalent, but one until (release) in place of two.
+            // Equivalent, but one until (release) in place of two, and no copy of b U c.
+            ("(X a) U (b U c)", "(b U c) | X (a U (a & (b U c)))"),
             ("a U (b | G F c)", "(a U b) | G F c"),
             ("a R (b & G F c)", "(a R b) & G F c"),
         ] {
