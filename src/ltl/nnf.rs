@@ -190,6 +190,16 @@ impl Nnf {
         }
     }
 
+    /// Whether `(X c) U self` (or `(X c) R self`, with `next` = X c) should become `self ∨ X (…)`
+    /// (`self ∧ X (…)`): when `self` is propositional, universal, eventual or holds `next` as an item;
+    /// elsewhere the copy of `self` the rule makes costs more states than it saves.
+    fn takes_next_out_of(&self, next: &Nnf) -> bool {
+        self.is_propositional()
+            || self.is_universal()
+            || self.is_eventual()
+            || matches!(self, Nnf::And(v) | Nnf::Or(v) if v.contains(next))
+    }
+
     /// Both: its truth does not depend on the position (X s ≡ s).
     fn is_suspendable(&self) -> bool {
         self.is_eventual() && self.is_universal()
@@ -278,23 +288,15 @@ impl Nnf {
             ]),
             // X a U X b ≡ X (a U b).
             (Nnf::Next(x), Nnf::Next(y)) => Nnf::next(Nnf::until((**x).clone(), (**y).clone())),
-            // (X c) U d ≡ d ∨ X (c U (c ∧ d)): the X moves out, where it meets the other X. Only where
-            // d is propositional, universal, eventual or holds X c as an item: elsewhere the copy of d
-            // it makes costs more states than it saves (measured on the cross-check set).
-            (Nnf::Next(c), _)
-                if b.is_propositional()
-                    || b.is_universal()
-                    || b.is_eventual()
-                    || matches!(&b, Nnf::And(v) | Nnf::Or(v) if v.contains(&a)) =>
-            {
-                Nnf::or(vec![
-                    b.clone(),
-                    Nnf::next(Nnf::until(
-                        (**c).clone(),
-                        Nnf::and(vec![(**c).clone(), b.clone()]),
-                    )),
-                ])
-            }
+            // (X c) U d ≡ d ∨ X (c U (c ∧ d)): the X moves out, where it meets the other X (only where
+            // it pays: `takes_next_out_of`, measured on the cross-check set).
+            (Nnf::Next(c), _) if b.takes_next_out_of(&a) => Nnf::or(vec![
+                b.clone(),
+                Nnf::next(Nnf::until(
+                    (**c).clone(),
+                    Nnf::and(vec![(**c).clone(), b.clone()]),
+                )),
+            ]),
             // F X a ≡ X F a, so that X meets the other X and the suspendable rules.
             (Nnf::True, Nnf::Next(x)) => Nnf::next(Nnf::finally((**x).clone())),
             // F (a U b) ≡ F b.
@@ -376,20 +378,13 @@ impl Nnf {
             // X a R X b ≡ X (a R b).
             (Nnf::Next(x), Nnf::Next(y)) => Nnf::next(Nnf::release((**x).clone(), (**y).clone())),
             // (X a) R b ≡ b ∧ X (a R (a ∨ b)) = b ∧ X (b W a), where the until rule applies its dual.
-            (Nnf::Next(x), _)
-                if b.is_propositional()
-                    || b.is_universal()
-                    || b.is_eventual()
-                    || matches!(&b, Nnf::And(v) | Nnf::Or(v) if v.contains(&a)) =>
-            {
-                Nnf::and(vec![
-                    b.clone(),
-                    Nnf::next(Nnf::release(
-                        (**x).clone(),
-                        Nnf::or(vec![(**x).clone(), b.clone()]),
-                    )),
-                ])
-            }
+            (Nnf::Next(x), _) if b.takes_next_out_of(&a) => Nnf::and(vec![
+                b.clone(),
+                Nnf::next(Nnf::release(
+                    (**x).clone(),
+                    Nnf::or(vec![(**x).clone(), b.clone()]),
+                )),
+            ]),
             // G X a ≡ X G a.
             (Nnf::False, Nnf::Next(x)) => Nnf::next(Nnf::globally((**x).clone())),
             // G (a R b) ≡ G b.
