@@ -167,8 +167,8 @@ impl Nnf {
             Nnf::Lit { .. } => false,
             Nnf::And(v) | Nnf::Or(v) => v.iter().all(Nnf::is_eventual),
             Nnf::Next(a) => a.is_eventual(),
-            // F a; a R e ≡ G e ∨ F (a ∧ e) when e is eventual (e holds before any position where it
-            // does), and G e ≡ F G e among them.
+            // F a; a R e ≡ G e ∨ F (a ∧ e) when e is eventual (e holds at every position before one
+            // where it holds), and G e ≡ F G e among them.
             Nnf::Until(a, _) if **a == Nnf::True => true,
             Nnf::Release(_, b) => b.is_eventual(),
             Nnf::Until(..) => false,
@@ -377,7 +377,7 @@ impl Nnf {
             ]),
             // X a R X b ≡ X (a R b).
             (Nnf::Next(x), Nnf::Next(y)) => Nnf::next(Nnf::release((**x).clone(), (**y).clone())),
-            // (X a) R b ≡ b ∧ X (a R (a ∨ b)) = b ∧ X (b W a), where the until rule applies its dual.
+            // (X a) R b ≡ b ∧ X (a R (a ∨ b)) = b ∧ X (b W a), where the dual until rule would apply.
             (Nnf::Next(x), _) if b.takes_next_out_of(&a) => Nnf::and(vec![
                 b.clone(),
                 Nnf::next(Nnf::release(
