@@ -19,21 +19,26 @@
 //! | [`dynamics`] | the quadrotor model, the LGVI, the geometric and PID controllers, the simulator | `geometry` |
 //! | [`vision`] | the corridor navigator's synthetic camera: projection, edge pixels, robust guidelines, V and Mp | `world` |
 //! | [`sensing`] | the MF-BUG2 navigator's simulated laser (exact 2-D ray casts, noise, dropouts), cue sensor and UWB fix | `geometry`, `world` |
+//! | [`mf_bug2`] | MF-BUG2 (ch. 4): BUG2 on a floor, the passage graph, the search and its pilot | `dynamics`, `sensing`, `world`, `trajectory` |
+//! | [`servo`] | the corridor law (ch. 5): features → commands, the carrot, camera legs and windows | `dynamics`, `vision`, `world`, `trajectory` |
+//! | [`seed`] | seeds derived from the mission's seed per agent and purpose (FNV-1a) | — |
 //! | [`dmoc`] | DMOC (ch. 3): problem and transcriptions, SQP on the group, free final time, segments, settings | `optim`, `trajectory`, `dynamics`, `geometry` |
 //! | [`settings`] | what every settings struct's `validate()` returns | — |
 //! | [`mission`] | the file format (spans), validation and diagnostics; composes the algorithms' settings | the algorithm modules |
+//! | [`movingai`] | MovingAI MAPF benchmark maps and scenarios read, and the missions they make | — |
 //! | [`scenario`] | mission → octree, transition system, automaton, plan; mission → DMOC problem | `mission` and the algorithms |
-//! | [`navigate`] | navigators behind the [`navigate::Navigator`] seam: pure state machines of an agent's decisions | `scenario`, the algorithms, `executive::protocol` |
-//! | [`comm`] | iceoryx2 services, message layouts (kinds as [`executive::protocol`] codes), role-typed buses, documents in chunks; with `multi-host`, the link to other hosts (iceoryx2's link over Zenoh) | — |
+//! | [`navigate`] | navigators behind the [`navigate::Navigator`] seam: pure state machines of an agent's decisions; their vocabulary (phases, plan parts, announcements) and [`navigate::NavigatorSettings`] | `scenario`, `mission`, the algorithms |
+//! | [`comm`] | iceoryx2 services, message layouts (kinds as `u32` codes, which [`executive::protocol`] defines), role-typed buses, documents in chunks; with `multi-host`, the link to other hosts (iceoryx2's link over Zenoh) | — |
 //! | [`record`] | Rerun recordings: writer, blueprints, scene, plans, flights | the algorithms' results |
 //! | [`executive`] | the coordinator, the agent shell around a navigator, `kestrel serve` (agents for a coordinator on another host), the deployment, the protocol, the report | everything above |
 //! | [`bench`] | the measurements behind `kestrel bench <suite>` | everything above |
 //!
 //! The algorithm modules (`geometry`, `ltl`, `world`, `plan`, `path`, `trajectory`, `optim`,
-//! `dynamics`, `dmoc`, `vision`, `sensing`) are pure: no iceoryx2, Rerun, file system, clock or global randomness. They take
+//! `dynamics`, `dmoc`, `vision`, `sensing`, `mf_bug2`, `servo`, `seed`) are pure: no iceoryx2, Rerun, file system, clock or global randomness. They take
 //! inputs (a seed, a time step) and return values or outcome enums. Navigators are pure too: wall time
 //! reaches them only as a function the shell passes in. `mission` reads files at its edge, `record`
-//! writes recordings, `comm` and `executive` talk between processes.
+//! writes recordings, `comm` and `executive` talk between processes. A test
+//! (`tests/cli/module_layers.rs`) reads every module's paths and fails on a cycle, naming its edges.
 
 pub mod bench;
 pub mod comm;
@@ -42,14 +47,18 @@ pub mod dynamics;
 pub mod executive;
 pub mod geometry;
 pub mod ltl;
+pub mod mf_bug2;
 pub mod mission;
+pub mod movingai;
 pub mod navigate;
 pub mod optim;
 pub mod path;
 pub mod plan;
 pub mod record;
 pub mod scenario;
+pub mod seed;
 pub mod sensing;
+pub mod servo;
 pub mod settings;
 pub mod trajectory;
 pub mod vision;

@@ -18,9 +18,9 @@ use serde::Serialize;
 
 use super::buildings::random_building;
 use crate::dynamics::sim::{SimSettings, Vehicle};
-use crate::executive::derive_seed;
+use crate::mf_bug2::{Bug2Flight, Bug2Task, fly_building};
 use crate::mission::Mission;
-use crate::navigate::mf_bug2::{Bug2Flight, Bug2Task, fly_building};
+use crate::seed::derive_seed;
 use crate::world::fts::Fts;
 use crate::world::octree::Octree;
 
@@ -304,7 +304,7 @@ pub fn run(
     Ok(Report {
         buildings,
         cells: out,
-        memory_bytes: crate::navigate::bug2::Bug2::MEMORY_BYTES,
+        memory_bytes: crate::mf_bug2::bug2::Bug2::MEMORY_BYTES,
         wall_time_s: started.elapsed().as_secs_f64(),
     })
 }
@@ -350,8 +350,8 @@ pub fn reference_length(mission: &Mission) -> Option<f64> {
     let fts = Fts::build(&mission.world, &tree, &[], 0.0);
     let first = building.floor_at(agent.start.z)?;
     let order: Vec<usize> = match task.direction {
-        crate::navigate::mf_bug2::Direction::Up => (first..building.floors.len()).collect(),
-        crate::navigate::mf_bug2::Direction::Down => (0..=first).rev().collect(),
+        crate::mf_bug2::Direction::Up => (first..building.floors.len()).collect(),
+        crate::mf_bug2::Direction::Down => (0..=first).rev().collect(),
     };
     let mut waypoints = vec![agent.start];
     for &f in &order {

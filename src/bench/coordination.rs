@@ -392,7 +392,6 @@ fn fly(
 ) -> Result<crate::executive::report::Report, String> {
     let mission = Mission::from_text(&generated.name, &generated.text, Path::new("."))
         .map_err(|d| format!("{} is invalid ({} problems)", generated.name, d.len()))?;
-    let agents = mission.agents.len();
     let file = base.join(format!("{}.toml", generated.name));
     std::fs::create_dir_all(base)
         .and_then(|()| std::fs::write(&file, &generated.text))
@@ -402,12 +401,8 @@ fn fly(
         mission,
         out: Some(base.join(&generated.name)),
         recording_id: None,
-        settings: RunSettings {
-            // Dozens of agent processes planning at once on a few cores can starve a heartbeat
-            // thread past the default second; give each eight agents a second.
-            heartbeat_timeout_s: (agents as f64 / 8.0).max(1.0),
-            ..RunSettings::default()
-        },
+        // The same settings as `kestrel run` with no flags.
+        settings: RunSettings::default(),
         progress: false,
         deployment: Default::default(),
     };
@@ -497,6 +492,108 @@ pub fn run(
         runs,
         fleet: fleets,
     })
+}
+
+/// One MovingAI MAPF instance flown end to end ([`crate::movingai`]).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct MapfRun {
+    /// The mission's name: map, scenario, number of agents.
+    pub name: String,
+    pub agents: usize,
+    /// Agents whose task was satisfied (their goal reached).
+    pub satisfied: usize,
+    pub ok: bool,
+    /// When the last agent reached its goal, s of simulated time.
+    pub makespan_s: f64,
+    /// The sum of the agents' flight times to their goals, s, and the same sum when each agent
+    /// flies alone; their ratio (1 = no agent lost time to the others).
+    pub flowtime_s: f64,
+    pub solo_flowtime_s: f64,
+    pub flowtime_ratio: f64,
+    pub waits: u32,
+    pub yields: u32,
+    pub wall_s: f64,
+    pub speed_vs_real_time: f64,
+    /// Wall time from the launch to the first tick, s.
+    pub first_tick_s: Option<f64>,
+    pub separation_violations: usize,
+    pub clearance_violations: usize,
+    pub failures: Vec<String>,
+}
+
+/// Flies the first `n` agents of the scenario on the map, for each `n` of `agents`, with the
+/// settings of `kestrel run`; each agent's solo flight time comes from the largest instance (an
+/// agent's plan reads only its own goal, so it is the same in every instance). With `save`, the
+/// missions are kept there.
+pub fn run_movingai(
+    map_name: &str,
+    map_text: &str,
+    scenario_text: &str,
+    agents: &[usize],
+    save: Option<&Path>,
+) -> Result<Vec<MapfRun>, String> {
+    use crate::movingai::{GridMap, mission, parse_scenario};
+    let map = GridMap::parse(map_text).map_err(|e| format!("{map_name}: {e}"))?;
+    let scenario = parse_scenario(scenario_text).map_err(|e| format!("the scenario: {e}"))?;
+    let base = std::env::temp_dir().join(format!("kestrel-bench-movingai-{}", std::process::id()));
+    let largest = agents.iter().copied().max().unwrap_or(0);
+    let (name, text) = mission(map_name, &map, &scenario, largest).map_err(|e| e.to_string())?;
+    let all = GeneratedMission { name, text };
+    let mut solo_s = Vec::with_capacity(largest);
+    for k in 0..largest {
+        let Some(alone) = solo(&all, k) else { break };
+        let report = fly(&alone, &base, None)?;
+        solo_s.push(
+            report
+                .agents
+                .first()
+                .and_then(|a| a.agent.done_s)
+                .unwrap_or(report.sim_time_s),
+        );
+    }
+    let mut out = Vec::new();
+    for &n in agents {
+        let (name, text) = mission(map_name, &map, &scenario, n).map_err(|e| e.to_string())?;
+        let generated = GeneratedMission { name, text };
+        let started = std::time::Instant::now();
+        let report = fly(&generated, &base, save)?;
+        let wall_s = started.elapsed().as_secs_f64();
+        let done: Vec<f64> = report
+            .agents
+            .iter()
+            .map(|a| a.agent.done_s.unwrap_or(report.sim_time_s))
+            .collect();
+        let flowtime_s: f64 = done.iter().sum();
+        let solo_flowtime_s: f64 = solo_s.iter().take(n).sum();
+        out.push(MapfRun {
+            name: generated.name.clone(),
+            agents: n,
+            satisfied: report.agents.iter().filter(|a| a.agent.satisfied).count(),
+            ok: report.ok,
+            makespan_s: done.iter().copied().fold(0.0, f64::max),
+            flowtime_s,
+            solo_flowtime_s,
+            flowtime_ratio: flowtime_s / solo_flowtime_s,
+            waits: report.agents.iter().map(|a| a.agent.waits).sum(),
+            yields: report.agents.iter().map(|a| a.agent.yields).sum(),
+            wall_s,
+            speed_vs_real_time: report.speed_vs_real_time,
+            first_tick_s: report.first_tick_s,
+            separation_violations: report
+                .agents
+                .iter()
+                .filter(|a| a.min_separation_m < a.required_separation_m)
+                .count(),
+            clearance_violations: report
+                .agents
+                .iter()
+                .filter(|a| a.min_clearance_m < a.safety_radius_m)
+                .count(),
+            failures: report.failures.clone(),
+        });
+    }
+    let _ = std::fs::remove_dir_all(&base);
+    Ok(out)
 }
 
 /// What one run's report says about coordination.

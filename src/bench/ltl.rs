@@ -4,10 +4,10 @@
 use std::path::Path;
 use std::time::Instant;
 
-use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
+pub use crate::ltl::random::RANDOM_FORMULAS;
+use crate::ltl::random::random_formulas;
 use crate::ltl::{TranslateOptions, parse, translate};
 
 /// One measured formula.
@@ -27,55 +27,6 @@ pub struct LtlRow {
 
 fn conj(n: usize, f: impl Fn(usize) -> String) -> String {
     (1..=n).map(f).collect::<Vec<_>>().join(" & ")
-}
-
-/// Random formulas in the benchmark: sizes (operators and atoms) 10 to 20, over 4 or 5 propositions.
-pub const RANDOM_FORMULAS: usize = 200;
-const RANDOM_SEED: u64 = 0x6c746c;
-
-/// A random formula of exactly `size` nodes over atoms p0…p(atoms−1), as text: leaves are atoms
-/// (true or false one time in twenty), inner nodes the unary !, X, F, G and the binary &, |, ->, <->,
-/// xor, U, R, W, M with equal odds per arity (as Spot's randltl draws them).
-fn random_formula(rng: &mut ChaCha8Rng, size: usize, atoms: usize) -> String {
-    const UNARY: [&str; 4] = ["!", "X", "F", "G"];
-    const BINARY: [&str; 9] = ["&", "|", "->", "<->", "xor", "U", "R", "W", "M"];
-    match size {
-        0 | 1 => match rng.random_range(0..20) {
-            0 => "true".into(),
-            1 => "false".into(),
-            _ => format!("p{}", rng.random_range(0..atoms)),
-        },
-        2 => format!(
-            "{} {}",
-            UNARY[rng.random_range(0..UNARY.len())],
-            random_formula(rng, 1, atoms)
-        ),
-        _ if rng.random_bool(0.3) => format!(
-            "{} ({})",
-            UNARY[rng.random_range(0..UNARY.len())],
-            random_formula(rng, size - 1, atoms)
-        ),
-        _ => {
-            let left = rng.random_range(1..size - 1);
-            format!(
-                "({}) {} ({})",
-                random_formula(rng, left, atoms),
-                BINARY[rng.random_range(0..BINARY.len())],
-                random_formula(rng, size - 1 - left, atoms)
-            )
-        }
-    }
-}
-
-/// The benchmark's random formulas (seeded: the same list on every run).
-pub fn random_formulas(count: usize) -> Vec<String> {
-    let mut rng = ChaCha8Rng::seed_from_u64(RANDOM_SEED);
-    (0..count)
-        .map(|i| {
-            let size = rng.random_range(10..=20);
-            random_formula(&mut rng, size, 4 + i % 2)
-        })
-        .collect()
 }
 
 /// The families of the LTL issue, the 55 Dwyer et al. specification patterns, every formula under

@@ -15,7 +15,7 @@ use serde::Serialize;
 use super::dmoc::quantile;
 use crate::dynamics::sim::{SimSettings, Vehicle};
 use crate::mission::Mission;
-use crate::navigate::corridor::{CorridorFlight, fly_corridors};
+use crate::servo::{CorridorFlight, fly_corridors};
 use crate::vision::features::{SingleGuideline, derotation, extract, render, tilt};
 use crate::vision::{Camera, CameraSettings};
 

@@ -10,9 +10,9 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use crate::executive::coordinator::embedded_thesis_mission;
 use crate::geometry::{Aabb, Shape};
 use crate::ltl::{TranslateOptions, parse, translate};
+use crate::mission::thesis::embedded_thesis_mission;
 use crate::mission::{Mission, inline_task_file};
 use crate::plan::{PlanOutcome, plan};
 use crate::scenario::prepare_agent;

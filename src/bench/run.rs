@@ -2,7 +2,8 @@
 //! included, with timed HL round trips over iceoryx2.
 
 use crate::executive::RunSettings;
-use crate::executive::coordinator::{self, RunArgs, thesis_mission};
+use crate::executive::coordinator::{self, RunArgs};
+use crate::mission::thesis::thesis_mission;
 
 /// One row of `kestrel bench run`.
 #[derive(Debug, Clone, serde::Serialize)]

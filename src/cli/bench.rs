@@ -59,6 +59,17 @@ pub struct Args {
     /// (`--fleet` alone: none).
     #[arg(long, value_delimiter = ',', num_args = 0.., default_values_t = [8, 16, 32])]
     fleet: Vec<usize>,
+    /// `coordination`: instead of the random missions and the halls, fly this MovingAI grid map
+    /// (`.map`) with the agents of `--scen` (one cell a 1 m column, each agent `F goal`, staying
+    /// there).
+    #[arg(long, value_name = "MAP", requires = "scen")]
+    movingai: Option<std::path::PathBuf>,
+    /// `coordination --movingai`: the scenario file (`.scen`) whose first agents fly.
+    #[arg(long, value_name = "FILE", requires = "movingai")]
+    scen: Option<std::path::PathBuf>,
+    /// `coordination --movingai`: the instance sizes flown (the first N agents of the scenario).
+    #[arg(long, value_delimiter = ',', default_values_t = [8, 16, 32, 64])]
+    agents: Vec<usize>,
     /// `coordination`: keep every mission flown in this folder (to fly one again with `kestrel run`).
     #[arg(long)]
     save: Option<std::path::PathBuf>,
@@ -129,6 +140,7 @@ pub fn run(args: Args) -> Status {
             }
             status
         }
+        Suite::Coordination if args.movingai.is_some() => movingai(&args, json),
         Suite::Coordination => {
             let bench = match kestrel::bench::coordination::run(
                 args.missions,
@@ -532,4 +544,59 @@ fn two_hosts(_reps: usize) -> Result<kestrel::bench::run::BenchRun, String> {
         "--hosts 2 needs the multi-host build: `cargo build --release --features multi-host`"
             .into(),
     )
+}
+
+/// `kestrel bench coordination --movingai MAP --scen FILE`: the MAPF instances flown end to end.
+fn movingai(args: &Args, json: bool) -> Status {
+    let (Some(map_path), Some(scen_path)) = (&args.movingai, &args.scen) else {
+        return usage_error("--movingai needs --scen");
+    };
+    let read = |p: &std::path::Path| {
+        std::fs::read_to_string(p)
+            .map_err(|e| usage_error(format!("cannot read {}: {e}", p.display())))
+    };
+    let (map_text, scen_text) = match (read(map_path), read(scen_path)) {
+        (Ok(m), Ok(s)) => (m, s),
+        (Err(status), _) | (_, Err(status)) => return status,
+    };
+    let name = map_path.file_stem().map_or_else(
+        || "movingai".to_string(),
+        |s| s.to_string_lossy().into_owned(),
+    );
+    let runs = match kestrel::bench::coordination::run_movingai(
+        &name,
+        &map_text,
+        &scen_text,
+        &args.agents,
+        args.save.as_deref(),
+    ) {
+        Ok(runs) => runs,
+        Err(e) => return usage_error(e),
+    };
+    emit(&runs, json, || {
+        for r in &runs {
+            println!(
+                "{}: {}/{} at their goals, makespan {:.1} s, flowtime {:.1} s ({:.2}× alone), {} waits, {} yields, {:.1} s wall ({:.1}× real time), first tick after {}, {} separation and {} clearance violations{}",
+                r.name,
+                r.satisfied,
+                r.agents,
+                r.makespan_s,
+                r.flowtime_s,
+                r.flowtime_ratio,
+                r.waits,
+                r.yields,
+                r.wall_s,
+                r.speed_vs_real_time,
+                r.first_tick_s
+                    .map_or_else(|| "—".to_string(), |t| format!("{t:.1} s")),
+                r.separation_violations,
+                r.clearance_violations,
+                if r.failures.is_empty() {
+                    String::new()
+                } else {
+                    format!(": {}", r.failures.join("; "))
+                }
+            );
+        }
+    })
 }

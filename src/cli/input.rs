@@ -48,7 +48,7 @@ pub fn load_mission(path: &Path) -> Result<Mission, Status> {
 pub fn mission_or_thesis(path: Option<&Path>) -> Result<Mission, Status> {
     match path {
         Some(path) => load_mission(path),
-        None => kestrel::executive::coordinator::thesis_mission().map_err(usage_error),
+        None => kestrel::mission::thesis::thesis_mission().map_err(usage_error),
     }
 }
 

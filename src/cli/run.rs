@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use kestrel::executive::RunSettings;
 use kestrel::executive::coordinator::{self, RunArgs};
 use kestrel::executive::deployment::Deployment;
+use kestrel::navigate::NavigatorSettings;
 
 use super::input::{agent_indices, mission_or_thesis};
 use super::status::{Status, usage_error};
@@ -38,6 +39,10 @@ pub struct Args {
     /// authentication (default: Zenoh's, a peer found by multicast scouting).
     #[arg(long, value_name = "FILE")]
     zenoh: Option<PathBuf>,
+    /// Agent processes must send their first heartbeat within this long of their launch, s
+    /// (the heartbeat timeout applies from then on).
+    #[arg(long = "start-timeout", default_value_t = 60.0)]
+    start_timeout_s: f64,
     /// Agents on other hosts must start within this long, s.
     #[arg(long = "host-join-timeout", default_value_t = 15.0)]
     host_join_timeout_s: f64,
@@ -61,6 +66,9 @@ pub fn run(options: Args) -> Status {
     if options.heartbeat_timeout_s.is_nan() || options.heartbeat_timeout_s <= 0.0 {
         return usage_error("--heartbeat-timeout must be a positive number of seconds");
     }
+    if options.start_timeout_s.is_nan() || options.start_timeout_s <= 0.0 {
+        return usage_error("--start-timeout must be a positive number of seconds");
+    }
     if options.host_join_timeout_s.is_nan() || options.host_join_timeout_s <= 0.0 {
         return usage_error("--host-join-timeout must be a positive number of seconds");
     }
@@ -76,9 +84,13 @@ pub fn run(options: Args) -> Status {
     let settings = RunSettings {
         realtime: options.realtime,
         heartbeat_timeout_s: options.heartbeat_timeout_s,
-        yield_to_intents: !options.no_intent_yielding,
         host_join_timeout_s: options.host_join_timeout_s,
+        start_timeout_s: options.start_timeout_s,
         ping_rounds: options.ping_rounds,
+        navigation: NavigatorSettings {
+            yield_to_intents: !options.no_intent_yielding,
+            ..NavigatorSettings::default()
+        },
         ..RunSettings::default()
     };
     if !options.quiet {

@@ -157,7 +157,7 @@ fn fly_corridor(
     name: &str,
     controller: ControllerKind,
 ) -> Status {
-    use kestrel::navigate::corridor::fly_corridors;
+    use kestrel::servo::fly_corridors;
     let corridors = &mission.world.corridors;
     let Some(first) = corridors.iter().position(|c| c.name == name) else {
         let known: Vec<&str> = corridors.iter().map(|c| c.name.as_str()).collect();
@@ -295,7 +295,7 @@ fn fly_search(
     agent: &kestrel::mission::Agent,
     controller: ControllerKind,
 ) -> Status {
-    use kestrel::navigate::mf_bug2::fly_building;
+    use kestrel::mf_bug2::fly_building;
     let Some(task) = agent.bug2() else {
         return usage_error("the agent does not navigate by MF-BUG2");
     };
@@ -315,7 +315,7 @@ fn fly_search(
         recording_id: format!("sim-{}-{}-search", mission.name, agent.name),
         name: format!("{} — {} searching", mission.name, agent.name),
     };
-    let seed = kestrel::executive::derive_seed(mission.planner.seed, &agent.name, "sensors");
+    let seed = kestrel::seed::derive_seed(mission.planner.seed, &agent.name, "sensors");
     let mut result = None;
     let written = write_recording(
         &out,
@@ -334,20 +334,18 @@ fn fly_search(
             )?;
             let mut failed = Ok(());
             let mut step = 0u64;
-            let mut on_step =
-                |v: &Vehicle,
-                 pilot: &kestrel::navigate::mf_bug2::Pilot,
-                 notes: &[kestrel::navigate::mf_bug2::Note]| {
-                    step += 1;
-                    if failed.is_ok() {
-                        failed =
-                            recorder.record(rec, v.time(), pilot, &mission.world.building, notes);
-                    }
-                    if failed.is_ok() && step.is_multiple_of(10) {
-                        let reference = pilot.carrot();
-                        failed = flight.record(rec, &v.sample(), &reference);
-                    }
-                };
+            let mut on_step = |v: &Vehicle,
+                               pilot: &kestrel::mf_bug2::Pilot,
+                               notes: &[kestrel::mf_bug2::Note]| {
+                step += 1;
+                if failed.is_ok() {
+                    failed = recorder.record(rec, v.time(), pilot, &mission.world.building, notes);
+                }
+                if failed.is_ok() && step.is_multiple_of(10) {
+                    let reference = pilot.carrot();
+                    failed = flight.record(rec, &v.sample(), &reference);
+                }
+            };
             let flown = fly_building(
                 &mut vehicle,
                 &mission.world,

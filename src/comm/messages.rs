@@ -1,6 +1,6 @@
 //! The messages agents and the coordinator exchange: fixed-size `#[repr(C)]` types with explicit
 //! iceoryx2 type names (every process must agree on the layout), kinds as `u32` codes (their meaning is
-//! [`crate::executive::protocol`]'s), text in fixed byte buffers. Trajectories travel as slices of [`TrajectoryPoint`].
+//! the executive protocol's), text in fixed byte buffers. Trajectories travel as slices of [`TrajectoryPoint`].
 
 use iceoryx2::prelude::ZeroCopySend;
 

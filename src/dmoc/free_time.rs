@@ -5,7 +5,7 @@
 
 use super::on_group::{self, GroupSqpResult, GroupSqpSettings};
 use super::so3xr3::{DiscreteTrajectory, So3xr3Problem};
-use crate::dmoc::settings::Objective;
+use crate::dmoc::objective::Objective;
 use crate::optim::sqp::SqpStatus;
 
 /// Settings of the search.

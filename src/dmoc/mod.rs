@@ -11,9 +11,11 @@
 //! - `segment`: one executive segment along a BiTRRT path, kept in balls of free space.
 
 pub mod free_time;
+pub mod objective;
 pub mod on_group;
 pub mod segment;
 pub mod settings;
 pub mod so3xr3;
 
-pub use settings::{DmocSettings, Objective, Transcription};
+pub use objective::Objective;
+pub use settings::{DmocSettings, Transcription};

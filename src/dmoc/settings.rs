@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+pub use super::objective::Objective;
 use super::on_group::{GroupMethod, GroupSqpSettings, GroupTranscription};
 use super::segment::SegmentSettings;
 use crate::settings::{SettingsProblem, positive};
@@ -15,26 +16,6 @@ pub enum Transcription {
     So3xr3,
     /// The thesis's SE(3) form (eqs 3.30–3.31).
     Thesis,
-}
-
-/// What DMOC minimises.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum Objective {
-    /// Control energy h Σ |u_k|².
-    Energy,
-    /// Angular velocity h Σ |ω_k|².
-    Angvel,
-}
-
-impl Objective {
-    /// The name a mission and the reports use.
-    pub fn name(self) -> &'static str {
-        match self {
-            Objective::Energy => "energy",
-            Objective::Angvel => "angvel",
-        }
-    }
 }
 
 /// `[planner.dmoc]`: trajectory optimization (thesis chapter 3).

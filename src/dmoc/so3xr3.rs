@@ -11,7 +11,7 @@
 
 use nalgebra::{DMatrix, Matrix3, Vector3, Vector4};
 
-use crate::dmoc::settings::Objective;
+use crate::dmoc::objective::Objective;
 use crate::dynamics::controller::Reference;
 use crate::dynamics::quadrotor::{G, QuadrotorParams};
 use crate::dynamics::sim::{SimSettings, Vehicle};

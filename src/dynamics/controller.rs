@@ -231,6 +231,11 @@ impl PidController {
     }
 }
 
+/// Heading of a body about world z, rad (the yaw of [`euler_zyx`]).
+pub fn heading(world_from_body: &Matrix3<f64>) -> f64 {
+    euler_zyx(world_from_body).2
+}
+
 /// Roll, pitch, yaw (Z-Y-X Euler angles) of `world_from_body`.
 pub fn euler_zyx(r: &Matrix3<f64>) -> (f64, f64, f64) {
     let pitch = (-r[(2, 0)]).clamp(-1.0, 1.0).asin();

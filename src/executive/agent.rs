@@ -12,9 +12,9 @@ use std::time::{Duration, Instant};
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 use rerun::{TextLog, TextLogLevel};
 
-use super::protocol::{CommandKind, HlKind, Phase, ReplyKind};
+use super::RunSettings;
+use super::protocol::{CommandKind, HlKind, Phase, ReplyKind, WireCode};
 use super::report::{AgentSummary, VerdictSummary};
-use super::{RunSettings, derive_seed};
 use crate::comm::messages::{
     Command, Heartbeat, HlMessage, Reply, Text, TrajectoryHeader, TrajectoryPoint, VehicleState,
 };
@@ -23,7 +23,6 @@ use crate::dynamics::controller::Reference;
 use crate::dynamics::sim::{SimSettings, Vehicle};
 use crate::mission::{Agent, Mission};
 use crate::navigate::bug2_navigator::Bug2Navigator;
-use crate::navigate::corridor::{CameraLeg, CameraWindow, truth as corridor_truth};
 use crate::navigate::{Event, Level, MapNavigator, Navigator, Others, OwnState};
 use crate::record::bug2::Bug2Recorder;
 use crate::record::corridor::CorridorRecorder;
@@ -32,6 +31,8 @@ use crate::record::plan::{log_agent_plan, log_bitrrt};
 use crate::record::scene::{AGENT_COLORS, log_quadrotor_marker, rgba};
 use crate::record::{RecordError, RrdWriter};
 use crate::scenario::{octrees_by_radius, prepare_agent_in};
+use crate::seed::derive_seed;
+use crate::servo::{CameraLeg, CameraWindow, truth as corridor_truth};
 use crate::trajectory::Occupancy;
 
 /// What went wrong in an agent process (the coordinator sees the exit status and the log).
@@ -50,53 +51,68 @@ pub enum AgentError {
     },
 }
 
-/// Where the agent runs.
-#[derive(Debug, Clone)]
+/// Where the agent runs and how: the command line of `kestrel agent`, written by the coordinator
+/// (or `kestrel serve`) with [`AgentArgs::to_args`] and parsed by clap from the same definition.
+#[derive(Debug, Clone, PartialEq, clap::Args)]
 pub struct AgentArgs {
+    /// The mission file.
+    #[arg(long)]
     pub mission: PathBuf,
+    /// The run folder (recordings, logs, summaries).
+    #[arg(long)]
     pub run_dir: PathBuf,
+    /// The run's token: the iceoryx2 prefix of its services.
+    #[arg(long)]
     pub token: String,
+    /// Which agent of the mission this process flies.
+    #[arg(long)]
     pub index: usize,
+    /// How many agents the mission has: sizes the services, so that the heartbeat starts before
+    /// the mission is loaded.
+    #[arg(long)]
+    pub agents: usize,
+    /// The recording id shared by every process of the run.
+    #[arg(long)]
     pub recording_id: String,
+    /// The run's settings as JSON.
+    #[arg(long, value_parser = parse_settings)]
     pub settings: RunSettings,
     /// Links to other hosts in this host's domain (0 on a single host): the services' sizes.
+    #[arg(long, default_value_t = 0)]
     pub links: usize,
 }
 
-/// How a coordinator or `kestrel serve` starts one agent process (`kestrel agent`).
-pub(crate) struct Launch<'a> {
-    pub exe: &'a Path,
-    pub mission_file: &'a Path,
-    pub run_dir: &'a Path,
-    pub token: &'a str,
-    pub recording_id: &'a str,
-    /// The run's settings as JSON.
-    pub settings: &'a str,
-    pub links: usize,
+fn parse_settings(json: &str) -> Result<RunSettings, String> {
+    serde_json::from_str(json).map_err(|e| format!("not the run's settings as JSON: {e}"))
 }
 
-impl Launch<'_> {
-    /// Starts agent `index`, its output in `<run dir>/<name>.log`.
-    pub(crate) fn spawn(&self, index: usize, name: &str) -> std::io::Result<std::process::Child> {
+impl AgentArgs {
+    /// The command-line arguments that `kestrel agent` parses back into `self`.
+    pub fn to_args(&self) -> Vec<std::ffi::OsString> {
+        let settings = serde_json::to_string(&self.settings).unwrap_or_default();
+        [
+            ("--mission", self.mission.as_os_str().to_owned()),
+            ("--run-dir", self.run_dir.as_os_str().to_owned()),
+            ("--token", self.token.clone().into()),
+            ("--index", self.index.to_string().into()),
+            ("--agents", self.agents.to_string().into()),
+            ("--recording-id", self.recording_id.clone().into()),
+            ("--settings", settings.into()),
+            ("--links", self.links.to_string().into()),
+        ]
+        .into_iter()
+        .flat_map(|(flag, value)| [flag.into(), value])
+        .collect()
+    }
+
+    /// Starts the agent process (`exe agent …`), its output in `<run dir>/<name>.log`.
+    pub(crate) fn spawn(&self, exe: &Path, name: &str) -> std::io::Result<std::process::Child> {
         let log = self.run_dir.join(format!("{name}.log"));
         let out = std::fs::File::create(&log)?;
         let err = out.try_clone()?;
-        std::process::Command::new(self.exe)
+        std::process::Command::new(exe)
             .arg("agent")
-            .arg("--mission")
-            .arg(self.mission_file)
-            .arg("--run-dir")
-            .arg(self.run_dir)
-            .arg("--token")
-            .arg(self.token)
-            .arg("--index")
-            .arg(index.to_string())
-            .arg("--recording-id")
-            .arg(self.recording_id)
-            .arg("--settings")
-            .arg(self.settings)
-            .arg("--links")
-            .arg(self.links.to_string())
+            .args(self.to_args())
             .stdin(std::process::Stdio::null())
             .stdout(std::process::Stdio::from(out))
             .stderr(std::process::Stdio::from(err))
@@ -134,6 +150,36 @@ struct Shell<'m> {
 
 /// Runs agent `args.index` of the run; returns the process exit status.
 pub fn run_agent(args: &AgentArgs) -> Result<i32, AgentError> {
+    // The heartbeat comes first, from the process's start: loading the mission, opening the
+    // services and planning may take long when dozens of agents start at once on a few cores, and
+    // the coordinator must never take a healthy start for a dead agent.
+    let config = services::run_config(&args.token)?;
+    let limits = Limits {
+        agents: args.agents,
+        links: args.links,
+    };
+    let alive = Arc::new(AtomicBool::new(true));
+    let heartbeat = spawn_heartbeat(config.clone(), limits, args.index, alive.clone());
+    let status = run_beating(args, &config, limits);
+    alive.store(false, Ordering::Relaxed);
+    let _ = heartbeat.join();
+    if matches!(status, Ok(ORPHANED)) {
+        // Nobody is left to clean up after the process that started this one (killed): the last
+        // of its agents releases what the run holds in shared memory.
+        let deadline = Instant::now() + Duration::from_secs(3);
+        while !services::release_run(&config) && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+    status
+}
+
+/// The agent's life while its heartbeat thread beats.
+fn run_beating(
+    args: &AgentArgs,
+    config: &iceoryx2::config::Config,
+    limits: Limits,
+) -> Result<i32, AgentError> {
     let mission =
         crate::mission::load(&args.mission).map_err(|e| AgentError::Mission(e.to_string()))?;
     let Some(agent) = mission.agents.get(args.index) else {
@@ -142,14 +188,14 @@ pub fn run_agent(args: &AgentArgs) -> Result<i32, AgentError> {
             args.index
         )));
     };
-    let config = services::run_config(&args.token)?;
-    let limits = Limits {
-        agents: mission.agents.len(),
-        links: args.links,
-    };
-    let bus = AgentBus::open(&config, limits, args.index)?;
-    let alive = Arc::new(AtomicBool::new(true));
-    let heartbeat = spawn_heartbeat(config.clone(), limits, args.index, alive.clone());
+    if mission.agents.len() != limits.agents {
+        return Err(AgentError::Mission(format!(
+            "the mission has {} agents, the run {}: was the file changed after the start?",
+            mission.agents.len(),
+            limits.agents
+        )));
+    }
+    let bus = AgentBus::open(config, limits, args.index)?;
     let parent = std::os::unix::process::parent_id();
 
     let rec_path = args.run_dir.join(format!("{}.rrd", agent.name));
@@ -187,7 +233,8 @@ pub fn run_agent(args: &AgentArgs) -> Result<i32, AgentError> {
             &mission,
             args.index,
             plan,
-            args.settings.clone(),
+            args.settings.navigation.clone(),
+            args.settings.tick_s,
             Box::new(move || origin.elapsed().as_secs_f64()),
         )
         .ok_or_else(|| AgentError::Mission(format!("no agent number {}", args.index)))?;
@@ -223,6 +270,7 @@ pub fn run_agent(args: &AgentArgs) -> Result<i32, AgentError> {
         warnings: Vec::new(),
         failure: None,
         pid: std::process::id(),
+        done_s: None,
     };
     let mut shell = Shell {
         mission: &mission,
@@ -242,19 +290,7 @@ pub fn run_agent(args: &AgentArgs) -> Result<i32, AgentError> {
         camera: None,
         camera_rec: None,
     };
-    let status = shell.run(&args.run_dir, parent);
-    drop(shell);
-    alive.store(false, Ordering::Relaxed);
-    let _ = heartbeat.join();
-    if matches!(status, Ok(ORPHANED)) {
-        // Nobody is left to clean up after the process that started this one (killed): the last
-        // of its agents releases what the run holds in shared memory.
-        let deadline = Instant::now() + Duration::from_secs(3);
-        while !services::release_run(&config) && Instant::now() < deadline {
-            std::thread::sleep(Duration::from_millis(50));
-        }
-    }
-    status
+    shell.run(&args.run_dir, parent)
 }
 
 /// The exit status of an agent whose parent process (coordinator or `kestrel serve`) is gone.
@@ -267,11 +303,22 @@ fn spawn_heartbeat(
     alive: Arc<AtomicBool>,
 ) -> std::thread::JoinHandle<()> {
     std::thread::spawn(move || {
-        let (_node, publisher) = match services::heartbeat_publisher(&config, limits, agent) {
-            Ok(ports) => ports,
-            Err(e) => {
-                eprintln!("agent {agent}: no heartbeat: {e}");
-                return;
+        // Opening may fail while dozens of processes open the run's services at once: try again
+        // until it works or the agent ends (the coordinator's start-up watchdog sees the silence).
+        let mut reported = false;
+        let (_node, publisher) = loop {
+            match services::heartbeat_publisher(&config, limits, agent) {
+                Ok(ports) => break ports,
+                Err(e) => {
+                    if !reported {
+                        eprintln!("agent {agent}: no heartbeat yet, trying again: {e}");
+                        reported = true;
+                    }
+                    if !alive.load(Ordering::Relaxed) {
+                        return;
+                    }
+                    std::thread::sleep(Duration::from_millis(50));
+                }
             }
         };
         let mut sequence = 0;
@@ -338,6 +385,9 @@ impl Shell<'_> {
                         let phase = self.navigator.phase();
                         let wants = phase == Phase::NeedPlan;
                         let done = matches!(phase, Phase::Done | Phase::Failed);
+                        if phase == Phase::Done && self.summary.done_s.is_none() {
+                            self.summary.done_s = Some(self.vehicle.time());
+                        }
                         self.reply(ReplyKind::Stepped, command.tick, wants, done, "");
                     }
                     Some(CommandKind::Plan) if command.agent as usize == self.index => {
@@ -706,7 +756,7 @@ impl Shell<'_> {
         let points = occupancy_points(
             trajectory,
             self.vehicle.time(),
-            self.settings.occupancy_dt_s,
+            self.settings.navigation.occupancy_dt_s,
         );
         self.report(self.bus.publish_trajectory(header, &points));
     }

@@ -16,11 +16,13 @@ use rerun::{TextDocument, TextLog};
 
 use super::RunSettings;
 use super::deployment::{Announcement, Deployment, mission_digest};
-use super::protocol::{CommandKind, HlKind, Phase, PlanPart, ReplyKind};
+use super::protocol::{CommandKind, HlKind, Phase, PlanPart, ReplyKind, WireCode};
 use super::report::{AgentReport, AgentSummary, Report, strip_wall_clock};
+use super::watchdog::{Silence, Watchdog};
 use crate::comm::messages::{Command, HlMessage, Reply, Text, VehicleState};
 use crate::comm::services::{self, CommError, CoordinatorBus, Limits};
 use crate::mission::Mission;
+use crate::mission::thesis::embedded_thesis_mission;
 use crate::record::blueprint::{Blueprint, Layout, ViewKind};
 use crate::record::scene::{log_world, world_view};
 use crate::record::{RecordError, RrdWriter};
@@ -28,26 +30,6 @@ use crate::record::{RecordError, RrdWriter};
 /// How long the coordinator waits for the messages an agent's reply counts before it records the
 /// tick without them (and fails the run).
 const SETTLE: Duration = Duration::from_secs(5);
-
-/// The shipped thesis mission, flown by `kestrel run` without arguments.
-pub const THESIS_MISSION: &str = include_str!("../../missions/thesis_two_agents.toml");
-const THESIS_PHI2: &str = include_str!("../../specs/phi2.ltl");
-
-/// The thesis mission with its spec file inlined, so it can be written anywhere.
-pub fn embedded_thesis_mission() -> String {
-    crate::mission::inline_task_file(THESIS_MISSION, "../specs/phi2.ltl", THESIS_PHI2)
-}
-
-/// The thesis mission, built into the binary (`kestrel run` without a mission flies it); `Err` says
-/// how many problems it has, which a test rules out.
-pub fn thesis_mission() -> Result<Mission, String> {
-    Mission::from_text(
-        "thesis_two_agents",
-        &embedded_thesis_mission(),
-        Path::new("."),
-    )
-    .map_err(|d| format!("the embedded mission is invalid ({} problems)", d.len()))
-}
 
 /// A cycle of the wait-for graph (`waits_for[i]`: whom agent i waits for), starting at its agent of
 /// lowest index; the first such cycle by that index.
@@ -146,6 +128,11 @@ enum Fault {
         agent: usize,
         seconds: f64,
     },
+    /// An agent process of this host sent no first heartbeat within the start-up deadline.
+    NotStarted {
+        agent: usize,
+        seconds: f64,
+    },
     NoReply {
         agent: usize,
         what: String,
@@ -163,8 +150,9 @@ struct AgentProcess {
     /// The process, when it runs on this host.
     child: Option<Child>,
     exit: Option<String>,
-    /// When the last heartbeat came; None: none yet (agents on other hosts start later).
-    last_heartbeat: Option<Instant>,
+    /// Its heartbeats: from the launch (this host) or the run's start (other hosts) to the first
+    /// one the start-up deadline applies, then the heartbeat timeout.
+    watchdog: Watchdog,
     ready: bool,
     started: bool,
     done: bool,
@@ -180,7 +168,7 @@ impl AgentProcess {
     fn new(name: &str, child: Option<Child>) -> Self {
         Self {
             name: name.to_string(),
-            last_heartbeat: child.as_ref().map(|_| Instant::now()),
+            watchdog: Watchdog::launched(Instant::now()),
             child,
             exit: None,
             ready: false,
@@ -237,7 +225,8 @@ struct Coordinator<'a> {
     /// The bridge to the other hosts.
     #[cfg(feature = "multi-host")]
     link: Option<crate::comm::link::HostLink>,
-    started: Instant,
+    /// When the first tick was sent (every agent started).
+    first_tick: Option<Instant>,
 }
 
 fn utc_stamp() -> String {
@@ -475,14 +464,14 @@ pub fn run(args: &RunArgs) -> Result<RunOutcome, RunError> {
         }
     };
 
-    let settings_json = serde_json::to_string(&args.settings).unwrap_or_default();
-    let launch = super::agent::Launch {
-        exe: &exe,
-        mission_file: &mission_file,
-        run_dir: &run_dir,
-        token: &token,
-        recording_id: &recording_id,
-        settings: &settings_json,
+    let launch = |index: usize| super::agent::AgentArgs {
+        mission: mission_file.clone(),
+        run_dir: run_dir.clone(),
+        token: token.clone(),
+        index,
+        agents: mission.agents.len(),
+        recording_id: recording_id.clone(),
+        settings: args.settings.clone(),
         links: limits.links,
     };
     let mut agents = Vec::new();
@@ -491,7 +480,7 @@ pub fn run(args: &RunArgs) -> Result<RunOutcome, RunError> {
             agents.push(AgentProcess::new(&a.name, None));
             continue;
         }
-        let child = launch.spawn(i, &a.name);
+        let child = launch(i).spawn(&exe, &a.name);
         let child = match child {
             Ok(c) => c,
             Err(source) => {
@@ -608,7 +597,7 @@ impl<'a> Coordinator<'a> {
             announcement: Vec::new(),
             #[cfg(feature = "multi-host")]
             link: None,
-            started: Instant::now(),
+            first_tick: None,
         }
     }
 
@@ -638,6 +627,14 @@ impl<'a> Coordinator<'a> {
                 "agent {} (on another host) did not start within {seconds:.1} s: no `kestrel serve` \
                  for this run answered; is one running on the agent's host, with a Zenoh \
                  configuration that reaches this host's?",
+                name(*agent)
+            ),
+            Fault::NotStarted { agent, seconds } => format!(
+                "agent {} ({}) sent no first heartbeat within {seconds:.1} s of its launch: its \
+                 process hangs before opening the run's services (see {}.log in the run folder), \
+                 or the machine is too loaded for it to start; raise --start-timeout",
+                name(*agent),
+                pid(*agent),
                 name(*agent)
             ),
             Fault::NoReply { agent, what } => {
@@ -695,12 +692,14 @@ impl<'a> Coordinator<'a> {
             }
             self.last_beat = Some(Instant::now());
         }
+        let now = Instant::now();
         for h in Self::received(self.bus.heartbeats()) {
             if let Some(a) = self.agents.get_mut(h.agent as usize) {
-                a.last_heartbeat = Some(Instant::now());
+                a.watchdog.beat(now);
             }
         }
-        let timeout = self.args.settings.heartbeat_timeout_s;
+        let settings = &self.args.settings;
+        let timeout = Duration::from_secs_f64(settings.heartbeat_timeout_s);
         for (i, a) in self.agents.iter_mut().enumerate() {
             if a.exit.is_none()
                 && let Some(child) = a.child.as_mut()
@@ -712,23 +711,23 @@ impl<'a> Coordinator<'a> {
                     status: exit_text(&status),
                 });
             }
-            match a.last_heartbeat {
-                Some(beat) if beat.elapsed().as_secs_f64() > timeout => {
-                    return Err(Fault::Silent {
-                        agent: i,
-                        seconds: beat.elapsed().as_secs_f64(),
-                    });
+            let local = a.child.is_some();
+            let start_timeout = Duration::from_secs_f64(if local {
+                settings.start_timeout_s
+            } else {
+                settings.host_join_timeout_s
+            });
+            match a.watchdog.silence(now, timeout, start_timeout) {
+                Some(Silence::Stopped { seconds }) => {
+                    return Err(Fault::Silent { agent: i, seconds });
                 }
-                Some(_) => {}
-                None => {
-                    let waited = self.started.elapsed().as_secs_f64();
-                    if waited > self.args.settings.host_join_timeout_s {
-                        return Err(Fault::Absent {
-                            agent: i,
-                            seconds: waited,
-                        });
-                    }
+                Some(Silence::NeverStarted { seconds }) if local => {
+                    return Err(Fault::NotStarted { agent: i, seconds });
                 }
+                Some(Silence::NeverStarted { seconds }) => {
+                    return Err(Fault::Absent { agent: i, seconds });
+                }
+                None => {}
             }
         }
         Ok(())
@@ -827,6 +826,7 @@ impl<'a> Coordinator<'a> {
         self.drain_messages();
         let dt = self.args.settings.tick_s;
         let paced = Instant::now();
+        self.first_tick = Some(paced);
         let reply_deadline = Duration::from_secs(60);
         loop {
             let sim_time = (self.tick + 1) as f64 * dt;
@@ -1195,16 +1195,16 @@ impl<'a> Coordinator<'a> {
                     a.exit = Some(exit_text(&status));
                 }
             }
+            let now = Instant::now();
             for h in Self::received(self.bus.heartbeats()) {
                 if let Some(a) = self.agents.get_mut(h.agent as usize) {
-                    a.last_heartbeat = Some(Instant::now());
+                    a.watchdog.beat(now);
                 }
             }
-            let timeout = self.args.settings.heartbeat_timeout_s;
+            let timeout = Duration::from_secs_f64(self.args.settings.heartbeat_timeout_s);
             for a in &mut self.agents {
-                let lost = a
-                    .last_heartbeat
-                    .is_none_or(|t| t.elapsed().as_secs_f64() > timeout);
+                let lost = !a.watchdog.started()
+                    || a.watchdog.silence(now, timeout, Duration::MAX).is_some();
                 if a.child.is_none() && a.exit.is_none() && lost {
                     a.exit = Some("lost: no heartbeat from its host".into());
                 }
@@ -1321,6 +1321,7 @@ impl<'a> Coordinator<'a> {
                 warnings: Vec::new(),
                 failure: Some("the agent left no summary".into()),
                 pid,
+                done_s: None,
             });
             let report = AgentReport {
                 agent,
@@ -1369,6 +1370,9 @@ impl<'a> Coordinator<'a> {
             sim_time_s: sim_time,
             wall_time_s: wall,
             speed_vs_real_time: if wall > 0.0 { sim_time / wall } else { 0.0 },
+            first_tick_s: self
+                .first_tick
+                .map(|t| t.saturating_duration_since(wall_start).as_secs_f64()),
             ticks: self.tick,
             hl_round_trip_us: self.round_trip_us,
             failures,

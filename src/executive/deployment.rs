@@ -3,8 +3,9 @@
 
 use std::path::{Path, PathBuf};
 
-use super::{Fnv1a, RunSettings};
+use super::RunSettings;
 use crate::mission::Mission;
+use crate::seed::Fnv1a;
 
 /// Which agents fly on other hosts, served there by `kestrel serve`, and how this host's link
 /// reaches them.
@@ -54,7 +55,7 @@ mod tests {
     #[test]
     fn the_digest_changes_with_the_file_and_with_a_task() {
         let dir = tempfile::tempdir().expect("a temporary folder");
-        let text = super::super::coordinator::embedded_thesis_mission();
+        let text = crate::mission::thesis::embedded_thesis_mission();
         let a = dir.path().join("a.toml");
         std::fs::write(&a, &text).expect("written");
         let mission = crate::mission::load(&a).expect("the thesis mission loads");

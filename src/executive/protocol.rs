@@ -1,6 +1,7 @@
-//! The vocabulary agents and the coordinator share, defined once: command, reply and HL message
-//! kinds, an agent's phase and the part of its plan a goal belongs to, each as an enum with the `u32`
-//! code it travels as in [`crate::comm::messages`] and, where the coordinator shows it, its name.
+//! The protocol agents and the coordinator speak, defined once: command and reply kinds, each as an
+//! enum with the `u32` code it travels as in [`crate::comm::messages`], and the wire codes of the
+//! navigators' vocabulary (HL message kinds, an agent's phase, the part of its plan a goal belongs
+//! to), which [`crate::navigate::vocabulary`] defines.
 
 macro_rules! codes {
     ($(#[$meta:meta])* $name:ident { $($(#[$vmeta:meta])* $variant:ident = $code:expr),* $(,)? }) => {
@@ -60,82 +61,63 @@ codes! {
     }
 }
 
-codes! {
-    /// High-level messages (the thesis's HL-Comm).
+/// A kind that travels as a `u32` code in [`crate::comm::messages`]: the navigators' vocabulary
+/// ([`crate::navigate::vocabulary`]) is theirs, its wire codes are the protocol's.
+pub trait WireCode: Sized + Copy {
+    fn code(self) -> u32;
+    fn from_code(code: u32) -> Option<Self>;
+}
+
+/// Implements [`WireCode`] for an enum defined elsewhere, one code per variant.
+macro_rules! wire_codes {
+    ($name:ident { $($variant:ident = $code:expr),* $(,)? }) => {
+        impl WireCode for $name {
+            fn code(self) -> u32 {
+                match self { $($name::$variant => $code,)* }
+            }
+            fn from_code(code: u32) -> Option<Self> {
+                match code { $($code => Some($name::$variant),)* _ => None }
+            }
+        }
+    };
+}
+
+wire_codes! {
     HlKind {
-        /// One entry of the plan announcement: goal `index` of the prefix (`part` 0) or cycle (1).
         PlanEntry = 1,
-        /// Flying to goal `index`.
         Waypoint = 2,
-        /// Goal `index` reached.
         Reached = 3,
         ActionStart = 4,
         ActionEnd = 5,
-        /// Büchi state(s) and cycles completed.
         Progress = 6,
-        /// Task complete: hovering.
         Done = 7,
         Failed = 8,
-        /// Something the user should know (e.g. a fallback was taken).
         Warning = 9,
-        /// Waiting for a conflict-free segment.
         Waiting = 10,
-        /// Moving aside for another agent whose way it blocks.
         Yielding = 11,
     }
 }
 
-codes! {
-    /// What an agent is doing, published with its vehicle state.
+wire_codes! {
     Phase {
-        /// Hovering; wants a planning turn.
         NeedPlan = 0,
-        /// Following its trajectory.
         Flying = 1,
-        /// Performing a goal's action.
         Acting = 2,
-        /// No conflict-free segment yet: hovering until it asks again.
         Waiting = 3,
         Done = 4,
         Failed = 5,
     }
 }
 
-impl Phase {
-    /// The word the progress display shows.
-    pub fn name(self) -> &'static str {
-        match self {
-            Phase::NeedPlan => "planning",
-            Phase::Flying => "flying",
-            Phase::Acting => "acting",
-            Phase::Waiting => "waiting",
-            Phase::Done => "done",
-            Phase::Failed => "failed",
-        }
-    }
-}
-
-codes! {
-    /// Which part of an agent's plan an HL message's goal belongs to.
+wire_codes! {
     PlanPart {
         Prefix = 0,
-        /// The suffix cycle.
         Cycle = 1,
-        /// Back to the start once the cycles are flown.
         Home = 2,
     }
 }
 
-impl PlanPart {
-    /// The word the message log shows.
-    pub fn name(self) -> &'static str {
-        match self {
-            PlanPart::Prefix => "prefix",
-            PlanPart::Cycle => "cycle",
-            PlanPart::Home => "home",
-        }
-    }
-}
+pub use crate::navigate::vocabulary::{HlKind, Phase, PlanPart};
 
 #[cfg(test)]
 mod tests {

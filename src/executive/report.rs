@@ -43,6 +43,10 @@ pub struct AgentSummary {
     pub warnings: Vec<String>,
     pub failure: Option<String>,
     pub pid: u32,
+    /// When the agent was done with its task (and, by default, home), s of simulated time; absent
+    /// when it never was.
+    #[serde(default)]
+    pub done_s: Option<f64>,
 }
 
 /// The monitor's verdict, as reported.
@@ -99,6 +103,10 @@ pub struct Report {
     pub wall_time_s: f64,
     /// Simulated seconds per wall-clock second.
     pub speed_vs_real_time: f64,
+    /// Wall time from the launch of the run to its first tick (agents started, planned, and
+    /// their first trajectories out), s; absent when the run never reached it.
+    #[serde(default)]
+    pub first_tick_s: Option<f64>,
     pub ticks: u64,
     /// HL round-trip latency over iceoryx2 (event-driven, blocking waits), µs: median and 95th
     /// percentile over every timed ping; absent when none was timed.
@@ -115,12 +123,14 @@ impl Report {
     /// The summary for people, one block per agent.
     pub fn human(&self) -> String {
         let mut s = format!(
-            "{} — {} in {:.1} s simulated, {:.1} s wall ({:.0}× real time)\n",
+            "{} — {} in {:.1} s simulated, {:.1} s wall ({:.0}× real time{})\n",
             self.mission,
             if self.ok { "OK" } else { "FAILED" },
             self.sim_time_s,
             self.wall_time_s,
-            self.speed_vs_real_time
+            self.speed_vs_real_time,
+            self.first_tick_s
+                .map_or_else(String::new, |t| format!(", first tick after {t:.1} s"))
         );
         let metres = |v: f64| {
             if v.is_finite() {
@@ -196,6 +206,7 @@ pub fn strip_wall_clock(v: &mut serde_json::Value) {
         for k in [
             "wall_time_s",
             "speed_vs_real_time",
+            "first_tick_s",
             "hl_planning_s",
             "ll_planning_s",
             "dmoc_s",

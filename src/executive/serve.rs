@@ -297,7 +297,7 @@ impl Host<'_> {
                 io(
                     "cannot write",
                     &p,
-                    std::fs::write(&p, super::coordinator::embedded_thesis_mission()),
+                    std::fs::write(&p, crate::mission::thesis::embedded_thesis_mission()),
                 )?;
                 io("cannot resolve", &p, std::fs::canonicalize(&p))
             }
@@ -330,19 +330,19 @@ impl Host<'_> {
     ) -> Result<(), RunError> {
         let mission_file = self.mission_file()?;
         let run_dir = self.run_dir()?;
-        let settings = serde_json::to_string(&announcement.settings).unwrap_or_default();
         let exe = io(
             "cannot find the kestrel binary",
             Path::new("kestrel"),
             std::env::current_exe(),
         )?;
-        let launch = super::agent::Launch {
-            exe: &exe,
-            mission_file: &mission_file,
-            run_dir: &run_dir,
-            token: &self.token,
-            recording_id: &announcement.recording_id,
-            settings: &settings,
+        let launch = |index: usize| super::agent::AgentArgs {
+            mission: mission_file.clone(),
+            run_dir: run_dir.clone(),
+            token: self.token.clone(),
+            index,
+            agents: self.args.mission.agents.len(),
+            recording_id: announcement.recording_id.clone(),
+            settings: announcement.settings.clone(),
             links: 1,
         };
         for &index in chosen {
@@ -350,7 +350,7 @@ impl Host<'_> {
             let child = io(
                 "cannot start the agent process, its log",
                 &run_dir.join(format!("{name}.log")),
-                launch.spawn(index, &name),
+                launch(index).spawn(&exe, &name),
             )?;
             self.agents.push(Served {
                 index,

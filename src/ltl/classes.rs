@@ -9,7 +9,7 @@
 
 use rustc_hash::FxHashMap as HashMap;
 
-use super::automaton::{Cube, Label};
+use super::cube::{Cube, Label};
 
 /// Most propositions whose valuations are enumerated to form the classes.
 pub const MAX_ATOMS: usize = 12;

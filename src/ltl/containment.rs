@@ -14,7 +14,6 @@ use rand_chacha::ChaCha8Rng;
 use rustc_hash::FxHashMap as HashMap;
 
 use super::nnf::{Nnf, redundant_items};
-use super::translate::satisfiable;
 
 /// Largest subformula (in nodes) whose implications are decided by automata.
 const OPERAND_NODES: usize = 24;
@@ -140,16 +139,25 @@ impl Samples {
     }
 }
 
+/// Whether a formula is satisfiable, deciding on automata of at most the given number of states
+/// (`None` past them): the translator's own emptiness check, passed in so that simplification and
+/// translation, which call each other, stay two modules with arrows one way.
+pub type Satisfiable = fn(&Nnf, usize) -> Option<bool>;
+
 /// Decides satisfiability of small formulas, remembering every answer.
 struct Oracle {
+    /// The decision procedure: whether a formula is satisfiable, within a state limit (`None`:
+    /// past it). Passed in by the translator, whose automata decide it.
+    decide: Satisfiable,
     satisfiable: HashMap<Nnf, Option<bool>>,
     samples: Samples,
     truth: HashMap<Nnf, Truth>,
 }
 
 impl Oracle {
-    fn new() -> Self {
+    fn new(decide: Satisfiable) -> Self {
         Oracle {
+            decide,
             satisfiable: HashMap::default(),
             samples: Samples::new(),
             truth: HashMap::default(),
@@ -181,7 +189,7 @@ impl Oracle {
         if let Some(&known) = self.satisfiable.get(&f) {
             return known;
         }
-        let answer = satisfiable(&f, CHECK_STATES);
+        let answer = (self.decide)(&f, CHECK_STATES);
         self.satisfiable.insert(f, answer);
         answer
     }
@@ -218,8 +226,8 @@ fn size(f: &Nnf) -> usize {
 }
 
 /// `f` rebuilt bottom-up with the containment rules applied at every node; an equivalent formula.
-pub fn simplify(f: &Nnf) -> Nnf {
-    simplify_with(f, &mut Oracle::new())
+pub fn simplify(f: &Nnf, satisfiable: Satisfiable) -> Nnf {
+    simplify_with(f, &mut Oracle::new(satisfiable))
 }
 
 fn simplify_with(f: &Nnf, oracle: &mut Oracle) -> Nnf {
@@ -323,6 +331,7 @@ mod tests {
     use super::*;
     use crate::ltl::lasso::Lasso;
     use crate::ltl::parse;
+    use crate::ltl::translate::satisfiable;
 
     const ATOMS: [&str; 5] = ["p0", "p1", "p2", "p3", "p4"];
 
@@ -354,7 +363,7 @@ mod tests {
             })
             .collect();
         let (mut held, mut failed) = (0, 0);
-        for text in crate::bench::ltl::random_formulas(300) {
+        for text in crate::ltl::random::random_formulas(300) {
             let f = parse(&text).expect("parses").formula;
             let truth = samples.truth(&nnf(&text));
             for (w, word) in words.iter().enumerate() {
@@ -397,7 +406,7 @@ mod tests {
         ] {
             let (f, g) = (nnf(text), nnf(simpler));
             assert_ne!(f, g, "{text}: already simplified by the syntactic rules");
-            assert_eq!(simplify(&f), g, "{text}");
+            assert_eq!(simplify(&f, satisfiable), g, "{text}");
         }
     }
 
@@ -410,7 +419,7 @@ mod tests {
             "X (p0 U G p1)",
         ] {
             let f = nnf(text);
-            assert_eq!(simplify(&f), f, "{text}");
+            assert_eq!(simplify(&f, satisfiable), f, "{text}");
         }
     }
 }

@@ -2,7 +2,7 @@
 //! is one of 64 and a set of letters one `u64`, so letter-wise comparisons — exact simulation,
 //! covering one condition by several others — are a few bit operations, as BDD labels give Spot.
 
-use super::automaton::{Cube, Label};
+use super::cube::{Cube, Label};
 
 /// Most propositions for which conditions are handled as letter sets.
 pub const MAX_ATOMS: usize = 6;

@@ -81,7 +81,7 @@ pub fn translate(f: &Formula, options: TranslateOptions) -> Result<BuchiAutomato
     let index = |a: &str| atoms.iter().position(|x| x == a).unwrap_or(0);
     let nnf = Nnf::from_formula(f, false, &index);
     let nnf = if options.reduce && options.containment {
-        super::containment::simplify(&nnf)
+        super::containment::simplify(&nnf, satisfiable)
     } else {
         nnf
     };

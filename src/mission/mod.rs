@@ -5,6 +5,7 @@ pub mod diagnostic;
 pub mod schema;
 pub mod settings;
 mod spans;
+pub mod thesis;
 mod validate;
 
 use std::io;
@@ -48,6 +49,18 @@ pub struct Agent {
     /// The onboard camera, which flies the corridors.
     pub camera: crate::vision::CameraSettings,
     pub navigation: Navigation,
+    /// Where the agent ends once its task is flown.
+    pub at_end: AtEnd,
+}
+
+/// Where an agent ends once its task is flown (`at_end` in the mission).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum AtEnd {
+    /// Back to its start, and hover there (the default).
+    #[default]
+    Home,
+    /// Hover at its last goal, as a multi-agent path finding agent stays at its target.
+    Stay,
 }
 
 /// How an agent navigates.
@@ -56,12 +69,12 @@ pub enum Navigation {
     /// Its LTL task planned on the map (octree, product, BiTRRT, DMOC; thesis ch. 6).
     Map,
     /// MF-BUG2 through a building by laser, position fix and cue sensor alone (thesis ch. 4).
-    MfBug2(Box<crate::navigate::mf_bug2::Bug2Task>),
+    MfBug2(Box<crate::mf_bug2::Bug2Task>),
 }
 
 impl Agent {
     /// The MF-BUG2 task, if the agent navigates by it.
-    pub fn bug2(&self) -> Option<&crate::navigate::mf_bug2::Bug2Task> {
+    pub fn bug2(&self) -> Option<&crate::mf_bug2::Bug2Task> {
         match &self.navigation {
             Navigation::MfBug2(t) => Some(t),
             Navigation::Map => None,

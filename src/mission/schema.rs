@@ -136,6 +136,9 @@ pub struct RawAgent {
     pub navigation: Option<Spanned<String>>,
     /// The MF-BUG2 task and sensors (with `navigation = "mf_bug2"`).
     pub bug2: Option<Spanned<RawBug2>>,
+    /// What the agent does once its task is flown: `"home"` (default: back to its start) or
+    /// `"stay"` (hover at its last goal, as a MAPF agent stays at its target).
+    pub at_end: Option<Spanned<String>>,
 }
 
 /// `[agents.bug2]`: what an MF-BUG2 agent knows and carries.

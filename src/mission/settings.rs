@@ -4,9 +4,9 @@
 use serde::{Deserialize, Serialize};
 
 use crate::dmoc::settings::DmocSettings;
-use crate::navigate::bug2::Bug2Settings;
-use crate::navigate::corridor::ServoSettings;
+use crate::mf_bug2::bug2::Bug2Settings;
 use crate::path::bitrrt::settings::BitrrtSettings;
+use crate::servo::ServoSettings;
 
 /// `[planner]`: how every agent plans. All fields are optional.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]

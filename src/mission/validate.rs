@@ -12,11 +12,11 @@ use super::diagnostic::{Diagnostic, DiagnosticKind as Kind, SourceFile};
 use super::schema::{RawAgent, RawMission, RawShape, RawVehicle, RawWorld, Vec3};
 use super::settings::PlannerSettings;
 use super::spans;
-use super::{Action, Agent, Checked, Mission, Navigation, Task};
+use super::{Action, Agent, AtEnd, Checked, Mission, Navigation, Task};
 use crate::dynamics::QuadrotorParams;
 use crate::geometry::{Aabb, Shape};
 use crate::ltl;
-use crate::navigate::mf_bug2::{Bug2Task, Direction};
+use crate::mf_bug2::{Bug2Task, Direction};
 use crate::vision::CameraSettings;
 use crate::world::building::{Building, Cue, DEFAULT_SLAB_THICKNESS, Floor, Passage};
 use crate::world::corridor::Corridor;
@@ -1027,6 +1027,22 @@ impl Validator<'_> {
             }
             None => CameraSettings::default(),
         };
+        let at_end = match a.at_end.as_ref().map(|s| (s.get_ref().as_str(), s.span())) {
+            None | Some(("home", _)) => Some(AtEnd::Home),
+            Some(("stay", _)) => Some(AtEnd::Stay),
+            Some((other, span)) => {
+                self.error(
+                    Kind::UnknownName,
+                    span,
+                    format!("unknown at_end `{other}`"),
+                    format!(
+                        "{} (choose \"home\" or \"stay\")",
+                        suggestion(other, &["home", "stay"])
+                    ),
+                );
+                None
+            }
+        };
         Some(Agent {
             name,
             start: start?,
@@ -1038,6 +1054,7 @@ impl Validator<'_> {
             safety_radius: safety_radius?,
             camera,
             navigation: navigation?,
+            at_end: at_end?,
         })
     }
 

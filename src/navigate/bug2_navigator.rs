@@ -16,12 +16,12 @@
 
 use nalgebra::{Vector2, Vector3};
 
-use super::mf_bug2::{Note, NoteKind, Outcome, Pilot, Stage};
 use super::monitor::Monitor;
+use super::vocabulary::{HlKind, Phase};
 use super::{Event, Level, Navigator, Others, OwnState, Tally};
 use crate::dynamics::controller::Reference;
 use crate::dynamics::rigid_body::BodyState;
-use crate::executive::protocol::{HlKind, Phase};
+use crate::mf_bug2::{Note, NoteKind, Outcome, Pilot, Stage};
 use crate::mission::{Agent, Mission};
 use crate::trajectory::Trajectory;
 use crate::trajectory::timing::Piece;
@@ -249,7 +249,7 @@ impl Navigator for Bug2Navigator<'_> {
         self.pilot.yaw()
     }
 
-    fn camera_window(&self, _t: f64) -> Option<&super::corridor::CameraWindow> {
+    fn camera_window(&self, _t: f64) -> Option<&crate::servo::CameraWindow> {
         None
     }
 

@@ -212,7 +212,7 @@ mod tests {
     use crate::scenario::plan_agent;
 
     fn thesis() -> Mission {
-        let text = crate::executive::coordinator::embedded_thesis_mission();
+        let text = crate::mission::thesis::embedded_thesis_mission();
         Mission::from_text("thesis_two_agents", &text, std::path::Path::new("."))
             .expect("the thesis mission is valid")
     }

@@ -8,19 +8,20 @@ use std::sync::Arc;
 
 use nalgebra::Vector3;
 
-use super::corridor::{
-    CameraWindow, HeadingPlan, camera_windows, corridor_free_radius, splice_corridors,
-};
 use super::itinerary::{Goal, Itinerary, Slot, itinerary, label_at};
 use super::monitor::Monitor;
+use super::settings::NavigatorSettings;
+use super::vocabulary::{HlKind, Phase, PlanPart};
 use super::{Event, Level, Navigator, Others, OwnState, Tally};
 use crate::dmoc::segment::{self, SegmentOutcome};
-use crate::executive::protocol::{HlKind, Phase, PlanPart};
-use crate::executive::{RunSettings, derive_seed};
 use crate::geometry::shapes::Shape;
-use crate::mission::{Agent, Mission};
+use crate::mission::{Agent, AtEnd, Mission};
 use crate::path::bitrrt::{self, BitrrtOutcome, Space};
 use crate::scenario::AgentPlan;
+use crate::seed::derive_seed;
+use crate::servo::{
+    CameraWindow, HeadingPlan, camera_windows, corridor_free_radius, splice_corridors,
+};
 use crate::trajectory::spacetime::Conflict;
 use crate::trajectory::{NodeMotion, Occupancy, TimingLimits, Trajectory, first_conflict};
 
@@ -139,7 +140,9 @@ pub struct MapNavigator<'m> {
     mission: &'m Mission,
     agent: &'m Agent,
     index: usize,
-    settings: RunSettings,
+    settings: NavigatorSettings,
+    /// The lockstep tick, s: the resolution of conflict checks and camera windows.
+    tick_s: f64,
     plan: AgentPlan,
     schedule: Vec<Scheduled>,
     next: usize,
@@ -168,7 +171,8 @@ impl<'m> MapNavigator<'m> {
         mission: &'m Mission,
         index: usize,
         plan: AgentPlan,
-        settings: RunSettings,
+        settings: NavigatorSettings,
+        tick_s: f64,
         clock: Box<dyn Fn() -> f64 + 'm>,
     ) -> Option<Self> {
         let agent = mission.agents.get(index)?;
@@ -177,6 +181,7 @@ impl<'m> MapNavigator<'m> {
             agent,
             index,
             settings,
+            tick_s,
             monitor: Monitor::new(plan.automaton.clone()),
             plan,
             schedule: Vec::new(),
@@ -625,7 +630,7 @@ impl<'m> MapNavigator<'m> {
                 self.agent.safety_radius,
                 published,
                 self.settings.separation_margin_m,
-                self.settings.tick_s,
+                self.tick_s,
             );
             match conflict {
                 None => {
@@ -939,7 +944,9 @@ impl Navigator for MapNavigator<'_> {
             },
         );
         self.schedule = schedule(&it, self.mission.planner.cycles, self.agent);
-        if let Some(home) = self.schedule.last_mut() {
+        if let Some(home) = self.schedule.last_mut()
+            && matches!(home.part, Part::Home)
+        {
             (home.goal.regions, home.goal.label) = label_at(&self.mission.world, &self.agent.start);
         }
         if let Some(Scheduled {
@@ -1032,11 +1039,7 @@ impl Navigator for MapNavigator<'_> {
         self.segment += 1;
         self.tally.segments += 1;
         self.trajectory = trajectory;
-        let windows = camera_windows(
-            &self.trajectory,
-            &self.mission.world.corridors,
-            self.settings.tick_s,
-        );
+        let windows = camera_windows(&self.trajectory, &self.mission.world.corridors, self.tick_s);
         (self.heading, self.windows) =
             self.heading
                 .for_windows(now, windows, &self.mission.planner.servo);
@@ -1150,7 +1153,8 @@ fn announce_plan(it: &Itinerary, events: &mut Vec<Event>) {
     }
 }
 
-/// The goals in flight order: the prefix, the cycle `cycles` times, then home.
+/// The goals in flight order: the prefix, the cycle `cycles` times, then home (unless the agent
+/// stays at its last goal: `at_end = "stay"`).
 fn schedule(it: &Itinerary, cycles: u32, agent: &Agent) -> Vec<Scheduled> {
     let mut out: Vec<Scheduled> = it
         .prefix
@@ -1175,6 +1179,9 @@ fn schedule(it: &Itinerary, cycles: u32, agent: &Agent) -> Vec<Scheduled> {
                 index: i as u32,
             });
         }
+    }
+    if agent.at_end == AtEnd::Stay && !out.is_empty() {
+        return out;
     }
     out.push(Scheduled {
         goal: Goal {
@@ -1233,10 +1240,13 @@ safety_radius = 0.1
         Mission::from_text("corridor", ROOM, std::path::Path::new(".")).expect("valid mission")
     }
 
-    fn navigator(mission: &Mission, settings: RunSettings) -> MapNavigator<'_> {
+    /// The lockstep tick of a run with the default settings, s.
+    const TICK_S: f64 = 0.02;
+
+    fn navigator(mission: &Mission, settings: NavigatorSettings) -> MapNavigator<'_> {
         let plan = plan_agent(mission, &mission.agents[0]).expect("plans");
-        let mut nav =
-            MapNavigator::new(mission, 0, plan, settings, Box::new(|| 0.0)).expect("agent 0");
+        let mut nav = MapNavigator::new(mission, 0, plan, settings, TICK_S, Box::new(|| 0.0))
+            .expect("agent 0");
         let mut events = Vec::new();
         nav.start(&mut events).expect("a plan");
         assert!(
@@ -1265,7 +1275,7 @@ safety_radius = 0.1
     /// Flies the navigator as the shell would, tick by tick, on its own trajectory exactly, with a
     /// planning turn whenever it wants one; every event is returned.
     fn fly(nav: &mut MapNavigator, others: &Others, from: f64, until: f64) -> Vec<Event> {
-        let tick = nav.settings.tick_s;
+        let tick = nav.tick_s;
         let mut events = Vec::new();
         let mut k = (from / tick).round() as u64;
         while (k as f64) * tick < until {
@@ -1315,7 +1325,7 @@ safety_radius = 0.1
     #[test]
     fn a_free_way_is_flown_at_once_to_the_end_of_the_task() {
         let mission = mission();
-        let mut nav = navigator(&mission, RunSettings::default());
+        let mut nav = navigator(&mission, NavigatorSettings::default());
         let others = Others::new(2);
         let mut events = Vec::new();
         nav.plan_turn(&at_start(&nav), &others, &mut events);
@@ -1339,7 +1349,7 @@ safety_radius = 0.1
     #[test]
     fn a_crossing_agent_delays_the_start_by_the_least_step_that_clears_it() {
         let mission = mission();
-        let settings = RunSettings::default();
+        let settings = NavigatorSettings::default();
         let (step, margin) = (settings.delay_step_s, settings.separation_margin_m);
         let mut nav = navigator(&mission, settings);
         let mut others = Others::new(2);
@@ -1377,10 +1387,10 @@ safety_radius = 0.1
     #[test]
     fn a_blocker_that_never_leaves_makes_it_wait_then_fail_naming_it() {
         let mission = mission();
-        let settings = RunSettings {
+        let settings = NavigatorSettings {
             max_wait_s: 2.0,
             retry_s: 1.0,
-            ..RunSettings::default()
+            ..NavigatorSettings::default()
         };
         let mut nav = navigator(&mission, settings);
         let mut others = Others::new(2);
@@ -1414,10 +1424,10 @@ safety_radius = 0.1
     #[test]
     fn the_path_is_replanned_when_the_others_publish_and_reused_when_they_do_not() {
         let mission = mission();
-        let settings = RunSettings {
+        let settings = NavigatorSettings {
             max_wait_s: 100.0,
             retry_s: 1.0,
-            ..RunSettings::default()
+            ..NavigatorSettings::default()
         };
         let mut nav = navigator(&mission, settings);
         let mut others = Others::new(2);
@@ -1448,9 +1458,9 @@ safety_radius = 0.1
     #[test]
     fn a_waiting_agent_told_to_yield_parks_clear_of_the_others_then_resumes_its_goal() {
         let mission = mission();
-        let settings = RunSettings {
+        let settings = NavigatorSettings {
             max_wait_s: 100.0,
-            ..RunSettings::default()
+            ..NavigatorSettings::default()
         };
         let needed = 0.2 + settings.separation_margin_m + PARKING_SLACK_M;
         let mut nav = navigator(&mission, settings);
@@ -1496,7 +1506,7 @@ safety_radius = 0.1
     #[test]
     fn a_goal_not_reached_in_time_fails_the_navigator() {
         let mission = mission();
-        let settings = RunSettings::default();
+        let settings = NavigatorSettings::default();
         let timeout = settings.reach_timeout_s;
         let mut nav = navigator(&mission, settings);
         let others = Others::new(2);

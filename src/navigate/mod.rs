@@ -6,25 +6,27 @@
 //! recording entries, steps the simulator along its trajectory and publishes it.
 //!
 //! - `map`: the map-based navigator of chapter 6 (HL plan → BiTRRT → DMOC → tracking), with its
-//!   `itinerary` of goals and the Büchi `monitor` of the executed trace.
-//! - `corridor`: the camera-only corridor navigator of chapter 5; the map navigator hands it the
-//!   stretches of its trajectory that run through a corridor.
-//! - `bug2`, `passages`, `mf_bug2`: the minimal-information multi-floor navigator of chapter 4
-//!   (BUG2 on each floor, Dijkstra over the passages between floors), and `bug2_navigator`, the
-//!   MF-BUG2 agent behind the seam.
+//!   `itinerary` of goals and the Büchi `monitor` of the executed trace; it hands the stretches of
+//!   its trajectory that run through a corridor to the camera-only law of chapter 5 ([`crate::servo`]).
+//! - `bug2_navigator`: the minimal-information multi-floor search of chapter 4 ([`crate::mf_bug2`])
+//!   behind the seam.
+//! - `vocabulary`: what navigators announce and report (phases, plan parts, announcement kinds);
+//!   `settings`: how they coordinate ([`NavigatorSettings`]).
+//!
+//! Above the algorithms and `scenario`, below `executive`: nothing here knows processes or wires.
 
-pub mod bug2;
 pub mod bug2_navigator;
-pub mod corridor;
 pub mod itinerary;
 pub mod map;
-pub mod mf_bug2;
 pub mod monitor;
-pub mod passages;
+pub mod settings;
+pub mod vocabulary;
 
 use nalgebra::Vector3;
 
-use crate::executive::protocol::{HlKind, Phase, PlanPart};
+pub use settings::NavigatorSettings;
+pub use vocabulary::{HlKind, Phase, PlanPart};
+
 use crate::path::bitrrt::BitrrtPath;
 use crate::trajectory::{Occupancy, Trajectory};
 
@@ -140,7 +142,7 @@ pub enum Event {
     Intent { trajectory: Trajectory },
     /// Something an MF-BUG2 search did (a hit or leave point, a route, a floor, the cue), for its
     /// recording.
-    Search(mf_bug2::Note),
+    Search(crate::mf_bug2::Note),
 }
 
 /// What a navigator counts for the run report.
@@ -184,7 +186,7 @@ pub trait Navigator {
     /// The corridor the camera flies at `t`, if any: the shell then flies by the camera alone
     /// ([`corridor::CameraLeg`], at the trajectory's speed along the axis) instead of tracking the
     /// trajectory, and hands back to it at the window's end.
-    fn camera_window(&self, t: f64) -> Option<&corridor::CameraWindow>;
+    fn camera_window(&self, t: f64) -> Option<&crate::servo::CameraWindow>;
 
     /// A navigator that flies by its own sensors gives each physics step's reference itself, from
     /// the vehicle's true `state` at `t` (which its simulated sensors read) and what the others
@@ -201,7 +203,7 @@ pub trait Navigator {
     }
 
     /// The MF-BUG2 pilot, for the recording of its scans and modes, if the navigator has one.
-    fn pilot(&self) -> Option<&mf_bug2::Pilot> {
+    fn pilot(&self) -> Option<&crate::mf_bug2::Pilot> {
         None
     }
 

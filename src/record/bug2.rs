@@ -8,7 +8,7 @@ use rerun::{LineStrips3D, Points3D, Scalars, SeriesLines, TextLog, TextLogLevel}
 use super::blueprint::{Blueprint, Layout, ViewKind};
 use super::rrd::{RecordError, RrdWriter};
 use super::scene::rgba;
-use crate::navigate::mf_bug2::{Bug2Task, Note, NoteKind, Pilot, Stage};
+use crate::mf_bug2::{Bug2Task, Note, NoteKind, Pilot, Stage};
 use crate::world::building::Building;
 
 fn v3(p: &Vector3<f64>) -> [f32; 3] {

@@ -10,7 +10,7 @@ use rerun::{Boxes2D, LineStrips2D, Points2D, Scalars, SeriesLines};
 use super::blueprint::{Blueprint, Layout, ViewKind};
 use super::rrd::{RecordError, RrdWriter};
 use super::scene::rgba;
-use crate::navigate::corridor::Controls;
+use crate::servo::Controls;
 use crate::vision::camera::clip_to_rect;
 use crate::vision::{CameraSettings, EdgePoint, Frame, Guideline};
 

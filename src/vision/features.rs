@@ -35,8 +35,8 @@ pub enum FeatureError {
 
 /// Where the image row of Mp meets a level floor `h` m below a level camera pitched down by φ:
 /// `ahead` = h (cos φ − y_m sin φ)/(sin φ + y_m cos φ) in front of it, at camera depth
-/// `depth` = ahead · cos φ + h sin φ, whatever the lateral offset (module doc of
-/// [`crate::navigate::corridor`]).
+/// `depth` = ahead · cos φ + h sin φ, whatever the lateral offset (the module doc
+/// of the corridor law, `servo`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MiddleRow {
     /// m.
@@ -189,7 +189,7 @@ pub fn extract(
 /// The rotation from the camera frame to a virtual camera mounted the same way on a level body of
 /// the same heading: it undoes the body's roll and pitch (`tilt` = Rz(ψ)ᵀ · world_from_body, what an
 /// IMU measures against gravity), so that the features obey the level model of
-/// [`crate::navigate::corridor`] while the vehicle banks to accelerate.
+/// the corridor law (`servo`) while the vehicle banks to accelerate.
 pub fn derotation(tilt: &Matrix3<f64>, pitch: f64) -> Matrix3<f64> {
     let b = body_from_camera(pitch);
     b.transpose() * tilt * b
@@ -277,7 +277,7 @@ mod tests {
             (0.25, -0.15),
         ] {
             let f = features_at(&settings, lateral, yaw);
-            // x_v = tan θ / cos φ; x_m = (y sec θ + u tan θ) / Z (module doc of navigate::corridor).
+            // x_v = tan θ / cos φ; x_m = (y sec θ + u tan θ) / Z (module doc of servo).
             let x_v = f64::tan(yaw) / phi.cos();
             let x_m = (lateral / yaw.cos() + u * yaw.tan()) / z;
             assert!(

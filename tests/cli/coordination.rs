@@ -134,9 +134,9 @@ fn fleets_of_8_and_16_agents_patrol_the_pillared_hall_to_the_end() {
     let dir = tempfile::tempdir().expect("tempdir");
     for (name, n) in [("fleet_hall_8.toml", 8), ("fleet_hall_16.toml", 16)] {
         let out = dir.path().join(name);
-        // Sixteen processes planning at once share two cores with the other tests: a heartbeat
-        // thread may wait its turn for more than the default second.
-        let (code, report, _) = run_to_end(&mission(name), &out, &["--heartbeat-timeout", "5"]);
+        // With the default settings: sixteen processes starting and planning at once on two
+        // cores, beside the other tests, must not look like dead agents.
+        let (code, report, _) = run_to_end(&mission(name), &out, &[]);
         let agents = assert_live_and_safe(name, code, &report);
         assert_eq!(agents.len(), n);
         for a in &agents {
@@ -184,4 +184,46 @@ fn crowded_missions_never_deadlock_nor_lose_separation() {
     for seed in 0..15 {
         fly_generated(dir.path(), &coordination::crowded_mission(seed));
     }
+}
+
+/// The MovingAI benchmark instance `map` with the first `agents` agents of `scen`, as a mission
+/// file in `dir` (the conversion `kestrel bench coordination --movingai` flies).
+fn movingai_mission(dir: &std::path::Path, map: &str, scen: &str, agents: usize) -> String {
+    let data = crate::support::repo().join("tests/data/movingai");
+    let read = |f: &str| std::fs::read_to_string(data.join(f)).expect("benchmark data");
+    let grid = kestrel::movingai::GridMap::parse(&read(map)).expect("a map");
+    let scenario = kestrel::movingai::parse_scenario(&read(scen)).expect("a scenario");
+    let stem = map.trim_end_matches(".map");
+    let (name, text) =
+        kestrel::movingai::mission(stem, &grid, &scenario, agents).expect("a mission");
+    let file = dir.join(format!("{name}.toml"));
+    std::fs::write(&file, text).expect("write the mission");
+    file.to_str().expect("utf-8").to_string()
+}
+
+#[test]
+fn thirty_two_agents_of_the_movingai_benchmark_reach_their_goals_with_the_default_settings() {
+    // random-32-32-10, scenario "random 1": 32 processes starting, planning and flying at once
+    // on two cores (beside the other tests) with no flag — no healthy agent declared dead, every
+    // goal reached, every agent staying there, separation and clearance kept.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let file = movingai_mission(
+        dir.path(),
+        "random-32-32-10.map",
+        "random-32-32-10-random-1.scen",
+        32,
+    );
+    let out = dir.path().join("run");
+    let (code, report, _) = run_to_end(&file, &out, &[]);
+    let agents = assert_live_and_safe("random-32-32-10-32", code, &report);
+    assert_eq!(agents.len(), 32);
+    assert!(
+        report["first_tick_s"].as_f64().is_some_and(|t| t > 0.0),
+        "the time to the first tick is reported: {report:#}"
+    );
+    for a in &agents {
+        assert!(a["goals_reached"].as_u64() >= Some(1), "{a:#}");
+        assert!(a["done_s"].as_f64().is_some_and(|t| t > 0.0), "{a:#}");
+    }
+    assert_released(&report);
 }

@@ -8,6 +8,7 @@ mod corridor_flight;
 mod dmoc_reference;
 mod fuzz_inputs;
 mod ltl_semantics;
+mod module_layers;
 #[cfg(feature = "multi-host")]
 mod multi_host;
 mod plan_product;

@@ -433,7 +433,7 @@ fn every_shipped_mission_runs_and_satisfies_its_tasks() {
 fn an_agent_without_a_plan_fails_the_run_cleanly_with_the_reason() {
     // The thesis mission with r2 (which uav2 must visit) caged by six thin walls.
     let dir = tempfile::tempdir().expect("tempdir");
-    let text = kestrel::executive::coordinator::embedded_thesis_mission();
+    let text = kestrel::mission::thesis::embedded_thesis_mission();
     let mut cage = String::new();
     for (i, (a, b)) in [
         ([4.7, 0.5, 0.7], [5.7, 1.5, 0.8]),

@@ -21,7 +21,7 @@
 
 use nalgebra::{Matrix3, Matrix4, SMatrix, Vector3, Vector4};
 
-use crate::dmoc::settings::Objective;
+use crate::dmoc::objective::Objective;
 use crate::dmoc::so3xr3::{
     CONTROL_SCALE, DiscreteTrajectory, So3xr3Problem, dcay_inv_t_partials, momentum_hessian,
 };

@@ -1,13 +1,5 @@
-//! MF-BUG2 (thesis ch. 4): reaching a goal in an unknown multi-floor building while searching for a
-//! cue, knowing only the agent's own 2-D position, the floors' 2-D goal estimates and where the
-//! passages between floors are. On each floor [`Bug2`] flies to the goal estimate; reached (or found
-//! enclosed) without the cue, the passage graph ([`PassageGraph`]) gives the way to the next floor
-//! in the search direction; BUG2 flies to that passage, the agent centres over it, changes floor
-//! vertically, and the search goes on — until the cue is detected or the last floor is searched.
-//!
-//! [`Pilot`] turns the decisions into a reference for the tracking controller at every physics
-//! step: it takes the readings (laser, position fix, cue sensor) at their rates from the true state,
-//! and moves a carrot with the commanded velocity under an acceleration limit.
+//! The MF-BUG2 search and its pilot: the floor-by-floor decisions ([`MfBug2`]) and the reference
+//! they make for the tracking controller ([`Pilot`]); [`fly_building`] flies a whole search.
 
 use nalgebra::{Vector2, Vector3};
 use rand::SeedableRng;
@@ -580,7 +572,7 @@ impl Pilot {
                     z,
                 ));
             }
-            let heading = crate::navigate::corridor::heading(&state.world_from_body);
+            let heading = crate::dynamics::controller::heading(&state.world_from_body);
             let section = self.section.as_ref().expect("just set");
             let scan = self.brain.task.laser.scan(
                 &mut self.rng,
@@ -701,7 +693,7 @@ pub fn fly_building(
     on_step: &mut OnStep,
 ) -> Bug2Flight {
     let start = vehicle.state().position;
-    let yaw = crate::navigate::corridor::heading(&vehicle.state().world_from_body);
+    let yaw = crate::dynamics::controller::heading(&vehicle.state().world_from_body);
     let mut pilot = Pilot::new(
         &world.building,
         task.clone(),

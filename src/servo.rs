@@ -37,12 +37,12 @@
 //! integrated into a carrot (a reference pose that moves with the commanded velocity and yaw rate),
 //! which the controller tracks; no ground-truth pose enters the law.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::dynamics::controller::{Reference, euler_zyx, wrap_angle};
+use crate::dynamics::controller::{Reference, heading, wrap_angle};
 use crate::dynamics::rigid_body::BodyState;
 use crate::settings::{SettingsProblem, positive};
 use crate::vision::features::{MiddleRow, SingleGuideline, frame};
@@ -312,11 +312,6 @@ impl<'a> CameraLeg<'a> {
         c.forward = c.forward.min(self.remaining().max(0.0) / dt);
         (self.carrot.advance(&c, dt), took)
     }
-}
-
-/// Heading of a body about world z, rad.
-pub fn heading(world_from_body: &Matrix3<f64>) -> f64 {
-    euler_zyx(world_from_body).2
 }
 
 /// Convergence of a corridor flight: |y| below this, m …
