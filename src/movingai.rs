@@ -169,7 +169,8 @@ pub fn parse_scenario(text: &str) -> Result<Vec<ScenarioAgent>, MovingAiError> {
     Ok(out)
 }
 
-/// The mission of the first `agents` agents of `scenario` on `map`: its name and TOML text.
+/// The mission of the first `agents` agents of `scenario` on `map`: its name (`name`, then `_a`
+/// and the number of agents, as an identifier) and TOML text.
 pub fn mission(
     name: &str,
     map: &GridMap,
@@ -207,16 +208,30 @@ pub fn mission(
             }
         }
     }
-    let name = format!("{name}-{agents}");
+    // A mission's name is an identifier: `random-32-32-10` flies as `random_32_32_10_a32`.
+    let mut name: String = format!("{name}_a{agents}")
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '.' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if !name.starts_with(|c: char| c.is_ascii_lowercase() || c == '_') {
+        name.insert(0, '_');
+    }
     let layer = CEILING_M / 2.0;
     let mut text = format!(
         "schema_version = 1\nname = \"{name}\"\ndescription = \"MovingAI MAPF instance: {agents} \
          agents on a {} x {} grid, one cell a 1 m column (Stern et al. 2019).\"\n\n[world]\n\
          bounds = {{ min = [0.0, 0.0, 0.0], max = [{:.1}, {:.1}, {CEILING_M:.1}] }}\n\
-         resolution = 0.5\n",
+         resolution = 0.25\n",
         map.width, map.height, map.width as f64, map.height as f64
     );
-    // Blocked cells as boxes, one per run of blocked cells in a row.
+    // Blocked cells as boxes, one per run of blocked cells in a row. Leaves of 0.25 m: a cell's
+    // centre lies in a leaf at 0.25 m from its walls, free for a 0.2 m safety radius.
     for (y, row) in map.blocked.iter().enumerate() {
         let mut x = 0;
         while x < map.width {
@@ -309,7 +324,7 @@ mod tests {
                 .expect("a scenario");
         assert_eq!(scen[1].start, [3, 2]);
         let (name, text) = mission("tiny", &m, &scen, 2).expect("a mission");
-        assert_eq!(name, "tiny-2");
+        assert_eq!(name, "tiny_a2");
         // Two runs of blocked cells: (1..3, row 0) and (0, row 2).
         assert_eq!(text.matches("[[world.obstacles]]").count(), 2);
         assert!(text.contains("min = [1.0, 0.0, 0.0]\nmax = [3.0, 1.0, 2.0]"));
@@ -327,5 +342,36 @@ mod tests {
             super::mission("tiny", &m, &blocked, 1),
             Err(MovingAiError::Blocked { x: 1, y: 0, .. })
         ));
+    }
+
+    #[test]
+    fn sixty_four_agents_need_sixty_four_regions_and_each_plan_reads_only_its_own() {
+        let map = GridMap::parse(include_str!("../tests/data/movingai/random-32-32-10.map"))
+            .expect("a map");
+        let scen = parse_scenario(include_str!(
+            "../tests/data/movingai/random-32-32-10-random-1.scen"
+        ))
+        .expect("a scenario");
+        let (name, text) = mission("random-32-32-10", &map, &scen, 64).expect("a mission");
+        let m = crate::mission::Mission::from_text(&name, &text, std::path::Path::new("."))
+            .expect("64 regions are allowed");
+        assert_eq!(m.world.regions.len(), 64);
+        for (k, agent) in m.agents.iter().enumerate() {
+            assert_eq!(crate::scenario::agent_regions(&m, agent), vec![k]);
+        }
+        // One task that reads 33 regions is past what one agent's octree tags.
+        let greedy = (0..33)
+            .map(|k| format!("F goal{k}"))
+            .collect::<Vec<_>>()
+            .join(" | ");
+        let text = text.replacen("task = 'F goal0'", &format!("task = '{greedy}'"), 1);
+        let problems = crate::mission::Mission::from_text(&name, &text, std::path::Path::new("."))
+            .expect_err("too many regions for one task");
+        assert!(
+            problems
+                .iter()
+                .any(|d| d.message.contains("the task of `a0` reads 33 regions")),
+            "{problems:?}"
+        );
     }
 }

@@ -10,8 +10,9 @@ use crate::geometry::shapes::Shape;
 use crate::ltl::{BuchiAutomaton, TranslateError, TranslateOptions, translate};
 use crate::mission::{Agent, Mission};
 use crate::plan::{PlanOutcome, Step, plan};
+use crate::world::World;
 use crate::world::fts::{ActionSpec, Fts};
-use crate::world::octree::Octree;
+use crate::world::octree::{MAX_REGIONS, Octree};
 
 /// One step of an agent's plan, as the executive and the user see it.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -94,24 +95,74 @@ pub fn waypoints(steps: &[PlanStep]) -> Vec<PlanStep> {
     out
 }
 
-/// The octree (for the agent's safety radius), transition system and automaton of `agent`, without
-/// the search; [`AgentPlan::solve`] runs it.
+/// The indices (into the world's regions) of the regions `agent`'s plan reads: those whose
+/// propositions its task mentions, and those where its actions may be performed. A world may hold
+/// any number of regions; each agent's transition system is labelled only with these.
+pub fn agent_regions(mission: &Mission, agent: &Agent) -> Vec<usize> {
+    let atoms = agent.task.formula.atoms();
+    mission
+        .world
+        .regions
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| {
+            r.props.iter().any(|p| atoms.contains(&p.as_str()))
+                || agent.actions.iter().any(|a| a.regions.contains(&r.name))
+        })
+        .map(|(i, _)| i)
+        .collect()
+}
+
+/// The regions of `agent`'s octree: every region of a world of at most [`MAX_REGIONS`] (the
+/// octree tags leaves with all of them, as it always has), else only [`agent_regions`].
+pub fn plan_regions(mission: &Mission, agent: &Agent) -> Vec<usize> {
+    if mission.world.regions.len() <= MAX_REGIONS {
+        (0..mission.world.regions.len()).collect()
+    } else {
+        agent_regions(mission, agent)
+    }
+}
+
+/// The world as `agent`'s plan sees it: every obstacle, corridor and floor, and the regions of
+/// [`plan_regions`] — in a world of more than [`MAX_REGIONS`], only those its task reads, so its
+/// octree splits only around those and planning time does not grow with the regions its task
+/// does not mention.
+pub fn agent_world(mission: &Mission, agent: &Agent) -> World {
+    let world = &mission.world;
+    if world.regions.len() <= MAX_REGIONS {
+        return world.clone();
+    }
+    World {
+        bounds: world.bounds,
+        resolution: world.resolution,
+        obstacles: world.obstacles.clone(),
+        regions: agent_regions(mission, agent)
+            .into_iter()
+            .map(|i| world.regions[i].clone())
+            .collect(),
+        corridors: world.corridors.clone(),
+        building: world.building.clone(),
+    }
+}
+
+/// The octree (for the agent's safety radius, over [`agent_world`]), transition system and
+/// automaton of `agent`, without the search; [`AgentPlan::solve`] runs it.
 pub fn prepare_agent(mission: &Mission, agent: &Agent) -> Result<AgentPlan, TranslateError> {
     prepare_agent_in(
         mission,
         agent,
-        Octree::build(&mission.world, agent.safety_radius),
+        Octree::build(&agent_world(mission, agent), agent.safety_radius),
     )
 }
 
-/// As [`prepare_agent`], with the configuration-space octree already built (agents with equal safety
-/// radii share one octree; see [`octrees_by_radius`]).
+/// As [`prepare_agent`], with the configuration-space octree of [`agent_world`] already built
+/// (agents with equal safety radii and regions share one octree; see [`octrees_by_radius`]).
 pub fn prepare_agent_in(
     mission: &Mission,
     agent: &Agent,
     tree: Octree,
 ) -> Result<AgentPlan, TranslateError> {
-    let world = &mission.world;
+    let world = &agent_world(mission, agent);
     let actions: Vec<ActionSpec> = agent
         .actions
         .iter()
@@ -148,18 +199,23 @@ impl AgentPlan {
     }
 }
 
-/// One configuration-space octree per distinct safety radius among `agents`, in first-use order.
+/// One configuration-space octree per distinct (safety radius, [`plan_regions`]) among `agents`,
+/// in first-use order, with the agents (by position in `agents`) each serves.
 pub fn octrees_by_radius<'a>(
     mission: &Mission,
     agents: impl IntoIterator<Item = &'a Agent>,
-) -> Vec<(f64, Octree)> {
-    let mut out: Vec<(f64, Octree)> = Vec::new();
-    for a in agents {
-        if !out.iter().any(|(r, _)| *r == a.safety_radius) {
-            out.push((
-                a.safety_radius,
-                Octree::build(&mission.world, a.safety_radius),
-            ));
+) -> Vec<(f64, Vec<usize>, Octree)> {
+    let mut keys: Vec<(f64, Vec<usize>)> = Vec::new();
+    let mut out: Vec<(f64, Vec<usize>, Octree)> = Vec::new();
+    for (k, a) in agents.into_iter().enumerate() {
+        let key = (a.safety_radius, plan_regions(mission, a));
+        match keys.iter().position(|x| *x == key) {
+            Some(i) => out[i].1.push(k),
+            None => {
+                keys.push(key);
+                let tree = Octree::build(&agent_world(mission, a), a.safety_radius);
+                out.push((a.safety_radius, vec![k], tree));
+            }
         }
     }
     out

@@ -84,7 +84,8 @@ pub fn run(args: Args) -> Status {
     let mut status = Status::SUCCESS;
     let mut reports = Vec::new();
     let mut planned_all: Vec<scenario::AgentPlan> = Vec::new();
-    // One configuration-space octree per distinct safety radius, shared by the agents that have it.
+    // One configuration-space octree per distinct safety radius and region set, shared by the
+    // agents that have them.
     let octrees_started = std::time::Instant::now();
     let octrees = scenario::octrees_by_radius(&mission, agents.iter().copied());
     let octree_s = octrees_started.elapsed().as_secs_f64();
@@ -96,11 +97,14 @@ pub fn run(args: Args) -> Status {
             octree_s * 1e3
         );
     }
-    for a in agents {
+    for (k, a) in agents.iter().enumerate() {
         let started = std::time::Instant::now();
-        let tree = match octrees.iter().find(|(r, _)| *r == a.safety_radius) {
-            Some((_, t)) => t.clone(),
-            None => kestrel::world::octree::Octree::build(&mission.world, a.safety_radius),
+        let tree = match octrees.iter().find(|(_, served, _)| served.contains(&k)) {
+            Some((_, _, t)) => t.clone(),
+            None => kestrel::world::octree::Octree::build(
+                &scenario::agent_world(&mission, a),
+                a.safety_radius,
+            ),
         };
         let mut planned = match scenario::prepare_agent_in(&mission, a, tree) {
             Ok(p) => p,

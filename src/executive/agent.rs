@@ -222,7 +222,7 @@ fn run_beating(
         let started = Instant::now();
         let tree = octrees_by_radius(&mission, [agent])
             .pop()
-            .map(|(_, t)| t)
+            .map(|(_, _, t)| t)
             .ok_or_else(|| AgentError::Mission("no octree".into()))?;
         let mut plan = prepare_agent_in(&mission, agent, tree)
             .map_err(|e| AgentError::Mission(e.to_string()))?;

@@ -20,10 +20,8 @@ use crate::mf_bug2::{Bug2Task, Direction};
 use crate::vision::CameraSettings;
 use crate::world::building::{Building, Cue, DEFAULT_SLAB_THICKNESS, Floor, Passage};
 use crate::world::corridor::Corridor;
+use crate::world::octree::MAX_REGIONS;
 use crate::world::{Obstacle, Region, World};
-
-/// Regions per world (the octree tags each leaf with a 32-bit set of regions).
-const MAX_REGIONS: usize = 32;
 
 /// Unknown keys reported before the parse gives up on the rest of the file.
 const MAX_UNKNOWN_KEYS: usize = 64;
@@ -323,14 +321,6 @@ impl Validator<'_> {
         }
 
         let mut regions = Vec::new();
-        if let Some(extra) = w.regions.get(MAX_REGIONS) {
-            self.error(
-                Kind::InvalidValue,
-                extra.get_ref().name.span(),
-                format!("a world has at most {MAX_REGIONS} regions"),
-                "merge regions, or give one region several propositions with `props`",
-            );
-        }
         for r in &w.regions {
             let region = r.get_ref();
             self.unique_name(&mut names, &region.name, "world object");
@@ -1472,6 +1462,38 @@ impl Validator<'_> {
             return None;
         }
         let whole = to_file(0)..to_file(text.trim_end().len()).max(to_file(0) + 1);
+        if let Some(w) = world {
+            // The regions this agent's plan reads (scenario::agent_regions): its octree tags each
+            // leaf with a set of at most MAX_REGIONS of them; the world itself may have any number.
+            let atoms = parsed.formula.atoms();
+            let read = w
+                .regions
+                .iter()
+                .filter(|r| {
+                    r.props.iter().any(|p| atoms.contains(&p.as_str()))
+                        || actions.iter().any(|a| a.regions.contains(&r.name))
+                })
+                .count();
+            if read > MAX_REGIONS {
+                self.out.push(
+                    Diagnostic::error(
+                        Kind::InvalidValue,
+                        &source,
+                        whole,
+                        format!(
+                            "the task of `{name}` reads {read} regions; one agent's plan reads at \
+                             most {MAX_REGIONS}"
+                        ),
+                    )
+                    .with_label("the regions of its propositions and its actions count")
+                    .with_help(
+                        "split the task between agents, or give the regions one visits alike a \
+                         shared proposition with `props`",
+                    ),
+                );
+                return None;
+            }
+        }
         match ltl::translate(&parsed.formula, ltl::TranslateOptions::default()) {
             Ok(automaton) if automaton.is_empty() => {
                 self.out.push(

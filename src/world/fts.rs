@@ -7,7 +7,7 @@
 use nalgebra::Vector3;
 
 use super::World;
-use super::octree::Octree;
+use super::octree::{MAX_REGIONS, Octree};
 use crate::geometry::Aabb;
 
 /// An action as the transition system needs it.
@@ -91,7 +91,7 @@ impl Fts {
         let label_of_leaf = |leaf: usize| -> Vec<u16> {
             let mut v: Vec<u16> = Vec::new();
             for (g, ps) in region_props.iter().enumerate() {
-                if tree.leaves[leaf].regions >> g & 1 == 1 {
+                if g < MAX_REGIONS && tree.leaves[leaf].regions >> g & 1 == 1 {
                     v.extend(ps);
                 }
             }
@@ -151,7 +151,7 @@ impl Fts {
                 if action
                     .regions
                     .iter()
-                    .any(|&g| g < 32 && tree.leaves[leaf].regions >> g & 1 == 1)
+                    .any(|&g| g < MAX_REGIONS && tree.leaves[leaf].regions >> g & 1 == 1)
                 {
                     let id = nodes.len() as u32;
                     nodes.push(Node {

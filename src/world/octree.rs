@@ -17,6 +17,10 @@ use super::World;
 use crate::geometry::{Aabb, Shape};
 
 /// Finest integer coordinates use 21 bits per axis in [`Leaf::code`].
+/// Most regions an octree tags its leaves with (a 32-bit set); a world may have any number, and
+/// each agent's octree holds only the regions its task reads.
+pub const MAX_REGIONS: usize = 32;
+
 const AXIS_BITS: u32 = 21;
 const LEAF_FLAG: u32 = 1 << 31;
 
@@ -88,7 +92,7 @@ impl Octree {
             regions: world.regions.iter().map(|r| &r.shape).collect(),
         };
         let all_obstacles: Vec<usize> = (0..b.obstacles.len()).collect();
-        let all_regions: Vec<usize> = (0..b.regions.len().min(32)).collect();
+        let all_regions: Vec<usize> = (0..b.regions.len().min(MAX_REGIONS)).collect();
         b.build_node(0, [0, 0, 0], depth, &all_obstacles, &all_regions, 0);
         b.tree
     }
