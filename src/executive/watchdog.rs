@@ -51,13 +51,13 @@ impl Watchdog {
         match self.last {
             Some(last) => {
                 let quiet = now.saturating_duration_since(last);
-                (quiet > timeout).then(|| Silence::Stopped {
+                (quiet > timeout).then_some(Silence::Stopped {
                     seconds: quiet.as_secs_f64(),
                 })
             }
             None => {
                 let waited = now.saturating_duration_since(self.launched);
-                (waited > start_timeout).then(|| Silence::NeverStarted {
+                (waited > start_timeout).then_some(Silence::NeverStarted {
                     seconds: waited.as_secs_f64(),
                 })
             }
