@@ -131,6 +131,8 @@ impl GridMap {
 /// optimal length the file gives.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ScenarioAgent {
+    /// The scenario file's line that gives the agent, from 1.
+    pub line: usize,
     pub start: [usize; 2],
     pub goal: [usize; 2],
     pub optimal_length: f64,
@@ -161,6 +163,7 @@ pub fn parse_scenario(text: &str) -> Result<Vec<ScenarioAgent>, MovingAiError> {
             .parse::<f64>()
             .map_err(|_| syntax(format!("`{}` is not a length", words[8])))?;
         out.push(ScenarioAgent {
+            line: i + 1,
             start: [cell(4)?, cell(5)?],
             goal: [cell(6)?, cell(7)?],
             optimal_length,
@@ -187,7 +190,7 @@ pub fn mission(
         for c in [a.start, a.goal] {
             if !map.free(c[0], c[1]) {
                 return Err(MovingAiError::Blocked {
-                    line: k + 2,
+                    line: a.line,
                     x: c[0],
                     y: c[1],
                     width: map.width,
@@ -199,7 +202,7 @@ pub fn mission(
             for (what, same) in [("start", a.start == b.start), ("goal", a.goal == b.goal)] {
                 if same {
                     return Err(MovingAiError::Shared {
-                        line: k + 2,
+                        line: a.line,
                         first: j,
                         second: k,
                         what,
@@ -342,6 +345,18 @@ mod tests {
             super::mission("tiny", &m, &blocked, 1),
             Err(MovingAiError::Blocked { x: 1, y: 0, .. })
         ));
+        // The line named is the file's own, blank lines counted.
+        let later = parse_scenario("version 1\n\n0 m 4 3 0 0 3 0 5.0\n0 m 4 3 3 2 3 0 4.0\n")
+            .expect("a scenario");
+        assert_eq!(
+            super::mission("tiny", &m, &later, 2),
+            Err(MovingAiError::Shared {
+                line: 4,
+                first: 0,
+                second: 1,
+                what: "goal"
+            })
+        );
     }
 
     #[test]

@@ -96,21 +96,16 @@ pub fn waypoints(steps: &[PlanStep]) -> Vec<PlanStep> {
 }
 
 /// The indices (into the world's regions) of the regions `agent`'s plan reads: those whose
-/// propositions its task mentions, and those where its actions may be performed. A world may hold
-/// any number of regions; each agent's transition system is labelled only with these.
+/// propositions its task mentions, and those where its actions may be performed. In a world of
+/// more regions than an octree tags, each agent's octree holds only these ([`plan_regions`]).
 pub fn agent_regions(mission: &Mission, agent: &Agent) -> Vec<usize> {
-    let atoms = agent.task.formula.atoms();
-    mission
-        .world
-        .regions
-        .iter()
-        .enumerate()
-        .filter(|(_, r)| {
-            r.props.iter().any(|p| atoms.contains(&p.as_str()))
-                || agent.actions.iter().any(|a| a.regions.contains(&r.name))
-        })
-        .map(|(i, _)| i)
-        .collect()
+    mission.world.regions_read(
+        &agent.task.formula.atoms(),
+        agent
+            .actions
+            .iter()
+            .flat_map(|a| a.regions.iter().map(String::as_str)),
+    )
 }
 
 /// The regions of `agent`'s octree: every region of a world of at most [`MAX_REGIONS`] (the
@@ -129,14 +124,11 @@ pub fn plan_regions(mission: &Mission, agent: &Agent) -> Vec<usize> {
 /// does not mention.
 pub fn agent_world(mission: &Mission, agent: &Agent) -> World {
     let world = &mission.world;
-    if world.regions.len() <= MAX_REGIONS {
-        return world.clone();
-    }
     World {
         bounds: world.bounds,
         resolution: world.resolution,
         obstacles: world.obstacles.clone(),
-        regions: agent_regions(mission, agent)
+        regions: plan_regions(mission, agent)
             .into_iter()
             .map(|i| world.regions[i].clone())
             .collect(),

@@ -521,10 +521,37 @@ pub struct MapfRun {
     pub failures: Vec<String>,
 }
 
+/// How long each agent of `generated` takes to be done when it flies alone, s of simulated time
+/// (the end of the run where it never is).
+fn solo_times(generated: &GeneratedMission, base: &Path) -> Result<Vec<f64>, String> {
+    let mut out = Vec::new();
+    for agent in 0.. {
+        let Some(alone) = solo(generated, agent) else {
+            break;
+        };
+        let report = fly(&alone, base, None)?;
+        out.push(
+            done_or_end(&report)
+                .first()
+                .copied()
+                .unwrap_or(report.sim_time_s),
+        );
+    }
+    Ok(out)
+}
+
+/// When each agent of `report` was done, s (the end of the run where it never was).
+fn done_or_end(report: &crate::executive::report::Report) -> Vec<f64> {
+    report
+        .agents
+        .iter()
+        .map(|a| a.agent.done_s.unwrap_or(report.sim_time_s))
+        .collect()
+}
+
 /// Flies the first `n` agents of the scenario on the map, for each `n` of `agents`, with the
-/// settings of `kestrel run`; each agent's solo flight time comes from the largest instance (an
-/// agent's plan reads only its own goal, so it is the same in every instance). With `save`, the
-/// missions are kept there.
+/// settings of `kestrel run`, and each of its agents alone in the same world (for the flowtime
+/// ratio). With `save`, the missions are kept there.
 pub fn run_movingai(
     map_name: &str,
     map_text: &str,
@@ -536,21 +563,6 @@ pub fn run_movingai(
     let map = GridMap::parse(map_text).map_err(|e| format!("{map_name}: {e}"))?;
     let scenario = parse_scenario(scenario_text).map_err(|e| format!("the scenario: {e}"))?;
     let base = std::env::temp_dir().join(format!("kestrel-bench-movingai-{}", std::process::id()));
-    let largest = agents.iter().copied().max().unwrap_or(0);
-    let (name, text) = mission(map_name, &map, &scenario, largest).map_err(|e| e.to_string())?;
-    let all = GeneratedMission { name, text };
-    let mut solo_s = Vec::with_capacity(largest);
-    for k in 0..largest {
-        let Some(alone) = solo(&all, k) else { break };
-        let report = fly(&alone, &base, None)?;
-        solo_s.push(
-            report
-                .agents
-                .first()
-                .and_then(|a| a.agent.done_s)
-                .unwrap_or(report.sim_time_s),
-        );
-    }
     let mut out = Vec::new();
     for &n in agents {
         let (name, text) = mission(map_name, &map, &scenario, n).map_err(|e| e.to_string())?;
@@ -558,24 +570,21 @@ pub fn run_movingai(
         let started = std::time::Instant::now();
         let report = fly(&generated, &base, save)?;
         let wall_s = started.elapsed().as_secs_f64();
-        let done: Vec<f64> = report
-            .agents
-            .iter()
-            .map(|a| a.agent.done_s.unwrap_or(report.sim_time_s))
-            .collect();
+        let summary = summarize(0, &report);
+        let done = done_or_end(&report);
         let flowtime_s: f64 = done.iter().sum();
-        let solo_flowtime_s: f64 = solo_s.iter().take(n).sum();
+        let solo_flowtime_s: f64 = solo_times(&generated, &base)?.iter().sum();
         out.push(MapfRun {
-            name: generated.name.clone(),
+            name: generated.name,
             agents: n,
-            satisfied: report.agents.iter().filter(|a| a.agent.satisfied).count(),
-            ok: report.ok,
+            satisfied: summary.satisfied,
+            ok: summary.ok,
             makespan_s: done.iter().copied().fold(0.0, f64::max),
             flowtime_s,
             solo_flowtime_s,
             flowtime_ratio: flowtime_s / solo_flowtime_s,
-            waits: report.agents.iter().map(|a| a.agent.waits).sum(),
-            yields: report.agents.iter().map(|a| a.agent.yields).sum(),
+            waits: summary.waits,
+            yields: summary.yields,
             wall_s,
             speed_vs_real_time: report.speed_vs_real_time,
             first_tick_s: report.first_tick_s,
@@ -589,7 +598,7 @@ pub fn run_movingai(
                 .iter()
                 .filter(|a| a.min_clearance_m < a.safety_radius_m)
                 .count(),
-            failures: report.failures.clone(),
+            failures: summary.failures,
         });
     }
     let _ = std::fs::remove_dir_all(&base);

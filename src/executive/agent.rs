@@ -852,3 +852,51 @@ fn occupancy_points(
     }
     points
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `kestrel agent`'s command line, as clap parses it.
+    #[derive(clap::Parser)]
+    struct Line {
+        #[command(flatten)]
+        agent: AgentArgs,
+    }
+
+    #[test]
+    fn the_agent_command_line_parses_back_into_its_arguments() {
+        let args = AgentArgs {
+            mission: PathBuf::from("/tmp/a mission.toml"),
+            run_dir: PathBuf::from("runs/x"),
+            token: "k3f9".into(),
+            index: 7,
+            agents: 64,
+            recording_id: "rec-1".into(),
+            settings: RunSettings {
+                heartbeat_timeout_s: 2.5,
+                start_timeout_s: 90.0,
+                navigation: crate::navigate::NavigatorSettings {
+                    yield_to_intents: false,
+                    ..Default::default()
+                },
+                ..RunSettings::default()
+            },
+            links: 1,
+        };
+        let line = std::iter::once("agent".into()).chain(args.to_args());
+        let parsed = <Line as clap::Parser>::try_parse_from(line).expect("parses");
+        assert_eq!(parsed.agent, args);
+        // Every flag clap knows is written (a new field without its flag would be caught here).
+        let flags = args
+            .to_args()
+            .iter()
+            .filter(|a| a.to_string_lossy().starts_with("--"))
+            .count();
+        let known = <Line as clap::CommandFactory>::command()
+            .get_arguments()
+            .filter(|a| a.get_id() != "help")
+            .count();
+        assert_eq!(flags, known);
+    }
+}

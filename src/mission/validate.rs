@@ -1465,15 +1465,14 @@ impl Validator<'_> {
         if let Some(w) = world {
             // The regions this agent's plan reads (scenario::agent_regions): its octree tags each
             // leaf with a set of at most MAX_REGIONS of them; the world itself may have any number.
-            let atoms = parsed.formula.atoms();
             let read = w
-                .regions
-                .iter()
-                .filter(|r| {
-                    r.props.iter().any(|p| atoms.contains(&p.as_str()))
-                        || actions.iter().any(|a| a.regions.contains(&r.name))
-                })
-                .count();
+                .regions_read(
+                    &parsed.formula.atoms(),
+                    actions
+                        .iter()
+                        .flat_map(|a| a.regions.iter().map(String::as_str)),
+                )
+                .len();
             if read > MAX_REGIONS {
                 self.out.push(
                     Diagnostic::error(

@@ -1347,6 +1347,39 @@ safety_radius = 0.1
     }
 
     #[test]
+    fn an_agent_that_stays_ends_at_its_last_goal_and_one_that_goes_home_at_its_start() {
+        let mut ends = Vec::new();
+        for at_end in [AtEnd::Home, AtEnd::Stay] {
+            let mut mission = mission();
+            mission.agents[0].at_end = at_end;
+            let mut nav = navigator(&mission, NavigatorSettings::default());
+            let last = nav.schedule.last().map(|s| s.goal.position).expect("goals");
+            let events = fly(&mut nav, &Others::new(2), 0.0, 120.0);
+            assert_eq!(
+                nav.phase(),
+                Phase::Done,
+                "{:?}",
+                announced(&events, HlKind::Failed)
+            );
+            assert!(nav.tally().verdict.as_ref().is_some_and(|v| v.satisfied()));
+            let end = nav.trajectory().at(1e6).position;
+            assert!(
+                (end - last).norm() < 1e-6,
+                "{at_end:?} ends at its last goal"
+            );
+            ends.push((end, nav.tally().goals_reached));
+        }
+        let start = mission().agents[0].start;
+        assert!((ends[0].0 - start).norm() < 1e-6, "home is the start");
+        assert!((ends[1].0 - start).norm() > 0.5, "staying is away from it");
+        assert_eq!(
+            ends[1].1 + 1,
+            ends[0].1,
+            "the flight home is the one goal less"
+        );
+    }
+
+    #[test]
     fn a_crossing_agent_delays_the_start_by_the_least_step_that_clears_it() {
         let mission = mission();
         let settings = NavigatorSettings::default();

@@ -90,6 +90,25 @@ impl World {
             .collect()
     }
 
+    /// The indices of the regions a plan reads: those making one of `atoms` true, and those named
+    /// in `action_regions` (where actions may be performed). An agent's octree tags leaves only
+    /// with these when the world has more regions than one octree can tag.
+    pub fn regions_read<'a>(
+        &self,
+        atoms: &[&str],
+        action_regions: impl Iterator<Item = &'a str> + Clone,
+    ) -> Vec<usize> {
+        self.regions
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| {
+                r.props.iter().any(|p| atoms.contains(&p.as_str()))
+                    || action_regions.clone().any(|a| a == r.name)
+            })
+            .map(|(i, _)| i)
+            .collect()
+    }
+
     pub fn region(&self, name: &str) -> Option<&Region> {
         self.regions.iter().find(|r| r.name == name)
     }
