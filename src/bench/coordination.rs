@@ -227,10 +227,36 @@ fn draw(seed: u64, style: &Style, rng: &mut ChaCha8Rng) -> Option<GeneratedMissi
     Some(GeneratedMission { name, text })
 }
 
+/// Regions of the fleet hall, each agent patrolling two of them.
+const HALL_REGIONS: usize = 12;
+
 /// The fleet hall: 20 m × 20 m × 3 m with a 4 × 4 grid of pillars, 12 regions between them, and `n`
-/// agents starting in a row across the hall, each patrolling two regions (`G F ri & G F rj`) once.
+/// agents starting in a row across the hall, each patrolling two regions (`G F ri & G F rj`) once:
+/// agent a the regions a mod 12 and (5a + 3) mod 12 (the shipped `missions/fleet_hall_*.toml`).
 pub fn fleet_hall(n: usize) -> GeneratedMission {
-    let name = format!("fleet_hall_{n}");
+    hall(format!("fleet_hall_{n}"), n, |a| {
+        let i = a % HALL_REGIONS;
+        let j = (5 * a + 3) % HALL_REGIONS;
+        (i, if j == i { (j + 1) % HALL_REGIONS } else { j })
+    })
+}
+
+/// The fleet hall with its patrol tasks drawn from `draw`: each agent two distinct regions, uniformly
+/// (so regions are shared unevenly, as in a user's fleet, not the shipped hall's even spread).
+pub fn fleet_hall_drawn(n: usize, draw: u64) -> GeneratedMission {
+    let mut rng = ChaCha8Rng::seed_from_u64(draw);
+    let tasks: Vec<(usize, usize)> = (0..n)
+        .map(|_| {
+            let i = rng.random_range(0..HALL_REGIONS);
+            let j = (i + rng.random_range(1..HALL_REGIONS)) % HALL_REGIONS;
+            (i, j)
+        })
+        .collect();
+    hall(format!("fleet_hall_{n}_draw{draw}"), n, |a| tasks[a])
+}
+
+/// The hall of `n` agents named `name`, agent a patrolling the regions `tasks(a)`.
+fn hall(name: String, n: usize, tasks: impl Fn(usize) -> (usize, usize)) -> GeneratedMission {
     let mut text = format!(
         "schema_version = 1\nname = \"{name}\"\ndescription = \"{n} agents patrolling two regions \
          each in a 20 m x 20 m hall with a grid of 16 pillars.\"\n\n[world]\nbounds = {{ min = \
@@ -274,11 +300,7 @@ pub fn fleet_hall(n: usize) -> GeneratedMission {
     let _ = writeln!(text, "\n[planner]\ncycles = 1");
     for a in 0..n {
         let x = 1.0 + 18.0 * a as f64 / (n.max(2) - 1) as f64;
-        let i = a % 12;
-        let mut j = (5 * a + 3) % 12;
-        if j == i {
-            j = (j + 1) % 12;
-        }
+        let (i, j) = tasks(a);
         let _ = writeln!(
             text,
             "\n[[agents]]\nname = \"uav{}\"\nstart = [{x:.2}, 10.0, 0.5]\nvehicle = \"crazyflie\"\n\
@@ -321,6 +343,8 @@ pub struct CoordinationRun {
 /// One fleet hall flown.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct FleetRun {
+    /// `fleet_hall_N` (the shipped tasks) or `fleet_hall_N_drawD` (tasks drawn from D).
+    pub name: String,
     pub agents: usize,
     pub satisfied: usize,
     pub deadlocks: usize,
@@ -338,6 +362,9 @@ pub struct FleetRun {
     pub ll_planning_s_median: f64,
     pub min_separation_m: f64,
     pub required_separation_m: f64,
+    /// Wall time from the launch to the first tick, s.
+    pub first_tick_s: Option<f64>,
+    pub failures: Vec<String>,
 }
 
 /// The whole benchmark: the runs and their summary.
@@ -419,13 +446,14 @@ fn fly(
 }
 
 /// Flies `missions` random missions and `crowded` crowded ones from seed `first_seed` on, then the fleet hall with each of
-/// `fleet` agents, each in its own run folder under the system's temporary folder (removed
+/// `fleet` agents (its shipped tasks, or with `draws` one hall per draw of the tasks), each in its own run folder under the system's temporary folder (removed
 /// afterwards); with `save`, each mission file is kept there.
 pub fn run(
     missions: usize,
     crowded: usize,
     first_seed: u64,
     fleet: &[usize],
+    draws: &[u64],
     save: Option<&Path>,
 ) -> Result<CoordinationBench, String> {
     let base =
@@ -447,13 +475,18 @@ pub fn run(
         v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
     };
     let mut fleets = Vec::new();
-    for &n in fleet {
-        let hall = fleet_hall(n);
+    let halls = fleet.iter().flat_map(|&n| {
+        let drawn = draws.iter().map(move |&d| fleet_hall_drawn(n, d));
+        let shipped = draws.is_empty().then(|| fleet_hall(n));
+        shipped.into_iter().chain(drawn).map(move |hall| (n, hall))
+    });
+    for (n, hall) in halls {
         let report = fly(&hall, &base, save)?;
         let summary = summarize(0, &report);
         let solo_makespan_s = solo_makespan(&hall, &base)?;
         let agents = &report.agents;
         fleets.push(FleetRun {
+            name: hall.name.clone(),
             agents: n,
             satisfied: summary.satisfied,
             deadlocks: summary.deadlocks,
@@ -471,6 +504,8 @@ pub fn run(
             ll_planning_s_median: median(agents.iter().map(|a| a.agent.ll_planning_s).collect()),
             min_separation_m: summary.min_separation_m,
             required_separation_m: summary.required_separation_m,
+            first_tick_s: report.first_tick_s,
+            failures: summary.failures,
         });
     }
     let _ = std::fs::remove_dir_all(&base);

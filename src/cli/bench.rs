@@ -59,6 +59,10 @@ pub struct Args {
     /// (`--fleet` alone: none).
     #[arg(long, value_delimiter = ',', num_args = 0.., default_values_t = [8, 16, 32])]
     fleet: Vec<usize>,
+    /// `coordination`: fly each fleet hall with its patrol tasks drawn from these seeds instead of
+    /// the shipped tasks (`--hall-draws 1,2,3`).
+    #[arg(long, value_delimiter = ',')]
+    hall_draws: Vec<u64>,
     /// `coordination`: instead of the random missions and the halls, fly this MovingAI grid map
     /// (`.map`) with the agents of `--scen` (one cell a 1 m column, each agent `F goal`, staying
     /// there).
@@ -147,6 +151,7 @@ pub fn run(args: Args) -> Status {
                 args.crowded,
                 args.first_seed,
                 &args.fleet,
+                &args.hall_draws,
                 args.save.as_deref(),
             ) {
                 Ok(bench) => bench,
@@ -176,7 +181,8 @@ pub fn run(args: Args) -> Status {
                 }
                 for f in &bench.fleet {
                     println!(
-                        "fleet hall, {} agents: {} satisfied, {} deadlocks, {} waits, {} yields, makespan {:.1} s ({:.2}× the longest alone) at {:.1}× real time; HL planning {:.3} s median, {:.3} s max per agent; LL {:.2} s median; separation {:.3} m (needs {:.3})",
+                        "{}, {} agents: {} satisfied, {} deadlocks, {} waits, {} yields, makespan {:.1} s ({:.2}× the longest alone) at {:.1}× real time, first tick after {}; HL planning {:.3} s median, {:.3} s max per agent; LL {:.2} s median; separation {:.3} m (needs {:.3}){}",
+                        f.name,
                         f.agents,
                         f.satisfied,
                         f.deadlocks,
@@ -185,11 +191,17 @@ pub fn run(args: Args) -> Status {
                         f.makespan_s,
                         f.makespan_ratio,
                         f.speed_vs_real_time,
+                        f.first_tick_s.map_or("-".into(), |s| format!("{s:.1} s")),
                         f.hl_planning_s_median,
                         f.hl_planning_s_max,
                         f.ll_planning_s_median,
                         f.min_separation_m,
-                        f.required_separation_m
+                        f.required_separation_m,
+                        if f.failures.is_empty() {
+                            String::new()
+                        } else {
+                            format!(": {}", f.failures.join("; "))
+                        }
                     );
                 }
                 println!(

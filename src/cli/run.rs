@@ -31,6 +31,10 @@ pub struct Args {
     /// agent's intent passes them (for comparison with the default).
     #[arg(long)]
     no_intent_yielding: bool,
+    /// Agents only delay their start or wait when another's motion is in the way, instead of
+    /// planning around it in space and time first (for comparison with the default).
+    #[arg(long)]
+    no_detours: bool,
     /// Agents that fly on other hosts, each served there by `kestrel serve` (comma-separated names;
     /// needs the `multi-host` build).
     #[arg(long, value_delimiter = ',', value_name = "AGENTS")]
@@ -89,6 +93,7 @@ pub fn run(options: Args) -> Status {
         ping_rounds: options.ping_rounds,
         navigation: NavigatorSettings {
             yield_to_intents: !options.no_intent_yielding,
+            space_time_detours: !options.no_detours,
             ..NavigatorSettings::default()
         },
         ..RunSettings::default()

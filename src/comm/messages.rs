@@ -134,8 +134,8 @@ pub struct VehicleState {
 }
 
 /// User header of a trajectory slice: whose, which segment, and whether it is committed (0) or an
-/// intent (1: what the agent would fly but waits for).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+/// intent (1: what the agent would fly but waits for, blocked since `blocked_since`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
 #[type_name("kestrel::TrajectoryHeader")]
 pub struct TrajectoryHeader {
@@ -144,6 +144,8 @@ pub struct TrajectoryHeader {
     pub intent: u32,
     /// 1 for the agent's first trajectory, then counting up (stamped by the bus).
     pub sequence: u64,
+    /// For an intent: since when the agent has been blocked on its goal, s of simulated time.
+    pub blocked_since: f64,
 }
 
 /// One point of a published trajectory (a segment, then the hover at its end).

@@ -377,7 +377,7 @@ impl Shell<'_> {
             while let Some(command) = self.receive_command() {
                 match CommandKind::from_code(command.kind) {
                     Some(CommandKind::Start) => {
-                        self.publish(self.navigator.trajectory(), false);
+                        self.publish(self.navigator.trajectory(), None);
                         self.reply(ReplyKind::Started, command.tick, false, false, "");
                     }
                     Some(CommandKind::Step) => {
@@ -547,8 +547,11 @@ impl Shell<'_> {
                             .with_radii([0.012]),
                     )?;
                 }
-                Event::Commit => self.publish(self.navigator.trajectory(), false),
-                Event::Intent { trajectory } => self.publish(&trajectory, true),
+                Event::Commit => self.publish(self.navigator.trajectory(), None),
+                Event::Intent {
+                    trajectory,
+                    blocked_since,
+                } => self.publish(&trajectory, Some(blocked_since)),
                 Event::Search(note) => notes.push(note),
             }
         }
@@ -745,13 +748,15 @@ impl Shell<'_> {
         }));
     }
 
-    /// Publishes `trajectory` from now on, as committed (the others plan around it) or as an intent.
-    fn publish(&self, trajectory: &crate::trajectory::Trajectory, intent: bool) {
+    /// Publishes `trajectory` from now on, as committed (the others plan around it) or as an intent
+    /// (blocked since `intent`, s).
+    fn publish(&self, trajectory: &crate::trajectory::Trajectory, intent: Option<f64>) {
         let header = TrajectoryHeader {
             agent: self.index as u32,
             segment: self.navigator.tally().segments,
-            intent: u32::from(intent),
+            intent: u32::from(intent.is_some()),
             sequence: 0,
+            blocked_since: intent.unwrap_or(0.0),
         };
         let points = occupancy_points(
             trajectory,
@@ -779,7 +784,7 @@ impl Shell<'_> {
                     .collect(),
             };
             if header.intent == 1 {
-                self.others.publish_intent(occupancy);
+                self.others.publish_intent(occupancy, header.blocked_since);
             } else {
                 self.others.publish(occupancy);
             }

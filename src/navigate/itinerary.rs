@@ -73,6 +73,55 @@ pub struct Slot {
 /// Depth a goal keeps inside its region, m (tracking errors must not take the vehicle out).
 const GOAL_DEPTH: f64 = 0.05;
 
+/// Whether `q` can be a goal in exactly `regions`: free, labelled by them and no others, and
+/// [`GOAL_DEPTH`] inside each.
+fn keeps_goal(world: &World, tree: &Octree, q: &Vector3<f64>, regions: &[usize]) -> bool {
+    tree.is_free(q)
+        && label_at(world, q).0 == regions
+        && regions
+            .iter()
+            .all(|&r| world.regions[r].shape.signed_distance(q) <= -GOAL_DEPTH)
+}
+
+/// Lattice spacing of the points a goal is settled again among, m.
+const RESETTLE_STEP_M: f64 = 0.05;
+
+/// Where `goal` moves when it is taken (`clear(goal.position)` is false: another agent rests there)
+/// or not free: the nearest point of a lattice over its first region's box that keeps the goal's
+/// regions, depth and free space and is `clear`. `None` when the goal is fine where it is, when it
+/// lies in no region (a start or a parking spot), or when no such point exists.
+pub fn resettle(
+    world: &World,
+    tree: &Octree,
+    goal: &Goal,
+    clear: &dyn Fn(&Vector3<f64>) -> bool,
+) -> Option<Vector3<f64>> {
+    let first = *goal.regions.first()?;
+    if keeps_goal(world, tree, &goal.position, &goal.regions) && clear(&goal.position) {
+        return None;
+    }
+    let aabb = world.regions[first].shape.aabb();
+    let steps = (aabb.extents() / RESETTLE_STEP_M).map(|e| e.ceil() as i32);
+    let mut best: Option<(f64, Vector3<f64>)> = None;
+    for i in 0..=steps.x {
+        for j in 0..=steps.y {
+            for k in 0..=steps.z {
+                let q = aabb.min
+                    + Vector3::new(f64::from(i), f64::from(j), f64::from(k)) * RESETTLE_STEP_M;
+                let d = (q - goal.position).norm();
+                // Strictly nearer only: ties keep the lattice order, so the choice is deterministic.
+                if best.is_none_or(|(b, _)| d < b)
+                    && keeps_goal(world, tree, &q, &goal.regions)
+                    && clear(&q)
+                {
+                    best = Some((d, q));
+                }
+            }
+        }
+    }
+    best.map(|(_, q)| q)
+}
+
 /// The agent's slot in its first region when it is free and keeps the label; otherwise `p` moved
 /// towards the region's centre while the label and free space are kept.
 fn settle(
@@ -87,13 +136,7 @@ fn settle(
     };
     let shape = &world.regions[first].shape;
     let centre = shape.center();
-    let keeps = |q: &Vector3<f64>| {
-        tree.is_free(q)
-            && label_at(world, q).0 == regions
-            && regions
-                .iter()
-                .all(|&r| world.regions[r].shape.signed_distance(q) <= -GOAL_DEPTH)
-    };
+    let keeps = |q: &Vector3<f64>| keeps_goal(world, tree, q, regions);
     if slot.count > 1 {
         let angle = std::f64::consts::TAU * slot.index as f64 / slot.count as f64;
         let radius = slot.separation / (2.0 * (std::f64::consts::PI / slot.count as f64).sin());
@@ -209,7 +252,7 @@ pub fn itinerary(
 mod tests {
     use super::*;
     use crate::mission::Mission;
-    use crate::scenario::plan_agent;
+    use crate::scenario::{AgentPlan, plan_agent};
 
     fn thesis() -> Mission {
         let text = crate::mission::thesis::embedded_thesis_mission();
@@ -217,27 +260,35 @@ mod tests {
             .expect("the thesis mission is valid")
     }
 
+    /// Agent `index`'s plan and its itinerary in `slot`.
+    fn planned(mission: &Mission, index: usize, slot: Slot) -> (AgentPlan, Itinerary) {
+        let agent = &mission.agents[index];
+        let plan = plan_agent(mission, agent).expect("plans");
+        let (prefix, suffix) = plan.lasso().expect("a lasso");
+        let it = itinerary(
+            &mission.world,
+            &plan.tree,
+            &agent.start,
+            &prefix,
+            &suffix,
+            &agent.actions,
+            slot,
+        );
+        (plan, it)
+    }
+
     #[test]
     fn goals_follow_the_plan_inside_their_regions_in_separate_slots() {
         let mission = thesis();
         let mut per_agent = Vec::new();
         for (index, agent) in mission.agents.iter().enumerate() {
-            let plan = plan_agent(&mission, agent).expect("plans");
-            let (prefix, suffix) = plan.lasso().expect("a lasso");
             let slot = Slot {
                 index,
                 count: 2,
                 separation: 0.34,
             };
-            let it = itinerary(
-                &mission.world,
-                &plan.tree,
-                &agent.start,
-                &prefix,
-                &suffix,
-                &agent.actions,
-                slot,
-            );
+            let (plan, it) = planned(&mission, index, slot);
+            let (prefix, _) = plan.lasso().expect("a lasso");
             // The labelled goals of the prefix are the plan's labelled steps, in order, deduplicated.
             let mut planned: Vec<Vec<String>> = Vec::new();
             for s in &prefix {
@@ -283,5 +334,70 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_taken_goal_is_settled_again_in_its_region_clear_of_the_agent_there() {
+        let text = r#"
+schema_version = 1
+name = "one_room"
+
+[world]
+bounds = { min = [0.0, 0.0, 0.0], max = [4.0, 4.0, 2.0] }
+resolution = 0.25
+
+[[world.regions]]
+name = "a"
+shape = "sphere"
+center = [3.0, 2.0, 1.0]
+radius = 0.6
+
+[[agents]]
+name = "uav1"
+start = [0.5, 2.0, 1.0]
+vehicle = "crazyflie"
+task = 'F a'
+safety_radius = 0.1
+"#;
+        let mission = Mission::from_text("one_room", text, std::path::Path::new("."))
+            .expect("a valid mission");
+        let slot = Slot {
+            index: 0,
+            count: 1,
+            separation: 0.34,
+        };
+        let (plan, it) = planned(&mission, 0, slot);
+        let goal = it.prefix.first().expect("a goal in a region");
+        assert!(!goal.regions.is_empty());
+        let free = |_: &Vector3<f64>| true;
+        assert_eq!(
+            resettle(&mission.world, &plan.tree, goal, &free),
+            None,
+            "fine"
+        );
+        // Another agent rests on the goal: the nearest point of the region 0.3 m from it.
+        let taken = goal.position;
+        let clear = |q: &Vector3<f64>| (q - taken).norm() >= 0.3;
+        let moved = resettle(&mission.world, &plan.tree, goal, &clear).expect("room in the region");
+        assert!(clear(&moved));
+        assert!(keeps_goal(
+            &mission.world,
+            &plan.tree,
+            &moved,
+            &goal.regions
+        ));
+        assert!(
+            (moved - taken).norm() < 0.3 + 2.0 * RESETTLE_STEP_M,
+            "the nearest: {moved}"
+        );
+        // Nowhere in the region is clear: it stays (and the agent waits).
+        let nowhere = |_: &Vector3<f64>| false;
+        assert_eq!(resettle(&mission.world, &plan.tree, goal, &nowhere), None);
+        // A goal in no region (a start, a parking spot) is never moved.
+        let home = Goal {
+            regions: Vec::new(),
+            ..goal.clone()
+        };
+        assert_eq!(resettle(&mission.world, &plan.tree, &home, &clear), None);
     }
 }

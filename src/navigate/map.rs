@@ -8,8 +8,10 @@ use std::sync::Arc;
 
 use nalgebra::Vector3;
 
-use super::itinerary::{Goal, Itinerary, Slot, itinerary, label_at};
+use super::detour::{DetourRequest, LeafGraph, detour};
+use super::itinerary::{Goal, Itinerary, Slot, itinerary, label_at, resettle};
 use super::monitor::Monitor;
+use super::parking::{outranks, parking_spot};
 use super::settings::NavigatorSettings;
 use super::vocabulary::{HlKind, Phase, PlanPart};
 use super::{Event, Level, Navigator, Others, OwnState, Tally};
@@ -96,13 +98,9 @@ struct Parking {
     was_done: bool,
 }
 
-/// How far around its hover point an agent looks for a parking spot, m, and the lattice spacing of
-/// the candidates, m.
-const PARKING_REACH_M: f64 = 3.0;
-const PARKING_STEP_M: f64 = 0.2;
-/// Room kept between a parking spot and every motion the others published or intend, beyond their
-/// separation, m.
-const PARKING_SLACK_M: f64 = 0.15;
+/// Room kept between a goal and where another agent rests, beyond their separation, m (tracking
+/// errors at both).
+const GOAL_SLACK_M: f64 = 0.05;
 
 /// The path to goal `goal` (at `position`) planned when the others were at version `version`: the
 /// first BiTRRT path, and once DMOC has been tried, the path flown and its DMOC motion.
@@ -158,8 +156,16 @@ pub struct MapNavigator<'m> {
     segment: u32,
     path_cache: Option<CachedPath>,
     waiting_since: Option<f64>,
+    /// Since when the agent has been blocked on its current goal (across moves aside): its
+    /// priority when it asks others to move aside, the longer the higher.
+    blocked_since: Option<f64>,
     /// Where the agent moves aside to, while it does.
     parking: Option<Parking>,
+    /// The free-leaf graph of the detours, built when first needed.
+    leaf_graph: Option<LeafGraph>,
+    /// The last search around the others that found nothing: the others' version, the hover
+    /// point and the goal.
+    no_detour: Option<(u64, Vector3<f64>, Vector3<f64>)>,
     tally: Tally,
     /// Wall-clock seconds since some origin, for the report's planning times only.
     clock: Box<dyn Fn() -> f64 + 'm>,
@@ -195,7 +201,10 @@ impl<'m> MapNavigator<'m> {
             segment: 0,
             path_cache: None,
             waiting_since: None,
+            blocked_since: None,
             parking: None,
+            leaf_graph: None,
+            no_detour: None,
             tally: Tally::default(),
             clock,
         })
@@ -406,9 +415,12 @@ impl<'m> MapNavigator<'m> {
     }
 
     /// Moves aside when another agent's intent runs through this agent's hover point and this agent
-    /// is idle (done), or waits itself and the other has priority (a lower index): a parking spot
-    /// off every region and clear of every motion the others published or intend, then a planning
-    /// turn to fly there. A waiting agent resumes its goal from the spot; a done one stays.
+    /// is idle (done), or waits itself and the other has priority (blocked for longer; a lower index
+    /// on a tie: priority aging, so that no agent is kept waiting for ever by a fixed order): a
+    /// parking spot off every region and clear of every motion the others published or intend, then
+    /// a planning turn to fly there. A waiting agent resumes its goal from the spot; a done one
+    /// stays. Along a chain of waits the request travels on: the agent asked waits itself, with its
+    /// own intent, and so asks the one in its way.
     fn consider_yielding(&mut self, own: &OwnState, others: &Others, events: &mut Vec<Event>) {
         let done = self.state == State::Done;
         if !self.settings.yield_to_intents
@@ -422,7 +434,11 @@ impl<'m> MapNavigator<'m> {
             .intents
             .iter()
             .flatten()
-            .filter(|o| o.agent != self.index && (done || o.agent < self.index))
+            .filter(|o| {
+                let since = others.blocked_since.get(o.agent).copied().flatten();
+                o.agent != self.index
+                    && (done || outranks(o.agent, since, self.index, self.blocked_since))
+            })
             .find(|o| {
                 o.samples
                     .iter()
@@ -442,7 +458,18 @@ impl<'m> MapNavigator<'m> {
         why: &str,
         events: &mut Vec<Event>,
     ) -> bool {
-        let Some(spot) = self.parking_spot(own, others) else {
+        let spot = parking_spot(
+            &self.mission.world,
+            &self.plan.tree,
+            self.agent.safety_radius,
+            self.settings.separation_margin_m,
+            self.settings.keep_out_margin_m,
+            self.index,
+            own.position,
+            own.time,
+            others,
+        );
+        let Some(spot) = spot else {
             return false;
         };
         self.parking = Some(Parking {
@@ -459,49 +486,24 @@ impl<'m> MapNavigator<'m> {
         true
     }
 
-    /// The nearest point of a lattice around the agent that is free (off obstacles, regions and the
-    /// world's faces) and clear of everything the others published or intend to fly.
-    fn parking_spot(&self, own: &OwnState, others: &Others) -> Option<Vector3<f64>> {
-        let world = &self.mission.world;
-        let regions: Vec<(Shape, f64)> = world
-            .regions
-            .iter()
-            .map(|r| (r.shape, self.settings.keep_out_margin_m))
-            .collect();
-        let space =
-            Space::new(world, &self.plan.tree, self.agent.safety_radius).with_keep_out(regions);
-        let motions: Vec<&Occupancy> = others
+    /// Where a goal in a region moves when another agent rests at it (the end of what it published)
+    /// or it is not free ([`resettle`]): so that agents sharing a region do not queue for one point.
+    fn resettled(&self, goal: &Goal, others: &Others) -> Option<Vector3<f64>> {
+        let resting: Vec<(Vector3<f64>, f64)> = others
             .published()
-            .chain(others.intents.iter().flatten())
             .filter(|o| o.agent != self.index)
+            .filter_map(|o| o.samples.last().map(|(_, p)| (*p, o.radius)))
             .collect();
-        let clear = |p: &Vector3<f64>| {
-            motions.iter().all(|o| {
-                let needed = self.agent.safety_radius
-                    + o.radius
-                    + self.settings.separation_margin_m
-                    + PARKING_SLACK_M;
-                o.samples.iter().all(|(_, q)| (q - p).norm() >= needed)
+        let clear = |q: &Vector3<f64>| {
+            resting.iter().all(|(p, r)| {
+                (p - q).norm()
+                    >= self.agent.safety_radius
+                        + r
+                        + self.settings.separation_margin_m
+                        + GOAL_SLACK_M
             })
         };
-        let n = (PARKING_REACH_M / PARKING_STEP_M).round() as i32;
-        let mut candidates: Vec<(f64, Vector3<f64>)> = Vec::new();
-        for i in -n..=n {
-            for j in -n..=n {
-                for k in -n..=n {
-                    let offset =
-                        Vector3::new(f64::from(i), f64::from(j), f64::from(k)) * PARKING_STEP_M;
-                    let p = own.position + offset;
-                    candidates.push((offset.norm(), p));
-                }
-            }
-        }
-        // Stable: equal distances keep the lattice order, so the choice is deterministic.
-        candidates.sort_by(|a, b| a.0.total_cmp(&b.0));
-        candidates
-            .into_iter()
-            .map(|(_, p)| p)
-            .find(|p| space.free_radius(p) >= 0.05 && clear(p))
+        resettle(&self.mission.world, &self.plan.tree, goal, &clear)
     }
 
     /// The first BiTRRT path to `s`'s goal, planned once per version of the others' publications.
@@ -595,7 +597,9 @@ impl<'m> MapNavigator<'m> {
                 action,
             );
             if let Deconflicted::Blocked { .. } = screened {
-                return Ok((None, screened));
+                let around =
+                    self.around_others(&s.goal, others.version, published, now, action, events);
+                return Ok((None, around.unwrap_or(screened)));
             }
         }
         let (path, dmoc) = self.path_and_motion(s, others, events)?;
@@ -604,6 +608,12 @@ impl<'m> MapNavigator<'m> {
             None => Trajectory::rest_to_rest(&path, t0, &limits),
         };
         let deconflicted = self.deconflict(&motion, published, now, action);
+        if let Deconflicted::Blocked { .. } = deconflicted
+            && let Some(around) =
+                self.around_others(&s.goal, others.version, published, now, action, events)
+        {
+            return Ok((None, around));
+        }
         Ok((dmoc, deconflicted))
     }
 
@@ -692,8 +702,10 @@ impl<'m> MapNavigator<'m> {
             text,
             other: Some(conflict.agent),
         });
+        let blocked_since = *self.blocked_since.get_or_insert(now);
         events.push(Event::Intent {
             trajectory: undelayed,
+            blocked_since,
         });
         self.state = State::Waiting {
             until: now + self.settings.retry_s,
@@ -804,6 +816,77 @@ impl<'m> MapNavigator<'m> {
         }
     }
 
+    /// The regions a segment to `goal` keeps out of: all but those at its ends (crossing one would
+    /// add letters the plan does not have).
+    fn regions_kept_out(&self, goal: &Goal) -> Vec<(Shape, f64)> {
+        let world = &self.mission.world;
+        let (here, _) = label_at(world, &self.hold);
+        world
+            .regions
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| !here.contains(i) && !goal.regions.contains(i))
+            .map(|(_, r)| (r.shape, self.settings.keep_out_margin_m))
+            .collect()
+    }
+
+    /// When no start delay clears the segment: a way around the others' motions in space and time
+    /// ([`detour`]), waiting part-way where needed. `None` when there is none; the agent then
+    /// waits.
+    fn around_others(
+        &mut self,
+        goal: &Goal,
+        version: u64,
+        published: &[Occupancy],
+        now: f64,
+        action: f64,
+        events: &mut Vec<Event>,
+    ) -> Option<Deconflicted> {
+        // Nothing changed since the last search found nothing: it would find nothing again.
+        let asked = (version, self.hold, goal.position);
+        if !self.settings.space_time_detours || self.no_detour == Some(asked) {
+            return None;
+        }
+        let request = DetourRequest {
+            world: &self.mission.world,
+            tree: &self.plan.tree,
+            fts: &self.plan.fts,
+            radius: self.agent.safety_radius,
+            margin: self.settings.separation_margin_m,
+            limits: self.timing_limits(),
+            keep_out: self.regions_kept_out(goal),
+            hold: self.hold,
+            goal: goal.position,
+            now,
+            action,
+            tick_s: self.tick_s,
+        };
+        let graph = self
+            .leaf_graph
+            .get_or_insert_with(|| LeafGraph::new(&self.plan.fts));
+        let Some(found) = detour(graph, &request, published) else {
+            self.no_detour = Some(asked);
+            return None;
+        };
+        self.no_detour = None;
+        events.push(Event::Log {
+            entity: format!("dmoc/{:03}/sipp", self.segment + 1),
+            level: None,
+            text: format!(
+                "segment {}: no start delay clears it; around the others through {} waypoints \
+                 (safe-interval planning), {:.1} s of waits part-way",
+                self.segment + 1,
+                found.waypoints,
+                found.waited_s
+            ),
+        });
+        Some(Deconflicted::Clear {
+            trajectory: found.trajectory,
+            motion_end: found.motion_end,
+            delay: 0.0,
+        })
+    }
+
     /// The geometric path from the hover point to `goal`: BiTRRT, keeping out of every region that is
     /// at neither end (crossing one would add letters the plan does not have).
     /// Also returns the shapes the path was kept out of. `attempt` > 0 plans from another seed.
@@ -819,28 +902,19 @@ impl<'m> MapNavigator<'m> {
             return Ok((vec![from, goal.position], Vec::new()));
         }
         let world = &self.mission.world;
-        let (here, _) = label_at(world, &from);
-        let regions: Vec<(Shape, f64)> = world
-            .regions
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| !here.contains(i) && !goal.regions.contains(i))
-            .map(|(_, r)| (r.shape, self.settings.keep_out_margin_m))
-            .collect();
+        let regions = self.regions_kept_out(goal);
         // Where the other agents will rest (the end of what they published) is kept clear too, so
-        // the path goes around a hovering agent instead of waiting for it forever.
+        // the path goes around a hovering agent instead of waiting for it forever; one already
+        // nearer than that to the start (agents side by side) only as near as it is.
+        let margin = self.settings.separation_margin_m;
         let resting: Vec<(Shape, f64)> = others
             .published()
             .filter(|o| o.agent != self.index)
             .filter_map(|o| o.samples.last().map(|s| (o, s.1)))
             .map(|(o, center)| {
-                (
-                    Shape::Sphere {
-                        center,
-                        radius: o.radius + self.agent.safety_radius,
-                    },
-                    self.settings.separation_margin_m,
-                )
+                let given = (center - from).norm() - margin - 1e-6;
+                let radius = (o.radius + self.agent.safety_radius).min(given).max(0.0);
+                (Shape::Sphere { center, radius }, margin)
             })
             .collect();
         let seed = derive_seed(
@@ -1004,6 +1078,30 @@ impl Navigator for MapNavigator<'_> {
                 buchi: s.goal.buchi,
             };
         }
+        if self.parking.is_none()
+            && let Some(p) = self.resettled(&s.goal, others)
+        {
+            events.push(Event::Log {
+                entity: "goals".into(),
+                level: Some(Level::Info),
+                text: format!(
+                    "goal {} ({}) taken or not free at ({:.2}, {:.2}, {:.2}): settled again at \
+                     ({:.2}, {:.2}, {:.2})",
+                    self.next,
+                    s.goal.label.join(","),
+                    s.goal.position.x,
+                    s.goal.position.y,
+                    s.goal.position.z,
+                    p.x,
+                    p.y,
+                    p.z
+                ),
+            });
+            s.goal.position = p;
+            if let Some(entry) = self.schedule.get_mut(self.next) {
+                entry.goal.position = p;
+            }
+        }
         let now = own.time;
         let published: Vec<Occupancy> = others
             .published()
@@ -1036,6 +1134,9 @@ impl Navigator for MapNavigator<'_> {
         };
         self.tally.lost_s += delay + self.waiting_since.map_or(0.0, |since| now - since);
         self.waiting_since = None;
+        if self.parking.is_none() {
+            self.blocked_since = None;
+        }
         self.segment += 1;
         self.tally.segments += 1;
         self.trajectory = trajectory;
@@ -1202,6 +1303,7 @@ mod tests {
     //! The navigator's rules with a fake world of other agents: no processes, no simulator (the vehicle
     //! follows its trajectory exactly), other agents as published occupancies.
     use super::*;
+    use crate::navigate::parking::PARKING_SLACK_M;
     use crate::scenario::plan_agent;
 
     const ROOM: &str = r#"
@@ -1427,12 +1529,12 @@ safety_radius = 0.1
         };
         let mut nav = navigator(&mission, settings);
         let mut others = Others::new(2);
-        // uav2 hovers for good on the goal itself.
-        let goal = nav.schedule[0].goal.position;
+        // uav2 hovers for good in the middle of the goal's region: no point of it is clear.
+        let centre = mission.world.regions[0].shape.center();
         others.publish(Occupancy {
             agent: 1,
             radius: 0.1,
-            samples: vec![(0.0, goal)],
+            samples: vec![(0.0, centre)],
         });
         let mut events = Vec::new();
         nav.plan_turn(&at_start(&nav), &others, &mut events);
@@ -1498,11 +1600,10 @@ safety_radius = 0.1
         let needed = 0.2 + settings.separation_margin_m + PARKING_SLACK_M;
         let mut nav = navigator(&mission, settings);
         let mut others = Others::new(2);
-        let goal = nav.schedule[0].goal.position;
         let blocker = Occupancy {
             agent: 1,
             radius: 0.1,
-            samples: vec![(0.0, goal)],
+            samples: vec![(0.0, mission.world.regions[0].shape.center())],
         };
         others.publish(blocker.clone());
         let mut events = Vec::new();
@@ -1534,6 +1635,100 @@ safety_radius = 0.1
         assert!(matches!(nav.phase(), Phase::Waiting | Phase::NeedPlan));
         assert!((nav.hold - spot).norm() < 1e-9);
         assert_eq!(nav.tally().goals_reached, 0, "the spot is not a goal");
+    }
+
+    #[test]
+    fn a_goal_another_agent_rests_on_is_settled_again_and_reached_in_its_region() {
+        let mission = mission();
+        let mut nav = navigator(&mission, NavigatorSettings::default());
+        let mut others = Others::new(2);
+        let taken = nav.schedule[0].goal.position;
+        let resting = Occupancy {
+            agent: 1,
+            radius: 0.1,
+            samples: vec![(0.0, taken)],
+        };
+        others.publish(resting.clone());
+        let events = fly(&mut nav, &others, 0.0, 30.0);
+        assert!(nav.tally().goals_reached >= 1, "{events:?}");
+        assert_eq!(nav.tally().waits, 0);
+        let goal = nav.schedule[0].goal.position;
+        let needed = 0.2 + nav.settings.separation_margin_m + GOAL_SLACK_M;
+        assert!((goal - taken).norm() >= needed, "{goal} moved clear");
+        assert_eq!(
+            label_at(&mission.world, &goal).0,
+            vec![0],
+            "still in region a"
+        );
+        assert!(closest(nav.trajectory(), &resting) >= 0.2 + nav.settings.separation_margin_m);
+    }
+
+    #[test]
+    fn an_agent_hovering_on_the_way_longer_than_any_delay_is_flown_around_at_once() {
+        let mission = mission();
+        let settings = NavigatorSettings::default();
+        let longest_delay = settings.delay_step_s * f64::from(settings.max_delay_steps);
+        let mut nav = navigator(&mission, settings);
+        let mut others = Others::new(2);
+        // uav2 hovers half-way for longer than any start delay, then leaves for its corner.
+        let start = nav.agent.start;
+        let goal = nav.schedule[0].goal.position;
+        let hover = blocker((start + goal) / 2.0, longest_delay + 10.0);
+        others.publish(hover.clone());
+        let mut events = Vec::new();
+        nav.plan_turn(&at_start(&nav), &others, &mut events);
+        assert_eq!(nav.phase(), Phase::Flying, "{events:?}");
+        assert_eq!(nav.tally().waits, 0);
+        let detoured = events.iter().any(
+            |e| matches!(e, Event::Log { text, .. } if text.contains("safe-interval planning")),
+        );
+        assert!(detoured, "{events:?}");
+        assert!(closest(nav.trajectory(), &hover) >= 0.2 + nav.settings.separation_margin_m);
+        let events = fly(&mut nav, &others, 0.0, 60.0);
+        assert!(nav.tally().goals_reached >= 1, "{events:?}");
+        // Without detours it waits for the hover to end instead.
+        let mut nav = navigator(
+            &mission,
+            NavigatorSettings {
+                space_time_detours: false,
+                ..NavigatorSettings::default()
+            },
+        );
+        nav.plan_turn(&at_start(&nav), &others, &mut Vec::new());
+        assert_eq!(nav.phase(), Phase::Waiting);
+    }
+
+    #[test]
+    fn a_waiting_agent_moves_aside_for_one_blocked_longer_whatever_their_order() {
+        let mission = mission();
+        let mut nav = navigator(&mission, NavigatorSettings::default());
+        // uav1 (first in the mission) waits: uav2 rests on its goal region's centre for good.
+        let mut others = Others::new(2);
+        others.publish(Occupancy {
+            agent: 1,
+            radius: 0.1,
+            samples: vec![(0.0, mission.world.regions[0].shape.center())],
+        });
+        let own = at_start(&nav);
+        nav.plan_turn(&own, &others, &mut Vec::new());
+        assert_eq!(nav.phase(), Phase::Waiting);
+        // uav2's intent runs through uav1's hover point; uav2 has waited since before uav1 did.
+        let through = Occupancy {
+            agent: 1,
+            radius: 0.1,
+            samples: vec![(0.0, own.position), (1.0, own.position + Vector3::x())],
+        };
+        others.publish_intent(through.clone(), -5.0);
+        let mut events = Vec::new();
+        nav.tick(&own, &others, &mut events);
+        assert_eq!(nav.tally().yields, 1, "{events:?}");
+        assert!(announced(&events, HlKind::Yielding)[0].starts_with("yielding to uav2"));
+        // Blocked for less long than uav1, uav2 would have waited (uav1 comes first on a tie).
+        let mut nav = navigator(&mission, NavigatorSettings::default());
+        nav.plan_turn(&own, &others, &mut Vec::new());
+        others.publish_intent(through, 1.0);
+        nav.tick(&own, &others, &mut Vec::new());
+        assert_eq!(nav.tally().yields, 0);
     }
 
     #[test]

@@ -16,9 +16,11 @@
 //! Above the algorithms and `scenario`, below `executive`: nothing here knows processes or wires.
 
 pub mod bug2_navigator;
+pub mod detour;
 pub mod itinerary;
 pub mod map;
 pub mod monitor;
+pub mod parking;
 pub mod settings;
 pub mod vocabulary;
 
@@ -44,11 +46,14 @@ pub struct OwnState {
 
 /// What the other agents published: their committed motions (by agent index; `None` before an
 /// agent's first), a version bumped on every commitment, so a navigator can tell that they moved, and
-/// their intents — the motion an agent would fly but waits for, because someone is in its way.
+/// their intents — the motion an agent would fly but waits for, because someone is in its way — with
+/// since when it has been blocked (its priority: the longer, the higher).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Others {
     pub occupancy: Vec<Option<Occupancy>>,
     pub intents: Vec<Option<Occupancy>>,
+    /// s of simulated time, beside each intent.
+    pub blocked_since: Vec<Option<f64>>,
     pub version: u64,
 }
 
@@ -58,6 +63,7 @@ impl Others {
         Self {
             occupancy: vec![None; agents],
             intents: vec![None; agents],
+            blocked_since: vec![None; agents],
             version: 0,
         }
     }
@@ -67,14 +73,20 @@ impl Others {
         if let Some(intent) = self.intents.get_mut(occupancy.agent) {
             *intent = None;
         }
+        if let Some(since) = self.blocked_since.get_mut(occupancy.agent) {
+            *since = None;
+        }
         if let Some(slot) = self.occupancy.get_mut(occupancy.agent) {
             *slot = Some(occupancy);
             self.version += 1;
         }
     }
 
-    /// Records the motion agent `agent` waits to fly.
-    pub fn publish_intent(&mut self, intent: Occupancy) {
+    /// Records the motion agent `agent` waits to fly, blocked since `blocked_since` (s).
+    pub fn publish_intent(&mut self, intent: Occupancy, blocked_since: f64) {
+        if let Some(since) = self.blocked_since.get_mut(intent.agent) {
+            *since = Some(blocked_since);
+        }
         if let Some(slot) = self.intents.get_mut(intent.agent) {
             *slot = Some(intent);
         }
@@ -137,9 +149,12 @@ pub enum Event {
     },
     /// The navigator committed to a new trajectory: publish it for the others.
     Commit,
-    /// The navigator waits to fly `trajectory`: publish it as its intent, so that idle agents in its
-    /// way can move aside.
-    Intent { trajectory: Trajectory },
+    /// The navigator waits to fly `trajectory`, blocked since `blocked_since` (s): publish it as its
+    /// intent, so that idle agents in its way, and waiting ones blocked for less long, move aside.
+    Intent {
+        trajectory: Trajectory,
+        blocked_since: f64,
+    },
     /// Something an MF-BUG2 search did (a hit or leave point, a route, a floor, the cue), for its
     /// recording.
     Search(crate::mf_bug2::Note),

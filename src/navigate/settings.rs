@@ -29,6 +29,11 @@ pub struct NavigatorSettings {
     /// cycles of waits), for comparison and for tests of it.
     #[serde(default = "yes")]
     pub yield_to_intents: bool,
+    /// When no start delay clears a segment, plan around the others in space and time
+    /// (safe-interval planning over the octree's free leaves) before waiting. Default true; false
+    /// only delays and waits, for comparison.
+    #[serde(default = "yes")]
+    pub space_time_detours: bool,
 }
 
 fn yes() -> bool {
@@ -49,6 +54,7 @@ impl Default for NavigatorSettings {
             max_wait_s: 120.0,
             occupancy_dt_s: 0.1,
             yield_to_intents: true,
+            space_time_detours: true,
         }
     }
 }

@@ -76,7 +76,9 @@ pub struct Conflict {
 
 /// The first instant (checked every `dt` s, from the candidate's start until both it and every other
 /// motion have come to rest) at which `candidate` (radius `radius`) is closer than r + r_other + `margin`
-/// to one of `others`.
+/// to one of `others` — or, for an agent already closer than that at the candidate's start (agents
+/// that start side by side), closer than they already are: what is given is no conflict, coming
+/// closer is.
 ///
 /// An agent found far away is not looked at again until it could have closed the gap: between two
 /// checked instants the candidate moves at most its speed bound times `dt` and the other at most its
@@ -102,6 +104,11 @@ pub fn first_conflict(
         .iter()
         .map(|o| (own_speed + o.max_speed()) * dt)
         .collect();
+    let start = candidate.at(t0).position;
+    let need: Vec<f64> = others
+        .iter()
+        .map(|o| (radius + o.radius + margin).min((o.position_at(t0) - start).norm() - SLACK_M))
+        .collect();
     let mut due = vec![0usize; others.len()];
     for i in 0..=steps {
         if due.iter().all(|&d| d > i) {
@@ -114,7 +121,7 @@ pub fn first_conflict(
                 continue;
             }
             let d = (o.position_at(t) - p).norm();
-            let gap = d - (radius + o.radius + margin);
+            let gap = d - need[k];
             if gap < 0.0 {
                 return Some(Conflict {
                     agent: o.agent,
@@ -157,12 +164,14 @@ mod tests {
             .map(Occupancy::end_time)
             .fold(candidate.end_time(), f64::max);
         let steps = ((t_end - t0) / dt).ceil().max(0.0) as usize + 1;
+        let start = candidate.at(t0).position;
         (0..=steps).find_map(|i| {
             let t = t0 + i as f64 * dt;
             let p = candidate.at(t).position;
             others.iter().find_map(|o| {
                 let d = (o.position_at(t) - p).norm();
-                (d < radius + o.radius + margin).then_some(Conflict {
+                let given = (o.position_at(t0) - start).norm() - 1e-9;
+                (d < (radius + o.radius + margin).min(given)).then_some(Conflict {
                     agent: o.agent,
                     time: t,
                     distance: d,
@@ -228,6 +237,28 @@ mod tests {
             (60..=240).contains(&conflicts),
             "{conflicts} of 300 conflict"
         );
+    }
+
+    #[test]
+    fn agents_starting_closer_than_the_margin_may_hover_and_part_but_not_close_in() {
+        // 0.27 m apart where 0.1 + 0.1 + 0.08 = 0.28 is asked for.
+        let other = Occupancy {
+            agent: 1,
+            radius: 0.1,
+            samples: vec![(0.0, Vector3::new(0.27, 0.0, 1.0))],
+        };
+        let others = std::slice::from_ref(&other);
+        let here = Vector3::new(0.0, 0.0, 1.0);
+        let limits = TimingLimits::default();
+        let hover = Trajectory::hold(here, 0.0, 5.0);
+        assert_eq!(first_conflict(&hover, 0.1, others, 0.08, 0.02), None);
+        let away = Trajectory::rest_to_rest(&[here, Vector3::new(-2.0, 0.0, 1.0)], 0.0, &limits);
+        assert_eq!(first_conflict(&away, 0.1, others, 0.08, 0.02), None);
+        let up = Trajectory::rest_to_rest(&[here, Vector3::new(0.0, 0.0, 2.0)], 0.0, &limits);
+        assert_eq!(first_conflict(&up, 0.1, others, 0.08, 0.02), None);
+        let closer = Trajectory::rest_to_rest(&[here, Vector3::new(0.1, 0.0, 1.0)], 0.0, &limits);
+        let c = first_conflict(&closer, 0.1, others, 0.08, 0.02).expect("closing in");
+        assert!(c.distance < 0.27 && c.time > 0.0, "{c:?}");
     }
 
     #[test]

@@ -146,6 +146,44 @@ fn fleets_of_8_and_16_agents_patrol_the_pillared_hall_to_the_end() {
     }
 }
 
+#[test]
+fn a_hall_of_32_agents_with_drawn_patrols_flies_every_task_with_the_default_settings() {
+    // Patrol tasks drawn (regions shared unevenly, five to eight agents per region), agents 0.58 m
+    // apart in one row: before goals were settled again in their regions and agents planned around
+    // each other in space and time, halls like this one ended 21/32 ("blocked by" chains).
+    let dir = tempfile::tempdir().expect("tempdir");
+    let hall = coordination::fleet_hall_drawn(32, 1);
+    let file = dir.path().join(format!("{}.toml", hall.name));
+    std::fs::write(&file, &hall.text).expect("write the mission");
+    let out = dir.path().join("run");
+    let (code, report, _) = run_to_end(file.to_str().expect("utf-8"), &out, &[]);
+    let agents = assert_live_and_safe(&hall.name, code, &report);
+    assert_eq!(agents.len(), 32);
+    for a in &agents {
+        assert_eq!(a["cycles"], 1, "{a:#}");
+    }
+    assert_released(&report);
+}
+
+#[test]
+fn thirty_two_agents_in_the_rooms_of_the_movingai_benchmark_all_reach_their_goals() {
+    // room-32-32-4 (rooms joined by one-cell doors), scenario random-101: 30/32 before agents
+    // planned around each other in space and time (a13 and a27 each waiting for the other until
+    // both failed).
+    let dir = tempfile::tempdir().expect("tempdir");
+    let file = movingai_mission(
+        dir.path(),
+        "room-32-32-4.map",
+        "room-32-32-4-random-101.scen",
+        32,
+    );
+    let out = dir.path().join("run");
+    let (code, report, _) = run_to_end(&file, &out, &[]);
+    let agents = assert_live_and_safe("room-32-32-4-32", code, &report);
+    assert_eq!(agents.len(), 32);
+    assert_released(&report);
+}
+
 /// Flies a generated mission end to end: no cycle of waits, every task satisfied, separation and
 /// clearance kept.
 fn fly_generated(dir: &std::path::Path, generated: &GeneratedMission) {
