@@ -341,6 +341,46 @@ pub struct CorridorFlight {
     pub duration_s: f64,
     /// Why the simulator stopped, if it failed.
     pub failure: Option<String>,
+    /// Set when the time limit ended the flight before the last exit.
+    pub time_limit: Option<TimeLimitReached>,
+}
+
+/// The time limit of a corridor flight ran out before the last exit.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct TimeLimitReached {
+    /// The limit, s.
+    pub limit_s: f64,
+    /// Dead-reckoned distance still to fly to the last exit, m.
+    pub short_of_exit_m: f64,
+    /// The corridor being flown when the limit ran out.
+    pub corridor: String,
+}
+
+impl std::fmt::Display for TimeLimitReached {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "time limit {} s reached {:.1} m before the exit of `{}`; pass a longer --duration",
+            self.limit_s, self.short_of_exit_m, self.corridor
+        )
+    }
+}
+
+/// A time limit that fits `legs` flown by the camera, s: each leg at the forward speed with its
+/// ramps up and down, each turn between legs at half the yaw-rate limit plus its settling second
+/// ([`fly_corridors`]'s turn), the sum doubled and 10 s added for the convergence from an offset.
+pub fn corridors_time_limit(legs: &[&Corridor], settings: &ServoSettings) -> f64 {
+    let flight: f64 = legs
+        .iter()
+        .map(|c| c.length() / settings.forward_speed + settings.ramp_time)
+        .sum();
+    let turns: f64 = legs
+        .windows(2)
+        .map(|w| {
+            wrap_angle(w[1].heading() - w[0].heading()).abs() / (0.5 * settings.max_yaw_rate) + 1.0
+        })
+        .sum();
+    2.0 * (flight + turns) + 10.0
 }
 
 /// The vehicle's true offset and heading error relative to `c`, for measurement and recording.
@@ -382,6 +422,7 @@ pub fn fly_corridors(
         frames_with_features: 0,
         duration_s: 0.0,
         failure: None,
+        time_limit: None,
     };
     let t0 = vehicle.time();
     let mut samples: Vec<(f64, f64, f64)> = Vec::new();
@@ -421,6 +462,17 @@ pub fn fly_corridors(
         while !leg.finished() {
             if vehicle.time() - t0 > time_limit {
                 out.duration_s = vehicle.time() - t0;
+                out.frames += leg.frames;
+                out.frames_with_features += leg.frames_with_features;
+                let (y, psi) = truth(c, vehicle.state());
+                out.final_lateral_m = y.abs();
+                out.final_heading_rad = psi.abs();
+                let later: f64 = legs[k + 1..].iter().map(|c| c.length()).sum();
+                out.time_limit = Some(TimeLimitReached {
+                    limit_s: time_limit,
+                    short_of_exit_m: leg.remaining().max(0.0) + later,
+                    corridor: c.name.clone(),
+                });
                 return out;
             }
             let (r, took) = leg.reference(vehicle.state(), vehicle.time(), dt, None);

@@ -35,8 +35,9 @@ pub struct Args {
     /// The controller.
     #[arg(long, value_enum, default_value_t = Controller::Geometric)]
     controller: Controller,
-    /// Simulated duration, s (with `--corridor` or an `mf_bug2` agent: the time limit; default 20,
-    /// or 600 for a search).
+    /// Simulated duration, s (default 20). With `--corridor`: the time limit (default: twice the
+    /// corridors' flight at the servo's forward speed, plus 10 s); with an `mf_bug2` agent: the
+    /// time limit of its search (default 600).
     #[arg(long)]
     duration: Option<f64>,
     /// Fly this corridor of the mission by the camera instead of a maneuver (and the corridors
@@ -189,6 +190,9 @@ fn fly_corridor(
         seed: mission.planner.seed,
         ..SimSettings::default()
     };
+    let time_limit = args
+        .duration
+        .unwrap_or_else(|| kestrel::servo::corridors_time_limit(&legs, &mission.planner.servo));
     let start = c.point(0.0, args.offset);
     let yaw = c.heading() + args.heading.to_radians();
     let mut vehicle = Vehicle::hovering(agent.vehicle.clone(), settings, start, yaw);
@@ -230,7 +234,7 @@ fn fly_corridor(
                 &agent.camera,
                 &mission.planner.servo,
                 mission.planner.seed,
-                args.duration.unwrap_or(20.0),
+                time_limit,
                 &|p| mission.world.clearance(p),
                 &mut on_frame,
             );
@@ -251,7 +255,7 @@ fn fly_corridor(
         .map_or("never".to_string(), |t| format!("after {t:.1} s"));
     println!(
         "{} flew {} by the camera from {:+.2} m, {:+.1}°: {}; converged (|y| < 2 cm, |ψ| < 1°) {converged}; \
-         RMS lateral after {}; at the exit |y| {:.3} m, |ψ| {:.2}°; min clearance {:.3} m{}; {} of {} frames with features; wrote {}",
+         RMS lateral after {}; {} |y| {:.3} m, |ψ| {:.2}°; min clearance {:.3} m{}; {} of {} frames with features; wrote {}",
         agent.name,
         legs.iter()
             .map(|l| l.name.as_str())
@@ -265,6 +269,11 @@ fn fly_corridor(
             "did NOT reach the exit"
         },
         f.rms_lateral_m.map_or("–".into(), |r| format!("{r:.4} m")),
+        if f.completed {
+            "at the exit"
+        } else {
+            "where it stopped"
+        },
         f.final_lateral_m,
         f.final_heading_rad.to_degrees(),
         f.min_clearance_m,
@@ -279,6 +288,9 @@ fn fly_corridor(
     );
     if let Some(why) = &f.failure {
         eprintln!("the simulator failed: {why}");
+    }
+    if let Some(limit) = &f.time_limit {
+        eprintln!("{limit}");
     }
     if f.completed && !f.wall_contact && f.failure.is_none() {
         Status::SUCCESS

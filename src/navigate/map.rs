@@ -11,7 +11,7 @@ use nalgebra::Vector3;
 use super::detour::{DetourRequest, LeafGraph, detour};
 use super::itinerary::{Goal, Itinerary, Slot, itinerary, label_at, resettle};
 use super::monitor::Monitor;
-use super::parking::{outranks, parking_spot};
+use super::parking::{IDLE_YIELD_SLACK_M, outranks, parking_spot, passes_within};
 use super::settings::NavigatorSettings;
 use super::vocabulary::{HlKind, Phase, PlanPart};
 use super::{Event, Level, Navigator, Others, OwnState, Tally};
@@ -102,12 +102,23 @@ struct Parking {
 /// errors at both).
 const GOAL_SLACK_M: f64 = 0.05;
 
-/// The path to goal `goal` (at `position`) planned when the others were at version `version`: the
-/// first BiTRRT path, and once DMOC has been tried, the path flown and its DMOC motion.
-struct CachedPath {
+/// What a segment's BiTRRT paths and DMOC motions are planned from: the goal (its index and
+/// position), the hover point, the segment (its seed) and where the others will rest. Equal
+/// inputs plan equal paths, so a waiting agent replans only when one of these changed, not
+/// whenever anyone published anything.
+#[derive(Debug, Clone, PartialEq)]
+struct PathInputs {
     goal: usize,
     position: Vector3<f64>,
-    version: u64,
+    hold: Vector3<f64>,
+    segment: u32,
+    resting: Vec<(Shape, f64)>,
+}
+
+/// The paths planned from `inputs`: the first BiTRRT path, and once DMOC has been tried, the path
+/// flown and its DMOC motion.
+struct CachedPath {
+    inputs: PathInputs,
     first: KeptOutPath,
     resolved: Option<FlownPath>,
 }
@@ -440,9 +451,8 @@ impl<'m> MapNavigator<'m> {
                     && (done || outranks(o.agent, since, self.index, self.blocked_since))
             })
             .find(|o| {
-                o.samples
-                    .iter()
-                    .any(|(_, p)| (p - own.position).norm() < radius + o.radius + margin)
+                let slack = if done { IDLE_YIELD_SLACK_M } else { 0.0 };
+                passes_within(o, &own.position, radius + o.radius + margin + slack)
             });
         if let Some(requester) = blocked.map(|o| o.agent) {
             let whom = self.mission.agents[requester].name.clone();
@@ -506,29 +516,50 @@ impl<'m> MapNavigator<'m> {
         resettle(&self.mission.world, &self.plan.tree, goal, &clear)
     }
 
-    /// The first BiTRRT path to `s`'s goal, planned once per version of the others' publications.
+    /// The first BiTRRT path to `s`'s goal, planned once per [`PathInputs`].
     fn first_path(
         &mut self,
         s: &Scheduled,
         others: &Others,
         events: &mut Vec<Event>,
     ) -> Result<KeptOutPath, String> {
+        let inputs = PathInputs {
+            goal: self.next,
+            position: s.goal.position,
+            hold: self.hold,
+            segment: self.segment,
+            resting: self.resting_kept_out(others),
+        };
         if let Some(c) = &self.path_cache
-            && c.goal == self.next
-            && c.position == s.goal.position
-            && c.version == others.version
+            && c.inputs == inputs
         {
             return Ok(c.first.clone());
         }
         let first = self.path_to(&s.goal, others, 0, events)?;
         self.path_cache = Some(CachedPath {
-            goal: self.next,
-            position: s.goal.position,
-            version: others.version,
+            inputs,
             first: first.clone(),
             resolved: None,
         });
         Ok(first)
+    }
+
+    /// Where the other agents will rest (the end of what they published), kept clear by a path so
+    /// that it goes around a hovering agent instead of waiting for it forever; one already nearer
+    /// than that to the hover point (agents side by side) only as near as it is.
+    fn resting_kept_out(&self, others: &Others) -> Vec<(Shape, f64)> {
+        let from = self.hold;
+        let margin = self.settings.separation_margin_m;
+        others
+            .published()
+            .filter(|o| o.agent != self.index)
+            .filter_map(|o| o.samples.last().map(|s| (o, s.1)))
+            .map(|(o, center)| {
+                let given = (center - from).norm() - margin - 1e-6;
+                let radius = (o.radius + self.agent.safety_radius).min(given).max(0.0);
+                (Shape::Sphere { center, radius }, margin)
+            })
+            .collect()
     }
 
     /// The path flown to `s`'s goal and its DMOC motion (`None`: the minimum-jerk fallback): from
@@ -903,20 +934,7 @@ impl<'m> MapNavigator<'m> {
         }
         let world = &self.mission.world;
         let regions = self.regions_kept_out(goal);
-        // Where the other agents will rest (the end of what they published) is kept clear too, so
-        // the path goes around a hovering agent instead of waiting for it forever; one already
-        // nearer than that to the start (agents side by side) only as near as it is.
-        let margin = self.settings.separation_margin_m;
-        let resting: Vec<(Shape, f64)> = others
-            .published()
-            .filter(|o| o.agent != self.index)
-            .filter_map(|o| o.samples.last().map(|s| (o, s.1)))
-            .map(|(o, center)| {
-                let given = (center - from).norm() - margin - 1e-6;
-                let radius = (o.radius + self.agent.safety_radius).min(given).max(0.0);
-                (Shape::Sphere { center, radius }, margin)
-            })
-            .collect();
+        let resting = self.resting_kept_out(others);
         let seed = derive_seed(
             self.mission.planner.seed,
             &self.agent.name,
@@ -1366,11 +1384,15 @@ safety_radius = 0.1
 
     /// uav2 holding `at` from t = 0 until `until`, then resting in the far corner.
     fn blocker(at: Vector3<f64>, until: f64) -> Occupancy {
-        let corner = Vector3::new(4.6, 0.25, 0.25);
+        blocker_resting(at, until, Vector3::new(4.6, 0.25, 0.25))
+    }
+
+    /// uav2 at `at` until `until` (s), then resting at `rest`.
+    fn blocker_resting(at: Vector3<f64>, until: f64, rest: Vector3<f64>) -> Occupancy {
         Occupancy {
             agent: 1,
             radius: 0.1,
-            samples: vec![(0.0, at), (until, at), (until + 0.2, corner)],
+            samples: vec![(0.0, at), (until, at), (until + 0.2, rest)],
         }
     }
 
@@ -1557,7 +1579,7 @@ safety_radius = 0.1
     }
 
     #[test]
-    fn the_path_is_replanned_when_the_others_publish_and_reused_when_they_do_not() {
+    fn the_path_is_replanned_when_where_the_others_rest_changes_and_reused_when_it_does_not() {
         let mission = mission();
         let settings = NavigatorSettings {
             max_wait_s: 100.0,
@@ -1583,10 +1605,21 @@ safety_radius = 0.1
         assert_eq!(nav.tally().waits, 2);
         assert_eq!(searches(&again), 0, "the cached path is reused");
         assert!(!again.iter().any(|e| matches!(e, Event::Convergence { .. })));
-        // uav2 publishes that it leaves the goal at once: the path is planned anew and flown.
-        others.publish(blocker(goal, 0.5));
-        let after = fly(&mut nav, &others, 1.02, 2.1);
-        assert_eq!(searches(&after), 1, "replanned after the publication");
+        // uav2 will rest somewhere else: the path is planned anew (the agent still waits).
+        let elsewhere = Vector3::new(4.6, 1.75, 1.75);
+        others.publish(blocker_resting(goal, 1000.0, elsewhere));
+        let moved = fly(&mut nav, &others, 1.02, 2.1);
+        assert_eq!(searches(&moved), 1, "replanned for the new resting place");
+        assert_eq!(nav.phase(), Phase::Waiting);
+        // uav2 publishes that it leaves the goal at once, to rest at the same place: the path
+        // planned for that place is flown as it is, with no new search.
+        others.publish(blocker_resting(goal, 0.5, elsewhere));
+        let after = fly(&mut nav, &others, 2.12, 3.2);
+        assert_eq!(
+            searches(&after),
+            0,
+            "the same resting places plan the same path"
+        );
         assert_eq!(nav.phase(), Phase::Flying);
     }
 

@@ -35,6 +35,32 @@ pub fn outranks(other: usize, since: Option<f64>, me: usize, mine: Option<f64>) 
     }
 }
 
+/// Beyond the separation, how near an intent may pass an idle (done) agent for it to move aside,
+/// m: the others' planners keep slack beyond the separation too (the safe-interval search's
+/// sampling slack, the goals' settling slack), so an intent can be blocked by an agent it passes
+/// just outside the separation, and an idle agent loses nothing by moving.
+pub const IDLE_YIELD_SLACK_M: f64 = 0.05;
+
+/// Whether the motion `intent` passes within `distance` (m) of `p`: the polyline through its
+/// samples, each piece at its nearest point (a pass between two samples counts).
+pub fn passes_within(intent: &Occupancy, p: &Vector3<f64>, distance: f64) -> bool {
+    let near = |a: &Vector3<f64>, b: &Vector3<f64>| {
+        let ab = b - a;
+        let along = ab.norm_squared();
+        let s = if along > 0.0 {
+            ((p - a).dot(&ab) / along).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        (a + ab * s - p).norm() < distance
+    };
+    match intent.samples.as_slice() {
+        [] => false,
+        [(_, only)] => near(only, only),
+        samples => samples.windows(2).any(|w| near(&w[0].1, &w[1].1)),
+    }
+}
+
 /// Where agent `me` (safety radius `radius`, m) parks from `position` at time `now` (s): the
 /// nearest point of a lattice around it that is free (off obstacles, the world's faces and every
 /// region, each with `keep_out_margin`, m) and `margin` + [`PARKING_SLACK_M`] beyond the
@@ -95,6 +121,35 @@ pub fn parking_spot(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_intent_passes_near_a_point_between_its_samples_too() {
+        let intent = Occupancy {
+            agent: 1,
+            radius: 0.1,
+            samples: vec![
+                (0.0, Vector3::new(0.0, 0.0, 1.0)),
+                (1.0, Vector3::new(2.0, 0.0, 1.0)),
+            ],
+        };
+        // Off the middle of the piece: 0.3 m from it, more than 1 m from either sample.
+        let p = Vector3::new(1.0, 0.3, 1.0);
+        assert!(passes_within(&intent, &p, 0.31));
+        assert!(!passes_within(&intent, &p, 0.29));
+        // Beyond its end the nearest point is the end.
+        assert!(!passes_within(&intent, &Vector3::new(2.5, 0.0, 1.0), 0.49));
+        assert!(passes_within(&intent, &Vector3::new(2.5, 0.0, 1.0), 0.51));
+        let resting = Occupancy {
+            samples: vec![(0.0, Vector3::new(0.0, 0.0, 1.0))],
+            ..intent.clone()
+        };
+        assert!(passes_within(&resting, &Vector3::new(0.0, 0.2, 1.0), 0.25));
+        let none = Occupancy {
+            samples: Vec::new(),
+            ..intent
+        };
+        assert!(!passes_within(&none, &Vector3::zeros(), 10.0));
+    }
 
     #[test]
     fn the_longer_blocked_outranks_and_the_mission_order_breaks_ties() {

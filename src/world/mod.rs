@@ -40,6 +40,18 @@ pub struct World {
 }
 
 impl World {
+    /// A world with nothing in it: `bounds`, octree cells down to `resolution` (m).
+    pub fn open(bounds: Aabb, resolution: f64) -> Self {
+        Self {
+            bounds,
+            resolution,
+            obstacles: Vec::new(),
+            regions: Vec::new(),
+            corridors: Vec::new(),
+            building: building::Building::default(),
+        }
+    }
+
     /// Every atomic proposition some region makes true, sorted and without repeats.
     pub fn propositions(&self) -> Vec<&str> {
         let mut props: Vec<&str> = self

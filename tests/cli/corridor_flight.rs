@@ -87,6 +87,56 @@ fn generated_corridor_walls_are_obstacles_and_unknown_corridors_are_refused() {
 }
 
 #[test]
+fn the_default_time_limit_fits_the_corridor_and_a_short_one_is_said_in_words() {
+    let mission = repo().join("missions/corridor_straight.toml");
+    let m = mission.to_str().expect("utf-8");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("hall.rrd");
+    let o = out.to_str().expect("utf-8");
+    // The README's command, as written: the 20 m hall from +0.4 m, +30°.
+    let args = [
+        "sim",
+        m,
+        "--corridor",
+        "hall",
+        "--offset",
+        "0.4",
+        "--heading",
+        "30",
+    ];
+    let res = run_ok(&[&args[..], &["-o", o]].concat());
+    let stdout = String::from_utf8_lossy(&res.stdout);
+    assert!(stdout.contains("reached the exit"), "{stdout}");
+    let res = run(&[&args[..], &["--duration", "5", "-o", o]].concat());
+    assert_eq!(res.status.code(), Some(1));
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&res.stdout),
+        String::from_utf8_lossy(&res.stderr),
+    );
+    assert!(stdout.contains("did NOT reach the exit"), "{stdout}");
+    assert!(stdout.contains("where it stopped"), "{stdout}");
+    assert!(
+        !stdout.contains("NaN") && !stdout.contains(" 0 of 0 "),
+        "{stdout}"
+    );
+    let said = stderr
+        .split("time limit 5 s reached ")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no time-limit message: {stderr}"));
+    let short: f64 = said
+        .split(' ')
+        .next()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("{stderr}"));
+    // Five seconds from rest at 0.8 m/s cover under 4 m of the 20 m hall.
+    assert!((16.0..20.0).contains(&short), "{stderr}");
+    assert!(
+        said.contains("of `hall`; pass a longer --duration"),
+        "{stderr}"
+    );
+}
+
+#[test]
 fn kestrel_run_flies_the_corridor_stretches_of_the_plan_by_the_camera() {
     // The plan of `F east` goes through the corridor there and back home: both stretches are
     // flown by the camera alone (the straight one), and both legs of the L-turn each way; two

@@ -428,14 +428,7 @@ mod tests {
     #[test]
     fn keep_out_shapes_are_avoided_by_states_edges_and_smoothing() {
         // An open room with a sphere in the straight line between start and goal.
-        let world = World {
-            bounds: Aabb::new(Vector3::zeros(), Vector3::repeat(4.0)),
-            resolution: 0.1,
-            obstacles: Vec::new(),
-            regions: Vec::new(),
-            corridors: Vec::new(),
-            building: Default::default(),
-        };
+        let world = World::open(Aabb::new(Vector3::zeros(), Vector3::repeat(4.0)), 0.1);
         let tree = Octree::build(&world, 0.0);
         let sphere = Shape::Sphere {
             center: Vector3::new(2.0, 2.0, 2.0),

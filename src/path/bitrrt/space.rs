@@ -87,12 +87,22 @@ impl<'a> Space<'a> {
         if !self.tree.segment_is_free(a, b) {
             return false;
         }
+        let mid = (a + b) / 2.0;
+        let half = (b - a).norm() / 2.0;
         if !self.keep_out.is_empty() {
-            // Keep-out shapes are sampled at a quarter of the resolution, like the octree check.
+            // Broad phase: the shapes' signed distances are 1-Lipschitz, so a shape farther from the
+            // midpoint than half the segment beyond its margin is clear of every point of it.
+            // The others are sampled at a quarter of the resolution, like the octree check.
             let n = ((b - a).norm() / (self.tree.resolution / 4.0))
                 .ceil()
                 .max(1.0) as usize;
-            if !(0..=n).all(|i| self.outside_keep_out(&(a + (b - a) * (i as f64 / n as f64)))) {
+            let clear = |(shape, margin): &(Shape, f64)| {
+                shape.signed_distance(&mid) > margin + half + 1e-9
+                    || (0..=n).all(|i| {
+                        shape.signed_distance(&(a + (b - a) * (i as f64 / n as f64))) > *margin
+                    })
+            };
+            if !self.keep_out.iter().all(clear) {
                 return false;
             }
         }
@@ -101,8 +111,7 @@ impl<'a> Space<'a> {
             nalgebra::Point3::from(*b),
         );
         let identity = nalgebra::Isometry3::identity();
-        let mid = (a + b) / 2.0;
-        let reach = (b - a).norm() / 2.0 + self.safety_radius;
+        let reach = half + self.safety_radius;
         self.shapes
             .iter()
             .zip(&self.world.obstacles)
@@ -164,5 +173,76 @@ impl<'a> Space<'a> {
             }
         }
         best
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Aabb;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The broad phase of the keep-out check only skips shapes that no sample could touch: on random
+    /// shapes and segments, `valid_edge` agrees with every sample checked against every shape.
+    #[test]
+    fn the_keep_out_broad_phase_never_changes_an_edges_verdict() {
+        let world = World::open(Aabb::new(Vector3::zeros(), Vector3::repeat(6.0)), 0.1);
+        let tree = Octree::build(&world, 0.0);
+        let mut rng = ChaCha8Rng::seed_from_u64(36);
+        let point = |rng: &mut ChaCha8Rng| {
+            Vector3::new(
+                rng.random_range(0.5..5.5),
+                rng.random_range(0.5..5.5),
+                rng.random_range(0.5..5.5),
+            )
+        };
+        let (mut valid, mut invalid) = (0, 0);
+        for _ in 0..300 {
+            let shapes: Vec<(Shape, f64)> = (0..rng.random_range(1..12))
+                .map(|k| {
+                    let c = point(&mut rng);
+                    let r = rng.random_range(0.05..0.6);
+                    let shape = match k % 3 {
+                        0 => Shape::Sphere {
+                            center: c,
+                            radius: r,
+                        },
+                        1 => Shape::Box {
+                            min: c - Vector3::repeat(r),
+                            max: c + Vector3::new(r, 2.0 * r, 0.5 * r),
+                        },
+                        _ => Shape::Cylinder {
+                            center: c,
+                            radius: r,
+                            height: 3.0 * r,
+                        },
+                    };
+                    (shape, rng.random_range(0.0..0.2))
+                })
+                .collect();
+            let space = Space::new(&world, &tree, 0.0).with_keep_out(shapes.clone());
+            let (a, b) = (point(&mut rng), point(&mut rng));
+            let n = ((b - a).norm() / (tree.resolution / 4.0)).ceil().max(1.0) as usize;
+            let brute = tree.segment_is_free(&a, &b)
+                && (0..=n).all(|i| {
+                    let p = a + (b - a) * (i as f64 / n as f64);
+                    shapes.iter().all(|(s, m)| s.signed_distance(&p) > *m)
+                });
+            assert_eq!(
+                space.valid_edge(&a, &b),
+                brute,
+                "{a:?} → {b:?} past {shapes:?}"
+            );
+            if brute {
+                valid += 1;
+            } else {
+                invalid += 1;
+            }
+        }
+        assert!(
+            valid > 30 && invalid > 30,
+            "{valid} valid, {invalid} invalid"
+        );
     }
 }
