@@ -499,16 +499,12 @@ impl<'m> MapNavigator<'m> {
     /// Where a goal in a region moves when another agent rests at it (the end of what it published)
     /// or it is not free ([`resettle`]): so that agents sharing a region do not queue for one point.
     fn resettled(&self, goal: &Goal, others: &Others) -> Option<Vector3<f64>> {
-        let resting: Vec<(Vector3<f64>, f64)> = others
-            .published()
-            .filter(|o| o.agent != self.index)
-            .filter_map(|o| o.samples.last().map(|(_, p)| (*p, o.radius)))
-            .collect();
+        let resting: Vec<(&Occupancy, Vector3<f64>)> = self.others_resting(others).collect();
         let clear = |q: &Vector3<f64>| {
-            resting.iter().all(|(p, r)| {
+            resting.iter().all(|(o, p)| {
                 (p - q).norm()
                     >= self.agent.safety_radius
-                        + r
+                        + o.radius
                         + self.settings.separation_margin_m
                         + GOAL_SLACK_M
             })
@@ -535,7 +531,7 @@ impl<'m> MapNavigator<'m> {
         {
             return Ok(c.first.clone());
         }
-        let first = self.path_to(&s.goal, others, 0, events)?;
+        let first = self.path_to(&s.goal, &inputs.resting, 0, events)?;
         self.path_cache = Some(CachedPath {
             inputs,
             first: first.clone(),
@@ -544,16 +540,25 @@ impl<'m> MapNavigator<'m> {
         Ok(first)
     }
 
+    /// Every other agent with where it will rest: the end of what it published.
+    fn others_resting<'o>(
+        &self,
+        others: &'o Others,
+    ) -> impl Iterator<Item = (&'o Occupancy, Vector3<f64>)> {
+        let me = self.index;
+        others
+            .published()
+            .filter(move |o| o.agent != me)
+            .filter_map(|o| o.samples.last().map(|(_, p)| (o, *p)))
+    }
+
     /// Where the other agents will rest (the end of what they published), kept clear by a path so
     /// that it goes around a hovering agent instead of waiting for it forever; one already nearer
     /// than that to the hover point (agents side by side) only as near as it is.
     fn resting_kept_out(&self, others: &Others) -> Vec<(Shape, f64)> {
         let from = self.hold;
         let margin = self.settings.separation_margin_m;
-        others
-            .published()
-            .filter(|o| o.agent != self.index)
-            .filter_map(|o| o.samples.last().map(|s| (o, s.1)))
+        self.others_resting(others)
             .map(|(o, center)| {
                 let given = (center - from).norm() - margin - 1e-6;
                 let radius = (o.radius + self.agent.safety_radius).min(given).max(0.0);
@@ -563,7 +568,7 @@ impl<'m> MapNavigator<'m> {
     }
 
     /// The path flown to `s`'s goal and its DMOC motion (`None`: the minimum-jerk fallback): from
-    /// the cache while the others have not moved, otherwise planned (up to [`PATH_ATTEMPTS`] BiTRRT
+    /// the cache while its [`PathInputs`] hold, otherwise planned (up to [`PATH_ATTEMPTS`] BiTRRT
     /// paths, the first one first, until DMOC makes one feasible).
     fn path_and_motion(
         &mut self,
@@ -582,7 +587,10 @@ impl<'m> MapNavigator<'m> {
         let (path, dmoc) = loop {
             let (p, keep_out) = match next.take() {
                 Some(first) => first,
-                None => self.path_to(&s.goal, others, attempt, events)?,
+                None => {
+                    let resting = self.resting_kept_out(others);
+                    self.path_to(&s.goal, &resting, attempt, events)?
+                }
             };
             // A hover in place (an action at the goal just reached) needs no trajectory.
             let length: f64 = p.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
@@ -924,7 +932,7 @@ impl<'m> MapNavigator<'m> {
     fn path_to(
         &mut self,
         goal: &Goal,
-        others: &Others,
+        resting: &[(Shape, f64)],
         attempt: u32,
         events: &mut Vec<Event>,
     ) -> Result<KeptOutPath, String> {
@@ -934,7 +942,6 @@ impl<'m> MapNavigator<'m> {
         }
         let world = &self.mission.world;
         let regions = self.regions_kept_out(goal);
-        let resting = self.resting_kept_out(others);
         let seed = derive_seed(
             self.mission.planner.seed,
             &self.agent.name,
@@ -946,7 +953,7 @@ impl<'m> MapNavigator<'m> {
         );
         let settings = &self.mission.planner.bitrrt;
         let attempts = [
-            [regions.clone(), resting.clone()].concat(),
+            [&regions[..], resting].concat(),
             regions.clone(),
             Vec::new(),
         ];
