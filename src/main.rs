@@ -22,40 +22,22 @@ struct Cli {
     command: Command,
 }
 
+// The commands; each one's help (`kestrel <command> --help`) is the doc comment of its `Args`.
 #[derive(Subcommand)]
 enum Command {
-    /// Parse and validate mission files; report every problem with its location.
-    /// Exit status: 0 valid, 1 invalid, 2 usage or I/O error.
     Check(cli::check::Args),
-    /// Translate an LTL formula into a state-based Büchi automaton.
-    /// `-` reads one formula per line from standard input.
     Ltl(cli::ltl::Args),
-    /// Run a benchmark suite and print its table.
     Bench(cli::bench::Args),
-    /// Plan one BiTRRT path for an agent, from its start to a region, and record the trees and paths.
     Bitrrt(cli::bitrrt::Args),
-    /// Fly one agent of a mission through a reference maneuver in the simulator and record it.
     Sim(cli::sim::Args),
-    /// Plan every agent (or one): the optimal prefix–suffix lasso of its task over the octree's
-    /// transition system.
     Plan(cli::plan::Args),
-    /// Execute a mission: one process per agent over iceoryx2, lockstep simulation, everything recorded
-    /// in `runs/<mission>-<UTC time>/`. Without a mission, flies the shipped thesis mission.
-    /// Exit status: 0 every task satisfied safely, 1 the run failed, 2 usage or I/O error, 130 interrupted.
     Run(cli::run::Args),
-    /// Fly some of a run's agents on this host for a coordinator on another one (`kestrel run
-    /// --remote …` there), over iceoryx2's link and Zenoh (needs the `multi-host` build).
     Serve(cli::serve::Args),
-    /// Optimize one trajectory with DMOC (thesis ch. 3): the mission's first agent, rest to rest from its
-    /// start to a region's centre past the mission's obstacles.
     Dmoc(cli::dmoc::Args),
     /// One agent of a run (internal: started by `kestrel run`).
     #[command(hide = true)]
     Agent(cli::agent::Args),
-    /// Write a Rerun recording of a mission's world (open it with `rerun FILE.rrd`).
     Show(cli::show::Args),
-    /// Remove what runs killed hard left behind: their shared memory, and recordings without a
-    /// footer (re-finalized). Runs still alive are left alone.
     Clean(cli::clean::Args),
 }
 
@@ -82,4 +64,44 @@ fn main() -> ExitCode {
         Command::Clean(args) => cli::clean::run(args),
     }
     .into()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Cli;
+
+    /// `docs/commands.md`, generated from the clap definitions: every command with its help and
+    /// options, as `kestrel <command> --help` prints them.
+    fn commands_page() -> String {
+        let options = clap_markdown::MarkdownOptions::new()
+            .title("kestrel's commands".to_string())
+            .show_footer(false);
+        let page = clap_markdown::help_markdown_custom::<Cli>(&options);
+        format!(
+            "<!-- Generated from the clap definitions in src/cli/ by the test `commands_page_is_current`: \
+             edit those, then run `KESTREL_BLESS=1 cargo test --release --bin kestrel`. -->\n\n{}",
+            page.trim_end()
+        ) + "\n"
+    }
+
+    #[test]
+    fn commands_page_is_current() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/commands.md");
+        let page = commands_page();
+        if std::env::var_os("KESTREL_BLESS").is_some() {
+            std::fs::write(&path, &page).expect("docs/commands.md is writable");
+        }
+        let shipped = std::fs::read_to_string(&path).unwrap_or_default();
+        assert!(
+            shipped == page,
+            "docs/commands.md is stale: the clap definitions changed; regenerate it with \
+             `KESTREL_BLESS=1 cargo test --release --bin kestrel`"
+        );
+    }
+
+    #[test]
+    fn the_command_line_is_consistent() {
+        use clap::CommandFactory;
+        Cli::command().debug_assert();
+    }
 }

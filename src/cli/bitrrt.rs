@@ -10,6 +10,11 @@ use super::input::{find_agent, find_region, load_mission};
 use super::output::{RecordingTitle, write_recording};
 use super::status::{Status, failure, usage_error};
 
+/// Plan one BiTRRT path for an agent, from its start to a region, and record the trees and paths.
+///
+/// One BiTRRT query from the agent's start to a region's centre in the agent's configuration space
+/// (octree + exact obstacle checks), with the clearance cost unless `--no-cost`; records both
+/// trees, the raw and the smoothed path and the waypoints.
 #[derive(clap::Args)]
 pub struct Args {
     /// Mission file (TOML).

@@ -7,6 +7,12 @@ use kestrel::mission::{self, Checked};
 use super::input::print_diagnostics;
 use super::status::{Status, usage_error};
 
+/// Parse and validate mission files; report every problem with its location.
+///
+/// Parses and validates; reports every problem at once with file, line, column, the source line
+/// with a caret and a one-line hint. An unknown key (with "did you mean" the known one) does not
+/// hide the rest: it is reported, set aside, and the rest of the file validated. Exit status 0
+/// valid, 1 invalid, 2 usage or I/O error.
 #[derive(clap::Args)]
 pub struct Args {
     /// Mission files (TOML).

@@ -10,6 +10,13 @@ use super::status::{Status, usage_error};
 use kestrel::comm::services;
 use kestrel::record::repair::{self, Refinalized};
 
+/// Remove what runs killed hard left behind: their shared memory, and recordings without a footer
+/// (re-finalized).
+///
+/// What runs killed hard left behind: the shared memory of every run whose processes are all dead
+/// (through iceoryx2's API; `kestrel run` does this part at start too), and, in the given run
+/// folders or folders of run folders (default `runs/`), recordings without a footer, re-finalized
+/// with every complete message they hold. Runs still alive are left alone.
 #[derive(ClapArgs)]
 pub struct Args {
     /// Run folders, or folders of run folders, whose recordings to check (default `runs/`).

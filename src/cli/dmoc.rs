@@ -116,6 +116,51 @@ pub enum QpKind {
     Clarabel,
 }
 
+/// Optimize one trajectory with DMOC (thesis ch. 3): the mission's first agent, rest to rest from
+/// its start to a region's centre past the mission's obstacles.
+///
+/// One DMOC solve (thesis ch. 3): the mission's first agent rest to rest from its start to a
+/// region's centre (default the first region) past the mission's obstacles (spheres as |p − c|² ≥
+/// r² rows; boxes and vertical cylinders through their exact signed distance, sd(p) ≥ safety
+/// radius, which is C¹ outside the shape; its curvature, which jumps between face, edge and corner
+/// regions, is left out of the Hessian), in the `so3xr3` transcription or the thesis's SE(3) one
+/// (eqs 3.30–3.31, Ξ_cay of eq 3.34, or its linearization 3.36 with `linearized_xi = true` in
+/// `[planner.dmoc]`; on the group only); with `--corridor`, any obstacle shapes: a BiTRRT path is
+/// planned first and the nodes are kept in balls of free space around it (as the executive does),
+/// the result checked densely.
+///
+/// Default `--qp riccati`: by continuation in the spheres' size (solved first with every radius at
+/// 1 %, then at full size from that solution; `--direct` solves at full size straight from the
+/// guess), with the attitude kept on the group (R ← R cay(δ), the rotation equations as
+/// cay⁻¹(RₖᵀRₖ₊₁) = hωₖ₊₁) and the exact Hessian of the Lagrangian with IPOPT-style inertia
+/// correction. `--method interior-point` (the default; `method` in `[planner.dmoc]`): IPOPT's
+/// algorithm on the program itself — slacks on the rotor bounds and obstacle rows, a monotone
+/// barrier, the filter line search of Wächter & Biegler — whose every Newton step is one Riccati
+/// factorization of the stage-wise KKT system (marked `ipm` in the convergence).
+///
+/// A run that stalls (steps cut below 1 % five times in a row, where IPOPT would restore
+/// feasibility) is solved again by the SQP, and a guess that already satisfies every constraint (a
+/// previous solution) goes to the SQP directly. `--method sqp`: the SQP alone, every iteration a
+/// stage-wise QP solved to 1e-9 by a Riccati interior point, ℓ1 merit line search with second-order
+/// correction; a QP the obstacle and corridor rows make infeasible is solved again with those rows
+/// elastic (ℓ1-penalized), and a problem whose violation stops falling in elastic mode ends with
+/// status `infeasible`.
+///
+/// `--qp clarabel` (spheres only): the 9-entry form with sparse Clarabel QPs (Hessian blocks plus a
+/// step-local augmented-Lagrangian term of weight `--augmentation`, convexified by clipping) —
+/// converges linearly, kept as the reference implementation. Prints the convergence per iteration;
+/// `--json` gives `transcription`, `qp_solver`, `objective_kind`, `variables`, `equalities`,
+/// `inequalities`, `bounds`, `iterations`, `solve_time_s`, `objective`, `constraint_violation` (of
+/// the 9-entry equalities), `kkt_residual`, `status`, the flight check and the convergence; `-o`
+/// records the trajectory, poses and rotor speeds on `sim_time` and the convergence on
+/// `sqp_iteration`.
+///
+/// With `free_final_time = true` the final time is optimized too (thesis eq 3.24): a golden-section
+/// search over T ∈ [T/2, 2T] of the optimal objective, each solve warm-started from the last (on
+/// the chapter-3 problem, `missions/dmoc_two_obstacles.toml` with `free_final_time = true` added to
+/// its `[planner.dmoc]`: T* = 3.401 s, energy 72.158, 22 solves, 0.5 s); the JSON then has
+/// `duration_s` and every evaluation in `final_time_search`. Exit status 1 when the tolerance is
+/// not reached.
 #[derive(clap::Args)]
 pub struct Args {
     /// Mission file (TOML).

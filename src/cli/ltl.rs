@@ -6,6 +6,13 @@ use std::io::BufRead;
 use super::input::print_diagnostics;
 use super::status::{Status, usage_error};
 
+/// Translate an LTL formula into a state-based Büchi automaton.
+///
+/// Translates LTL into a state-based Büchi automaton (LTL rewriting with syntactic implication,
+/// Gastin–Oddoux, then letter-exact forward and backward simulation on the generalized and the
+/// degeneralized automaton). `--hoa` prints exactly one HOA v1 automaton; `--dot` Graphviz;
+/// `--stats` states, edges, accepting states and translation time; `--json` machine-readable. `-`
+/// reads one formula per line from standard input.
 #[derive(clap::Args)]
 pub struct Args {
     /// The formula (Spot / LTL2BA or Unicode syntax), or `-`.

@@ -9,6 +9,22 @@ use super::input::{find_agent, load_mission};
 use super::output::{RecordingTitle, write_recording};
 use super::status::{Status, usage_error};
 
+/// Plan every agent (or one): the optimal prefix–suffix lasso of its task over the octree's
+/// transition system.
+///
+/// Plans each agent: an octree of the world with obstacles inflated by the agent's safety radius,
+/// the transition system of its free leaves (face adjacency, action self-loops), the product with
+/// the task's Büchi automaton, and the optimal lasso minimizing cost(prefix) + β·cost(suffix) (β =
+/// `suffix_weight`), exactly: one Dijkstra for the prefixes, and for the accepting states it
+/// settles, in order of a lower bound (prefix + β × the cheapest tour of the regions every
+/// automaton cycle through the state must visit — over the leaves the automaton can read there —
+/// and of the edges into and out of it, an action's duration among them), one A* each back to
+/// itself guided by the same bounds, until nothing left can beat the best lasso.
+///
+/// Prints the regions and actions in order, the costs, product states explored and time; `--json`
+/// gives per agent `prefix` and `suffix` as lists of steps (`position`, `props`, `action`, `buchi`)
+/// plus waypoints, `cost`, `product_states`, `time_s`. `-o` records the octree (free leaves in
+/// their own entity), transition graphs, automata (graph views) and plans.
 #[derive(clap::Args)]
 pub struct Args {
     /// Mission file (TOML).

@@ -11,6 +11,64 @@ use kestrel::navigate::NavigatorSettings;
 use super::input::{agent_indices, mission_or_thesis};
 use super::status::{Status, usage_error};
 
+/// Execute a mission: one process per agent over iceoryx2, lockstep simulation, everything recorded
+/// in `runs/<mission>-<UTC time>/`.
+///
+/// Executes the mission (default: the built-in thesis mission). The coordinator spawns one `kestrel
+/// agent` process per agent and drives simulated time in lockstep ticks of 20 ms: every agent steps
+/// its simulator (500 Hz physics), publishes its state, and those needing a new segment plan it one
+/// at a time in priority order (mission order), around the trajectories the others published.
+///
+/// Per goal of the plan: a BiTRRT path that keeps out of regions the plan does not cross and away
+/// from where other agents hover, timed piece by piece with minimum-jerk profiles at
+/// `cruise_speed`; actions are timed hovers; the suffix cycle is flown `cycles` times, then the
+/// agent flies home and hovers (with `at_end = "stay"` it hovers at its last goal). Each segment is
+/// first screened on the motion DMOC starts from (the path timed as one minimum-jerk profile): when
+/// no start delay (0 to 5 s) clears it, the agent waits without solving DMOC; otherwise DMOC is
+/// solved and the delay search repeated on the motion it will fly.
+///
+/// A goal in a region that another agent rests on (or that is not free) is settled again at the
+/// nearest point of the region clear of it, so agents sharing a region do not queue for one point.
+/// When no start delay clears a segment, the agent plans around the others in space and time —
+/// safe-interval planning (Phillips & Likhachev 2011) over the octree's free leaves against the
+/// others' published motions, waiting part-way where needed, flown rest to rest from leaf to leaf
+/// (`--no-detours`: delays and waits only); only when that finds nothing either does it wait and
+/// publish the trajectory it wants.
+///
+/// An idle agent in its way — or a waiting one blocked for less long (priority aging; mission order
+/// on a tie) — moves aside to the nearest parking spot off every region and clear of every
+/// published or intended motion, then resumes its task (or stays there, if it was done); the agent
+/// asked, if it waits itself, asks the one in its way in turn, so a request travels along a chain
+/// of waits. The report counts each agent's waits, yields and the simulated time lost to the
+/// others.
+///
+/// As a backstop, the coordinator keeps the wait-for graph (whom each waiting agent waits for); a
+/// cycle in it is broken by telling its lowest-priority agent to move aside, logged on
+/// `messages/coordination` and listed in the report (`--no-intent-yielding` leaves only this
+/// backstop: it alone resolves the swap and the ring, not an agent done at home in another's only
+/// corridor, which is a chain, not a cycle).
+///
+/// Where a segment runs through a corridor (or a chain of joined corridors, an L-turn), its BiTRRT
+/// path is laid onto the corridor's axis (entry and exit as vertices), the agent turns to the
+/// corridor's heading before it (or starts the camera late when there is no time to turn), and the
+/// stretch from the corridor's entry to half a width before its exit is flown by the camera alone,
+/// as `kestrel sim` flies a corridor, at the trajectory's speed along the axis; the others plan
+/// around the trajectory as published.
+///
+/// The report counts `camera_legs` and `camera_s`; the agent's recording has the camera image, the
+/// features and commands and a line per stretch on `agents/<agent>/camera/log` (how far off the
+/// axis it handed back). The same mission and seed record the same content. `--realtime` paces the
+/// run at wall-clock speed. Every process flushes its recording at least once a second, so a
+/// process killed hard (SIGKILL) loses at most its last second and its footer: `kestrel clean`
+/// writes the footer back. `--remote` names agents that fly on other hosts, each started there by
+/// `kestrel serve`, over a link whose Zenoh configuration `--zenoh` gives (see `docs/hosts.md`).
+///
+/// `--ping-rounds N` times N HL round trips to each agent before the start (`hl_round_trip_us` in
+/// the report, median and p95, overall and per agent).
+///
+/// Exit status: 0 when every task was satisfied with separation and clearance respected, 1 when the
+/// run failed (an agent died, missed heartbeats, violated its task, …: the report says which and
+/// why), 2 on usage or I/O errors, 130 on Ctrl-C or SIGTERM (recordings are finalized on every path).
 #[derive(clap::Args)]
 pub struct Args {
     /// Mission file (TOML); default: the thesis's two-agent mission, built in.

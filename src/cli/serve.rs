@@ -9,6 +9,21 @@ use kestrel::executive::serve::{ServeArgs, serve};
 use super::input::{agent_indices, mission_or_thesis};
 use super::status::{Status, usage_error};
 
+/// Fly some of a run's agents on this host for a coordinator on another one (`kestrel run --remote
+/// …` there), over iceoryx2's link and Zenoh.
+///
+/// (The `multi-host` build.) Flies some agents of a run whose coordinator (`kestrel run --remote
+/// …`) is on another host: creates this host's services, starts its side of the link, waits for the
+/// coordinator's announcement of the run (for ever, or `--wait` seconds), checks that both hosts
+/// fly the same mission (a digest of the file and every task), starts the agents (`--agents`,
+/// default every remote one) with the coordinator's settings and recording id, reports how each
+/// ended, and ends when the coordinator releases it. When the coordinator's heartbeats stop (it,
+/// its host or the link is gone) it stops its agents with SIGTERM, so they finalize their
+/// recordings.
+///
+/// The run folder is `runs/<recording id>/` (or `--out`); `serve.json` there has the process ids
+/// and the iceoryx2 prefix. Exit status 0 when every agent exited cleanly, 1 otherwise, 2 on usage
+/// or I/O errors, 130 on Ctrl-C.
 #[derive(clap::Args)]
 pub struct Args {
     /// Mission file (TOML), the same as the coordinator's; default: the thesis's two-agent mission.

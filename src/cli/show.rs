@@ -8,6 +8,11 @@ use super::input::load_mission;
 use super::output::{RecordingTitle, write_recording};
 use super::status::{Status, usage_error};
 
+/// Write a Rerun recording of a mission's world (open it with `rerun FILE.rrd`).
+///
+/// Writes a Rerun recording of the world: bounds, obstacles (solid), regions (translucent,
+/// labelled), each agent's start as a quadrotor marker, and a blueprint that opens on a 3-D view.
+/// Default output `<mission name>.rrd`.
 #[derive(clap::Args)]
 pub struct Args {
     /// Mission file (TOML).

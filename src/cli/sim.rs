@@ -19,6 +19,49 @@ pub enum Controller {
     Pid,
 }
 
+/// Fly one agent of a mission alone in the simulator: a reference maneuver, a corridor by its
+/// camera, or its MF-BUG2 search.
+///
+/// Flies one agent (default the first) through a reference maneuver in the simulator — LGVI physics
+/// at 500 Hz, the agent's vehicle, first-order motors, the geometric controller of Lee et al.
+/// (2010) or a cascaded PID — and records the body pose, trail, reference, rotor speeds and
+/// tracking error on `sim_time`. The maneuver is centred 1 m above the agent's start.
+///
+/// With `--corridor NAME [--offset Y] [--heading DEG]` the agent instead flies that corridor (and
+/// the corridors joined after it, as an L-turn: at each corner it turns on the spot) by its camera
+/// alone, from the entry Y m off the axis (positive to the left) and DEG degrees off its heading:
+/// the synthetic pinhole camera of `[agents.camera]` sees the corridor's floor–wall and
+/// ceiling–wall edges (clipped to the image, edge pixels with Gaussian noise and outliers), the
+/// pixels are derotated by the body's roll and pitch (what the IMU gives) into a level virtual
+/// camera, the guidelines are fitted robustly (consensus start, then total least squares with a
+/// median-deviation threshold), and the vanishing point V of the floor guidelines and their middle
+/// point Mp on a fixed row give the features x_v and x_m (one floor guideline is enough when the
+/// other is out of view: V is where it crosses the horizon row).
+///
+/// The law ω = −k_θ θ̂, ν = −(v sin θ̂ + k_y ŷ)/cos θ̂ — θ̂ and ŷ follow from the features and the
+/// altitude alone — makes θ̇ = −k_θ θ and ẏ = −k_y y exactly (derivation and Lyapunov argument in
+/// `src/servo.rs`); its commands move a carrot that the geometric controller tracks. Prints whether
+/// it converged (|y| < 2 cm and |ψ| < 1° held to the exit), the RMS lateral error after
+/// convergence, the state at the exit and the smallest clearance (exit status 1 on a wall contact,
+/// or when the time limit runs out first — it then says how far before the exit; `--duration` sets
+/// the limit, by default twice the corridors' flight at the servo's forward speed plus 10 s);
+/// records the camera image as a 2-D view on `sim_time` (edges, edge pixels, outliers in red,
+/// guidelines, V and Mp), the features, the commands and the simulator's offset and heading error
+/// over time, and the trail.
+///
+/// For `mf_bug2` agent, `kestrel sim MISSION.toml --agent SCOUT [--duration S] [-o FILE.rrd]`:
+///
+/// Flies that agent's MF-BUG2 search alone, through the full simulator and controller (time limit
+/// default 600 s): on each floor BUG2 towards the floor's goal estimate from the seeded laser,
+/// position fix and cue sensor, then the passage graph's route to the next floor, a vertical
+/// transit through the passage, and on — until the cue is detected.
+///
+/// Prints the outcome (`cue_found`, `goal_reached`, `exhausted`, `trapped`), path, time, floors
+/// visited, hit points and smallest clearance (exit status 1 on anything but success, or on a
+/// contact); records the building (walls see-through, slabs as wireframes, cues, passages), the
+/// laser scan (2 Hz), the m-line of each floor, hit and leave points, the mode over time, the
+/// passage graph and each route chosen, cue detections and the decisions' log under
+/// `agents/<agent>/bug2/`. `--maneuver` flies a maneuver instead.
 #[derive(clap::Args)]
 pub struct Args {
     /// Mission file (TOML).

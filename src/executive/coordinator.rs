@@ -379,7 +379,7 @@ pub fn run(args: &RunArgs) -> Result<RunOutcome, RunError> {
     if linked && !cfg!(feature = "multi-host") {
         return Err(RunError::Deployment(
             "this kestrel was built without agents on other hosts; build it with \
-             `cargo build --release --features multi-host`"
+             `cargo build --release` (the default features)"
                 .into(),
         ));
     }

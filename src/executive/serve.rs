@@ -114,7 +114,7 @@ pub fn serve(args: &ServeArgs) -> Result<ServeOutcome, RunError> {
 pub fn serve(_args: &ServeArgs) -> Result<ServeOutcome, RunError> {
     Err(RunError::Deployment(
         "this kestrel was built without agents on other hosts; build it with \
-         `cargo build --release --features multi-host`"
+         `cargo build --release` (the default features)"
             .into(),
     ))
 }

@@ -98,14 +98,14 @@ fn toml_error(source: &SourceFile, e: &toml::de::Error) -> Diagnostic {
     } else if message.starts_with("invalid type") || message.starts_with("invalid length") {
         (
             Kind::InvalidType,
-            "see the mission format in the README".to_string(),
+            "see the mission format in docs/mission-format.md".to_string(),
         )
     } else if message.starts_with("unknown variant") {
         (Kind::UnknownName, unknown_field_help(&message))
     } else if message.contains("out of range") || message.starts_with("invalid value") {
         (
             Kind::InvalidValue,
-            "see the mission format in the README".to_string(),
+            "see the mission format in docs/mission-format.md".to_string(),
         )
     } else {
         (Kind::Syntax, "this is not valid TOML here".to_string())
@@ -121,7 +121,7 @@ fn toml_error(source: &SourceFile, e: &toml::de::Error) -> Diagnostic {
 /// names serde expected (its message reads "unknown field `x`, expected one of `a`, `b`").
 fn unknown_field_help(message: &str) -> String {
     let Some((head, rest)) = message.split_once("expected") else {
-        return "check the spelling against the README".to_string();
+        return "check the spelling against docs/mission-format.md".to_string();
     };
     let expected = format!("expected {}", rest.trim());
     let word = head.split('`').nth(1).unwrap_or("");
@@ -226,7 +226,7 @@ impl Validator<'_> {
                         Kind::InvalidValue,
                         span,
                         format!("planner.{} {problem}", path.join(".")),
-                        "see the [planner] defaults in the README",
+                        "see the [planner] defaults in docs/mission-format.md",
                     );
                 }
                 p.get_ref().clone()
@@ -1010,7 +1010,7 @@ impl Validator<'_> {
                         Kind::InvalidValue,
                         span,
                         format!("camera.{key} {problem}"),
-                        "see [agents.camera] in the README for the defaults",
+                        "see [agents.camera] in docs/mission-format.md for the defaults",
                     );
                 }
                 c.get_ref().clone()
@@ -1231,7 +1231,7 @@ impl Validator<'_> {
                     Kind::InvalidValue,
                     span,
                     format!("bug2.{key}.{k} {problem}"),
-                    format!("see [agents.bug2.{key}] in the README for the defaults"),
+                    format!("see [agents.bug2.{key}] in docs/mission-format.md for the defaults"),
                 );
             }
         };

@@ -211,11 +211,12 @@ fn usage_and_io_errors_exit_2() {
 }
 
 #[test]
-fn the_readme_example_is_a_valid_mission() {
-    let readme = std::fs::read_to_string(repo().join("README.md")).expect("README");
+fn the_mission_format_example_is_a_valid_mission() {
+    let readme =
+        std::fs::read_to_string(repo().join("docs/mission-format.md")).expect("mission format");
     let start = readme.find("```toml\n").expect("a toml block") + "```toml\n".len();
     let text = &readme[start..start + readme[start..].find("```").expect("closed block")];
-    let source = mission::SourceFile::new("README.md", text);
+    let source = mission::SourceFile::new("docs/mission-format.md", text);
     let checked =
         mission::check_source(&source, "example", &repo(), &mut |p| mission::read_text(p));
     assert!(
@@ -237,7 +238,7 @@ fn the_readme_example_is_a_valid_mission() {
     assert_eq!(
         m.planner,
         mission::PlannerSettings::default(),
-        "the README shows the defaults"
+        "the mission format shows the defaults"
     );
 }
 

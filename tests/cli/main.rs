@@ -6,6 +6,7 @@ mod check_corpus;
 mod coordination;
 mod corridor_flight;
 mod dmoc_reference;
+mod documented_commands;
 mod fuzz_inputs;
 mod ltl_semantics;
 mod module_layers;
