@@ -21,12 +21,13 @@
 //! | [`sensing`] | the MF-BUG2 navigator's simulated laser (exact 2-D ray casts, noise, dropouts), cue sensor and UWB fix | `geometry`, `world` |
 //! | [`mf_bug2`] | MF-BUG2 (ch. 4): BUG2 on a floor, the passage graph, the search and its pilot | `dynamics`, `sensing`, `world`, `trajectory` |
 //! | [`servo`] | the corridor law (ch. 5): features → commands, the carrot, camera legs and windows | `dynamics`, `vision`, `world`, `trajectory` |
+//! | [`leg`] | one flight between hover points: a BiTRRT path, then DMOC in the free space around it (the navigator's segments, `kestrel dmoc --corridor`) | `path`, `dmoc`, `servo`, `world`, `trajectory`, `dynamics` |
 //! | [`seed`] | seeds derived from the mission's seed per agent and purpose (FNV-1a) | — |
 //! | [`dmoc`] | DMOC (ch. 3): problem and transcriptions, SQP on the group, free final time, segments, settings | `optim`, `trajectory`, `dynamics`, `geometry` |
 //! | [`settings`] | what every settings struct's `validate()` returns | — |
 //! | [`mission`] | the file format (spans), validation and diagnostics; composes the algorithms' settings | the algorithm modules |
 //! | [`movingai`] | MovingAI MAPF benchmark maps and scenarios read, and the missions they make | — |
-//! | [`scenario`] | mission → octree, transition system, automaton, plan; mission → DMOC problem | `mission` and the algorithms |
+//! | [`scenario`] | mission → octree, transition system, automaton, plan; mission → DMOC problem, and the solve `kestrel dmoc` asks for | `mission` and the algorithms |
 //! | [`navigate`] | navigators behind the [`navigate::Navigator`] seam: pure state machines of an agent's decisions; their vocabulary (phases, plan parts, announcements) and [`navigate::NavigatorSettings`] | `scenario`, `mission`, the algorithms |
 //! | [`comm`] | iceoryx2 services, message layouts (kinds as `u32` codes, which [`executive::protocol`] defines), role-typed buses, documents in chunks; with `multi-host`, the link to other hosts (iceoryx2's link over Zenoh) | — |
 //! | [`record`] | Rerun recordings: writer, blueprints, scene, plans, flights | the algorithms' results |
@@ -34,7 +35,7 @@
 //! | [`bench`] | the measurements behind `kestrel bench <suite>` | everything above |
 //!
 //! The algorithm modules (`geometry`, `ltl`, `world`, `plan`, `path`, `trajectory`, `optim`,
-//! `dynamics`, `dmoc`, `vision`, `sensing`, `mf_bug2`, `servo`, `seed`) are pure: no iceoryx2, Rerun, file system, clock or global randomness. They take
+//! `dynamics`, `dmoc`, `vision`, `sensing`, `mf_bug2`, `servo`, `leg`, `seed`) are pure: no iceoryx2, Rerun, file system, clock or global randomness. They take
 //! inputs (a seed, a time step) and return values or outcome enums. Navigators are pure too: wall time
 //! reaches them only as a function the shell passes in. `mission` reads files at its edge, `record`
 //! writes recordings, `comm` and `executive` talk between processes. A test
@@ -46,6 +47,7 @@ pub mod dmoc;
 pub mod dynamics;
 pub mod executive;
 pub mod geometry;
+pub mod leg;
 pub mod ltl;
 pub mod mf_bug2;
 pub mod mission;

@@ -1,111 +1,17 @@
 //! `kestrel dmoc`: one DMOC solve of a mission's first agent from its start to a region (thesis ch. 3).
+//! The solve is the library's ([`kestrel::scenario::dmoc`]); this file parses, prints and records.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
-use kestrel::dmoc::free_time::{self, FreeTimeSettings};
-use kestrel::dmoc::on_group::{self, GroupMethod, GroupTranscription};
+use kestrel::dmoc::on_group::GroupMethod;
 use kestrel::dmoc::settings::{Objective, Transcription};
-use kestrel::dmoc::so3xr3::{
-    DiscreteTrajectory, FlownCheck, So3xr3Nlp, So3xr3Problem, VariableLayout,
-};
-use kestrel::mission::Mission;
-use kestrel::optim::sqp::{self, SqpIteration, SqpSettings, SqpStatus};
+use kestrel::optim::sqp::SqpStatus;
+use kestrel::record::dmoc::record_dmoc;
+use kestrel::scenario::dmoc::{self, DmocRequest, DmocRequestError, DmocSolve, QpChoice};
 
 use super::input::load_mission;
-use super::status::{Status, usage_error};
-
-/// The JSON of `kestrel dmoc --json`.
-#[derive(serde::Serialize)]
-struct DmocReport {
-    transcription: &'static str,
-    qp_solver: &'static str,
-    /// Obstacles kept out by a corridor around a BiTRRT path instead of sphere constraints.
-    corridor: bool,
-    /// Solved by continuation in the spheres' size (1 %, then full).
-    continuation: bool,
-    /// Final time T, s (optimized with `free_final_time`).
-    duration_s: f64,
-    /// With `free_final_time`: every J*(T) evaluated by the search.
-    final_time_search: Vec<kestrel::dmoc::free_time::Evaluation>,
-    objective_kind: &'static str,
-    variables: usize,
-    equalities: usize,
-    inequalities: usize,
-    bounds: usize,
-    iterations: usize,
-    qp_solves: u32,
-    solve_time_s: f64,
-    objective: f64,
-    constraint_violation: f64,
-    kkt_residual: f64,
-    status: SqpStatus,
-    /// The result flown in the simulator with the geometric controller.
-    flown: FlownCheck,
-    convergence: Vec<SqpIteration>,
-}
-
-/// The problem of `mission` through a corridor: a BiTRRT path from its first agent's start to the
-/// centre of region `to`, then DMOC with the nodes kept in balls of free space around it (every
-/// obstacle shape, checked densely; see [`kestrel::dmoc::segment`]).
-fn corridor_solve(
-    mission: &Mission,
-    to: Option<&str>,
-    objective: Objective,
-    transcription: GroupTranscription,
-) -> Result<(kestrel::dmoc::segment::SegmentSolution, f64, FlownCheck), String> {
-    use kestrel::dmoc::segment::{self, SegmentOutcome};
-    use kestrel::path::bitrrt::{self, BitrrtOutcome, Space};
-    use kestrel::trajectory::timing::TimingLimits;
-    let base = kestrel::scenario::dmoc_ends(mission, to).map_err(|e| e.to_string())?;
-    let agent = mission.agents.first().ok_or("the mission has no agent")?;
-    let tree = kestrel::world::octree::Octree::build(&mission.world, agent.safety_radius);
-    let space = Space::new(&mission.world, &tree, agent.safety_radius);
-    let started = Instant::now();
-    let limit = mission.planner.bitrrt.time_limit_s;
-    let path = match bitrrt::plan(
-        &space,
-        base.0,
-        base.1,
-        &mission.planner.bitrrt,
-        mission.planner.seed,
-        &|| started.elapsed().as_secs_f64() > limit,
-    ) {
-        BitrrtOutcome::Found(p) => p.smoothed,
-        BitrrtOutcome::NoPath { iterations, reason } => {
-            return Err(format!(
-                "no BiTRRT path within {iterations} iterations: {reason}"
-            ));
-        }
-        BitrrtOutcome::InvalidEndpoint { which } => {
-            return Err(format!("the {which} is not in free space"));
-        }
-    };
-    let d = &mission.planner.dmoc;
-    let settings = d.segment_settings(objective, transcription, d.kkt_tolerance);
-    let limits = TimingLimits {
-        max_speed: d.cruise_speed,
-        ..TimingLimits::default()
-    };
-    let solve_started = Instant::now();
-    match segment::plan(
-        &path,
-        &agent.vehicle,
-        &limits,
-        &|p| space.free_radius(p),
-        &settings,
-    ) {
-        SegmentOutcome::Solved(s) => {
-            let seconds = solve_started.elapsed().as_secs_f64();
-            // Flown against the world's obstacles (the clearance of the centre to their surfaces).
-            let flown = s.problem.fly_with(&s.sqp.trajectory, &|p| {
-                space.clearance(p) + agent.safety_radius
-            });
-            Ok((*s, seconds, flown))
-        }
-        SegmentOutcome::Failed { reason, .. } => Err(reason),
-    }
-}
+use super::status::{Status, failure, usage_error};
 
 /// The QP solver of the SQP.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -208,402 +114,98 @@ pub fn run(args: Args) -> Status {
     if !(args.augmentation >= 0.0 && args.augmentation.is_finite()) {
         return usage_error("--augmentation must be a finite number ≥ 0");
     }
-    let qp = match args.qp {
-        QpKind::Riccati => QpChoice::Riccati,
-        QpKind::Clarabel => QpChoice::Clarabel {
-            augmentation: args.augmentation,
-        },
-    };
-    let mut mission = match load_mission(&args.mission) {
+    let mission = match load_mission(&args.mission) {
         Ok(m) => m,
         Err(status) => return status,
     };
-    if let Some(method) = args.method {
-        mission.planner.dmoc.method = method;
-    }
-    solve(
-        qp,
-        args.corridor,
-        args.direct,
-        &mission,
-        args.to.as_deref(),
-        args.transcription,
-        args.objective,
-        args.json,
-        args.output.as_deref(),
-    )
-}
-
-/// Which SQP solves the problem.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum QpChoice {
-    /// On the group, stage-wise QPs by the Riccati interior point.
-    Riccati,
-    /// The 9-entry form, sparse QPs by Clarabel, with the step-local augmentation weight ρ.
-    Clarabel { augmentation: f64 },
-}
-
-/// What either solver returns, for the report and the recording.
-struct Outcome {
-    status: SqpStatus,
-    trajectory: DiscreteTrajectory,
-    objective: f64,
-    constraint_violation: f64,
-    kkt_residual: f64,
-    iterations: Vec<SqpIteration>,
-    qp_solves: u32,
-}
-
-impl From<on_group::GroupSqpResult> for Outcome {
-    fn from(r: on_group::GroupSqpResult) -> Self {
-        Self {
-            status: r.status,
-            trajectory: r.trajectory,
-            objective: r.objective,
-            constraint_violation: r.constraint_violation,
-            kkt_residual: r.kkt_residual,
-            iterations: r.iterations,
-            qp_solves: r.qp_solves,
-        }
-    }
-}
-
-#[allow(clippy::too_many_arguments)]
-fn solve(
-    qp: QpChoice,
-    corridor: bool,
-    direct: bool,
-    mission: &Mission,
-    to: Option<&str>,
-    transcription: Option<Transcription>,
-    objective: Option<Objective>,
-    json: bool,
-    output: Option<&Path>,
-) -> Status {
-    let settings = &mission.planner.dmoc;
-    let transcription = transcription.unwrap_or(settings.transcription);
-    let objective = objective.unwrap_or(settings.objective);
-    let form = settings.group_transcription(transcription);
-    if form != GroupTranscription::So3xr3 && qp != QpChoice::Riccati {
-        eprintln!(
-            "error: the `thesis` transcription is solved on the group only: use --qp riccati"
-        );
-        return Status::USAGE;
-    }
-    if corridor && qp != QpChoice::Riccati {
-        eprintln!("error: --corridor needs --qp riccati");
-        return Status::USAGE;
-    }
-    // Continuation in the obstacles' size: the default for a plain on-group solve.
-    let continuation = !direct && !corridor && !settings.free_final_time && qp == QpChoice::Riccati;
-    if settings.free_final_time && (corridor || qp != QpChoice::Riccati) {
-        eprintln!(
-            "error: free_final_time (in [planner.dmoc]) needs --qp riccati and no --corridor"
-        );
-        return Status::USAGE;
-    }
-    let solved = if corridor {
-        match corridor_solve(mission, to, objective, form) {
-            Ok(solved) => Some(solved),
-            Err(e) => {
-                eprintln!("error: DMOC through the corridor failed: {e}");
-                return Status::FAILURE;
-            }
-        }
-    } else {
-        None
-    };
-    let mut problem = match &solved {
-        Some((s, _, _)) => s.problem.clone(),
-        None => match kestrel::scenario::dmoc_problem(mission, to) {
-            Ok(p) => p,
-            Err(e) => {
-                eprintln!("error: {e}");
-                return Status::USAGE;
-            }
+    let request = DmocRequest {
+        to: args.to,
+        transcription: args.transcription,
+        objective: args.objective,
+        method: args.method,
+        qp: match args.qp {
+            QpKind::Riccati => QpChoice::Riccati,
+            QpKind::Clarabel => QpChoice::Clarabel {
+                augmentation: args.augmentation,
+            },
         },
+        corridor: args.corridor,
+        direct: args.direct,
     };
-    if matches!(qp, QpChoice::Clarabel { .. }) && !problem.shaped.is_empty() && solved.is_none() {
-        eprintln!(
-            "error: --qp clarabel solves the 9-entry form, whose obstacle rows are spheres; this \
-             mission has boxes or cylinders: use the default --qp riccati (their signed distance), \
-             or --corridor"
-        );
-        return Status::USAGE;
-    }
-    let started = Instant::now();
-    let mut duration_s = problem.duration;
-    let mut evaluations = Vec::new();
-    let result = match (&solved, qp) {
-        (Some((s, _, _)), _) => s.sqp.clone().into(),
-        (None, QpChoice::Riccati) => {
-            let sqp = settings.sqp_settings(form, settings.kkt_tolerance);
-            let r = if settings.free_final_time {
-                let free = free_time::solve(
-                    &problem,
-                    objective,
-                    &problem.initial_guess(),
-                    &sqp,
-                    &FreeTimeSettings::default(),
-                );
-                duration_s = free.duration_s;
-                evaluations = free.evaluations;
-                free.result
-            } else if continuation {
-                on_group::solve_by_continuation(
-                    &problem,
-                    objective,
-                    &problem.initial_guess(),
-                    &sqp,
-                    &on_group::CONTINUATION_SCALES,
-                )
-            } else {
-                on_group::solve(&problem, objective, &problem.initial_guess(), &sqp)
-            };
-            r.into()
-        }
-        (None, QpChoice::Clarabel { augmentation }) => {
-            let lay = VariableLayout {
-                phases: problem.phases,
-            };
-            let nlp = So3xr3Nlp {
-                problem: &problem,
-                objective,
-                augmentation,
-            };
-            let x0 = lay.flatten(&problem.initial_guess());
-            let r = sqp::solve(
-                &nlp,
-                &x0,
-                &SqpSettings {
-                    tolerance: settings.kkt_tolerance,
-                    max_iterations: settings.max_iterations,
-                    ..SqpSettings::default()
-                },
-            );
-            Outcome {
-                status: r.status,
-                trajectory: lay.unflatten(&r.x),
-                objective: r.objective,
-                constraint_violation: r.constraint_violation,
-                kkt_residual: r.kkt_residual,
-                iterations: r.iterations,
-                qp_solves: r.qp_solves,
-            }
-        }
+    let epoch = Instant::now();
+    let solved = match dmoc::solve(&mission, &request, &|| epoch.elapsed().as_secs_f64()) {
+        Ok(solved) => solved,
+        Err(e @ DmocRequestError::Corridor(_)) => return failure(e),
+        Err(e) => return usage_error(e),
     };
-    // The flight check and the recording use the final time solved for.
-    let nominal_duration = problem.duration;
-    problem.duration = duration_s;
-    let solve_time_s = solved
-        .as_ref()
-        .map_or_else(|| started.elapsed().as_secs_f64(), |(_, t, _)| *t);
-    let d = problem.dimensions();
-    let report = DmocReport {
-        transcription: form.name(),
-        qp_solver: match qp {
-            QpChoice::Riccati => "riccati",
-            QpChoice::Clarabel { .. } => "clarabel",
-        },
-        objective_kind: objective.name(),
-        variables: d.variables,
-        equalities: d.equalities,
-        inequalities: d.inequalities,
-        bounds: d.bounds,
-        iterations: result.iterations.len(),
-        qp_solves: result.qp_solves,
-        solve_time_s,
-        objective: result.objective,
-        constraint_violation: result.constraint_violation,
-        kkt_residual: result.kkt_residual,
-        status: result.status,
-        corridor,
-        continuation,
-        duration_s,
-        final_time_search: evaluations,
-        flown: match &solved {
-            Some((_, _, flown)) => *flown,
-            None => problem.fly(&result.trajectory),
-        },
-        convergence: result.iterations.clone(),
-    };
-    if let Some(path) = output
-        && let Err(e) = record(
-            mission,
-            &problem,
-            &result.trajectory,
-            &result.iterations,
+    if let Some(path) = &args.output
+        && let Err(e) = record_dmoc(
+            &mission,
+            &solved.problem,
+            &solved.trajectory,
+            &solved.report.convergence,
             path,
         )
     {
         eprintln!("error: cannot write {}: {e}", path.display());
         return Status::USAGE;
     }
-    if json {
+    if args.json {
         println!(
             "{}",
-            serde_json::to_string_pretty(&report).unwrap_or_default()
+            serde_json::to_string_pretty(&solved.report).unwrap_or_default()
         );
     } else {
-        for (i, it) in result.iterations.iter().enumerate() {
-            println!(
-                "{i:>3} f {:>14.8} viol {:>9.2e} kkt {:>9.2e} step {:>6.4} qp {:>3} δ {:>7.1e}{}{}{}",
-                it.objective,
-                it.constraint_violation,
-                it.kkt_residual,
-                it.step,
-                it.qp_iterations,
-                it.regularization,
-                if it.second_order_correction {
-                    " soc"
-                } else {
-                    ""
-                },
-                if it.elastic { " elastic" } else { "" },
-                if it.interior_point { " ipm" } else { "" }
-            );
-        }
-        println!(
-            "{:?} after {} iterations ({} QPs) in {:.3} s: objective {:.9}, violation {:.2e}, KKT {:.2e}",
-            report.status,
-            report.iterations,
-            report.qp_solves,
-            report.solve_time_s,
-            report.objective,
-            report.constraint_violation,
-            report.kkt_residual
-        );
-        println!(
-            "flown with the geometric controller: tracking error ≤ {:.3} m, {:.3} m from the goal at the end, clearance {:.3} m",
-            report.flown.max_tracking_error_m,
-            report.flown.final_error_m,
-            report.flown.min_clearance_m
-        );
-        if !report.final_time_search.is_empty() {
-            println!(
-                "free final time: T* = {:.4} s after {} solves (nominal {:.4} s)",
-                report.duration_s,
-                report.final_time_search.len(),
-                nominal_duration
-            );
-        }
+        print(&solved);
     }
-    if result.status == SqpStatus::Solved {
+    if solved.report.status == SqpStatus::Solved {
         Status::SUCCESS
     } else {
         Status::FAILURE
     }
 }
 
-/// Records the solve: the world, the optimized path, the vehicle's pose and rotor speeds at every node
-/// on `sim_time`, and the solver's convergence on the `sqp_iteration` sequence.
-fn record(
-    mission: &Mission,
-    problem: &So3xr3Problem,
-    x: &kestrel::dmoc::so3xr3::DiscreteTrajectory,
-    iterations: &[SqpIteration],
-    path: &Path,
-) -> Result<(), kestrel::record::RecordError> {
-    use kestrel::record::blueprint::{Blueprint, Layout as View, ViewKind};
-    use kestrel::record::{RrdWriter, scene};
-    use rerun::{LineStrips3D, Scalars, SeriesLines, TimeCell, Transform3D};
-    let mut rec = RrdWriter::create(path, &format!("dmoc-{}", mission.name), "dmoc")?;
-    rec.set_recording_name(&format!("{} — DMOC", mission.name))?;
-    rec.send_blueprint(&Blueprint::new(View::horizontal(
-        "kestrel",
-        vec![
-            scene::world_view(&[]),
-            View::vertical(
-                "Series",
-                vec![
-                    View::view(
-                        ViewKind::TimeSeries,
-                        "Rotor speeds (rpm)",
-                        &format!(
-                            "/agents/{}/rotors",
-                            mission.agents.first().map_or("agent", |a| a.name.as_str())
-                        ),
-                    ),
-                    View::view(ViewKind::TimeSeries, "Convergence", "/dmoc/convergence"),
-                ],
-                None,
-            ),
-        ],
-        Some(vec![3.0, 2.0]),
-    )))?;
-    scene::log_world(&mut rec, mission)?;
-    // The convergence first: the viewer then opens on `sim_time`, the timeline logged last.
-    for (name, label) in [
-        ("objective", "objective"),
-        ("violation", "log10 constraint violation"),
-        ("kkt", "log10 KKT residual"),
-    ] {
-        rec.log_static(
-            format!("dmoc/convergence/{name}"),
-            &SeriesLines::new().with_names([label]),
-        )?;
-    }
-    for (i, it) in iterations.iter().enumerate() {
-        let at = [("sqp_iteration", TimeCell::from_sequence(i as i64))];
-        rec.log_at(
-            "dmoc/convergence/objective",
-            &at,
-            &Scalars::single(it.objective),
-        )?;
-        rec.log_at(
-            "dmoc/convergence/violation",
-            &at,
-            &Scalars::single(it.constraint_violation.max(1e-16).log10()),
-        )?;
-        rec.log_at(
-            "dmoc/convergence/kkt",
-            &at,
-            &Scalars::single(it.kkt_residual.max(1e-16).log10()),
-        )?;
-    }
-    let f32x3 = |v: &nalgebra::Vector3<f64>| [v.x as f32, v.y as f32, v.z as f32];
-    let agent = mission.agents.first().map_or("agent", |a| a.name.as_str());
-    if let Some(a) = mission.agents.first() {
-        scene::log_quadrotor_marker(
-            &mut rec,
-            &format!("agents/{agent}/body"),
-            a.vehicle.arm_length as f32,
-            scene::rgba(scene::AGENT_COLORS[0]),
-        )?;
-    }
-    rec.log_static(
-        format!("agents/{agent}/dmoc/trajectory"),
-        &LineStrips3D::new([x.position.iter().map(f32x3).collect::<Vec<_>>()])
-            .with_radii([0.03])
-            .with_colors([scene::rgba([40, 220, 120, 255])]),
-    )?;
-    let h = problem.step();
-    for (k, (r, p)) in x.rotation.iter().zip(&x.position).enumerate() {
-        let q = nalgebra::UnitQuaternion::from_rotation_matrix(
-            &nalgebra::Rotation3::from_matrix_unchecked(*r),
+/// The convergence, one line per iteration, then the outcome and the flight check.
+fn print(solved: &DmocSolve) {
+    let report = &solved.report;
+    for (i, it) in report.convergence.iter().enumerate() {
+        println!(
+            "{i:>3} f {:>14.8} viol {:>9.2e} kkt {:>9.2e} step {:>6.4} qp {:>3} δ {:>7.1e}{}{}{}",
+            it.objective,
+            it.constraint_violation,
+            it.kkt_residual,
+            it.step,
+            it.qp_iterations,
+            it.regularization,
+            if it.second_order_correction {
+                " soc"
+            } else {
+                ""
+            },
+            if it.elastic { " elastic" } else { "" },
+            if it.interior_point { " ipm" } else { "" }
         );
-        rec.log_sim(
-            format!("agents/{agent}/body"),
-            k as f64 * h,
-            &Transform3D::from_translation_rotation(
-                f32x3(p),
-                rerun::Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32]),
-            ),
-        )?;
     }
-    for i in 0..4 {
-        rec.log_static(
-            format!("agents/{agent}/rotors/{}", i + 1),
-            &SeriesLines::new().with_names([format!("rotor {} (rpm)", i + 1)]),
-        )?;
-        for (k, u) in x.controls.iter().enumerate() {
-            rec.log_sim(
-                format!("agents/{agent}/rotors/{}", i + 1),
-                k as f64 * h,
-                &Scalars::single((u[i] * kestrel::dmoc::so3xr3::CONTROL_SCALE).sqrt()),
-            )?;
-        }
+    println!(
+        "{:?} after {} iterations ({} QPs) in {:.3} s: objective {:.9}, violation {:.2e}, KKT {:.2e}",
+        report.status,
+        report.iterations,
+        report.qp_solves,
+        report.solve_time_s,
+        report.objective,
+        report.constraint_violation,
+        report.kkt_residual
+    );
+    println!(
+        "flown with the geometric controller: tracking error ≤ {:.3} m, {:.3} m from the goal at the end, clearance {:.3} m",
+        report.flown.max_tracking_error_m, report.flown.final_error_m, report.flown.min_clearance_m
+    );
+    if !report.final_time_search.is_empty() {
+        println!(
+            "free final time: T* = {:.4} s after {} solves (nominal {:.4} s)",
+            report.duration_s,
+            report.final_time_search.len(),
+            solved.nominal_duration_s
+        );
     }
-    rec.finish()?;
-    Ok(())
 }

@@ -12,6 +12,7 @@ use super::so3xr3::{CONTROL_SCALE, CorridorBall, DiscreteTrajectory, So3xr3Probl
 use crate::dmoc::objective::Objective;
 use crate::dynamics::quadrotor::{G, QuadrotorParams};
 use crate::geometry::lie::cay_inv;
+use crate::optim::ocp_qp::RiccatiError;
 use crate::optim::sqp::{SqpIteration, SqpStatus};
 use crate::trajectory::timing::{NodeMotion, TimingLimits, min_jerk_duration, min_jerk_profile};
 
@@ -64,11 +65,42 @@ pub struct SegmentSolution {
 #[derive(Debug, Clone, PartialEq)]
 pub enum SegmentOutcome {
     Solved(Box<SegmentSolution>),
-    /// No dynamically feasible trajectory in the corridor: the reason, and the SQP's iterations.
+    /// No dynamically feasible trajectory in the corridor: why, and the SQP's iterations.
     Failed {
-        reason: String,
+        failure: SegmentFailure,
         iterations: Vec<SqpIteration>,
     },
+}
+
+/// Why DMOC found no dynamically feasible trajectory for a segment.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SegmentFailure {
+    #[error("empty path")]
+    EmptyPath,
+    #[error("the segment has no length")]
+    NoLength,
+    /// A node's ball of free space would be smaller than 1 mm.
+    #[error(
+        "the corridor is too narrow at ({:.2}, {:.2}, {:.2}): {free_m:.3} m of free space",
+        at.x, at.y, at.z
+    )]
+    TooNarrow { at: Vector3<f64>, free_m: f64 },
+    /// The solver ended without reaching its tolerance.
+    #[error(
+        "DMOC stopped ({status:?}{}) after {iterations} iterations: violation {violation:.1e}, \
+         KKT residual {kkt_residual:.1e}",
+        qp_error.map_or_else(String::new, |e| format!(": {e}"))
+    )]
+    Stopped {
+        status: SqpStatus,
+        qp_error: Option<RiccatiError>,
+        iterations: usize,
+        violation: f64,
+        kkt_residual: f64,
+    },
+    /// Between the nodes, the interpolated motion leaves free space.
+    #[error("the optimized motion leaves free space at t = {t:.2} s ({free_m:.3} m)")]
+    LeavesFreeSpace { t: f64, free_m: f64 },
 }
 
 /// A polyline by arc length.
@@ -187,28 +219,25 @@ pub fn plan(
     free_radius: &dyn Fn(&Vector3<f64>) -> f64,
     settings: &SegmentSettings,
 ) -> SegmentOutcome {
-    let failed = |reason: String| SegmentOutcome::Failed {
-        reason,
+    let failed = |failure| SegmentOutcome::Failed {
+        failure,
         iterations: Vec::new(),
     };
     let (Some(&start), Some(&goal)) = (path.first(), path.last()) else {
-        return failed("empty path".into());
+        return failed(SegmentFailure::EmptyPath);
     };
     let Some((duration, h, nodes)) = centre_nodes(path, limits, settings) else {
-        return failed("the segment has no length".into());
+        return failed(SegmentFailure::NoLength);
     };
     let phases = nodes.len() - 1;
     let mut corridor = Vec::with_capacity(phases);
     for (k, center) in nodes.iter().enumerate().take(phases).skip(1) {
         let radius = free_radius(center).min(settings.corridor_cap_m) - settings.corridor_margin_m;
         if radius < 1e-3 {
-            return failed(format!(
-                "the corridor is too narrow at ({:.2}, {:.2}, {:.2}): {:.3} m of free space",
-                center.x,
-                center.y,
-                center.z,
-                radius + settings.corridor_margin_m
-            ));
+            return failed(SegmentFailure::TooNarrow {
+                at: *center,
+                free_m: radius + settings.corridor_margin_m,
+            });
         }
         corridor.push(CorridorBall {
             node: k,
@@ -230,16 +259,13 @@ pub fn plan(
     let result = on_group::solve(&problem, settings.objective, &guess, &settings.sqp);
     if result.status != SqpStatus::Solved {
         return SegmentOutcome::Failed {
-            reason: format!(
-                "DMOC stopped ({:?}{}) after {} iterations: violation {:.1e}, KKT residual {:.1e}",
-                result.status,
-                result
-                    .qp_error
-                    .map_or_else(String::new, |e| format!(": {e}")),
-                result.iterations.len(),
-                result.constraint_violation,
-                result.kkt_residual
-            ),
+            failure: SegmentFailure::Stopped {
+                status: result.status,
+                qp_error: result.qp_error,
+                iterations: result.iterations.len(),
+                violation: result.constraint_violation,
+                kkt_residual: result.kkt_residual,
+            },
             iterations: result.iterations,
         };
     }
@@ -253,10 +279,7 @@ pub fn plan(
         min_free = min_free.min(r);
         if r < 0.0 {
             return SegmentOutcome::Failed {
-                reason: format!(
-                    "the optimized motion leaves free space at t = {t:.2} s ({:.3} m)",
-                    r
-                ),
+                failure: SegmentFailure::LeavesFreeSpace { t, free_m: r },
                 iterations: result.iterations,
             };
         }
@@ -373,7 +396,13 @@ mod tests {
             &SegmentSettings::default(),
         );
         assert!(
-            matches!(&outcome, SegmentOutcome::Failed { reason, .. } if reason.contains("too narrow")),
+            matches!(
+                &outcome,
+                SegmentOutcome::Failed {
+                    failure: SegmentFailure::TooNarrow { .. },
+                    ..
+                }
+            ),
             "{outcome:?}"
         );
     }

@@ -17,13 +17,12 @@ use super::vocabulary::{HlKind, Phase, PlanPart};
 use super::{Event, Level, Navigator, Others, OwnState, Tally};
 use crate::dmoc::segment::{self, SegmentOutcome};
 use crate::geometry::shapes::Shape;
+use crate::leg::{self, MotionSettings};
 use crate::mission::{Agent, AtEnd, Mission};
-use crate::path::bitrrt::{self, BitrrtOutcome, Space};
+use crate::path::bitrrt::{self, BitrrtOutcome, Endpoint, Space};
 use crate::scenario::AgentPlan;
 use crate::seed::derive_seed;
-use crate::servo::{
-    CameraWindow, HeadingPlan, camera_windows, corridor_free_radius, splice_corridors,
-};
+use crate::servo::{CameraWindow, HeadingPlan, camera_windows, splice_corridors};
 use crate::trajectory::spacetime::Conflict;
 use crate::trajectory::{NodeMotion, Occupancy, TimingLimits, Trajectory, first_conflict};
 
@@ -787,12 +786,15 @@ impl<'m> MapNavigator<'m> {
         )
         .with_keep_out(keep_out);
         let started = (self.clock)();
-        let outcome = segment::plan(
+        let outcome = leg::motion(
             path,
-            &self.agent.vehicle,
-            &limits,
-            &|p| corridor_free_radius(&self.mission.world.corridors, p, space.free_radius(p)),
-            &settings,
+            &space,
+            &MotionSettings {
+                vehicle: &self.agent.vehicle,
+                limits: &limits,
+                segment: &settings,
+                corridors: &self.mission.world.corridors,
+            },
         );
         // Part of the low-level planning time, which the planning turn measures as a whole.
         self.tally.dmoc_s += (self.clock)() - started;
@@ -827,20 +829,20 @@ impl<'m> MapNavigator<'m> {
                 });
                 Some(Arc::new(s.motion.clone()))
             }
-            SegmentOutcome::Failed { reason, .. } if !last => {
+            SegmentOutcome::Failed { failure, .. } if !last => {
                 events.push(Event::Log {
                     entity: result,
                     level: Some(Level::Info),
                     text: format!(
-                        "segment {}: DMOC failed ({reason}); planning another path",
+                        "segment {}: DMOC failed ({failure}); planning another path",
                         self.segment + 1
                     ),
                 });
                 None
             }
-            SegmentOutcome::Failed { reason, .. } => {
+            SegmentOutcome::Failed { failure, .. } => {
                 let text = format!(
-                    "segment {}: DMOC failed ({reason}) on {PATH_ATTEMPTS} paths; flying the \
+                    "segment {}: DMOC failed ({failure}) on {PATH_ATTEMPTS} paths; flying the \
                      minimum-jerk path instead",
                     self.segment + 1
                 );
@@ -957,7 +959,9 @@ impl<'m> MapNavigator<'m> {
             regions.clone(),
             Vec::new(),
         ];
-        let mut outcome = BitrrtOutcome::InvalidEndpoint { which: "start" };
+        let mut outcome = BitrrtOutcome::InvalidEndpoint {
+            which: Endpoint::Start,
+        };
         let mut used = Vec::new();
         for (k, keep_out) in attempts.into_iter().enumerate() {
             let space = Space::new(world, &self.plan.tree, self.agent.safety_radius)

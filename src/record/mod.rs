@@ -4,6 +4,7 @@
 pub mod blueprint;
 pub mod bug2;
 pub mod corridor;
+pub mod dmoc;
 pub mod flight;
 pub mod plan;
 pub mod repair;

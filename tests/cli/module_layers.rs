@@ -277,6 +277,7 @@ fn the_algorithm_rooms_are_pure() {
         "sensing",
         "mf_bug2",
         "servo",
+        "leg",
         "seed",
     ];
     let forbidden = [

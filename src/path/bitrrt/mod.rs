@@ -57,12 +57,37 @@ pub enum BitrrtOutcome {
     /// The budget ran out.
     NoPath {
         iterations: u64,
-        reason: String,
+        reason: NoPathReason,
     },
     /// Start or goal is not in free space.
     InvalidEndpoint {
-        which: &'static str,
+        which: Endpoint,
     },
+}
+
+/// Which budget of a query ran out.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum NoPathReason {
+    #[error("no path found within {limit_s} s")]
+    TimeLimit { limit_s: f64 },
+    #[error("no path found within {max_iterations} iterations")]
+    IterationLimit { max_iterations: u64 },
+}
+
+/// An end of a query.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Endpoint {
+    Start,
+    Goal,
+}
+
+impl std::fmt::Display for Endpoint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Start => "start",
+            Self::Goal => "goal",
+        })
+    }
 }
 
 struct Search<'a, 'b> {
@@ -187,10 +212,14 @@ pub fn plan(
     out_of_time: &dyn Fn() -> bool,
 ) -> BitrrtOutcome {
     if !space.valid_state(&start) {
-        return BitrrtOutcome::InvalidEndpoint { which: "start" };
+        return BitrrtOutcome::InvalidEndpoint {
+            which: Endpoint::Start,
+        };
     }
     if !space.valid_state(&goal) {
-        return BitrrtOutcome::InvalidEndpoint { which: "goal" };
+        return BitrrtOutcome::InvalidEndpoint {
+            which: Endpoint::Goal,
+        };
     }
     let with_cost = settings.clearance_cost;
     let range = steering_range(settings, space.world);
@@ -245,7 +274,9 @@ pub fn plan(
             Attempt::OutOfTime { iterations } => {
                 return BitrrtOutcome::NoPath {
                     iterations: done + iterations,
-                    reason: format!("no path found within {} s", settings.time_limit_s),
+                    reason: NoPathReason::TimeLimit {
+                        limit_s: settings.time_limit_s,
+                    },
                 };
             }
             Attempt::Spent => {}
@@ -258,10 +289,9 @@ pub fn plan(
     }
     BitrrtOutcome::NoPath {
         iterations: done,
-        reason: format!(
-            "no path found within {} iterations",
-            settings.max_iterations
-        ),
+        reason: NoPathReason::IterationLimit {
+            max_iterations: settings.max_iterations,
+        },
     }
 }
 
@@ -479,7 +509,9 @@ mod tests {
                 1,
                 &|| false
             ),
-            BitrrtOutcome::InvalidEndpoint { which: "start" }
+            BitrrtOutcome::InvalidEndpoint {
+                which: Endpoint::Start
+            }
         ));
     }
 
@@ -551,7 +583,9 @@ mod tests {
                 0,
                 &|| false
             ),
-            BitrrtOutcome::InvalidEndpoint { which: "start" }
+            BitrrtOutcome::InvalidEndpoint {
+                which: Endpoint::Start
+            }
         ));
         let tight = BitrrtSettings {
             max_iterations: 5,

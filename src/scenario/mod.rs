@@ -1,7 +1,10 @@
 //! From a mission to the algorithms' inputs, in one place for every command and the agent: an agent's
 //! configuration-space octree, transition system, automaton and optimal lasso (the plan as steps —
-//! leaf centre, propositions, action — and waypoints), and the chapter-3 DMOC problem of a mission.
-//! The algorithm modules never see the file format; this module is the one that maps it onto them.
+//! leaf centre, propositions, action — and waypoints), and the chapter-3 DMOC problem of a mission
+//! and its solve ([`dmoc`]). The algorithm modules never see the file format; this module is the one
+//! that maps it onto them.
+
+pub mod dmoc;
 
 use nalgebra::Vector3;
 
