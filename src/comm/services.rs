@@ -20,23 +20,54 @@ use super::messages::{
     VehicleState,
 };
 
+/// What iceoryx2 (or its link) said went wrong, kept as the error's source.
+pub type Cause = Box<dyn std::error::Error + Send + Sync + 'static>;
+
 /// Failure to set up or use the transport.
 #[derive(Debug, thiserror::Error)]
 pub enum CommError {
-    #[error("iceoryx2: cannot {what}: {message}")]
-    Setup { what: String, message: String },
-    #[error("iceoryx2: cannot {what}: {message}")]
-    Send { what: String, message: String },
-    #[error("iceoryx2: cannot receive {what}: {message}")]
-    Receive { what: String, message: String },
+    #[error("iceoryx2: cannot {what}: {source}")]
+    Setup {
+        what: String,
+        #[source]
+        source: Cause,
+    },
+    #[error("iceoryx2: cannot {what}: {source}")]
+    Send {
+        what: String,
+        #[source]
+        source: Cause,
+    },
+    #[error("iceoryx2: cannot receive {what}: {source}")]
+    Receive {
+        what: String,
+        #[source]
+        source: Cause,
+    },
+    /// Lockstep messages that did not arrive in time (a link that dropped samples).
+    #[error(
+        "iceoryx2: cannot receive {what}: {seen} of the {published} published arrived within \
+         {timeout_s:.1} s"
+    )]
+    Lost {
+        what: String,
+        seen: u64,
+        published: u64,
+        timeout_s: f64,
+    },
+    #[error("iceoryx2: cannot serve agents: the run has no link to another host")]
+    NoLink,
     #[error("link to other hosts: cannot {what}: {message}")]
     Link { what: String, message: String },
 }
 
-fn setup<T, E: std::fmt::Debug>(what: &str, r: Result<T, E>) -> Result<T, CommError> {
+fn setup<T, E: std::error::Error + Send + Sync + 'static>(
+    what: &str,
+    r: Result<T, E>,
+) -> Result<T, CommError> {
     r.map_err(|e| CommError::Setup {
         what: what.to_string(),
-        message: format!("{e:?}"),
+        source: Box::new(e),
     })
 }
 
@@ -239,14 +270,20 @@ impl Services {
     }
 }
 
-fn port<T, E: std::fmt::Debug>(what: &str, r: Result<T, E>) -> Result<T, CommError> {
+fn port<T, E: std::error::Error + Send + Sync + 'static>(
+    what: &str,
+    r: Result<T, E>,
+) -> Result<T, CommError> {
     setup(&format!("create the {what}"), r)
 }
 
-fn sent<T, E: std::fmt::Debug>(what: &str, r: Result<T, E>) -> Result<(), CommError> {
+fn sent<T, E: std::error::Error + Send + Sync + 'static>(
+    what: &str,
+    r: Result<T, E>,
+) -> Result<(), CommError> {
     r.map(|_| ()).map_err(|e| CommError::Send {
         what: what.to_string(),
-        message: format!("{e:?}"),
+        source: Box::new(e),
     })
 }
 
@@ -262,7 +299,7 @@ macro_rules! drain {
                 Err(e) => {
                     let error = CommError::Receive {
                         what: $what.to_string(),
-                        message: format!("{e:?}"),
+                        source: Box::new(e),
                     };
                     break (out, Some(error));
                 }
@@ -538,7 +575,7 @@ impl AgentBus {
             .map(|s| s.map(|s| *s.payload()))
             .map_err(|e| CommError::Receive {
                 what: "a command".into(),
-                message: format!("{e:?}"),
+                source: Box::new(e),
             })
     }
 
@@ -590,7 +627,7 @@ impl AgentBus {
             .loan_slice_uninit(points.len())
             .map_err(|e| CommError::Send {
                 what: what.into(),
-                message: format!("{e:?}"),
+                source: Box::new(e),
             })?;
         *sample.user_header_mut() = TrajectoryHeader {
             sequence: self.stamp(TRAJECTORY),
@@ -626,12 +663,11 @@ impl AgentBus {
             let seen: u64 = self.trajectories_seen.borrow().iter().sum();
             if error.is_some() || seen >= published || started.elapsed() >= timeout {
                 let error = error.or_else(|| {
-                    (seen < published).then(|| CommError::Receive {
+                    (seen < published).then(|| CommError::Lost {
                         what: "trajectories".into(),
-                        message: format!(
-                            "{seen} of the {published} published arrived within {:.1} s",
-                            timeout.as_secs_f64()
-                        ),
+                        seen,
+                        published,
+                        timeout_s: timeout.as_secs_f64(),
                     })
                 });
                 return (all, error);
@@ -687,10 +723,7 @@ impl ServeBus {
         let node = run_node(config, "serve")?;
         let s = Services::open(&node, limits, true)?;
         let Some(run) = &s.run else {
-            return Err(CommError::Setup {
-                what: "serve agents".into(),
-                message: "the run has no link to another host".into(),
-            });
+            return Err(CommError::NoLink);
         };
         Ok(Self {
             run_sub: port(

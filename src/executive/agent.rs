@@ -39,7 +39,18 @@ use crate::trajectory::Occupancy;
 #[derive(Debug, thiserror::Error)]
 pub enum AgentError {
     #[error("cannot load the mission: {0}")]
-    Mission(String),
+    Load(#[from] crate::mission::LoadError),
+    #[error("cannot load the mission: the mission has no agent number {index}")]
+    NoAgent { index: usize },
+    #[error(
+        "cannot load the mission: the mission has {in_file} agents, the run {in_run}: was the file \
+         changed after the start?"
+    )]
+    AgentCount { in_file: usize, in_run: usize },
+    #[error("cannot load the mission: agent {agent} cannot navigate by MF-BUG2")]
+    NotBug2 { agent: String },
+    #[error("cannot load the mission: {0}")]
+    Translate(#[from] crate::ltl::TranslateError),
     #[error(transparent)]
     Comm(#[from] CommError),
     #[error(transparent)]
@@ -180,20 +191,15 @@ fn run_beating(
     config: &iceoryx2::config::Config,
     limits: Limits,
 ) -> Result<i32, AgentError> {
-    let mission =
-        crate::mission::load(&args.mission).map_err(|e| AgentError::Mission(e.to_string()))?;
+    let mission = crate::mission::load(&args.mission)?;
     let Some(agent) = mission.agents.get(args.index) else {
-        return Err(AgentError::Mission(format!(
-            "the mission has no agent number {}",
-            args.index
-        )));
+        return Err(AgentError::NoAgent { index: args.index });
     };
     if mission.agents.len() != limits.agents {
-        return Err(AgentError::Mission(format!(
-            "the mission has {} agents, the run {}: was the file changed after the start?",
-            mission.agents.len(),
-            limits.agents
-        )));
+        return Err(AgentError::AgentCount {
+            in_file: mission.agents.len(),
+            in_run: limits.agents,
+        });
     }
     let bus = AgentBus::open(config, limits, args.index)?;
     let parent = std::os::unix::process::parent_id();
@@ -213,9 +219,10 @@ fn run_beating(
     let (navigator, hl_planning_s): (Box<dyn Navigator>, f64) = if agent.bug2().is_some() {
         // MF-BUG2 knows no map: nothing to plan at the high level.
         let seed = derive_seed(mission.planner.seed, &agent.name, "sensors");
-        let navigator = Bug2Navigator::new(&mission, args.index, seed).ok_or_else(|| {
-            AgentError::Mission(format!("agent {} cannot navigate by MF-BUG2", agent.name))
-        })?;
+        let navigator =
+            Bug2Navigator::new(&mission, args.index, seed).ok_or_else(|| AgentError::NotBug2 {
+                agent: agent.name.clone(),
+            })?;
         (Box::new(navigator), 0.0)
     } else {
         // High-level planning: the octree for this agent's radius, the automaton, the optimal lasso.
@@ -223,9 +230,8 @@ fn run_beating(
         let tree = octrees_by_radius(&mission, [agent])
             .pop()
             .map(|(_, _, t)| t)
-            .ok_or_else(|| AgentError::Mission("no octree".into()))?;
-        let mut plan = prepare_agent_in(&mission, agent, tree)
-            .map_err(|e| AgentError::Mission(e.to_string()))?;
+            .ok_or(AgentError::NoAgent { index: args.index })?;
+        let mut plan = prepare_agent_in(&mission, agent, tree)?;
         plan.solve(mission.planner.suffix_weight);
         let hl_planning_s = started.elapsed().as_secs_f64();
         log_agent_plan(&mut rec, args.index, &plan)?;
@@ -237,7 +243,7 @@ fn run_beating(
             args.settings.tick_s,
             Box::new(move || origin.elapsed().as_secs_f64()),
         )
-        .ok_or_else(|| AgentError::Mission(format!("no agent number {}", args.index)))?;
+        .ok_or(AgentError::NoAgent { index: args.index })?;
         (Box::new(navigator), hl_planning_s)
     };
 
@@ -354,6 +360,7 @@ impl Shell<'_> {
         let started = self.navigator.start(&mut events);
         self.handle(events)?;
         if let Err(why) = started {
+            let why = why.to_string();
             self.reply(ReplyKind::Failed, 0, false, true, &why);
             return self.finish(run_dir, Some(&why), 2);
         }
@@ -810,7 +817,7 @@ impl Shell<'_> {
         self.summary.waits = tally.waits;
         self.summary.yields = tally.yields;
         self.summary.lost_s = tally.lost_s;
-        self.summary.failure = tally.failure.clone();
+        self.summary.failure = tally.failure.as_ref().map(ToString::to_string);
         let path = run_dir.join(format!("{}.json", self.agent.name));
         let text = serde_json::to_string_pretty(&self.summary).unwrap_or_default();
         // The coordinator may be on another host: it reads the summary from the bus.

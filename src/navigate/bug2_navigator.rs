@@ -16,6 +16,7 @@
 
 use nalgebra::{Vector2, Vector3};
 
+use super::failure::{Failure, search_text};
 use super::monitor::Monitor;
 use super::vocabulary::{HlKind, Phase};
 use super::{Event, Level, Navigator, Others, OwnState, Tally};
@@ -161,19 +162,7 @@ impl<'m> Bug2Navigator<'m> {
         let satisfied = verdict.satisfied();
         self.tally.verdict = Some(verdict);
         self.tally.goals_reached = self.pilot.brain.searched.len() as u32;
-        let text = match outcome {
-            Outcome::CueFound { at } => format!(
-                "done at t = {t:.2} s: cue found at ({:.2}, {:.2}, {:.2})",
-                at[0], at[1], at[2]
-            ),
-            Outcome::GoalReached => format!("done at t = {t:.2} s: goal reached"),
-            Outcome::Exhausted => {
-                format!("done at t = {t:.2} s: every floor searched, the cue NOT found")
-            }
-            Outcome::Trapped { floor } => {
-                format!("stopped at t = {t:.2} s: no reachable passage leads on from floor {floor}")
-            }
-        };
+        let text = search_text(t, outcome);
         if satisfied {
             self.phase = Phase::Done;
             events.push(Event::Announce {
@@ -186,7 +175,10 @@ impl<'m> Bug2Navigator<'m> {
             });
         } else {
             self.phase = Phase::Failed;
-            self.tally.failure = Some(text.clone());
+            self.tally.failure = Some(Failure::SearchEnded {
+                t,
+                outcome: outcome.clone(),
+            });
             events.push(Event::Announce {
                 kind: HlKind::Failed,
                 index: 0,
@@ -221,7 +213,7 @@ impl<'m> Bug2Navigator<'m> {
 }
 
 impl Navigator for Bug2Navigator<'_> {
-    fn start(&mut self, events: &mut Vec<Event>) -> Result<(), String> {
+    fn start(&mut self, events: &mut Vec<Event>) -> Result<(), Failure> {
         self.monitor.observe(&[]);
         let task = &self.pilot.brain.task;
         events.push(Event::Announce {
@@ -339,7 +331,7 @@ impl Navigator for Bug2Navigator<'_> {
             return;
         }
         self.phase = Phase::Failed;
-        self.tally.failure = Some(why.clone());
+        self.tally.failure = Some(Failure::Stopped { why: why.clone() });
         events.push(Event::Announce {
             kind: HlKind::Failed,
             index: 0,
@@ -355,7 +347,9 @@ impl Navigator for Bug2Navigator<'_> {
             let verdict = self.monitor.verdict(&self.agent.task.formula);
             self.tally.verdict = Some(verdict);
             if self.tally.failure.is_none() {
-                self.tally.failure = why.map(str::to_string);
+                self.tally.failure = why.map(|why| Failure::Stopped {
+                    why: why.to_string(),
+                });
             }
         }
         self.tally.goals_reached = self.pilot.brain.searched.len() as u32;

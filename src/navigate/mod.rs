@@ -17,6 +17,7 @@
 
 pub mod bug2_navigator;
 pub mod detour;
+pub mod failure;
 pub mod itinerary;
 pub mod map;
 pub mod monitor;
@@ -26,6 +27,7 @@ pub mod vocabulary;
 
 use nalgebra::Vector3;
 
+pub use failure::Failure;
 pub use settings::NavigatorSettings;
 pub use vocabulary::{HlKind, Phase, PlanPart};
 
@@ -182,7 +184,7 @@ pub struct Tally {
     /// Simulated time lost to the others: waiting for a conflict-free segment and start delays, s.
     pub lost_s: f64,
     /// Why the navigator failed, if it did.
-    pub failure: Option<String>,
+    pub failure: Option<Failure>,
 }
 
 /// An agent's decisions, run by the agent shell: `start` once, then per lockstep tick `tick` after
@@ -190,7 +192,7 @@ pub struct Tally {
 pub trait Navigator {
     /// Before the first tick: announces the plan; `Err` says why there is none (the agent fails
     /// before it starts).
-    fn start(&mut self, events: &mut Vec<Event>) -> Result<(), String>;
+    fn start(&mut self, events: &mut Vec<Event>) -> Result<(), Failure>;
 
     /// The motion to fly: the simulator tracks it, the others plan around it.
     fn trajectory(&self) -> &Trajectory;

@@ -1,0 +1,166 @@
+//! Watching the agents: process exits, heartbeats and reply deadlines (the watchdog), and every way
+//! out — stopping the agents, collecting their summaries, releasing the other hosts.
+
+use super::*;
+
+impl Coordinator<'_> {
+    /// Liveness of every agent process: exit status, heartbeats, termination requests. Where agents
+    /// run on other hosts, also the coordinator's own heartbeat and the run announcement they wait
+    /// for.
+    pub(super) fn supervise(&mut self) -> Result<(), Fault> {
+        if self.bus.interrupted() {
+            return Err(Fault::Interrupted);
+        }
+        if self.linked
+            && self
+                .last_beat
+                .is_none_or(|t| t.elapsed() >= Duration::from_millis(100))
+        {
+            if let Err(e) = self.bus.beat() {
+                eprintln!("warning: {e}");
+            }
+            if self.agents.iter().any(|a| a.child.is_none() && !a.ready)
+                && let Err(e) = self.bus.announce_run(&self.announcement)
+            {
+                eprintln!("warning: {e}");
+            }
+            self.last_beat = Some(Instant::now());
+        }
+        let now = Instant::now();
+        for h in Self::received(self.bus.heartbeats()) {
+            if let Some(a) = self.agents.get_mut(h.agent as usize) {
+                a.watchdog.beat(now);
+            }
+        }
+        let settings = &self.args.settings;
+        let timeout = Duration::from_secs_f64(settings.heartbeat_timeout_s);
+        for (i, a) in self.agents.iter_mut().enumerate() {
+            if a.exit.is_none()
+                && let Some(child) = a.child.as_mut()
+                && let Ok(Some(status)) = child.try_wait()
+            {
+                a.exit = Some(exit_text(&status));
+                return Err(Fault::Died {
+                    agent: i,
+                    status: exit_text(&status),
+                });
+            }
+            let local = a.child.is_some();
+            let start_timeout = Duration::from_secs_f64(if local {
+                settings.start_timeout_s
+            } else {
+                settings.host_join_timeout_s
+            });
+            match a.watchdog.silence(now, timeout, start_timeout) {
+                Some(Silence::Stopped { seconds }) => {
+                    return Err(Fault::Silent { agent: i, seconds });
+                }
+                Some(Silence::NeverStarted { seconds }) if local => {
+                    return Err(Fault::NotStarted { agent: i, seconds });
+                }
+                Some(Silence::NeverStarted { seconds }) => {
+                    return Err(Fault::Absent { agent: i, seconds });
+                }
+                None => {}
+            }
+        }
+        Ok(())
+    }
+
+    /// Stops every agent (politely, then by force) and removes what dead ones left in shared memory.
+    /// Agents on other hosts are stopped by the same command; their hosts report how they ended.
+    pub(super) fn shutdown(&mut self) {
+        self.send(CommandKind::Stop, 0, "run over");
+        let deadline = Instant::now() + Duration::from_secs(5);
+        loop {
+            for a in &mut self.agents {
+                if a.exit.is_none()
+                    && let Some(child) = a.child.as_mut()
+                    && let Ok(Some(status)) = child.try_wait()
+                {
+                    a.exit = Some(exit_text(&status));
+                }
+            }
+            let now = Instant::now();
+            for h in Self::received(self.bus.heartbeats()) {
+                if let Some(a) = self.agents.get_mut(h.agent as usize) {
+                    a.watchdog.beat(now);
+                }
+            }
+            let timeout = Duration::from_secs_f64(self.args.settings.heartbeat_timeout_s);
+            for a in &mut self.agents {
+                let lost = !a.watchdog.started()
+                    || a.watchdog.silence(now, timeout, Duration::MAX).is_some();
+                if a.child.is_none() && a.exit.is_none() && lost {
+                    a.exit = Some("lost: no heartbeat from its host".into());
+                }
+            }
+            for r in Self::received(self.bus.replies()) {
+                if ReplyKind::from_code(r.kind) == Some(ReplyKind::Exited)
+                    && let Some(a) = self.agents.get_mut(r.agent as usize)
+                    && a.child.is_none()
+                {
+                    a.exit = Some(r.text.as_str().to_string());
+                }
+            }
+            self.collect_summaries();
+            if self.agents.iter().all(|a| a.exit.is_some()) || Instant::now() > deadline {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        for a in &mut self.agents {
+            if a.exit.is_some() {
+                continue;
+            }
+            let Some(child) = a.child.as_mut() else {
+                a.exit = Some("no exit reported by its host within 5 s".into());
+                continue;
+            };
+            let _ = child.kill();
+            a.exit = match child.wait() {
+                Ok(s) => Some(format!(
+                    "{} (killed after no response to stop)",
+                    exit_text(&s)
+                )),
+                Err(e) => Some(format!("unknown ({e})")),
+            };
+        }
+        // Drain the last messages (the agents' Done/Failed), then clean up after dead processes.
+        self.drain_messages_settling(false);
+        self.collect_summaries();
+        self.release_hosts();
+        self.bus.clean_dead_nodes();
+        for b in &self.bars {
+            b.finish_and_clear();
+        }
+    }
+
+    /// Reads the agents' summaries from the bus (agents on other hosts leave their files there).
+    pub(super) fn collect_summaries(&mut self) {
+        for document in Self::received(self.bus.summaries()) {
+            let Ok(summary) = serde_json::from_slice::<AgentSummary>(&document) else {
+                eprintln!("warning: an agent's summary cannot be read");
+                continue;
+            };
+            if let Some(a) = self.agents.iter_mut().find(|a| a.name == summary.name) {
+                a.summary = Some(summary);
+            }
+        }
+    }
+
+    /// Tells the hosts that serve agents that the run is over, then closes the link.
+    pub(super) fn release_hosts(&mut self) {
+        if !self.linked {
+            return;
+        }
+        self.linked = false;
+        self.send(CommandKind::Release, 0, "run over");
+        #[cfg(feature = "multi-host")]
+        if let Some(link) = self.link.take() {
+            // The link carries the release (its hot phase polls every few microseconds).
+            std::thread::sleep(Duration::from_millis(200));
+            link.stop();
+        }
+    }
+}
