@@ -354,7 +354,18 @@ pub struct FleetRun {
     /// The longest of the agents' runs alone, s, and `makespan_s` over it.
     pub solo_makespan_s: f64,
     pub makespan_ratio: f64,
+    /// Times the hall was flown (`--hall-reps`); the run is deterministic, so every repetition
+    /// flies the same (checked: `repeatable`), and only the wall-clock figures vary.
+    pub reps: usize,
+    /// Whether every repetition gave the same outcome (satisfied, waits, yields, makespan).
+    pub repeatable: bool,
+    /// Simulated over wall time: the median of the repetitions, and the slowest and fastest.
     pub speed_vs_real_time: f64,
+    pub speed_vs_real_time_min: f64,
+    pub speed_vs_real_time_max: f64,
+    /// Low-level planning of all agents together, s (planning turns are taken one at a time, so
+    /// this is wall time every agent waits for): the median of the repetitions.
+    pub ll_planning_s_total: f64,
     /// High-level planning per agent (each in its own process, concurrently), s: median and max.
     pub hl_planning_s_median: f64,
     pub hl_planning_s_max: f64,
@@ -396,6 +407,15 @@ fn solo(generated: &GeneratedMission, agent: usize) -> Option<GeneratedMission> 
         name: format!("{}-solo{}", generated.name, agent + 1),
         text: format!("{world}\n[[agents]]{own}"),
     })
+}
+
+/// The median of `v` (the upper one of an even count), its smallest and its largest; NaN when empty.
+fn median_and_range(mut v: Vec<f64>) -> (f64, f64, f64) {
+    v.sort_by(f64::total_cmp);
+    match (v.first(), v.last()) {
+        (Some(&lo), Some(&hi)) => (v[v.len() / 2], lo, hi),
+        _ => (f64::NAN, f64::NAN, f64::NAN),
+    }
 }
 
 /// The longest run of `generated`'s agents, each flown alone, s of simulated time.
@@ -454,6 +474,7 @@ pub fn run(
     first_seed: u64,
     fleet: &[usize],
     draws: &[u64],
+    hall_reps: usize,
     save: Option<&Path>,
 ) -> Result<CoordinationBench, String> {
     let base =
@@ -481,8 +502,27 @@ pub fn run(
         shipped.into_iter().chain(drawn).map(move |hall| (n, hall))
     });
     for (n, hall) in halls {
-        let report = fly(&hall, &base, save)?;
-        let summary = summarize(0, &report);
+        let reports = (0..hall_reps.max(1))
+            .map(|_| fly(&hall, &base, save))
+            .collect::<Result<Vec<_>, _>>()?;
+        let outcome = |r: &crate::executive::report::Report| {
+            let s = summarize(0, r);
+            (s.satisfied, s.waits, s.yields, r.sim_time_s.to_bits())
+        };
+        let repeatable = reports.iter().all(|r| outcome(r) == outcome(&reports[0]));
+        let speeds = median_and_range(reports.iter().map(|r| r.speed_vs_real_time).collect());
+        let ll_total = median(
+            reports
+                .iter()
+                .map(|r| r.agents.iter().map(|a| a.agent.ll_planning_s).sum())
+                .collect(),
+        );
+        // The figures of the repetition of median speed.
+        let report = reports
+            .iter()
+            .find(|r| r.speed_vs_real_time == speeds.0)
+            .unwrap_or(&reports[0]);
+        let summary = summarize(0, report);
         let solo_makespan_s = solo_makespan(&hall, &base)?;
         let agents = &report.agents;
         fleets.push(FleetRun {
@@ -495,7 +535,12 @@ pub fn run(
             makespan_s: report.sim_time_s,
             solo_makespan_s,
             makespan_ratio: report.sim_time_s / solo_makespan_s,
-            speed_vs_real_time: report.speed_vs_real_time,
+            reps: reports.len(),
+            repeatable,
+            speed_vs_real_time: speeds.0,
+            speed_vs_real_time_min: speeds.1,
+            speed_vs_real_time_max: speeds.2,
+            ll_planning_s_total: ll_total,
             hl_planning_s_median: median(agents.iter().map(|a| a.agent.hl_planning_s).collect()),
             hl_planning_s_max: agents
                 .iter()

@@ -10,6 +10,7 @@ pub(super) fn coordination(args: &Args) -> Status {
         args.first_seed,
         &args.fleet,
         &args.hall_draws,
+        args.hall_reps as usize,
         args.save.as_deref(),
     ) {
         Ok(bench) => bench,
@@ -39,7 +40,7 @@ pub(super) fn coordination(args: &Args) -> Status {
         }
         for f in &bench.fleet {
             println!(
-                "{}, {} agents: {} satisfied, {} deadlocks, {} waits, {} yields, makespan {:.1} s ({:.2}× the longest alone) at {:.1}× real time, first tick after {}; HL planning {:.3} s median, {:.3} s max per agent; LL {:.2} s median; separation {:.3} m (needs {:.3}){}",
+                "{}, {} agents: {} satisfied, {} deadlocks, {} waits, {} yields, makespan {:.1} s ({:.2}× the longest alone) at {:.1}× real time{}, first tick after {}; HL planning {:.3} s median, {:.3} s max per agent; LL {:.2} s median per agent, {:.1} s in all; separation {:.3} m (needs {:.3}){}",
                 f.name,
                 f.agents,
                 f.satisfied,
@@ -49,10 +50,22 @@ pub(super) fn coordination(args: &Args) -> Status {
                 f.makespan_s,
                 f.makespan_ratio,
                 f.speed_vs_real_time,
+                match (f.reps, f.repeatable) {
+                    (1, _) => String::new(),
+                    (n, true) => format!(
+                        " (median of {n}, {:.1}–{:.1}×)",
+                        f.speed_vs_real_time_min, f.speed_vs_real_time_max
+                    ),
+                    (n, false) => format!(
+                        " (median of {n}, {:.1}–{:.1}×; the repetitions DIFFERED)",
+                        f.speed_vs_real_time_min, f.speed_vs_real_time_max
+                    ),
+                },
                 f.first_tick_s.map_or("-".into(), |s| format!("{s:.1} s")),
                 f.hl_planning_s_median,
                 f.hl_planning_s_max,
                 f.ll_planning_s_median,
+                f.ll_planning_s_total,
                 f.min_separation_m,
                 f.required_separation_m,
                 if f.failures.is_empty() {
@@ -61,6 +74,9 @@ pub(super) fn coordination(args: &Args) -> Status {
                     format!(": {}", f.failures.join("; "))
                 }
             );
+        }
+        if bench.missions == 0 {
+            return;
         }
         println!(
             "{} missions: {} with every task satisfied, {} deadlocks, {} separation violations, {} yields, {} waits; median time lost {:.1} s, median makespan {:.1} s, {:.2}× the longest agent alone (worst {:.2}×); {:.1} s wall",

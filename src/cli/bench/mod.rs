@@ -170,6 +170,10 @@ pub struct Args {
     /// the shipped tasks (`--hall-draws 1,2,3`).
     #[arg(long, value_delimiter = ',')]
     hall_draws: Vec<u64>,
+    /// `coordination`: fly each fleet hall this many times and report the median speed with the
+    /// slowest and fastest (the flights themselves are the same: the run is deterministic).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    hall_reps: u64,
     /// `coordination`: instead of the random missions and the halls, fly this MovingAI grid map
     /// (`.map`) with the agents of `--scen` (one cell a 1 m column, each agent `F goal`, staying
     /// there).

@@ -2,9 +2,17 @@
 //! does not cross and of where the others rest), cached by what it is planned from, and DMOC along it.
 
 use super::*;
+use crate::path::bitrrt::BitrrtSettings;
 
 /// BiTRRT paths tried per segment before DMOC gives way to the minimum-jerk polyline.
 pub(super) const PATH_ATTEMPTS: u32 = 3;
+
+/// BiTRRT iterations a search kept out of the others' resting places or of the regions gets before
+/// the next, less constrained search is tried. One that has not joined its trees by then is, in
+/// practice, one its keep-outs disconnect: successful searches in the 64-agent halls took at most
+/// 5 413, while a disconnected one ran the whole budget (5·10⁶ iterations, up to 6 s of a planning
+/// turn every other agent waits for; 55 of the 75 s of low-level planning in hall 64, draw 2).
+pub(super) const KEPT_OUT_ITERATIONS: u64 = 50_000;
 
 /// What a segment's BiTRRT paths and DMOC motions are planned from: the goal (its index and
 /// position), the hover point, the segment (its seed) and where the others will rest. Equal
@@ -280,6 +288,10 @@ impl MapNavigator<'_> {
             },
         );
         let settings = &self.mission.planner.bitrrt;
+        let kept_out = BitrrtSettings {
+            max_iterations: settings.max_iterations.min(KEPT_OUT_ITERATIONS),
+            ..settings.clone()
+        };
         let attempts = [
             [&regions[..], resting].concat(),
             regions.clone(),
@@ -292,7 +304,9 @@ impl MapNavigator<'_> {
         for (k, keep_out) in attempts.into_iter().enumerate() {
             let space = Space::new(world, &self.plan.tree, self.agent.safety_radius)
                 .with_keep_out(keep_out.clone());
-            outcome = bitrrt::plan(&space, from, goal.position, settings, seed, &|| false);
+            // The last search, kept out of nothing, gets the whole budget.
+            let budget = if k < 2 { &kept_out } else { settings };
+            outcome = bitrrt::plan(&space, from, goal.position, budget, seed, &|| false);
             if let BitrrtOutcome::Found(_) = outcome {
                 used = keep_out;
                 if k == 2 && !regions.is_empty() {
