@@ -15,7 +15,7 @@
 //! | [`plan`] | the product with the automaton and its optimal lasso (prefix + β·suffix) | `ltl`, `world` |
 //! | [`path`] | BiTRRT in an agent's configuration space, and its settings | `geometry`, `world` |
 //! | [`trajectory`] | timed paths (minimum-jerk pieces, DMOC node motions, holds), space-time occupancy | — |
-//! | [`optim`] | QPs behind one interface (Clarabel), the sparse SQP, the stage-wise Riccati interior point, collocation | — |
+//! | [`optim`] | QPs behind one interface (Clarabel), the sparse SQP, collocation | — |
 //! | [`dynamics`] | the quadrotor model, the LGVI, the geometric and PID controllers, the simulator | `geometry` |
 //! | [`vision`] | the corridor navigator's synthetic camera: projection, edge pixels, robust guidelines, V and Mp | `world` |
 //! | [`sensing`] | the MF-BUG2 navigator's simulated laser (exact 2-D ray casts, noise, dropouts), cue sensor and UWB fix | `geometry`, `world` |
@@ -23,7 +23,7 @@
 //! | [`servo`] | the corridor law (ch. 5): features → commands, the carrot, camera legs and windows | `dynamics`, `vision`, `world`, `trajectory` |
 //! | [`leg`] | one flight between hover points: a BiTRRT path, then DMOC in the free space around it (the navigator's segments, `kestrel dmoc --corridor`) | `path`, `dmoc`, `servo`, `world`, `trajectory`, `dynamics` |
 //! | [`seed`] | seeds derived from the mission's seed per agent and purpose (FNV-1a) | — |
-//! | [`dmoc`] | DMOC (ch. 3): problem and transcriptions, SQP on the group, free final time, segments, settings | `optim`, `trajectory`, `dynamics`, `geometry` |
+//! | [`dmoc`] | DMOC (ch. 3): problem and transcriptions, SQP on the group, its stage-wise Riccati interior point (`ocp_qp`), free final time, segments, settings | `optim`, `trajectory`, `dynamics`, `geometry` |
 //! | [`settings`] | what every settings struct's `validate()` returns | — |
 //! | [`mission`] | the file format (spans), validation and diagnostics; composes the algorithms' settings | the algorithm modules |
 //! | [`movingai`] | MovingAI MAPF benchmark maps and scenarios read, and the missions they make | — |

@@ -10,9 +10,9 @@ use nalgebra::{Matrix3, Rotation3, Vector3, Vector4};
 use super::on_group::{self, GroupSqpResult, GroupSqpSettings};
 use super::so3xr3::{CONTROL_SCALE, CorridorBall, DiscreteTrajectory, So3xr3Problem};
 use crate::dmoc::objective::Objective;
+use crate::dmoc::ocp_qp::RiccatiError;
 use crate::dynamics::quadrotor::{G, QuadrotorParams};
 use crate::geometry::lie::cay_inv;
-use crate::optim::ocp_qp::RiccatiError;
 use crate::optim::sqp::{SqpIteration, SqpStatus};
 use crate::trajectory::timing::{NodeMotion, TimingLimits, min_jerk_duration, min_jerk_profile};
 

@@ -18,7 +18,7 @@ use super::{
     next_regularization, objective_gradient, recover, residuals, retract, start_of,
     thesis_to_so3xr3,
 };
-use crate::optim::ocp_qp::{self, OcpSolution, RiccatiError};
+use crate::dmoc::ocp_qp::{self, OcpSolution, RiccatiError};
 use crate::optim::sqp::{SqpIteration, SqpStatus};
 
 /// The initial barrier parameter (IPOPT's `mu_init`).

@@ -2,7 +2,7 @@
 //! δ_k ∈ R³ as the QP variable, and the rotation equation is written on the group as the three
 //! equations cay⁻¹(R_kᵀR_{k+1}) − h ω = 0. Same optimum as the 9-entry form (cay is a bijection onto
 //! rotations by less than π), 6 fewer variables and equations per node, and QPs with a stage-wise
-//! structure — x_k = (δ_k, p_k, ω_k, v_k), u_k — that [`crate::optim::ocp_qp`] solves in O(N) per
+//! structure — x_k = (δ_k, p_k, ω_k, v_k), u_k — that [`crate::dmoc::ocp_qp`] solves in O(N) per
 //! interior-point iteration. Two transcriptions share the machinery: the so3xr3 benchmark form (here)
 //! and the thesis's SE(3) form of eqs 3.30–3.31 (the `se3` submodule).
 //!
@@ -17,20 +17,20 @@
 //!
 //! The functions every iteration runs (linearization, residuals, Hessian, QP assembly, multiplier
 //! recovery) are compiled a second time for AVX2 + FMA and chosen at run time (`multiversion`), as
-//! the Riccati recursion is (see `optim::stage_kernels`).
+//! the Riccati recursion is (see `dmoc::stage_kernels`).
 
 use nalgebra::{Matrix3, Matrix4, SMatrix, Vector3, Vector4};
 
 use crate::dmoc::objective::Objective;
+use crate::dmoc::ocp_qp::{
+    self, ControlMatrix, ControlVector, CrossMatrix, InputMatrix, IpmSettings, OcpQp, RiccatiError,
+    Row, Stage, StateMatrix, StateVector,
+};
 use crate::dmoc::so3xr3::{
     CONTROL_SCALE, DiscreteTrajectory, So3xr3Problem, dcay_inv_t_partials, momentum_hessian,
 };
 use crate::dynamics::quadrotor::G;
 use crate::geometry::lie::{cay, hat, vee};
-use crate::optim::ocp_qp::{
-    self, ControlMatrix, ControlVector, CrossMatrix, InputMatrix, IpmSettings, OcpQp, RiccatiError,
-    Row, Stage, StateMatrix, StateVector,
-};
 use crate::optim::sqp::{SqpIteration, SqpStatus};
 
 mod interior;

@@ -18,10 +18,10 @@ use super::{
     ANG, ATT, Constants, Hessian, POS, R_MOM, R_POS, R_ROT, R_VEL, StepLinearization, VEL,
     add_rotation_hessian, basis, block3, rotation_jacobians, second_order_in_attitude,
 };
+use crate::dmoc::ocp_qp::{InputMatrix, StateMatrix, StateVector};
 use crate::dmoc::so3xr3::{DiscreteTrajectory, dcay_inv_t_partials, momentum_hessian};
 use crate::dynamics::quadrotor::G;
 use crate::geometry::lie::{dcay, hat, vee};
-use crate::optim::ocp_qp::{InputMatrix, StateMatrix, StateVector};
 
 /// g(x, y) = y + ½ x×y (+ ¼ x xᵀy unless linearized) and its partials in x and y.
 fn g_and_partials(

@@ -1,4 +1,5 @@
-//! Stage-wise quadratic programs — the QPs of a trajectory optimizer — solved by a primal-dual
+//! The stage-wise quadratic programs of DMOC on the group — 12 states (attitude increment, position,
+//! angular velocity, velocity) and 4 rotor controls per stage, fixed at compile time — solved by a primal-dual
 //! interior-point method (Mehrotra's predictor–corrector) whose Newton systems are solved by a Riccati
 //! recursion, in O(N) per iteration instead of a sparse LDLᵀ of the whole KKT matrix (the approach of
 //! HPIPM: Frison & Diehl, "HPIPM: a high-performance quadratic programming framework for model
