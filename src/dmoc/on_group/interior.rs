@@ -12,7 +12,7 @@
 //! fails returns its status: the caller falls back to the SQP.
 
 use super::{
-    Constants, DiscreteTrajectory, GroupSqpResult, GroupSqpSettings, GroupTranscription,
+    Constants, Direction, DiscreteTrajectory, GroupSqpResult, GroupSqpSettings, GroupTranscription,
     KktResidual, Linearization, Multipliers, Objective, Offsets, So3xr3Problem, StepInversion,
     build_qp, flat_violation, hessian, kkt_residual, least_squares_multipliers, linearize,
     next_regularization, objective_gradient, recover, residuals, retract, start_of,
@@ -127,6 +127,181 @@ fn fraction_to_boundary(v: &Rows, dv: &Rows, tau: f64) -> f64 {
         .fold(1.0, f64::min)
 }
 
+/// The iterate's parts that the barrier problem's optimality error reads.
+struct BarrierIterate<'a> {
+    offsets: &'a Offsets,
+    g: &'a Rows,
+    s: &'a Rows,
+    lam: &'a Rows,
+    y: &'a Multipliers,
+    nodes: &'a [usize],
+}
+
+impl BarrierIterate<'_> {
+    /// The largest of the Lagrangian's `stationarity`, the slacks' stationarity (y_d = z), the
+    /// equalities' and the rows' (g − s) residuals.
+    fn error_but_complementarity(&self, stationarity: f64) -> f64 {
+        let offsets = self.offsets;
+        let mut equality_error = offsets.initial.amax().max(offsets.terminal.amax());
+        for r in &offsets.steps {
+            equality_error = equality_error.max(r.amax());
+        }
+        let row_error = self
+            .g
+            .iter()
+            .flatten()
+            .zip(self.s.iter().flatten())
+            .fold(0.0f64, |m, (g, s)| m.max((g - s).abs()));
+        let z_obstacles = obstacle_entries(self.lam, self.nodes);
+        let slack_stationarity = self
+            .y
+            .obstacles
+            .iter()
+            .zip(&z_obstacles)
+            .fold(0.0f64, |m, (y, z)| m.max((y - z).abs()));
+        stationarity
+            .max(slack_stationarity)
+            .max(equality_error)
+            .max(row_error)
+    }
+
+    /// The complementarity error at barrier parameter μ: max |s λ − μ|.
+    fn complementarity_error(&self, mu: f64) -> f64 {
+        self.s
+            .iter()
+            .flatten()
+            .zip(self.lam.iter().flatten())
+            .fold(0.0f64, |m, (s, l)| m.max((s * l - mu).abs()))
+    }
+}
+
+/// μ after the barrier problem at μ is solved to κ_ε μ, as often as it is (Fiacco–McCormick:
+/// μ ← max(min(κ_μ μ, μ^θ_μ), μ_min)); `error` is the barrier problem's error at a given μ.
+fn barrier_parameter(mut mu: f64, mu_min: f64, error: impl Fn(f64) -> f64) -> f64 {
+    while mu > mu_min && error(mu) <= KAPPA_EPSILON * mu {
+        mu = (KAPPA_MU * mu).min(mu.powf(THETA_MU)).max(mu_min);
+    }
+    mu
+}
+
+/// The Newton step of the barrier equations, with the Hessian regularized by δ (from `delta`, grown
+/// from `last_delta`) until the Riccati recursion finds it positive definite on the dynamics' null
+/// space (IPOPT's inertia correction); and the factorizations it took.
+fn regularized_direction(
+    exact: &ocp_qp::OcpQp,
+    qp: &ocp_qp::IpmSettings,
+    (s, lam): (&Rows, &Rows),
+    mu: f64,
+    delta: &mut f64,
+    last_delta: f64,
+) -> (Result<ocp_qp::BarrierDirection, RiccatiError>, u32) {
+    let mut factorizations = 0u32;
+    loop {
+        factorizations += 1;
+        match ocp_qp::barrier_direction(exact, qp, s, lam, mu, *delta) {
+            Ok(d) => return (Ok(d), factorizations),
+            Err(RiccatiError::Indefinite { .. }) if *delta < 1e8 => {
+                *delta = next_regularization(*delta, last_delta);
+            }
+            Err(e) => return (Err(e), factorizations),
+        }
+    }
+}
+
+/// A trial point accepted by the line search: the trajectory, its residuals, rows and slacks.
+type Accepted = (DiscreteTrajectory, Offsets, Rows, Rows);
+
+/// The backtracking line search of Wächter & Biegler's filter method (their eqs. 18–22) along the
+/// step `d` (the slacks along `ds`) from `x`, whose violation is θ and barrier objective φ (slope
+/// along the step `slope`).
+struct FilterSearch<'a> {
+    problem: &'a So3xr3Problem,
+    c: &'a Constants,
+    objective: Objective,
+    x: &'a DiscreteTrajectory,
+    d: &'a Direction,
+    nodes: &'a [usize],
+    slacks: (&'a Rows, &'a Rows),
+    theta: f64,
+    phi: f64,
+    slope: f64,
+    mu: f64,
+    /// θ_max and θ_min.
+    bounds: (f64, f64),
+    filter: &'a [(f64, f64)],
+}
+
+impl FilterSearch<'_> {
+    /// From `alpha_max` halving down to `min_step`: the accepted point, its step length, and whether
+    /// it was accepted by the switching condition (an f-type step, which does not grow the filter).
+    fn run(&self, alpha_max: f64, min_step: f64) -> (Option<Accepted>, f64, bool) {
+        let (problem, c, objective, (s, ds)) = (self.problem, self.c, self.objective, self.slacks);
+        let (theta, phi, slope, mu) = (self.theta, self.phi, self.slope, self.mu);
+        let (theta_max, theta_min) = self.bounds;
+        let noise = 1e-13 * phi.abs().max(1.0);
+        let mut alpha = alpha_max;
+        let mut f_type = false;
+        while alpha >= min_step {
+            let trial = retract(self.x, self.d, alpha);
+            let trial_offsets = residuals(problem, c, &trial);
+            let trial_g = row_values(c, &trial, self.nodes, &trial_offsets.obstacles);
+            let trial_s: Rows = s
+                .iter()
+                .zip(ds)
+                .map(|(s, d)| s.iter().zip(d).map(|(s, d)| s + alpha * d).collect())
+                .collect();
+            let trial_theta = violation(&trial_offsets, &trial_g, &trial_s);
+            let trial_phi = problem.objective(&trial, objective) - mu * log_barrier(&trial_s);
+            // The switching condition asks for an Armijo decrease of φ; otherwise θ or φ must fall
+            // enough, and the point must be acceptable to the filter.
+            let switching =
+                slope < 0.0 && alpha * (-slope).powf(S_PHI) > DELTA_SWITCH * theta.powf(S_THETA);
+            let acceptable_to_filter = trial_theta <= theta_max
+                && self
+                    .filter
+                    .iter()
+                    .all(|&(ft, fp): &(f64, f64)| trial_theta < ft || trial_phi < fp);
+            let ok = if theta <= theta_min && switching {
+                f_type = true;
+                trial_phi <= phi + ETA_PHI * alpha * slope + noise
+            } else {
+                f_type = false;
+                trial_theta <= (1.0 - GAMMA_THETA) * theta
+                    || trial_phi <= phi - GAMMA_PHI * theta + noise
+            };
+            if ok && acceptable_to_filter {
+                return (
+                    Some((trial, trial_offsets, trial_g, trial_s)),
+                    alpha,
+                    f_type,
+                );
+            }
+            alpha *= 0.5;
+        }
+        (None, alpha, f_type)
+    }
+}
+
+/// The bound multipliers λ ← λ + α_z Δλ, kept within a factor κ_Σ of μ / s (IPOPT's safeguard).
+fn step_bound_multipliers(lam: &mut Rows, dl: &Rows, s: &Rows, alpha_dual: f64, mu: f64) {
+    for ((l, dl), s) in lam.iter_mut().zip(dl).zip(s) {
+        for ((l, dl), s) in l.iter_mut().zip(dl).zip(s) {
+            *l = (*l + alpha_dual * dl).clamp(mu / (KAPPA_SIGMA * s), KAPPA_SIGMA * mu / s);
+        }
+    }
+}
+
+/// The equality multipliers moved the primal step's fraction α towards the step's own.
+fn step_multipliers(y: &mut Multipliers, y_new: &Multipliers, alpha: f64) {
+    for (y, y_new) in y.steps.iter_mut().zip(&y_new.steps) {
+        *y += (y_new - *y) * alpha;
+    }
+    y.terminal += (y_new.terminal - y.terminal) * alpha;
+    for (y, y_new) in y.obstacles.iter_mut().zip(&y_new.obstacles) {
+        *y += (y_new - *y) * alpha;
+    }
+}
+
 /// Solves `problem` from `initial` by the interior point. The status says whether it converged; the
 /// caller keeps the SQP as the fallback.
 pub(super) fn solve(
@@ -184,37 +359,17 @@ pub(super) fn solve(
             break;
         }
         // The barrier problem's error; μ falls while it is solved to κ_ε μ.
-        let mut equality_error = offsets.initial.amax().max(offsets.terminal.amax());
-        for r in &offsets.steps {
-            equality_error = equality_error.max(r.amax());
-        }
-        let row_error = g
-            .iter()
-            .flatten()
-            .zip(s.iter().flatten())
-            .fold(0.0f64, |m, (g, s)| m.max((g - s).abs()));
-        // Stationarity in the slacks: y_d = z.
-        let z_obstacles = obstacle_entries(&lam, &nodes);
-        let slack_stationarity = y
-            .obstacles
-            .iter()
-            .zip(&z_obstacles)
-            .fold(0.0f64, |m, (y, z)| m.max((y - z).abs()));
-        let barrier_error = |mu: f64| {
-            let complementarity = s
-                .iter()
-                .flatten()
-                .zip(lam.iter().flatten())
-                .fold(0.0f64, |m, (s, l)| m.max((s * l - mu).abs()));
-            stationarity
-                .max(slack_stationarity)
-                .max(equality_error)
-                .max(row_error)
-                .max(complementarity)
+        let iterate = BarrierIterate {
+            offsets: &offsets,
+            g: &g,
+            s: &s,
+            lam: &lam,
+            y: &y,
+            nodes: &nodes,
         };
-        while mu > mu_min && barrier_error(mu) <= KAPPA_EPSILON * mu {
-            mu = (KAPPA_MU * mu).min(mu.powf(THETA_MU)).max(mu_min);
-        }
+        let primal_dual_error = iterate.error_but_complementarity(stationarity);
+        let barrier_error = |mu: f64| primal_dual_error.max(iterate.complementarity_error(mu));
+        mu = barrier_parameter(mu, mu_min, barrier_error);
         let hess = hessian(problem, &c, objective, &x, &full, &lin.obstacles);
         // The Newton step, with the Hessian regularized until the Riccati recursion finds it
         // positive definite on the dynamics' null space (as the SQP's `solve_regularized`).
@@ -236,18 +391,9 @@ pub(super) fn solve(
             None,
             StepInversion::Blocks,
         );
-        let mut factorizations = 0u32;
-        let step = loop {
-            factorizations += 1;
-            qp_iterations += 1;
-            match ocp_qp::barrier_direction(&exact, &settings.qp, &s, &lam, mu, delta) {
-                Ok(d) => break Ok(d),
-                Err(RiccatiError::Indefinite { .. }) if delta < 1e8 => {
-                    delta = next_regularization(delta, last_delta);
-                }
-                Err(e) => break Err(e),
-            }
-        };
+        let (step, factorizations) =
+            regularized_direction(&exact, &settings.qp, (&s, &lam), mu, &mut delta, last_delta);
+        qp_iterations += factorizations;
         let dir = match step {
             Ok(s) => s,
             Err(e) => {
@@ -297,44 +443,22 @@ pub(super) fn solve(
             filter.clear();
             filter_mu = mu;
         }
-        let noise = 1e-13 * phi.abs().max(1.0);
-        let mut alpha = alpha_max;
-        let mut accepted = None;
-        let mut f_type = false;
-        while alpha >= settings.min_step {
-            let trial = retract(&x, &d, alpha);
-            let trial_offsets = residuals(problem, &c, &trial);
-            let trial_g = row_values(&c, &trial, &nodes, &trial_offsets.obstacles);
-            let trial_s: Rows = s
-                .iter()
-                .zip(&ds)
-                .map(|(s, d)| s.iter().zip(d).map(|(s, d)| s + alpha * d).collect())
-                .collect();
-            let trial_theta = violation(&trial_offsets, &trial_g, &trial_s);
-            let trial_phi = problem.objective(&trial, objective) - mu * log_barrier(&trial_s);
-            // Wächter & Biegler's filter (eqs. 18–22): the switching condition asks for an Armijo
-            // decrease of φ; otherwise θ or φ must fall enough, and the point must be acceptable to
-            // the filter.
-            let switching =
-                slope < 0.0 && alpha * (-slope).powf(S_PHI) > DELTA_SWITCH * theta.powf(S_THETA);
-            let acceptable_to_filter = trial_theta <= theta_max
-                && filter
-                    .iter()
-                    .all(|&(ft, fp): &(f64, f64)| trial_theta < ft || trial_phi < fp);
-            let ok = if theta <= theta_min && switching {
-                f_type = true;
-                trial_phi <= phi + ETA_PHI * alpha * slope + noise
-            } else {
-                f_type = false;
-                trial_theta <= (1.0 - GAMMA_THETA) * theta
-                    || trial_phi <= phi - GAMMA_PHI * theta + noise
-            };
-            if ok && acceptable_to_filter {
-                accepted = Some((trial, trial_offsets, trial_g, trial_s));
-                break;
-            }
-            alpha *= 0.5;
-        }
+        let search = FilterSearch {
+            problem,
+            c: &c,
+            objective,
+            x: &x,
+            d: &d,
+            nodes: &nodes,
+            slacks: (&s, &ds),
+            theta,
+            phi,
+            slope,
+            mu,
+            bounds: (theta_max, theta_min),
+            filter: &filter,
+        };
+        let (accepted, alpha, f_type) = search.run(alpha_max, settings.min_step);
         if accepted.is_some() && !f_type {
             filter.push(((1.0 - GAMMA_THETA) * theta, phi - GAMMA_PHI * theta));
         }
@@ -369,18 +493,8 @@ pub(super) fn solve(
         offsets = next_offsets;
         g = next_g;
         s = next_s;
-        for ((l, dl), s) in lam.iter_mut().zip(&dl).zip(&s) {
-            for ((l, dl), s) in l.iter_mut().zip(dl).zip(s) {
-                *l = (*l + alpha_dual * dl).clamp(mu / (KAPPA_SIGMA * s), KAPPA_SIGMA * mu / s);
-            }
-        }
-        for (y, y_new) in y.steps.iter_mut().zip(&y_new.steps) {
-            *y += (y_new - *y) * alpha;
-        }
-        y.terminal += (y_new.terminal - y.terminal) * alpha;
-        for (y, y_new) in y.obstacles.iter_mut().zip(&y_new.obstacles) {
-            *y += (y_new - *y) * alpha;
-        }
+        step_bound_multipliers(&mut lam, &dl, &s, alpha_dual, mu);
+        step_multipliers(&mut y, &y_new, alpha);
         lin = linearize(problem, &c, &x);
     }
     finish(
