@@ -8,11 +8,13 @@ use crate::path::bitrrt::BitrrtSettings;
 pub(super) const PATH_ATTEMPTS: u32 = 3;
 
 /// BiTRRT iterations a search kept out of the others' resting places or of the regions gets before
-/// the next, less constrained search is tried. One that has not joined its trees by then is, in
-/// practice, one its keep-outs disconnect: successful searches in the 64-agent halls took at most
-/// 5 413, while a disconnected one ran the whole budget (5·10⁶ iterations, up to 6 s of a planning
-/// turn every other agent waits for; 55 of the 75 s of low-level planning in hall 64, draw 2).
-pub(super) const KEPT_OUT_ITERATIONS: u64 = 50_000;
+/// the next, less constrained search is tried, a fifth of the default budget. One that has not
+/// joined its trees by then is, in practice, one its keep-outs disconnect: the successful searches
+/// measured took at most 5 413 iterations in the 64-agent halls and 607 424 in the rooms of
+/// MovingAI's room-32-32-4 (64 agents), while a disconnected one ran the whole budget (5·10⁶
+/// iterations, up to 6 s of a planning turn every other agent waits for: 55 of the 75 s of
+/// low-level planning in hall 64, draw 2).
+pub(super) const KEPT_OUT_ITERATIONS: u64 = 1_000_000;
 
 /// What a segment's BiTRRT paths and DMOC motions are planned from: the goal (its index and
 /// position), the hover point, the segment (its seed) and where the others will rest. Equal
