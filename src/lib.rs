@@ -21,7 +21,7 @@
 //! | [`sensing`] | the MF-BUG2 navigator's simulated laser (exact 2-D ray casts, noise, dropouts), cue sensor and UWB fix | `geometry`, `world` |
 //! | [`mf_bug2`] | MF-BUG2 (ch. 4): BUG2 on a floor, the passage graph, the search and its pilot | `dynamics`, `sensing`, `world`, `trajectory` |
 //! | [`servo`] | the corridor law (ch. 5): features → commands, the carrot, camera legs and windows | `dynamics`, `vision`, `world`, `trajectory` |
-//! | [`leg`] | one flight between hover points: a BiTRRT path, then DMOC in the free space around it (the navigator's segments, `kestrel dmoc --corridor`) | `path`, `dmoc`, `servo`, `world`, `trajectory`, `dynamics` |
+//! | [`leg`] | one flight between hover points: a BiTRRT path, then DMOC in the free space around it (the navigator's segments, and `kestrel dmoc` with `--corridor`) | `path`, `dmoc`, `servo`, `world`, `trajectory`, `dynamics` |
 //! | [`seed`] | seeds derived from the mission's seed per agent and purpose (FNV-1a) | — |
 //! | [`dmoc`] | DMOC (ch. 3): problem and transcriptions, SQP on the group, its stage-wise Riccati interior point (`ocp_qp`), free final time, segments, settings | `optim`, `trajectory`, `dynamics`, `geometry` |
 //! | [`settings`] | what every settings struct's `validate()` returns | — |
