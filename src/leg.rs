@@ -35,13 +35,6 @@ pub struct MotionSettings<'a> {
     pub corridors: &'a [Corridor],
 }
 
-/// A planned leg: the BiTRRT path and the DMOC solution along its smoothed path.
-#[derive(Debug, Clone)]
-pub struct Leg {
-    pub path: Box<BitrrtPath>,
-    pub solution: Box<SegmentSolution>,
-}
-
 /// Why a leg could not be planned.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LegFailure {
@@ -108,18 +101,6 @@ pub fn solve_along(
     }
 }
 
-/// The leg from `from` to `to` in `space`: BiTRRT, then DMOC along its smoothed path.
-pub fn plan(
-    space: &Space,
-    from: Vector3<f64>,
-    to: Vector3<f64>,
-    settings: &LegSettings,
-) -> Result<Leg, LegFailure> {
-    let path = plan_path(space, from, to, settings)?;
-    let solution = solve_along(&path.smoothed, space, &settings.motion)?;
-    Ok(Leg { path, solution })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -168,16 +149,18 @@ mod tests {
             },
         };
         let (from, to) = (Vector3::new(1.0, 1.0, 1.5), Vector3::new(5.0, 1.0, 1.5));
-        let leg = plan(&space, from, to, &settings).expect("a leg round the box");
-        let positions = &leg.solution.motion.positions;
+        let path = plan_path(&space, from, to, &settings).expect("a path round the box");
+        let solution =
+            solve_along(&path.smoothed, &space, &settings.motion).expect("DMOC along it");
+        let positions = &solution.motion.positions;
         assert!((positions[positions.len() - 1] - to).norm() < 1e-6);
-        assert!(leg.solution.min_free_radius_m >= 0.0);
+        assert!(solution.min_free_radius_m >= 0.0);
         for p in positions {
             assert!(space.clearance(p) > -1e-9, "{p:?} is inside the box");
         }
         let inside = Vector3::new(3.0, 1.0, 1.5);
         assert_eq!(
-            plan(&space, from, inside, &settings).err(),
+            plan_path(&space, from, inside, &settings).err(),
             Some(LegFailure::InvalidEndpoint {
                 which: Endpoint::Goal
             })

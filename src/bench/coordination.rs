@@ -491,10 +491,7 @@ pub fn run(
         run.makespan_ratio = run.makespan_s / run.solo_makespan_s;
         runs.push(run);
     }
-    let median = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
-    };
+    let median = |v: Vec<f64>| median_and_range(v).0;
     let mut fleets = Vec::new();
     let halls = fleet.iter().flat_map(|&n| {
         let drawn = draws.iter().map(move |&d| fleet_hall_drawn(n, d));
