@@ -13,8 +13,12 @@ fn v3(v: &Vector3<f64>) -> [f32; 3] {
     [v.x as f32, v.y as f32, v.z as f32]
 }
 
-/// Rows buffered before they are written as one chunk per entity (0.5 s at 50 Hz).
-const BATCH: usize = 25;
+/// Rows buffered before they are written as one chunk per entity (2 s at 50 Hz). A chunk's cost is
+/// mostly fixed (schema, encoding, the footer's manifest): with 25 rows the recording took about a
+/// third of a 32-agent run's CPU, with 100 the run is 1.4× faster.
+const BATCH: usize = 100;
+/// Rows between two states of the trail (0.5 s at 50 Hz): the viewer shows it growing at that pace.
+const TRAIL_EVERY: usize = 25;
 /// Simulated time between points of the trail, s.
 const TRAIL_SPACING: f64 = 0.1;
 
@@ -25,6 +29,8 @@ pub struct FlightRecorder {
     trail: Vec<[f32; 3]>,
     last_trail_point: f64,
     rows: Vec<(Sample, Vector3<f64>)>,
+    /// Rows recorded before the buffered ones.
+    written: usize,
 }
 
 impl FlightRecorder {
@@ -66,6 +72,7 @@ impl FlightRecorder {
             trail: Vec::new(),
             last_trail_point: f64::NEG_INFINITY,
             rows: Vec::with_capacity(BATCH),
+            written: 0,
         })
     }
 
@@ -145,21 +152,26 @@ impl FlightRecorder {
             .collect();
         let refs: Vec<&dyn rerun::AsComponents> = altitudes.iter().map(|b| b as _).collect();
         rec.log_sim_batch(format!("agents/{a}/altitude"), &batch(&times, &refs))?;
-        for (s, _) in &rows {
+        // The trail as it stands every TRAIL_EVERY rows and at the last row, in one chunk.
+        let mut trails = Vec::new();
+        for (k, (s, _)) in rows.iter().enumerate() {
             if s.time - self.last_trail_point >= TRAIL_SPACING - 1e-9 {
                 self.last_trail_point = s.time;
                 self.trail.push(v3(&s.state.position));
             }
+            if (self.written + k + 1).is_multiple_of(TRAIL_EVERY) || k + 1 == rows.len() {
+                trails.push((
+                    s.time,
+                    LineStrips3D::new([self.trail.clone()])
+                        .with_radii([0.008])
+                        .with_colors([rgba([40, 110, 230, 255])]),
+                ));
+            }
         }
-        if let Some(last) = times.last() {
-            rec.log_sim(
-                format!("agents/{a}/trail"),
-                *last,
-                &LineStrips3D::new([self.trail.clone()])
-                    .with_radii([0.008])
-                    .with_colors([rgba([40, 110, 230, 255])]),
-            )?;
-        }
+        self.written += rows.len();
+        let refs: Vec<(f64, &dyn rerun::AsComponents)> =
+            trails.iter().map(|(t, strip)| (*t, strip as _)).collect();
+        rec.log_sim_batch(format!("agents/{a}/trail"), &refs)?;
         Ok(())
     }
 }
@@ -189,4 +201,98 @@ pub fn flight_blueprint(agent: &str) -> Blueprint {
         ],
         Some(vec![3.0, 2.0]),
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+
+    use super::*;
+    use crate::dynamics::quadrotor::QuadrotorParams;
+    use crate::dynamics::sim::{SimSettings, Vehicle};
+    use rerun::external::arrow::array::AsArray;
+    use rerun::external::re_log_encoding::DecoderApp;
+    use rerun::external::re_log_types::LogMsg;
+    use rerun::log::Chunk;
+
+    /// Per entity of a recording: the simulated times of its rows (ns), and for the trail the
+    /// number of points of each row's strip.
+    fn rows_of(bytes: &[u8]) -> (BTreeMap<String, Vec<i64>>, Vec<usize>) {
+        let mut times: BTreeMap<String, Vec<i64>> = BTreeMap::new();
+        let mut trail_points = Vec::new();
+        let decoder = DecoderApp::decode_eager(bytes).expect("an rrd stream");
+        for msg in decoder {
+            let LogMsg::ArrowMsg(_, arrow) = msg.expect("every message decodes") else {
+                continue;
+            };
+            let chunk = Chunk::from_arrow_msg(&arrow).expect("a chunk");
+            let entity = chunk.entity_path().to_string();
+            if let Some(column) = chunk.timelines().get(&super::super::SIM_TIME.into()) {
+                times
+                    .entry(entity.clone())
+                    .or_default()
+                    .extend(column.times_raw());
+            }
+            if entity.ends_with("/trail") {
+                let strips = LineStrips3D::descriptor_strips().component;
+                let rows = chunk.components().get_array(strips).expect("strips");
+                let per_strip = rows.values().as_list::<i32>();
+                trail_points.extend(per_strip.offsets().lengths());
+            }
+        }
+        (times, trail_points)
+    }
+
+    #[test]
+    fn rows_are_written_in_batches_and_the_trail_grows_every_half_second() {
+        let hovering = Vehicle::hovering(
+            QuadrotorParams::crazyflie(),
+            SimSettings::default(),
+            Vector3::new(0.0, 0.0, 1.0),
+            0.0,
+        )
+        .sample();
+        let mut rec = RrdWriter::new(Vec::new(), "flight-test", "uav1").expect("writer");
+        let mut flight =
+            FlightRecorder::new(&mut rec, "uav1", &[], [0, 0, 255, 255]).expect("recorder");
+        // 230 rows at 50 Hz along x: two full batches and a partial one, flushed at the end.
+        let rows = 230;
+        for k in 0..rows {
+            let mut sample = hovering;
+            sample.time = (k + 1) as f64 * 0.02;
+            sample.state.position.x = sample.time;
+            let reference = sample.state.position;
+            flight
+                .record(&mut rec, &sample, &reference)
+                .expect("record");
+        }
+        flight.flush(&mut rec).expect("flush");
+        let bytes = rec.finish().expect("finish");
+        let (times, trail_points) = rows_of(&bytes);
+        let ns = |row: usize| ((row + 1) as f64 * 0.02 * 1e9).round() as i64;
+        for entity in [
+            "body",
+            "reference",
+            "rotors/1",
+            "rotors/4",
+            "tracking_error",
+            "altitude",
+        ] {
+            let t = &times[&format!("/agents/uav1/{entity}")];
+            assert_eq!(t.len(), rows, "{entity}");
+            assert_eq!(t.first(), Some(&ns(0)), "{entity}");
+        }
+        // The trail as it stood every 25 rows, and at the last row.
+        let expected: Vec<i64> = (0..rows)
+            .filter(|k| (k + 1) % TRAIL_EVERY == 0 || k + 1 == rows)
+            .map(ns)
+            .collect();
+        assert_eq!(times["/agents/uav1/trail"], expected);
+        // A point every 0.1 s (5 rows), from the first row on.
+        let points: Vec<usize> = (0..rows)
+            .filter(|k| (k + 1) % TRAIL_EVERY == 0 || k + 1 == rows)
+            .map(|k| k / 5 + 1)
+            .collect();
+        assert_eq!(trail_points, points);
+    }
 }
