@@ -14,7 +14,7 @@
 //! | [`world`] | the world's shapes and regions, the octree, the finite transition system | `geometry` |
 //! | [`plan`] | the product with the automaton and its optimal lasso (prefix + β·suffix) | `ltl`, `world` |
 //! | [`path`] | BiTRRT in an agent's configuration space, and its settings | `geometry`, `world` |
-//! | [`trajectory`] | timed paths (minimum-jerk pieces, DMOC node motions, holds), space-time occupancy | — |
+//! | [`trajectory`] | timed paths (minimum-jerk pieces, DMOC node motions, holds), space-time occupancy, septic piecewise polynomials fitted to a flight | — |
 //! | [`optim`] | QPs behind one interface (Clarabel), the sparse SQP, collocation | — |
 //! | [`dynamics`] | the quadrotor model, the LGVI, the geometric and PID controllers, the simulator | `geometry` |
 //! | [`vision`] | the corridor navigator's synthetic camera: projection, edge pixels, robust guidelines, V and Mp | `world` |
@@ -31,6 +31,7 @@
 //! | [`navigate`] | navigators behind the [`navigate::Navigator`] seam: pure state machines of an agent's decisions; their vocabulary (phases, plan parts, announcements) and [`navigate::NavigatorSettings`] | `scenario`, `mission`, the algorithms |
 //! | [`comm`] | iceoryx2 services, message layouts (kinds as `u32` codes, which [`executive::protocol`] defines), role-typed buses, documents in chunks; with `multi-host`, the link to other hosts (iceoryx2's link over Zenoh) | — |
 //! | [`record`] | Rerun recordings: writer, blueprints, scene, plans, flights | the algorithms' results |
+//! | [`export`] | a run for other tools: Crazyswarm2 trajectories (fitted septic pieces, `crazyflies.yaml`, `fly.py`) | `mission`, `record`, `trajectory`, `dynamics` |
 //! | [`executive`] | the coordinator, the agent shell around a navigator, `kestrel serve` (agents for a coordinator on another host), the deployment, the protocol, the report | everything above |
 //! | [`bench`] | the measurements behind `kestrel bench <suite>` | everything above |
 //!
@@ -46,6 +47,7 @@ pub mod comm;
 pub mod dmoc;
 pub mod dynamics;
 pub mod executive;
+pub mod export;
 pub mod geometry;
 pub mod leg;
 pub mod ltl;

@@ -38,6 +38,7 @@ enum Command {
     #[command(hide = true)]
     Agent(cli::agent::Args),
     Show(cli::show::Args),
+    Export(cli::export::Args),
     Clean(cli::clean::Args),
 }
 
@@ -61,6 +62,7 @@ fn main() -> ExitCode {
         Command::Dmoc(args) => cli::dmoc::run(args),
         Command::Agent(args) => cli::agent::run(args),
         Command::Show(args) => cli::show::run(args),
+        Command::Export(args) => cli::export::run(args),
         Command::Clean(args) => cli::clean::run(args),
     }
     .into()

@@ -9,6 +9,7 @@ pub mod bitrrt;
 pub mod check;
 pub mod clean;
 pub mod dmoc;
+pub mod export;
 pub mod input;
 pub mod ltl;
 pub mod output;

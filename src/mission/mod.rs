@@ -51,6 +51,17 @@ pub struct Agent {
     pub navigation: Navigation,
     /// Where the agent ends once its task is flown.
     pub at_end: AtEnd,
+    /// The real vehicle that flies its exported trajectory, if the mission names one.
+    pub crazyflie: Option<CrazyflieLink>,
+}
+
+/// A Crazyflie by its radio address (`[agents.crazyflie]`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CrazyflieLink {
+    /// `radio://…` or `usb://…`.
+    pub uri: String,
+    /// Crazyswarm2 robot type (default `cf21`).
+    pub kind: String,
 }
 
 /// Where an agent ends once its task is flown (`at_end` in the mission).

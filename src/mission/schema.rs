@@ -139,6 +139,19 @@ pub struct RawAgent {
     /// What the agent does once its task is flown: `"home"` (default: back to its start) or
     /// `"stay"` (hover at its last goal, as a MAPF agent stays at its target).
     pub at_end: Option<Spanned<String>>,
+    /// The real vehicle that flies this agent's exported trajectory (`kestrel export`).
+    pub crazyflie: Option<Spanned<RawCrazyflie>>,
+}
+
+/// `[agents.crazyflie]`: the Crazyflie that flies the agent's trajectory.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawCrazyflie {
+    /// Its radio address, e.g. `radio://0/80/2M/E7E7E7E701`.
+    pub uri: Spanned<String>,
+    /// Its Crazyswarm2 robot type; default `cf21`.
+    #[serde(rename = "type")]
+    pub kind: Option<Spanned<String>>,
 }
 
 /// `[agents.bug2]`: what an MF-BUG2 agent knows and carries.

@@ -6,6 +6,7 @@ pub mod bug2;
 pub mod corridor;
 pub mod dmoc;
 pub mod flight;
+pub mod flown;
 pub mod plan;
 pub mod repair;
 pub mod rrd;

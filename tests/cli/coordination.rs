@@ -163,6 +163,8 @@ fn a_hall_of_32_agents_with_drawn_patrols_flies_every_task_with_the_default_sett
         assert_eq!(a["cycles"], 1, "{a:#}");
     }
     assert_released(&report);
+    // The same run for 32 Crazyflies: several need more pieces than one upload holds.
+    crate::export_crazyswarm2::assert_exports_to_crazyswarm2(&file, &out, &report);
 }
 
 #[test]

@@ -251,6 +251,37 @@ impl Validator<'_> {
                 None
             }
         };
+        let crazyflie = a.crazyflie.as_ref().and_then(|c| {
+            let c = c.get_ref();
+            let uri = c.uri.get_ref().trim();
+            let schemes = ["radio://", "usb://"];
+            let well_formed = schemes
+                .iter()
+                .any(|s| uri.strip_prefix(s).is_some_and(|rest| !rest.is_empty()));
+            if !well_formed {
+                self.error(
+                    Kind::InvalidValue,
+                    c.uri.span(),
+                    format!("`{uri}` is not a Crazyflie address"),
+                    "write it as Crazyflie's tools do, e.g. \"radio://0/80/2M/E7E7E7E701\" or \"usb://0\"",
+                );
+                return None;
+            }
+            let kind = c.kind.as_ref().map_or("cf21", |k| k.get_ref().as_str());
+            if kind.is_empty() || !kind.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '_') {
+                self.error(
+                    Kind::InvalidValue,
+                    c.kind.as_ref().map_or(c.uri.span(), Spanned::span),
+                    format!("`{kind}` is not a Crazyswarm2 robot type name"),
+                    "use letters, digits and underscores, e.g. \"cf21\"",
+                );
+                return None;
+            }
+            Some(crate::mission::CrazyflieLink {
+                uri: uri.to_string(),
+                kind: kind.to_string(),
+            })
+        });
         Some(Agent {
             name,
             start: start?,
@@ -263,6 +294,7 @@ impl Validator<'_> {
             camera,
             navigation: navigation?,
             at_end: at_end?,
+            crazyflie,
         })
     }
 }

@@ -1,0 +1,3 @@
+//! A run for the tools a lab already has: `kestrel export RUN_DIR --format …`.
+
+pub mod crazyswarm2;
