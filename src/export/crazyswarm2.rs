@@ -670,7 +670,8 @@ mod tests {
 
     #[test]
     fn a_trajectory_that_fits_is_one_upload_and_a_longer_one_is_cut_where_it_is_slowest() {
-        assert_eq!(split(&pieces(31, |_| 1.0)), Some(vec![0..31]));
+        let whole = split(&pieces(31, |_| 1.0)).expect("one part");
+        assert_eq!((whole.len(), whole.first()), (1, Some(&(0..31))));
         // Slow at the end of pieces 9, 19 and 29 (cuts after them): parts 0..10, 10..20, 20..30,
         // then the rest.
         let parts = split(&pieces(40, |k| if k % 10 == 9 { 0.0 } else { 1.0 })).expect("parts");
