@@ -5,12 +5,13 @@ use std::path::PathBuf;
 use kestrel::export::crazyswarm2::{
     self, ExportSettings, MAX_PIECES, PART_PIECES, TRAJECTORY_MEMORY_BYTES,
 };
+use kestrel::export::ros2_bag;
 use kestrel::trajectory::polynomial::FitTolerance;
 
 use super::input::load_mission;
 use super::status::{Status, failure, usage_error};
 
-/// Export a run for real vehicles: Crazyswarm2 trajectories, `crazyflies.yaml` and `fly.py`.
+/// Export a run for real vehicles and robotics tools: Crazyswarm2 trajectories, or a ROS 2 bag.
 ///
 /// `--format crazyswarm2` fits each agent's flown trajectory (the reference it tracked in the run,
 /// at every recorded sample, start delay, waits and the way home included, and the heading it flew)
@@ -25,10 +26,17 @@ use super::status::{Status, failure, usage_error};
 /// again within 1 cm, 5 mm, 2.5 mm). It fails, saying which agent and why, where one does not hold.
 /// Also writes `crazyflies.yaml` (each agent a robot at its start, `uri` and `type` from its
 /// `[agents.crazyflie]` table) and `fly.py` (upload, take off, go to the starts, one broadcast
-/// start, land). Prints per agent the pieces, memory, deviation, peak speed, acceleration and thrust.
+/// start, land). Prints per agent the pieces, uploads, deviation, peak speed, acceleration and
+/// thrust.
+///
+/// `--format ros2-bag` writes one MCAP file with ROS 2's message encoding (CDR; `ros2msg` schemas),
+/// without ROS: per agent `/<agent>/pose` (`geometry_msgs/msg/PoseStamped`, every recorded pose on
+/// simulated time) and `/<agent>/plan` (`nav_msgs/msg/Path`, the trajectory it tracked, at 10 Hz,
+/// at time 0), the poses on `/tf` (`tf2_msgs/msg/TFMessage`, from `world`), and `report.json` on
+/// `/kestrel/report` (`std_msgs/msg/String`, at the end). Foxglove and `ros2 bag` read it.
 #[derive(clap::Args)]
 pub struct Args {
-    /// The run folder (`kestrel run --out`).
+    /// The run folder: what `kestrel run` wrote (its `--out`).
     run_dir: PathBuf,
     /// What to write.
     #[arg(long, value_enum)]
@@ -52,8 +60,10 @@ pub struct Args {
 
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum Format {
-    /// Crazyswarm2: trajectory CSVs, crazyflies.yaml, fly.py.
+    /// Crazyswarm2: trajectory CSVs, crazyflies.yaml, fly.py (`-o` a folder).
     Crazyswarm2,
+    /// A ROS 2 bag: one MCAP file with ROS 2 message encoding (`-o` the file).
+    Ros2Bag,
 }
 
 pub fn run(args: Args) -> Status {
@@ -101,6 +111,35 @@ pub fn run(args: Args) -> Status {
                         );
                     } else {
                         print_fleet(&fleet, &args.output);
+                    }
+                    Status::SUCCESS
+                }
+                Err(e) => failure(e),
+            }
+        }
+        Format::Ros2Bag => {
+            if args.output.is_dir() {
+                return usage_error(format!(
+                    "{} is a folder: give the bag's file, e.g. -o run.mcap",
+                    args.output.display()
+                ));
+            }
+            match ros2_bag::export(&mission, &args.run_dir, &args.output) {
+                Ok(summary) => {
+                    if args.json {
+                        println!(
+                            "{}",
+                            serde_json::to_string_pretty(&summary).unwrap_or_default()
+                        );
+                    } else {
+                        for (topic, n) in &summary.topics {
+                            println!("{topic:<28} {n:>7} messages");
+                        }
+                        println!(
+                            "wrote {} ({:.1} s of simulated time); open it in Foxglove or with `ros2 bag info`",
+                            args.output.display(),
+                            summary.duration_s
+                        );
                     }
                     Status::SUCCESS
                 }

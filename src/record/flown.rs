@@ -30,9 +30,29 @@ pub enum FlownError {
     NoFlight { path: String, agent: String },
 }
 
+/// The body's pose at one recorded row.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyPose {
+    /// Simulated time, s.
+    pub time: f64,
+    /// m.
+    pub position: Vector3<f64>,
+    /// world_from_body as a unit quaternion [x, y, z, w].
+    pub rotation: [f64; 4],
+}
+
 /// The reference `agent` tracked, one sample per recorded row, with the heading flown at that
 /// row (the body's yaw; 0 where the body was not recorded), in increasing time.
 pub fn flown_reference(path: &Path, agent: &str) -> Result<Vec<FlightSample>, FlownError> {
+    read_flight(path, agent).map(|(reference, _)| reference)
+}
+
+/// The reference `agent` tracked (as [`flown_reference`]) and the poses its body flew, in
+/// increasing time.
+pub fn read_flight(
+    path: &Path,
+    agent: &str,
+) -> Result<(Vec<FlightSample>, Vec<BodyPose>), FlownError> {
     let shown = path.display().to_string();
     let file = std::fs::File::open(path).map_err(|source| FlownError::Open {
         path: shown.clone(),
@@ -50,10 +70,11 @@ pub fn flown_reference(path: &Path, agent: &str) -> Result<Vec<FlightSample>, Fl
     );
     let positions = Points3D::descriptor_positions().component;
     let quaternions = Transform3D::descriptor_quaternion().component;
+    let translations = Transform3D::descriptor_translation().component;
     let timeline = super::SIM_TIME.into();
     // Keyed by simulated time in ns: the rows of both entities share their times.
     let mut points: BTreeMap<i64, Vector3<f64>> = BTreeMap::new();
-    let mut yaws: BTreeMap<i64, f64> = BTreeMap::new();
+    let mut poses: BTreeMap<i64, BodyPose> = BTreeMap::new();
     for msg in decoder {
         let msg = msg.map_err(|e| decode(e.to_string()))?;
         let LogMsg::ArrowMsg(_, arrow) = msg else {
@@ -75,16 +96,18 @@ pub fn flown_reference(path: &Path, agent: &str) -> Result<Vec<FlightSample>, Fl
                 }
             }
         } else if entity == body {
-            for (t, q) in times
-                .times_raw()
-                .iter()
-                .zip(chunk.iter_slices::<[f32; 4]>(quaternions))
-            {
-                if let Some(&[x, y, z, w]) = q.first() {
-                    let (x, y, z, w) = (x as f64, y as f64, z as f64, w as f64);
-                    yaws.insert(
+            let rows = chunk
+                .iter_slices::<[f32; 4]>(quaternions)
+                .zip(chunk.iter_slices::<[f32; 3]>(translations));
+            for (t, (q, p)) in times.times_raw().iter().zip(rows) {
+                if let (Some(&[x, y, z, w]), Some(&[px, py, pz])) = (q.first(), p.first()) {
+                    poses.insert(
                         *t,
-                        (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z)),
+                        BodyPose {
+                            time: *t as f64 * 1e-9,
+                            position: Vector3::new(px as f64, py as f64, pz as f64),
+                            rotation: [x as f64, y as f64, z as f64, w as f64],
+                        },
                     );
                 }
             }
@@ -96,14 +119,19 @@ pub fn flown_reference(path: &Path, agent: &str) -> Result<Vec<FlightSample>, Fl
             agent: agent.to_string(),
         });
     }
-    Ok(points
+    let yaw = |p: &BodyPose| {
+        let [x, y, z, w] = p.rotation;
+        (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
+    };
+    let reference = points
         .into_iter()
         .map(|(t, position)| FlightSample {
             time: t as f64 * 1e-9,
             position,
-            yaw: yaws.get(&t).copied().unwrap_or(0.0),
+            yaw: poses.get(&t).map_or(0.0, yaw),
         })
-        .collect())
+        .collect();
+    Ok((reference, poses.into_values().collect()))
 }
 
 #[cfg(test)]
@@ -145,7 +173,15 @@ mod tests {
             }
             flight.flush(&mut rec).expect("flush");
         }
-        let read = flown_reference(&path, "uav1").expect("a flight");
+        let (read, body) = read_flight(&path, "uav1").expect("a flight");
+        assert_eq!(body.len(), expected.len());
+        for (b, (t, _, yaw)) in body.iter().zip(&expected) {
+            assert!(
+                (b.time - t).abs() < 1e-9 && (b.position - hovering.state.position).norm() < 1e-6
+            );
+            let [_, _, z, w] = b.rotation;
+            assert!((2.0 * z.atan2(w) - yaw).abs() < 1e-5);
+        }
         assert_eq!(read.len(), expected.len());
         for (s, (t, p, yaw)) in read.iter().zip(&expected) {
             assert!((s.time - t).abs() < 1e-9);

@@ -164,7 +164,7 @@ fn a_hall_of_32_agents_with_drawn_patrols_flies_every_task_with_the_default_sett
     }
     assert_released(&report);
     // The same run for 32 Crazyflies: several need more pieces than one upload holds.
-    crate::export_crazyswarm2::assert_exports_to_crazyswarm2(&file, &out, &report);
+    crate::export::assert_exports_to_crazyswarm2(&file, &out, &report);
 }
 
 #[test]

@@ -7,7 +7,7 @@ mod coordination;
 mod corridor_flight;
 mod dmoc_reference;
 mod documented_commands;
-mod export_crazyswarm2;
+mod export;
 mod fuzz_inputs;
 mod ltl_semantics;
 mod module_layers;

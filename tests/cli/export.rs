@@ -1,10 +1,11 @@
-//! `kestrel export --format crazyswarm2`: a flown run's trajectories re-evaluated from the CSVs
-//! (as Crazyswarm2 reads them) against the run's recordings, their memory, joints and separations,
-//! and `fly.py` run against a stand-in for Crazyswarm2's Python API on virtual time.
+//! `kestrel export`: a flown run's Crazyswarm2 trajectories re-evaluated from the CSVs (as
+//! Crazyswarm2 reads them) against the run's recordings, their memory, joints and separations, and
+//! `fly.py` run against a stand-in for Crazyswarm2's Python API on virtual time; its ROS 2 bag
+//! decoded message by message (CDR read here, independently of the writer) against the run.
 
 use std::path::Path;
 
-use kestrel::record::flown::flown_reference;
+use kestrel::record::flown::{flown_reference, read_flight};
 use nalgebra::Vector3;
 use serde_json::Value;
 
@@ -323,6 +324,144 @@ pub fn assert_exports_to_crazyswarm2(mission: &Path, run_dir: &Path, report: &Va
         }
     }
     assert_eq!(calls.last().map(|c| &c["call"]), Some(&Value::from("land")));
+}
+
+/// A little-endian CDR reader over one message (after its 4-byte header).
+struct CdrReader<'a> {
+    data: &'a [u8],
+    at: usize,
+}
+
+impl<'a> CdrReader<'a> {
+    fn new(data: &'a [u8]) -> Self {
+        assert_eq!(&data[..4], &[0, 1, 0, 0], "CDR little-endian encapsulation");
+        Self { data, at: 4 }
+    }
+    fn take(&mut self, n: usize) -> &'a [u8] {
+        while !(self.at - 4).is_multiple_of(n) {
+            self.at += 1;
+        }
+        let s = &self.data[self.at..self.at + n];
+        self.at += n;
+        s
+    }
+    fn u32(&mut self) -> u32 {
+        u32::from_le_bytes(self.take(4).try_into().expect("4 bytes"))
+    }
+    fn f64(&mut self) -> f64 {
+        f64::from_le_bytes(self.take(8).try_into().expect("8 bytes"))
+    }
+    fn string(&mut self) -> String {
+        let n = self.u32() as usize;
+        let s = &self.data[self.at..self.at + n];
+        self.at += n;
+        assert_eq!(s.last(), Some(&0), "a NUL-terminated string");
+        String::from_utf8(s[..n - 1].to_vec()).expect("UTF-8")
+    }
+    /// A header: stamp in s, frame id.
+    fn header(&mut self) -> (f64, String) {
+        let sec = self.u32() as f64;
+        let nanosec = self.u32() as f64;
+        (sec + nanosec * 1e-9, self.string())
+    }
+    fn point_and_quaternion(&mut self) -> ([f64; 3], [f64; 4]) {
+        (
+            [self.f64(), self.f64(), self.f64()],
+            [self.f64(), self.f64(), self.f64(), self.f64()],
+        )
+    }
+    fn done(&self) -> bool {
+        self.at == self.data.len()
+    }
+}
+
+#[test]
+fn a_run_exports_to_a_ros2_bag_of_its_poses_plans_transforms_and_report() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("run");
+    let mission = crate::run_mission::mission("two_rooms.toml");
+    let (code, report, _) = crate::run_mission::run_to_end(&mission, &out, &[]);
+    assert_eq!(code, 0, "{report:#}");
+    // The same run for two Crazyflies, too.
+    assert_exports_to_crazyswarm2(Path::new(&mission), &out, &report);
+    let bag = dir.path().join("run.mcap");
+    run_ok(&[
+        "export",
+        out.to_str().expect("utf-8"),
+        "--format",
+        "ros2-bag",
+        "-o",
+        bag.to_str().expect("utf-8"),
+    ]);
+    let bytes = std::fs::read(&bag).expect("the bag");
+    let m = kestrel::mission::load(Path::new(&mission)).expect("the mission");
+    type Stamped = (f64, [f64; 3], [f64; 4]);
+    let mut poses: std::collections::BTreeMap<String, Vec<Stamped>> = Default::default();
+    let mut transforms: std::collections::BTreeMap<String, usize> = Default::default();
+    let mut plans: std::collections::BTreeMap<String, usize> = Default::default();
+    let mut reports = Vec::new();
+    for message in mcap::MessageStream::new(&bytes).expect("an MCAP file") {
+        let message = message.expect("a message");
+        let channel = &message.channel;
+        assert_eq!(channel.message_encoding, "cdr");
+        let schema = channel.schema.as_ref().expect("a schema");
+        assert_eq!(schema.encoding, "ros2msg");
+        let t = message.log_time as f64 * 1e-9;
+        let mut r = CdrReader::new(&message.data);
+        let topic = channel.topic.as_str();
+        match schema.name.as_str() {
+            "geometry_msgs/msg/PoseStamped" => {
+                let agent = topic.trim_start_matches('/').trim_end_matches("/pose");
+                let (stamp, frame) = r.header();
+                assert!((stamp - t).abs() < 1e-6 && frame == "world", "{topic}");
+                let (p, q) = r.point_and_quaternion();
+                poses
+                    .entry(agent.to_string())
+                    .or_default()
+                    .push((stamp, p, q));
+            }
+            "nav_msgs/msg/Path" => {
+                r.header();
+                let n = r.u32() as usize;
+                for _ in 0..n {
+                    r.header();
+                    r.point_and_quaternion();
+                }
+                *plans.entry(topic.to_string()).or_default() += n;
+            }
+            "tf2_msgs/msg/TFMessage" => {
+                assert_eq!(topic, "/tf");
+                for _ in 0..r.u32() {
+                    r.header();
+                    let child = r.string();
+                    r.point_and_quaternion();
+                    *transforms.entry(child).or_default() += 1;
+                }
+            }
+            "std_msgs/msg/String" => {
+                assert_eq!(topic, "/kestrel/report");
+                reports.push(r.string());
+            }
+            other => panic!("unexpected schema {other} on {topic}"),
+        }
+        assert!(r.done(), "{topic}: bytes left over");
+    }
+    assert_eq!(reports.len(), 1);
+    let in_bag: Value = serde_json::from_str(&reports[0]).expect("JSON");
+    assert_eq!(in_bag, report);
+    for a in &m.agents {
+        let (_, body) =
+            read_flight(&out.join(format!("{}.rrd", a.name)), &a.name).expect("the flight");
+        let mine = &poses[&a.name];
+        assert_eq!(mine.len(), body.len(), "{}", a.name);
+        for ((t, p, q), b) in mine.iter().zip(&body) {
+            assert!((t - b.time).abs() < 1e-6);
+            assert!((Vector3::from(*p) - b.position).norm() < 1e-9);
+            assert!(q.iter().zip(&b.rotation).all(|(x, y)| (x - y).abs() < 1e-9));
+        }
+        assert_eq!(transforms[&a.name], body.len());
+        assert!(plans[&format!("/{}/plan", a.name)] >= 2);
+    }
 }
 
 #[test]
