@@ -17,7 +17,7 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
     version,
     about = "Multi-agent mission executive for quadrotors"
 )]
-struct Cli {
+pub struct Cli {
     #[command(subcommand)]
     command: Command,
 }
@@ -39,6 +39,9 @@ enum Command {
     Agent(cli::agent::Args),
     Show(cli::show::Args),
     Export(cli::export::Args),
+    New(cli::new::Args),
+    Completions(cli::completions::CompletionsArgs),
+    Man(cli::completions::ManArgs),
     Clean(cli::clean::Args),
 }
 
@@ -63,6 +66,9 @@ fn main() -> ExitCode {
         Command::Agent(args) => cli::agent::run(args),
         Command::Show(args) => cli::show::run(args),
         Command::Export(args) => cli::export::run(args),
+        Command::New(args) => cli::new::run(args),
+        Command::Completions(args) => cli::completions::completions(args),
+        Command::Man(args) => cli::completions::man(args),
         Command::Clean(args) => cli::clean::run(args),
     }
     .into()

@@ -42,8 +42,21 @@ const NOT_RUN: &[(&str, &str)] = &[
 
 /// The commands of the binary, to tell a command (`kestrel dmoc missions/…`) from a name in prose.
 const COMMANDS: &[&str] = &[
-    "check", "ltl", "bench", "bitrrt", "sim", "plan", "run", "serve", "dmoc", "show", "clean",
+    "check",
+    "ltl",
+    "bench",
+    "bitrrt",
+    "sim",
+    "plan",
+    "run",
+    "serve",
+    "dmoc",
+    "show",
+    "clean",
     "export",
+    "new",
+    "completions",
+    "man",
 ];
 
 /// How long one documented command may take here before the test calls it slow.

@@ -1,6 +1,7 @@
 //! Integration tests of the `kestrel` command line and the mission format, one binary with a module per
 //! scenario (each test binary links Rerun: link time matters).
 
+mod authoring;
 mod building_search;
 mod check_corpus;
 mod coordination;
