@@ -382,8 +382,8 @@ pub fn fly_py(mission: &Mission, agents: &[AgentExport], duration: f64) -> Strin
     for a in &mission.agents {
         let _ = writeln!(
             starts,
-            "    \"{}\": ({}, {}, {}),",
-            a.name, a.start.x, a.start.y, a.start.z
+            "    \"{}\": (({}, {}, {}), {}),",
+            a.name, a.start.x, a.start.y, a.start.z, a.yaw
         );
     }
     let mut parts = String::new();
@@ -418,6 +418,7 @@ from crazyflie_py.uav_trajectory import Trajectory
 
 HERE = Path(__file__).resolve().parent
 DURATION = {duration:.3}  # s, the run's
+# Per agent its start (m) and heading (rad): where its trajectory begins.
 STARTS = {{
 {starts}}}
 # Per agent its uploads: (start s after the fleet's start, CSV).
@@ -444,8 +445,8 @@ def main():
             upload(by_name[name], k, file)
     allcfs.takeoff(targetHeight=1.0, duration=3.0)
     time_helper.sleep(3.5)
-    for name, start in STARTS.items():
-        by_name[name].goTo(start, 0.0, 3.0)
+    for name, (start, yaw) in STARTS.items():
+        by_name[name].goTo(start, yaw, 3.0)
     time_helper.sleep(3.5)
     allcfs.startTrajectory(1, timescale=1.0, reverse=False, relative=False)
     started = time_helper.time()

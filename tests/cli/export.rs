@@ -84,8 +84,8 @@ class Crazyflie:
             pieces=trajectory.n_pieces(), duration=trajectory.duration)
     def startTrajectory(self, trajectoryId, timescale=1.0, reverse=False, relative=True):
         log(call="start", cf=self.prefix[1:], id=trajectoryId, relative=relative, timescale=timescale)
-    def goTo(self, goal, yaw, duration):
-        log(call="goto", cf=self.prefix[1:], goal=list(goal))
+    def goTo(self, goal, yaw, duration, relative=False, groupMask=0):
+        log(call="goto", cf=self.prefix[1:], goal=list(goal), yaw=yaw)
 
 class Server:
     def __init__(self, names):
@@ -285,6 +285,26 @@ pub fn assert_exports_to_crazyswarm2(mission: &Path, run_dir: &Path, report: &Va
     {
         let parts = exported["parts"].as_array().expect("parts");
         let mine: Vec<&Value> = calls.iter().filter(|c| c["cf"] == a.as_str()).collect();
+        let agent = m.agents.iter().find(|x| &x.name == a).expect("the agent");
+        let goto = mine
+            .iter()
+            .find(|c| c["call"] == "goto")
+            .expect("a goTo to the start");
+        let goal: Vec<f64> = goto["goal"]
+            .as_array()
+            .expect("goal")
+            .iter()
+            .map(|v| v.as_f64().expect("m"))
+            .collect();
+        assert!(
+            (Vector3::new(goal[0], goal[1], goal[2]) - agent.start).norm() < 1e-9,
+            "{a}: {goal:?}"
+        );
+        assert!((goto["yaw"].as_f64().expect("yaw") - agent.yaw).abs() < 1e-9);
+        assert!(
+            goto["t"].as_f64().expect("t") < t0,
+            "{a}: at its start before the broadcast"
+        );
         let uploads: Vec<&&Value> = mine.iter().filter(|c| c["call"] == "upload").collect();
         let starts: Vec<&&Value> = mine.iter().filter(|c| c["call"] == "start").collect();
         assert_eq!(uploads.len(), parts.len(), "{a}: {mine:?}");
