@@ -463,3 +463,56 @@ fn an_agent_without_a_plan_fails_the_run_cleanly_with_the_reason() {
     );
     assert_released(&report);
 }
+
+#[test]
+fn the_metrics_table_has_a_row_per_agent_per_tick_and_the_reports_minima() {
+    // Two agents swapping sides through one gap: their separation is the interesting figure.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("run");
+    let (code, report, _) = run_to_end(&mission("contention_swap_gap.toml"), &out, &[]);
+    assert_eq!(code, 0, "{report:#}");
+    let text = std::fs::read_to_string(out.join("metrics.csv")).expect("metrics.csv");
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some("sim_time_s,agent,x_m,y_m,z_m,speed_m_s,phase,clearance_m,separation_m,nearest")
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let ticks = report["ticks"].as_u64().expect("ticks") as usize;
+    for a in report["agents"].as_array().expect("agents") {
+        let name = a["name"].as_str().expect("name");
+        let mine: Vec<&Vec<&str>> = rows.iter().filter(|r| r[1] == name).collect();
+        assert_eq!(mine.len(), ticks, "{name}: a row per tick");
+        let min = |col: usize| {
+            mine.iter()
+                .filter(|r| !r[col].is_empty())
+                .map(|r| r[col].parse::<f64>().expect("a number"))
+                .fold(f64::INFINITY, f64::min)
+        };
+        // The same figures as the report, to the last bit.
+        assert_eq!(
+            min(8),
+            a["min_separation_m"].as_f64().expect("separation"),
+            "{name}"
+        );
+        assert_eq!(
+            min(7),
+            a["min_clearance_m"].as_f64().unwrap_or(f64::INFINITY),
+            "{name}"
+        );
+        // Times increase, phases are named, the nearest is another agent.
+        assert!(
+            mine.windows(2)
+                .all(|w| w[0][0].parse::<f64>().ok() < w[1][0].parse::<f64>().ok())
+        );
+        assert!(mine.iter().all(|r| !r[6].is_empty() && r[9] != name));
+    }
+    let c = read_rrd(&out.join("coordinator.rrd"));
+    for a in report["agents"].as_array().expect("agents") {
+        let name = a["name"].as_str().expect("name");
+        assert!(
+            c.recording_entities
+                .contains(&format!("/metrics/{name}/separation"))
+        );
+    }
+}

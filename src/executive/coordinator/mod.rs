@@ -31,6 +31,7 @@ mod lockstep;
 mod outputs;
 mod progress;
 mod supervision;
+mod table;
 mod wait_for;
 
 use outputs::{blueprint, run_folder};
@@ -182,6 +183,8 @@ struct Coordinator<'a> {
     rec: RrdWriter<std::io::BufWriter<std::fs::File>>,
     agents: Vec<AgentProcess>,
     metrics: Metrics,
+    /// The metrics per agent and tick (`metrics.csv`, and series in the recording).
+    table: table::MetricsTable,
     failures: Vec<String>,
     /// Whom each agent waits for (from its last HL message about waiting), the wait-for graph.
     waits_for: Vec<Option<usize>>,
@@ -330,7 +333,7 @@ pub fn run(args: &RunArgs) -> Result<RunOutcome, RunError> {
             Ok(c) => c,
             Err(source) => {
                 // Agents already started are stopped by the coordinator's shutdown below.
-                let mut c = Coordinator::new(args, config.clone(), bus, rec, agents);
+                let mut c = Coordinator::new(args, config.clone(), bus, rec, agents, &run_dir);
                 #[cfg(feature = "multi-host")]
                 {
                     c.link = link;
@@ -344,7 +347,7 @@ pub fn run(args: &RunArgs) -> Result<RunOutcome, RunError> {
         agents.push(AgentProcess::new(&a.name, Some(child)));
     }
 
-    let mut c = Coordinator::new(args, config.clone(), bus, rec, agents);
+    let mut c = Coordinator::new(args, config.clone(), bus, rec, agents, &run_dir);
     #[cfg(feature = "multi-host")]
     {
         c.link = link;
@@ -390,6 +393,7 @@ impl<'a> Coordinator<'a> {
         bus: CoordinatorBus,
         rec: RrdWriter<std::io::BufWriter<std::fs::File>>,
         agents: Vec<AgentProcess>,
+        run_dir: &Path,
     ) -> Self {
         let n = args.mission.agents.len();
         let (multi, bars) = if args.progress && std::io::IsTerminal::is_terminal(&std::io::stderr())
@@ -419,6 +423,10 @@ impl<'a> Coordinator<'a> {
             bus,
             rec,
             agents,
+            table: table::MetricsTable::create(
+                &run_dir.join("metrics.csv"),
+                args.mission.agents.iter().map(|a| a.name.clone()).collect(),
+            ),
             metrics: Metrics {
                 positions: vec![None; n],
                 min_separation: vec![f64::INFINITY; n],

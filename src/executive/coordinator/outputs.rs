@@ -124,10 +124,15 @@ pub(super) fn blueprint(mission: &Mission) -> Blueprint {
                 "Run",
                 vec![
                     Layout::tabs("Agents", per_agent),
+                    Layout::view(
+                        ViewKind::TimeSeries,
+                        "Separation and clearance (m)",
+                        "/metrics",
+                    ),
                     Layout::view(ViewKind::TextLog, "Messages", "/messages"),
                     Layout::view(ViewKind::TextDocument, "Report", "/report"),
                 ],
-                Some(vec![2.5, 1.5, 1.0]),
+                Some(vec![2.5, 1.2, 1.5, 1.0]),
             ),
         ],
         Some(vec![3.0, 2.0]),
@@ -249,6 +254,7 @@ impl Coordinator<'_> {
                 serde_json::to_string_pretty(&recorded).unwrap_or_default()
             )),
         )?;
+        self.table.finish(&mut self.rec);
         self.rec.finish_in_place()?;
         let path = run_dir.join("report.json");
         io(

@@ -151,12 +151,14 @@ impl Coordinator<'_> {
         self.metrics.cycles[i] = s.cycles;
         let clearance = mission.world.clearance(&p);
         self.metrics.min_clearance[i] = self.metrics.min_clearance[i].min(clearance);
+        self.table.state(&mut self.rec, s, clearance);
         for j in 0..mission.agents.len() {
             if j == i {
                 continue;
             }
             if let Some(q) = self.metrics.positions[j] {
                 let d = (p - q).norm();
+                self.table.distance(i, j, d);
                 if d < self.metrics.min_separation[i] {
                     self.metrics.min_separation[i] = d;
                     self.metrics.required_separation[i] =
