@@ -15,19 +15,21 @@ use super::status::{Status, failure, usage_error};
 ///
 /// `--format crazyswarm2` fits each agent's flown trajectory (the reference it tracked in the run,
 /// at every recorded sample, start delay, waits and the way home included, and the heading it flew)
-/// by polynomial pieces of degree 7 in x, y, z and yaw, continuous up to the jerk at every joint, as
-/// few as the tolerance allows, and writes per agent `<agent>.csv` in the format Crazyswarm2's
-/// `uav_trajectory.py` loads (a header, then per piece its duration and the ascending coefficients).
-/// Every fit is checked before anything is written: the largest deviation from the run's trajectory
-/// (evaluated in single precision, as the Crazyflie evaluates it) within `--tolerance`; the pieces
-/// within the Crazyflie's 4 KB trajectory memory (31 pieces); the thrust the fitted acceleration
-/// needs within the vehicle's; the exported trajectories, sampled every 10 ms, as far apart and
-/// from the obstacles as the mission's safety radii demand (agents whose fit breaks them are fitted
-/// again within 1 cm, 5 mm, 2.5 mm). It fails, saying which agent and why, where one does not hold.
-/// Also writes `crazyflies.yaml` (each agent a robot at its start, `uri` and `type` from its
-/// `[agents.crazyflie]` table) and `fly.py` (upload, take off, go to the starts, one broadcast
-/// start, land). Prints per agent the pieces, uploads, deviation, peak speed, acceleration and
-/// thrust.
+/// by polynomial pieces of degree 7 in x, y, z and yaw, continuous in position, velocity and
+/// acceleration at every joint, as few as the tolerance allows, and writes per agent `<agent>.csv`
+/// in the format Crazyswarm2's `uav_trajectory.py` loads (a header, then per piece its duration and
+/// the ascending coefficients). Every fit is checked before anything is written: the largest
+/// deviation from the run's trajectory (evaluated in single precision, as the Crazyflie evaluates
+/// it) within `--tolerance`, and from its acceleration within `--acceleration-tolerance`; the
+/// thrust the fitted acceleration needs within the vehicle's; the exported trajectories, sampled
+/// every 10 ms, as far apart and from the obstacles as the mission's safety radii demand (agents
+/// whose fit breaks them are fitted again within 1 cm, 5 mm, 2.5 mm). It fails, saying which agent
+/// and why, where one does not hold. The Crazyflie's 4 KB trajectory memory holds 31 pieces: a
+/// longer trajectory is flown in parts of at most 15 (`<agent>.partK.csv`), each written into one
+/// half of the memory while the other half flies. Also writes `crazyflies.yaml` (each agent a robot
+/// at its start, `uri` and `type` from its `[agents.crazyflie]` table) and `fly.py` (upload, take
+/// off, go to the starts, one broadcast start, each later part at its time, land). Prints per agent
+/// the pieces, uploads, deviation, peak speed, acceleration and thrust.
 ///
 /// `--format ros2-bag` writes one MCAP file with ROS 2's message encoding (CDR; `ros2msg` schemas),
 /// without ROS: per agent `/<agent>/pose` (`geometry_msgs/msg/PoseStamped`, every recorded pose on
