@@ -49,6 +49,38 @@ pub struct AgentSummary {
     pub done_s: Option<f64>,
 }
 
+impl AgentSummary {
+    /// The summary of an agent that has not flown yet: its name and task, everything counted zero.
+    pub fn before_flight(name: &str, task: String, pid: u32) -> Self {
+        Self {
+            name: name.to_string(),
+            task,
+            satisfied: false,
+            verdict: None,
+            cycles: 0,
+            goals_reached: 0,
+            distance_m: 0.0,
+            control_energy: 0.0,
+            hl_planning_s: 0.0,
+            ll_planning_s: 0.0,
+            segments: 0,
+            dmoc_segments: 0,
+            dmoc_solves: 0,
+            dmoc_s: 0.0,
+            waits: 0,
+            yields: 0,
+            lost_s: 0.0,
+            camera_legs: 0,
+            camera_s: 0.0,
+            camera_max_deviation_m: 0.0,
+            warnings: Vec::new(),
+            failure: None,
+            pid,
+            done_s: None,
+        }
+    }
+}
+
 /// The monitor's verdict, as reported.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct VerdictSummary {

@@ -256,30 +256,8 @@ fn run_beating(
     };
     let vehicle = Vehicle::hovering(agent.vehicle.clone(), sim, agent.start, agent.yaw);
     let summary = AgentSummary {
-        name: agent.name.clone(),
-        task: agent.task.display(),
-        satisfied: false,
-        verdict: None,
-        cycles: 0,
-        goals_reached: 0,
-        distance_m: 0.0,
-        control_energy: 0.0,
         hl_planning_s,
-        ll_planning_s: 0.0,
-        segments: 0,
-        dmoc_segments: 0,
-        dmoc_solves: 0,
-        dmoc_s: 0.0,
-        waits: 0,
-        yields: 0,
-        lost_s: 0.0,
-        camera_legs: 0,
-        camera_s: 0.0,
-        camera_max_deviation_m: 0.0,
-        warnings: Vec::new(),
-        failure: None,
-        pid: std::process::id(),
-        done_s: None,
+        ..AgentSummary::before_flight(&agent.name, agent.task.display(), std::process::id())
     };
     let mut shell = Shell {
         mission: &mission,

@@ -160,30 +160,8 @@ impl Coordinator<'_> {
                 });
             let pid = process.and_then(|p| p.child.as_ref()).map_or(0, Child::id);
             let agent = summary.unwrap_or_else(|| AgentSummary {
-                name: a.name.clone(),
-                task: a.task.display(),
-                satisfied: false,
-                verdict: None,
-                cycles: 0,
-                goals_reached: 0,
-                distance_m: 0.0,
-                control_energy: 0.0,
-                hl_planning_s: 0.0,
-                ll_planning_s: 0.0,
-                segments: 0,
-                dmoc_segments: 0,
-                dmoc_solves: 0,
-                dmoc_s: 0.0,
-                waits: 0,
-                yields: 0,
-                lost_s: 0.0,
-                camera_legs: 0,
-                camera_s: 0.0,
-                camera_max_deviation_m: 0.0,
-                warnings: Vec::new(),
                 failure: Some("the agent left no summary".into()),
-                pid,
-                done_s: None,
+                ..AgentSummary::before_flight(&a.name, a.task.display(), pid)
             });
             let report = AgentReport {
                 agent,
