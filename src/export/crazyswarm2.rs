@@ -12,7 +12,9 @@ use nalgebra::Vector3;
 use crate::dynamics::quadrotor::G;
 use crate::mission::Mission;
 use crate::record::flown::{FlownError, flown_reference};
-use crate::trajectory::polynomial::{FitError, FitTolerance, FlightSample, Piecewise, fit, peaks};
+use crate::trajectory::polynomial::{
+    Fit, FitError, FitTolerance, FlightSample, Piecewise, fit, peaks,
+};
 
 /// Bytes of the Crazyflie's trajectory memory (the high-level commander's, firmware 2023+).
 pub const TRAJECTORY_MEMORY_BYTES: usize = 4096;
@@ -181,30 +183,22 @@ fn flights(mission: &Mission, run_dir: &Path) -> Result<Vec<Flight>, ExportError
         .collect()
 }
 
-/// A fitted agent: its trajectory and figures.
+/// A fitted agent: the fit and the tolerance it was made with.
 struct Fitted {
-    trajectory: Piecewise,
+    fit: Fit,
     tolerance: FitTolerance,
-    position_deviation: f64,
-    yaw_deviation: f64,
-    acceleration_deviation: f64,
 }
 
 fn fit_flight(flight: &Flight, tolerance: FitTolerance) -> Result<Fitted, ExportError> {
-    let f = fit(&flight.samples, &tolerance).map_err(|source| ExportError::Fit {
+    let fit = fit(&flight.samples, &tolerance).map_err(|source| ExportError::Fit {
         agent: flight.name.clone(),
         source,
     })?;
-    Ok(Fitted {
-        trajectory: f.trajectory,
-        tolerance,
-        position_deviation: f.position_deviation,
-        yaw_deviation: f.yaw_deviation,
-        acceleration_deviation: f.acceleration_deviation,
-    })
+    Ok(Fitted { fit, tolerance })
 }
 
-/// The first pair (by time) that comes closer than its safety radii, or the closest pair.
+/// The exported trajectories' margins: the pair nearest to breaking its separation (distance, the
+/// two agents, when), the agent nearest to breaking its clearance (clearance, agent, when).
 struct Margins {
     separation: (f64, usize, usize, f64),
     clearance: (f64, usize, f64),
@@ -215,7 +209,7 @@ struct Margins {
 fn margins(mission: &Mission, fitted: &[Fitted]) -> Margins {
     let duration = fitted
         .iter()
-        .map(|f| f.trajectory.duration())
+        .map(|f| f.fit.trajectory.duration())
         .fold(0.0, f64::max);
     let steps = (duration / CHECK_STEP).ceil() as usize;
     let mut m = Margins {
@@ -230,8 +224,10 @@ fn margins(mission: &Mission, fitted: &[Fitted]) -> Margins {
     };
     for step in 0..=steps {
         let t = (step as f64 * CHECK_STEP).min(duration);
-        let positions: Vec<Vector3<f64>> =
-            fitted.iter().map(|f| f.trajectory.position(t)).collect();
+        let positions: Vec<Vector3<f64>> = fitted
+            .iter()
+            .map(|f| f.fit.trajectory.position(t))
+            .collect();
         for (i, p) in positions.iter().enumerate() {
             let radius = mission.agents[i].safety_radius;
             let clearance = mission.world.clearance(p);
@@ -542,8 +538,8 @@ pub fn export(
     }
     let mut agents = Vec::with_capacity(fitted.len());
     for (f, agent) in fitted.iter().zip(&mission.agents) {
-        let pieces = f.trajectory.pieces.len();
-        let parts = split(&f.trajectory).ok_or_else(|| ExportError::Memory {
+        let pieces = f.fit.trajectory.pieces.len();
+        let parts = split(&f.fit.trajectory).ok_or_else(|| ExportError::Memory {
             agent: agent.name.clone(),
             pieces,
             bytes: pieces * PIECE_BYTES,
@@ -554,7 +550,7 @@ pub fn export(
             .into_iter()
             .enumerate()
             .map(|(k, range)| {
-                let start_s = f.trajectory.pieces[..range.start]
+                let start_s = f.fit.trajectory.pieces[..range.start]
                     .iter()
                     .map(|p| p.duration)
                     .sum();
@@ -563,7 +559,7 @@ pub fn export(
                 } else {
                     out_dir.join(format!("{}.csv", agent.name))
                 };
-                let speed = f.trajectory.eval(start_s, 1);
+                let speed = f.fit.trajectory.eval(start_s, 1);
                 PartExport {
                     file,
                     start_s,
@@ -572,9 +568,9 @@ pub fn export(
                 }
             })
             .collect();
-        let (speed, acceleration) = peaks(&f.trajectory, CHECK_STEP);
+        let (speed, acceleration) = peaks(&f.fit.trajectory, CHECK_STEP);
         let (ratio, at) = thrust_ratio(
-            &f.trajectory,
+            &f.fit.trajectory,
             agent.vehicle.max_thrust(),
             agent.vehicle.mass,
         );
@@ -590,11 +586,11 @@ pub fn export(
             file: out_dir.join(format!("{}.csv", agent.name)),
             pieces,
             memory_bytes: pieces * PIECE_BYTES,
-            duration_s: f.trajectory.duration(),
+            duration_s: f.fit.trajectory.duration(),
             tolerance_m: f.tolerance.position,
-            max_deviation_m: f.position_deviation,
-            max_yaw_deviation_rad: f.yaw_deviation,
-            max_acceleration_deviation_m_s2: f.acceleration_deviation,
+            max_deviation_m: f.fit.position_deviation,
+            max_yaw_deviation_rad: f.fit.yaw_deviation,
+            max_acceleration_deviation_m_s2: f.fit.acceleration_deviation,
             max_speed_m_s: speed,
             max_acceleration_m_s2: acceleration,
             thrust_ratio: ratio,
@@ -606,11 +602,11 @@ pub fn export(
         source,
     })?;
     for (f, a) in fitted.iter().zip(&agents) {
-        write(&a.file, &csv(&f.trajectory))?;
+        write(&a.file, &csv(&f.fit.trajectory))?;
         if a.parts.len() > 1 {
             for part in &a.parts {
                 let pieces = Piecewise {
-                    pieces: f.trajectory.pieces[part.pieces.clone()].to_vec(),
+                    pieces: f.fit.trajectory.pieces[part.pieces.clone()].to_vec(),
                 };
                 write(&part.file, &csv(&pieces))?;
             }
@@ -630,21 +626,13 @@ pub fn export(
 
 /// Largest thrust the trajectory needs, m |a + g e₃|, over `max_thrust` N, and when.
 fn thrust_ratio(trajectory: &Piecewise, max_thrust: f64, mass: f64) -> (f64, f64) {
-    let (mut worst, mut at) = (0.0f64, 0.0);
-    let mut start = 0.0;
-    for piece in &trajectory.pieces {
-        let steps = (piece.duration / CHECK_STEP).ceil().max(1.0) as usize;
-        for k in 0..=steps {
-            let s = piece.duration * k as f64 / steps as f64;
+    trajectory
+        .sampled(CHECK_STEP)
+        .map(|(t, piece, s)| {
             let [ax, ay, az, _] = piece.eval(s, 2);
-            let ratio = mass * Vector3::new(ax, ay, az + G).norm() / max_thrust;
-            if ratio > worst {
-                (worst, at) = (ratio, start + s);
-            }
-        }
-        start += piece.duration;
-    }
-    (worst, at)
+            (mass * Vector3::new(ax, ay, az + G).norm() / max_thrust, t)
+        })
+        .fold((0.0, 0.0), |worst, x| if x.0 > worst.0 { x } else { worst })
 }
 
 #[cfg(test)]

@@ -82,6 +82,25 @@ impl Piecewise {
             .map_or([0.0; 4], |(piece, s)| piece.eval(s, derivative))
     }
 
+    /// Every piece sampled at most `dt` seconds apart, its ends included: (time from the
+    /// trajectory's start, the piece, time into it).
+    pub fn sampled(&self, dt: f64) -> impl Iterator<Item = (f64, &Poly4Piece, f64)> + '_ {
+        self.pieces
+            .iter()
+            .scan(0.0, |start, piece| {
+                let at = *start;
+                *start += piece.duration;
+                Some((at, piece))
+            })
+            .flat_map(move |(at, piece)| {
+                let steps = (piece.duration / dt).ceil().max(1.0) as usize;
+                (0..=steps).map(move |k| {
+                    let s = piece.duration * k as f64 / steps as f64;
+                    (at + s, piece, s)
+                })
+            })
+    }
+
     /// Position at `t`, m.
     pub fn position(&self, t: f64) -> Vector3<f64> {
         let [x, y, z, _] = self.eval(t, 0);
@@ -198,17 +217,24 @@ fn jets(times: &[f64], values: &[Vector4<f64>]) -> Vec<Jet> {
         .collect()
 }
 
-/// The septic Hermite piece of `duration` seconds from jet `a` to jet `b`.
-fn hermite(a: &Jet, b: &Jet, duration: f64) -> Poly4Piece {
-    // In τ = s / T the first four coefficients are the start's, and the last four solve the
-    // end's value and three derivatives: rows d^k/dτ^k of τ⁴…τ⁷ at τ = 1.
-    let end = Matrix4::new(
+/// The inverse of the rows d^k/dτ^k (k = 0…3) of τ⁴…τ⁷ at τ = 1: the last four coefficients of a
+/// septic Hermite piece from what its first four leave of the end's value and derivatives.
+static HERMITE_END: std::sync::LazyLock<Matrix4<f64>> = std::sync::LazyLock::new(|| {
+    Matrix4::new(
         1.0, 1.0, 1.0, 1.0, //
         4.0, 5.0, 6.0, 7.0, //
         12.0, 20.0, 30.0, 42.0, //
         24.0, 60.0, 120.0, 210.0,
-    );
-    let inverse = end.try_inverse().unwrap_or_else(Matrix4::identity);
+    )
+    .try_inverse()
+    .unwrap_or_else(Matrix4::identity)
+});
+
+/// The septic Hermite piece of `duration` seconds from jet `a` to jet `b`.
+fn hermite(a: &Jet, b: &Jet, duration: f64) -> Poly4Piece {
+    // In τ = s / T the first four coefficients are the start's, and the last four solve the
+    // end's value and three derivatives (HERMITE_END).
+    let inverse = &*HERMITE_END;
     let t = duration;
     let mut coefficients = [[0.0; COEFFICIENTS]; 4];
     for (axis, c) in coefficients.iter_mut().enumerate() {
@@ -505,18 +531,16 @@ pub fn fit(samples: &[FlightSample], tolerance: &FitTolerance) -> Result<Fit, Fi
 
 /// Peak speed (m/s) and peak acceleration (m/s²) of `trajectory`, sampled every `dt` seconds.
 pub fn peaks(trajectory: &Piecewise, dt: f64) -> (f64, f64) {
-    let (mut speed, mut acceleration) = (0.0f64, 0.0f64);
-    for piece in &trajectory.pieces {
-        let steps = (piece.duration / dt).ceil().max(1.0) as usize;
-        for k in 0..=steps {
-            let s = piece.duration * k as f64 / steps as f64;
+    trajectory
+        .sampled(dt)
+        .fold((0.0f64, 0.0f64), |(speed, acceleration), (_, piece, s)| {
             let [vx, vy, vz, _] = piece.eval(s, 1);
             let [ax, ay, az, _] = piece.eval(s, 2);
-            speed = speed.max(Vector3::new(vx, vy, vz).norm());
-            acceleration = acceleration.max(Vector3::new(ax, ay, az).norm());
-        }
-    }
-    (speed, acceleration)
+            (
+                speed.max(Vector3::new(vx, vy, vz).norm()),
+                acceleration.max(Vector3::new(ax, ay, az).norm()),
+            )
+        })
 }
 
 #[cfg(test)]

@@ -53,8 +53,8 @@ pub(super) struct MetricsTable {
     out: Option<BufWriter<File>>,
     tick: Option<(u64, f64)>,
     rows: Vec<Row>,
-    /// Per agent the buffered (time, separation, clearance) of the recording's series.
-    series: Vec<Vec<(f64, f64, f64)>>,
+    /// Per agent the buffered (time, [separation, clearance]) of the recording's series.
+    series: Vec<Vec<(f64, [f64; 2])>>,
 }
 
 /// A number for the table: empty where there is none (one agent alone, no obstacle); exact (the
@@ -171,7 +171,7 @@ impl MetricsTable {
                     self.out = None;
                 }
             }
-            self.series[k].push((t, row.separation, row.clearance));
+            self.series[k].push((t, [row.separation, row.clearance]));
             *row = Row::empty();
         }
         if self.series.iter().any(|s| s.len() >= SERIES_BATCH) {
@@ -182,12 +182,11 @@ impl MetricsTable {
     fn write_series(&mut self, rec: &mut RrdWriter<BufWriter<File>>) {
         for (k, series) in self.series.iter_mut().enumerate() {
             let name = &self.names[k];
-            for (what, pick) in [("separation", 1usize), ("clearance", 2usize)] {
+            for (m, what) in ["separation", "clearance"].into_iter().enumerate() {
                 let values: Vec<(f64, Scalars)> = series
                     .iter()
-                    .map(|&(t, s, c)| (t, if pick == 1 { s } else { c }))
-                    .filter(|(_, v)| v.is_finite())
-                    .map(|(t, v)| (t, Scalars::single(v)))
+                    .filter(|(_, v)| v[m].is_finite())
+                    .map(|(t, v)| (*t, Scalars::single(v[m])))
                     .collect();
                 let rows: Vec<(f64, &dyn rerun::AsComponents)> =
                     values.iter().map(|(t, s)| (*t, s as _)).collect();
