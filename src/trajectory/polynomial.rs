@@ -339,13 +339,15 @@ fn least_squares(
     }
 }
 
-/// Where a fit is checked: every sample, and halfway between consecutive samples the flight as
-/// their jets continue it (the mean of the third-order Taylor steps from both ends), so that no
-/// piece strays between samples either. Entry 2k is sample k; each holds the time and the jet.
-fn check_points(times: &[f64], jets: &[Jet]) -> Vec<(f64, Jet)> {
+/// Where a fit is checked: every sample (its own value, with the jet's derivatives), and halfway
+/// between consecutive samples the flight as their jets continue it (the mean of the third-order
+/// Taylor steps from both ends), so that no piece strays between samples either. Entry 2k is
+/// sample k; each holds the time and the jet.
+fn check_points(times: &[f64], values: &[Vector4<f64>], jets: &[Jet]) -> Vec<(f64, Jet)> {
     let mut checks = Vec::with_capacity(2 * times.len());
     for k in 0..times.len() {
-        checks.push((times[k], jets[k]));
+        let [_, velocity, acceleration, jerk] = jets[k];
+        checks.push((times[k], [values[k], velocity, acceleration, jerk]));
         if k + 1 < times.len() {
             let h = (times[k + 1] - times[k]) / 2.0;
             let taylor = |jet: &Jet, h: f64| -> Jet {
@@ -431,7 +433,7 @@ pub fn fit(samples: &[FlightSample], tolerance: &FitTolerance) -> Result<Fit, Fi
         values.push(Vector4::new(s.position.x, s.position.y, s.position.z, yaw));
     }
     let jets = jets(&times, &values);
-    let checks = check_points(&times, &jets);
+    let checks = check_points(&times, &values, &jets);
     let within =
         |piece: &Poly4Piece, i: usize, j: usize| deviation(piece, &checks, i, j).within(tolerance);
     // The piece from sample i (starting in `start`) to sample j: the least-squares one where the
