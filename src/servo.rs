@@ -50,7 +50,7 @@ use crate::vision::{Camera, CameraSettings, CorridorFeatures, Frame};
 use crate::world::corridor::Corridor;
 
 /// `[planner.servo]`: the corridor navigator's law. Defaults suit both presets.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct ServoSettings {
     /// Forward speed along a corridor, m/s. Default 0.8.

@@ -10,9 +10,11 @@ use super::status::{Status, usage_error};
 /// Parse and validate mission files; report every problem with its location.
 ///
 /// Parses and validates; reports every problem at once with file, line, column, the source line
-/// with a caret and a one-line hint. An unknown key (with "did you mean" the known one) does not
-/// hide the rest: it is reported, set aside, and the rest of the file validated. Exit status 0
-/// valid, 1 invalid, 2 usage or I/O error.
+/// with a caret and a one-line hint. Neither an unknown key (with "did you mean" the known one) nor
+/// a value of the wrong type or shape hides the rest: each is reported and set aside (a bad value of
+/// a required key sets aside its agent, obstacle or action), the rest of the file validated, and
+/// what only follows from a set-aside value not reported again. Exit status 0 valid, 1 invalid, 2
+/// usage or I/O error.
 #[derive(clap::Args)]
 pub struct Args {
     /// Mission files (TOML).

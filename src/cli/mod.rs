@@ -17,6 +17,7 @@ pub mod new;
 pub mod output;
 pub mod plan;
 pub mod run;
+pub mod schema;
 pub mod serve;
 pub mod show;
 pub mod sim;

@@ -11,7 +11,8 @@ use super::status::{Status, usage_error};
 /// a pick action, a region to avoid), `warehouse` (shelving, columns, three vehicles, every field
 /// of the format), `building` (MF-BUG2 scouts searching offices for a cue by laser alone), `corridor`
 /// (a corridor flown by the camera), `fleet` (eight agents patrolling a pillared hall). Refuses to
-/// overwrite a file unless `--force`.
+/// overwrite a file unless `--force`. Beside it goes `kestrel.schema.json` (`kestrel schema`), which the
+/// mission's first line points editors at (key completion, documentation, typos flagged).
 #[derive(clap::Args)]
 pub struct Args {
     /// The mission file to write.
@@ -85,11 +86,16 @@ const SPECS: &[(&str, &str)] = &[
     ),
 ];
 
-/// The template's text for a mission named `name`: a header, the name replaced, task files inlined.
-pub fn render(template: Template, name: &str) -> String {
+/// File name of the schema written beside a new mission.
+pub const SCHEMA_FILE: &str = "kestrel.schema.json";
+
+/// The template's text for a mission named `name`: a header, the name replaced, task files inlined;
+/// with `schema`, a first line pointing editors at it.
+pub fn render(template: Template, name: &str, schema: Option<&str>) -> String {
     let (label, text, first) = template.source();
     let quoted = toml::Value::String(name.to_string()).to_string();
-    let mut out = format!("# Written by `kestrel new --template {label}`.\n");
+    let mut out = schema.map_or_else(String::new, |s| format!("#:schema ./{s}\n"));
+    out.push_str(&format!("# Written by `kestrel new --template {label}`.\n"));
     let mut line = String::from("# Change first:");
     for word in first.split_whitespace() {
         if line.len() + 1 + word.len() > 98 {
@@ -104,7 +110,8 @@ pub fn render(template: Template, name: &str) -> String {
     out.push_str(".\n# Every key, its unit and default: docs/mission-format.md. Then `kestrel check` this file\n\
                   # (every problem with its place) and `kestrel run` it.\n");
     let mut named = false;
-    for line in text.lines() {
+    // The shipped mission's own schema line points into the repository.
+    for line in text.lines().filter(|l| !l.starts_with("#:schema")) {
         if !named && line.starts_with("name = ") {
             out.push_str(&format!("name = {quoted}\n"));
             named = true;
@@ -147,20 +154,46 @@ pub fn run(args: Args) -> Status {
         || "mission".to_string(),
         |s| s.to_string_lossy().to_string(),
     );
-    let text = render(args.template, &name);
-    if let Some(parent) = args.file.parent().filter(|p| !p.as_os_str().is_empty())
-        && let Err(e) = std::fs::create_dir_all(parent)
-    {
-        return usage_error(format!("cannot create {}: {e}", parent.display()));
+    let folder = args
+        .file
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(std::path::Path::new("."));
+    if let Err(e) = std::fs::create_dir_all(folder) {
+        return usage_error(format!("cannot create {}: {e}", folder.display()));
     }
-    match std::fs::write(&args.file, text) {
-        Ok(()) => {
-            println!(
-                "wrote {f}: `kestrel check {f}`, then `kestrel run {f}`",
-                f = args.file.display()
-            );
-            Status::SUCCESS
+    let schema_path = folder.join(SCHEMA_FILE);
+    let schema = write_schema(&schema_path);
+    let text = render(args.template, &name, schema.is_ok().then_some(SCHEMA_FILE));
+    if let Err(e) = std::fs::write(&args.file, text) {
+        return usage_error(format!("cannot write {}: {e}", args.file.display()));
+    }
+    let f = args.file.display();
+    match schema {
+        Ok(path) => println!(
+            "wrote {f} and its schema {}: `kestrel check {f}`, then `kestrel run {f}`",
+            path.display()
+        ),
+        Err(why) => println!(
+            "wrote {f} (without a schema line: {why}): `kestrel check {f}`, then `kestrel run {f}`"
+        ),
+    }
+    Status::SUCCESS
+}
+
+/// Writes the mission schema at `path`, unless a file there is not one of kestrel's (a schema kestrel
+/// wrote is replaced by the current one); says why not.
+fn write_schema(path: &std::path::Path) -> Result<&std::path::Path, String> {
+    let text = super::schema::schema_text();
+    if let Ok(old) = std::fs::read_to_string(path) {
+        if old == text {
+            return Ok(path);
         }
-        Err(e) => usage_error(format!("cannot write {}: {e}", args.file.display())),
+        if !old.contains("\"title\": \"kestrel mission\"") {
+            return Err(format!("{} exists and is not kestrel's", path.display()));
+        }
     }
+    std::fs::write(path, text)
+        .map(|()| path)
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))
 }

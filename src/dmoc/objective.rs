@@ -4,7 +4,9 @@
 use serde::{Deserialize, Serialize};
 
 /// What DMOC minimises.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, clap::ValueEnum)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, clap::ValueEnum, schemars::JsonSchema,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum Objective {
     /// Control energy h Σ |u_k|².

@@ -9,7 +9,9 @@ use super::segment::SegmentSettings;
 use crate::settings::{SettingsProblem, positive};
 
 /// Which DMOC transcription to solve.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, clap::ValueEnum)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, clap::ValueEnum, schemars::JsonSchema,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum Transcription {
     /// SO(3)×R³ with the Cayley map (the side-by-side benchmark with IPOPT).
@@ -19,7 +21,7 @@ pub enum Transcription {
 }
 
 /// `[planner.dmoc]`: trajectory optimization (thesis chapter 3).
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct DmocSettings {
     /// Default `so3xr3`.

@@ -29,7 +29,7 @@ use crate::sensing::{LaserSettings, Scan};
 use crate::settings::{SettingsProblem, positive};
 
 /// Which way boundary following turns at a hit.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Turn {
     /// Turn left: the wall stays on the right.
@@ -43,7 +43,7 @@ pub enum Turn {
 
 /// `[planner.bug2]`: the MF-BUG2 navigator's own parameters (the thesis's are lost; these are
 /// kestrel's, chosen for a 0.2–0.35 m vehicle in rooms with 1 m doors).
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Bug2Settings {
     /// Cruise speed, m/s. Default 0.6.

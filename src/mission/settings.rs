@@ -9,7 +9,7 @@ use crate::path::bitrrt::settings::BitrrtSettings;
 use crate::servo::ServoSettings;
 
 /// `[planner]`: how every agent plans. All fields are optional.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlannerSettings {
     /// Seed of every random choice (sampling, noise); each agent derives its own stream from this seed and
@@ -22,7 +22,9 @@ pub struct PlannerSettings {
     /// Extra cost per metre of transition-system edge close to obstacles, 1/m; 0 for pure path length.
     /// Default 0.
     pub clearance_penalty: f64,
+    /// The path planner of each leg.
     pub bitrrt: BitrrtSettings,
+    /// The trajectory optimizer of each leg (thesis ch. 3).
     pub dmoc: DmocSettings,
     /// The corridor navigator's law.
     pub servo: ServoSettings,

@@ -190,6 +190,145 @@ fn key_value(text: &str, start: usize, end: usize) -> Range<usize> {
     from..end
 }
 
+/// The entry a value belongs to: the innermost `key = value` whose value holds a span, and the
+/// element of an array of tables (`[[agents]]`, `actions = [{ … }]`) that holds the entry, if any.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Owner {
+    /// Span of the entry's key.
+    pub key: Range<usize>,
+    /// The key as written.
+    pub name: String,
+    /// From the first to the last byte of the table that holds the entry.
+    pub table: Range<usize>,
+    /// The array element that holds the entry: what to blank to drop it, its extent, its `name`.
+    pub item: Option<Item>,
+}
+
+/// An element of an array of tables.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Item {
+    /// Blanking these leaves the array without the element.
+    pub ranges: Vec<Range<usize>>,
+    /// From its first to its last byte.
+    pub extent: Range<usize>,
+    /// Its `name = "…"`, if it has one.
+    pub name: Option<String>,
+}
+
+/// The entry that holds `span` (a value, or a part of one), anywhere in the document.
+pub fn owner(text: &str, span: &Range<usize>) -> Option<Owner> {
+    let doc = toml::de::DeTable::parse(text).ok()?;
+    let root = extent_of_table(doc.get_ref(), 0..0);
+    owner_in(text, doc.get_ref(), root, None, span)
+}
+
+fn owner_in(
+    text: &str,
+    table: &toml::de::DeTable<'_>,
+    table_extent: Range<usize>,
+    item: Option<&Item>,
+    span: &Range<usize>,
+) -> Option<Owner> {
+    use toml::de::DeValue;
+    let holds = |r: &Range<usize>| r.start <= span.start && span.end <= r.end;
+    for (k, v) in table.iter() {
+        let extent = extent_of(v);
+        if !holds(&extent) {
+            continue;
+        }
+        let deeper = match v.get_ref() {
+            DeValue::Table(t) => owner_in(text, t, extent.clone(), item, span),
+            DeValue::Array(items) => items.iter().find_map(|element| match element.get_ref() {
+                DeValue::Table(t) if holds(&extent_of(element)) => {
+                    let element = Item {
+                        ranges: element_ranges(text, element),
+                        extent: extent_of(element),
+                        name: t
+                            .iter()
+                            .find(|(k, _)| k.get_ref() == "name")
+                            .and_then(|(_, v)| match v.get_ref() {
+                                DeValue::String(s) => Some(s.to_string()),
+                                _ => None,
+                            }),
+                    };
+                    owner_in(text, t, element.extent.clone(), Some(&element), span)
+                }
+                _ => None,
+            }),
+            _ => None,
+        };
+        return deeper.or_else(|| {
+            Some(Owner {
+                key: k.span(),
+                name: k.get_ref().to_string(),
+                table: table_extent.clone(),
+                item: item.cloned(),
+            })
+        });
+    }
+    None
+}
+
+/// From the first to the last byte of a value and everything under it (a `[header]` table's own
+/// span is its header alone).
+fn extent_of(value: &toml::Spanned<toml::de::DeValue<'_>>) -> Range<usize> {
+    match value.get_ref() {
+        toml::de::DeValue::Table(t) => extent_of_table(t, value.span()),
+        toml::de::DeValue::Array(items) => items
+            .iter()
+            .map(extent_of)
+            .fold(value.span(), |a, b| hull(&a, &b)),
+        _ => value.span(),
+    }
+}
+
+fn extent_of_table(table: &toml::de::DeTable<'_>, own: Range<usize>) -> Range<usize> {
+    table.iter().fold(own, |a, (k, v)| {
+        let a = if a.is_empty() && a.start == 0 {
+            k.span()
+        } else {
+            a
+        };
+        hull(&hull(&a, &k.span()), &extent_of(v))
+    })
+}
+
+fn hull(a: &Range<usize>, b: &Range<usize>) -> Range<usize> {
+    a.start.min(b.start)..a.end.max(b.end)
+}
+
+/// The ranges that hold one element of an array: a `[[header]]` table's header and entries, or an
+/// inline table with the comma that separates it from a neighbour.
+fn element_ranges(text: &str, element: &toml::Spanned<toml::de::DeValue<'_>>) -> Vec<Range<usize>> {
+    let span = element.span();
+    if text.get(span.clone()).is_some_and(|t| t.starts_with("[[")) {
+        let mut out = vec![span];
+        if let toml::de::DeValue::Table(t) = element.get_ref() {
+            for (k, v) in t.iter() {
+                entry(text, k.span(), v, &mut out);
+            }
+        }
+        return out;
+    }
+    let bytes = text.as_bytes();
+    let mut to = span.end;
+    while to < bytes.len() && bytes[to].is_ascii_whitespace() {
+        to += 1;
+    }
+    let mut from = span.start;
+    while from > 0 && bytes[from - 1].is_ascii_whitespace() {
+        from -= 1;
+    }
+    let inline = if to < bytes.len() && bytes[to] == b',' {
+        span.start..to + 1
+    } else if from > 0 && bytes[from - 1] == b',' {
+        from - 1..span.end
+    } else {
+        span
+    };
+    vec![inline]
+}
+
 /// `text` with every byte of `ranges` but line breaks turned into spaces: the same length and
 /// lines, so every other span still points where it did.
 pub fn blanked(text: &str, ranges: &[Range<usize>]) -> String {
@@ -272,6 +411,36 @@ mod tests {
         ] {
             assert!(toml::de::DeTable::parse(&blank).is_ok(), "{blank:?}");
         }
+    }
+
+    #[test]
+    fn a_value_is_owned_by_its_innermost_entry_and_array_element() {
+        let text = "x = 1\n[[agents]]\nname = \"a\"\nstart = [1, \"q\", 3]\n\
+                    actions = [{ name = \"p\", duration = \"z\" }, { name = \"r\" }]\n[[agents]]\nname = \"b\"\n";
+        let at = |needle: &str| {
+            let start = text.find(needle).expect("in the text");
+            start..start + needle.len()
+        };
+        let owner = owner(text, &at("\"q\"")).expect("owned");
+        assert_eq!(owner.name, "start");
+        let item = owner.item.expect("in an agent");
+        assert_eq!(item.name.as_deref(), Some("a"));
+        assert_eq!(
+            squeeze(&blanked(text, &item.ranges)),
+            "x = 1 [[agents]] name = \"b\""
+        );
+        let owner = super::owner(text, &at("\"z\"")).expect("owned");
+        assert_eq!(owner.name, "duration");
+        let item = owner.item.expect("in an action");
+        assert_eq!(item.name.as_deref(), Some("p"));
+        let without = blanked(text, &item.ranges);
+        assert!(toml::de::DeTable::parse(&without).is_ok(), "{without:?}");
+        assert!(
+            squeeze(&without).contains("actions = [ { name = \"r\" }]"),
+            "{without}"
+        );
+        let owner = super::owner(text, &(4..5)).expect("owned");
+        assert_eq!((owner.name.as_str(), owner.item), ("x", None));
     }
 
     #[test]

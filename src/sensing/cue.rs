@@ -9,7 +9,7 @@ use crate::settings::SettingsProblem;
 use crate::world::building::Cue;
 
 /// `[agents.bug2.cue_sensor]`. Default: misses 5 % of its readings.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct CueSensorSettings {
     /// Probability that a reading within the detection radius misses the cue. Default 0.05.
@@ -55,7 +55,7 @@ impl CueSensorSettings {
 }
 
 /// `[agents.bug2.position]`: the 2-D position fix. Default σ = 0.05 m, 10 fixes per second.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct PositionSettings {
     /// Standard deviation of each coordinate, m. Default 0.05.

@@ -14,7 +14,7 @@ use crate::settings::{SettingsProblem, positive};
 
 /// `[agents.bug2.laser]`. Default: 72 beams over 360°, 6 m range, σ = 0.01 m, no dropouts, 10 scans
 /// per second — a small 2-D scanner.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct LaserSettings {
     /// Beams per scan. Default 72.

@@ -8,7 +8,7 @@ use crate::settings::{SettingsProblem, positive};
 
 /// `[agents.camera]`: the onboard camera and its image processing. Defaults: a small 640 × 480
 /// camera with 77° horizontal field of view, pitched 10° down, at 30 frames per second.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct CameraSettings {
     /// Image width, px. Default 640.
@@ -19,8 +19,9 @@ pub struct CameraSettings {
     pub fx: f64,
     /// Focal length along the columns, px. Default 400.
     pub fy: f64,
-    /// Principal point, px; default the image centre.
+    /// Principal point's column, px; default the image centre.
     pub cx: Option<f64>,
+    /// Principal point's row, px; default the image centre.
     pub cy: Option<f64>,
     /// Mounting pitch below the body's forward axis, rad. Default 0.1745 (10°).
     pub pitch: f64,

@@ -15,7 +15,13 @@ fn every_template_checks_and_flies_as_written_and_no_file_is_overwritten() {
         let f = file.to_str().expect("utf-8");
         run_ok(&["new", f, "--template", template]);
         let text = std::fs::read_to_string(&file).expect("written");
-        assert!(text.starts_with(&format!("# Written by `kestrel new --template {template}`")));
+        // Editors are pointed at the schema written beside it, which is the current one.
+        assert!(text.starts_with(&format!(
+            "#:schema ./kestrel.schema.json\n# Written by `kestrel new --template {template}`"
+        )));
+        let schema =
+            std::fs::read_to_string(dir.path().join("kestrel.schema.json")).expect("schema");
+        assert_eq!(schema, kestrel::mission::schema::json_schema_text());
         // kestrel's header: up to the line that says what to run (the template's own comments follow).
         let end = text.find("`kestrel run` it.\n").expect("the header's end");
         let header: Vec<&str> = text[..end].lines().collect();
@@ -47,6 +53,23 @@ fn every_template_checks_and_flies_as_written_and_no_file_is_overwritten() {
         assert!(String::from_utf8_lossy(&again.stderr).contains("--force"));
         assert_eq!(std::fs::read_to_string(&file).expect("still there"), text);
     }
+}
+
+#[test]
+fn a_schema_file_that_is_not_kestrels_is_left_alone() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let theirs = dir.path().join("kestrel.schema.json");
+    std::fs::write(&theirs, "{\"title\": \"someone else's\"}\n").expect("write");
+    let file = dir.path().join("m.toml");
+    let out = run_ok(&["new", file.to_str().expect("utf-8")]);
+    let out = String::from_utf8_lossy(&out.stdout);
+    assert!(out.contains("without a schema line"), "{out}");
+    let text = std::fs::read_to_string(&file).expect("written");
+    assert!(text.starts_with("# Written by"), "{text}");
+    assert_eq!(
+        std::fs::read_to_string(&theirs).expect("kept"),
+        "{\"title\": \"someone else's\"}\n"
+    );
 }
 
 /// The visible commands, from `kestrel --help`.

@@ -12,6 +12,13 @@ fn every_shipped_mission_checks_clean() {
     let missions = tomls(&repo().join("missions"));
     assert!(missions.len() >= 5, "missions/ holds the shipped missions");
     for path in &missions {
+        // Editors find the schema from the first line (`schema/mission.schema.json`).
+        let text = std::fs::read_to_string(path).expect("readable");
+        assert!(
+            text.starts_with("#:schema ../schema/mission.schema.json\n"),
+            "{} does not start with its schema line",
+            path.display()
+        );
         let checked = mission::check_file(path).expect("readable");
         assert!(
             checked.diagnostics.is_empty(),
@@ -190,6 +197,119 @@ fn unknown_keys_do_not_hide_the_other_problems() {
         "did you mean `pick`?",
     ] {
         assert!(stderr.contains(hint), "{hint} missing from {stderr}");
+    }
+}
+
+/// A hand-written world whose cylinders are given as `center = [x, y]` and `z = [z0, z1]`, with bad
+/// values in regions, agents, an inline action and the planner: every one is reported in one run,
+/// with the checks the rest still allows, and nothing that only follows from a bad value.
+#[test]
+fn every_value_of_the_wrong_type_is_reported_at_once() {
+    let path = repo().join("tests/data/invalid/many_broken_items.toml");
+    let text = std::fs::read_to_string(&path).expect("read");
+    let checked = mission::check_file(&path).expect("readable");
+    assert!(checked.mission.is_none());
+    let found: Vec<(&str, usize, &str)> = checked
+        .diagnostics
+        .iter()
+        .map(|d| (d.kind.code(), d.line_col().0, &text[d.span.clone()]))
+        .collect();
+    // (code, line, the text under the caret)
+    let expected: Vec<(&str, usize, &str)> = vec![
+        ("mission::missing_field", 14, "\"cylinder\""),
+        ("mission::invalid_type", 15, "[3.0, 3.0]"),
+        ("mission::unknown_field", 16, "z"),
+        ("mission::missing_field", 21, "\"cylinder\""),
+        ("mission::invalid_type", 22, "[6.0, 3.0]"),
+        ("mission::unknown_field", 23, "z"),
+        ("mission::invalid_type", 30, "\"wide\""),
+        ("mission::invalid_type", 43, "\"top\""),
+        ("mission::invalid_type", 47, "[1.0, 1.0]"),
+        ("mission::unknown_proposition", 55, "nowhere"),
+        ("mission::invalid_type", 56, "\"big\""),
+        ("mission::invalid_type", 57, "\"long\""),
+        ("mission::invalid_value", 57, "0.0"),
+        ("mission::invalid_type", 62, "7"),
+        ("mission::invalid_value", 66, "-3"),
+        ("mission::invalid_type", 67, "\"two\""),
+    ];
+    assert_eq!(found, expected);
+    let messages: Vec<String> = checked
+        .diagnostics
+        .iter()
+        .map(|d| d.message.clone())
+        .collect();
+    assert!(messages[0].contains("needs `height`"), "{messages:?}");
+    assert!(messages[6].ends_with("expected a number"), "{messages:?}");
+    assert!(
+        messages[14].ends_with("expected a whole number, 0 or more"),
+        "{messages:?}"
+    );
+    // Follow-ons of the blanked values are not reported: the `center`s and the `radius`, the `max`
+    // of region `goal` and the region itself in a2's task, the dropped action's `duration`.
+    for follow_on in [
+        "needs `center`",
+        "needs `radius`",
+        "needs `max`",
+        "`goal`",
+        "missing field",
+    ] {
+        assert!(
+            !messages.iter().any(|m| m.contains(follow_on)),
+            "{follow_on} reported: {messages:?}"
+        );
+    }
+}
+
+/// Recovery never loses a problem the file had without it: each bad value, alone in a valid
+/// mission, is reported at the same place as in the file of many.
+#[test]
+fn each_bad_value_alone_is_reported_where_the_many_report_it() {
+    let shipped =
+        std::fs::read_to_string(repo().join("tests/data/invalid/task_unknown_proposition.toml"))
+            .expect("read");
+    let valid = shipped.replace("pikc", "pick");
+    assert!(mission::Mission::from_text("ok", &valid, std::path::Path::new(".")).is_ok());
+    let cases = [
+        (
+            "start = [1.0, 1.0, 0.5]",
+            "start = [1.0, 1.0]",
+            "[1.0, 1.0]",
+        ),
+        ("safety_radius = 0.1", "safety_radius = \"big\"", "\"big\""),
+        ("vehicle = \"crazyflie\"", "vehicle = 7", "7"),
+        ("duration = 1.0", "duration = \"long\"", "\"long\""),
+        ("resolution = 0.2", "resolution = \"fine\"", "\"fine\""),
+    ];
+    let mut all = valid.clone();
+    for (good, bad, _) in cases {
+        assert!(all.contains(good), "{good}");
+        all = all.replacen(good, bad, 1);
+    }
+    let at = |text: &str| -> Vec<(String, String)> {
+        let checked =
+            mission::Mission::from_text("m", text, std::path::Path::new(".")).expect_err("invalid");
+        checked
+            .iter()
+            .filter(|d| d.kind.code() == "mission::invalid_type")
+            .map(|d| {
+                (
+                    text[d.span.clone()].to_string(),
+                    format!("{:?}", d.line_col()),
+                )
+            })
+            .collect()
+    };
+    let together = at(&all);
+    assert_eq!(together.len(), cases.len(), "{together:?}");
+    for (good, bad, caret) in cases {
+        let alone = at(&valid.replacen(good, bad, 1));
+        assert_eq!(alone.len(), 1, "{bad}: {alone:?}");
+        assert_eq!(alone[0].0, caret);
+        assert!(
+            together.contains(&alone[0]),
+            "{bad}: {alone:?} not in {together:?}"
+        );
     }
 }
 

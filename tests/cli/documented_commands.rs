@@ -57,6 +57,7 @@ const COMMANDS: &[&str] = &[
     "new",
     "completions",
     "man",
+    "schema",
 ];
 
 /// How long one documented command may take here before the test calls it slow.

@@ -93,6 +93,7 @@ const R_POS: usize = 9;
     serde::Deserialize,
     serde::Serialize,
     clap::ValueEnum,
+    schemars::JsonSchema,
 )]
 #[serde(rename_all = "snake_case")]
 pub enum GroupMethod {

@@ -12,15 +12,10 @@ impl Validator<'_> {
     ) -> Option<Vec<Agent>> {
         if raw.is_empty() {
             self.out.push(
-                Diagnostic::error(
-                    Kind::MissingField,
-                    self.source,
-                    0..0,
-                    "the mission has no agents",
-                )
-                .with_label("no [[agents]] table")
-                .with_help("add at least one [[agents]] table")
-                .warning(),
+                Diagnostic::error(Kind::MissingField, self.source, 0..0, NO_AGENTS)
+                    .with_label("no [[agents]] table")
+                    .with_help("add at least one [[agents]] table")
+                    .warning(),
             );
         }
         let mut names = HashMap::new();

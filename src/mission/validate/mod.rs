@@ -5,8 +5,8 @@ use std::io;
 use std::ops::Range;
 use std::path::Path;
 
+use super::schema::Spanned;
 use nalgebra::Vector3;
-use toml::Spanned;
 
 use super::diagnostic::{Diagnostic, DiagnosticKind as Kind, SourceFile};
 use super::schema::{RawAgent, RawMission, RawShape, RawVehicle, RawWorld, Vec3};
@@ -30,8 +30,11 @@ mod task;
 mod vehicle;
 mod world;
 
-/// Unknown keys reported before the parse gives up on the rest of the file.
-const MAX_UNKNOWN_KEYS: usize = 64;
+/// The warning of a mission without agents.
+const NO_AGENTS: &str = "the mission has no agents";
+
+/// Unknown keys and bad values reported before the parse gives up on the rest of the file.
+const MAX_RECOVERIES: usize = 64;
 
 /// Finest octree depth accepted: 2^16 cells per axis.
 const MAX_OCTREE_DEPTH: u32 = 16;
@@ -44,28 +47,7 @@ pub fn check_source(
     base: &Path,
     read_file: &mut dyn FnMut(&Path) -> io::Result<String>,
 ) -> Checked {
-    // An unknown key must not hide the file's other problems: each one is reported, blanked out of
-    // the text (offsets and lines unchanged) and the rest parsed again.
-    let mut unknown = Vec::new();
-    let mut text = source.text.to_string();
-    let parsed: Option<RawMission> = loop {
-        match toml::from_str(&text) {
-            Ok(raw) => break Some(raw),
-            Err(e) => {
-                let key = e
-                    .span()
-                    .filter(|_| e.message().starts_with("unknown field"));
-                let ranges = key
-                    .filter(|_| unknown.len() < MAX_UNKNOWN_KEYS)
-                    .and_then(|key| spans::entry_ranges(&text, &key));
-                unknown.push(toml_error(source, &e));
-                match ranges.map(|r| spans::blanked(&text, &r)) {
-                    Some(rest) if rest != text => text = rest,
-                    _ => break None,
-                }
-            }
-        }
-    };
+    let (parsed, unknown, recovered) = parse_recovering(source);
     // A misspelled key leaves the key it meant missing: that follows from the first problem and is
     // not reported again.
     let meant: Vec<String> = unknown
@@ -83,12 +65,130 @@ pub fn check_source(
     diagnostics.retain(|d| {
         d.kind != Kind::MissingField || !meant.iter().any(|name| d.message.contains(name.as_str()))
     });
+    diagnostics.retain(|d| !recovered.follows(d));
     diagnostics.sort_by_key(|d| (d.file.name != source.name, d.span.start));
     let ok = !diagnostics.iter().any(Diagnostic::is_error);
     Checked {
         mission: if ok { mission } else { None },
         diagnostics,
     }
+}
+
+/// What the parse left out to go on past a value of the wrong type: the checks that then miss it
+/// are not reported again.
+#[derive(Default)]
+struct Recovered {
+    /// Entries blanked, by key, with the table that held them.
+    entries: Vec<(String, Range<usize>)>,
+    /// Names of the array elements (agents, regions, …) that held a bad value: blanked, or dropped
+    /// when the value's key is required.
+    items: Vec<String>,
+    /// Whether an agent was dropped: "no agents" may follow.
+    agent_dropped: bool,
+}
+
+impl Recovered {
+    /// Whether `d` only repeats a problem already reported: a key found missing after its bad value
+    /// was blanked, or a name unknown because its element was dropped.
+    fn follows(&self, d: &Diagnostic) -> bool {
+        let missing = d.kind == Kind::MissingField
+            && self.entries.iter().any(|(key, table)| {
+                table.start <= d.span.start && d.span.end <= table.end && d.message.contains(key)
+            });
+        let dropped = matches!(
+            d.kind,
+            Kind::UnknownName | Kind::UnknownRegion | Kind::UnknownProposition
+        ) && d
+            .message
+            .rsplit_once("unknown ")
+            .and_then(|(_, rest)| rest.split('`').nth(1))
+            .is_some_and(|unknown| self.items.iter().any(|name| name == unknown));
+        let no_agents = self.agent_dropped && d.message == NO_AGENTS;
+        missing || dropped || no_agents
+    }
+}
+
+/// Parses the file, going on past every problem the deserializer stops at that can be located: an
+/// unknown key is reported and blanked out of the text (offsets and lines unchanged); so is a value
+/// of the wrong type, shape or range, and when its key is required, the array element that holds it
+/// (an agent, an obstacle, an action) is dropped instead. Returns the mission when the rest parses,
+/// every such problem, and what was left out.
+fn parse_recovering(source: &SourceFile) -> (Option<RawMission>, Vec<Diagnostic>, Recovered) {
+    let mut found = Vec::new();
+    let mut recovered = Recovered::default();
+    let mut text = source.text.to_string();
+    // The entries blanked for a bad value: if a later parse misses one, its element goes.
+    let mut blanked: Vec<spans::Owner> = Vec::new();
+    let parsed = loop {
+        let e = match toml::from_str::<RawMission>(&text) {
+            Ok(raw) => break Some(raw),
+            Err(e) => e,
+        };
+        let Some(span) = e.span().filter(|_| found.len() < MAX_RECOVERIES) else {
+            found.push(toml_error(source, &e));
+            break None;
+        };
+        let diagnostic = toml_error(source, &e);
+        let ranges = match diagnostic.kind {
+            Kind::UnknownField => {
+                found.push(diagnostic);
+                spans::entry_ranges(&text, &span)
+            }
+            Kind::InvalidType | Kind::InvalidValue | Kind::UnknownName => {
+                found.push(diagnostic);
+                let owner = spans::owner(&text, &span);
+                let ranges = owner
+                    .as_ref()
+                    .and_then(|o| spans::entry_ranges(&text, &o.key));
+                if let Some(o) = &owner {
+                    recovered.entries.push((o.name.clone(), o.table.clone()));
+                    // The element may not survive its checks without the value: a name
+                    // unknown because of it follows too.
+                    recovered
+                        .items
+                        .extend(o.item.as_ref().and_then(|item| item.name.clone()));
+                }
+                blanked.extend(owner);
+                ranges
+            }
+            Kind::MissingField => {
+                // Missing because its bad value was blanked: a follow-on, not reported.
+                let required = blanked
+                    .iter()
+                    .position(|o| {
+                        e.message().contains(&format!("`{}`", o.name))
+                            && o.item.as_ref().is_none_or(|item| {
+                                item.extent.start <= span.start && span.start <= item.extent.end
+                            })
+                    })
+                    .map(|at| blanked.remove(at));
+                match required {
+                    // The bad value's key is required: its element goes, already reported.
+                    Some(o) => o.item.map(|item| {
+                        recovered.agent_dropped |= item
+                            .ranges
+                            .first()
+                            .and_then(|r| text.get(r.clone()))
+                            .is_some_and(|header| header.starts_with("[[agents]]"));
+                        item.ranges
+                    }),
+                    None => {
+                        found.push(diagnostic);
+                        None
+                    }
+                }
+            }
+            _ => {
+                found.push(diagnostic);
+                None
+            }
+        };
+        match ranges.map(|r| spans::blanked(&text, &r)) {
+            Some(rest) if rest != text => text = rest,
+            _ => break None,
+        }
+    };
+    (parsed, found, recovered)
 }
 
 /// A TOML or schema error from the deserializer, classified.
@@ -117,13 +217,31 @@ fn toml_error(source: &SourceFile, e: &toml::de::Error) -> Diagnostic {
     } else {
         (Kind::Syntax, "this is not valid TOML here".to_string())
     };
-    let first_line = message.lines().next().unwrap_or("invalid TOML").to_string();
+    let first_line = message.lines().next().unwrap_or("invalid TOML");
+    let first_line = match kind {
+        Kind::InvalidType | Kind::InvalidValue => in_words(first_line),
+        _ => first_line.to_string(),
+    };
     Diagnostic::error(kind, source, span, first_line.clone())
         .with_label(first_line)
         .with_help(help)
 }
 
-/// serde lists the accepted names after "expected"; pass them on.
+/// serde's expectation in the mission's words: "expected f64" is "expected a number".
+fn in_words(message: &str) -> String {
+    let Some((head, expected)) = message.rsplit_once("expected ") else {
+        return message.to_string();
+    };
+    let words = match expected.trim() {
+        "f64" | "f32" => "a number",
+        "u8" | "u16" | "u32" | "u64" | "usize" => "a whole number, 0 or more",
+        "i8" | "i16" | "i32" | "i64" | "isize" => "a whole number",
+        "a boolean" | "bool" => "true or false",
+        other => other,
+    };
+    format!("{head}expected {words}")
+}
+
 /// The help of an unknown key or variant: "did you mean …" when one known name is close, then the
 /// names serde expected (its message reads "unknown field `x`, expected one of `a`, `b`").
 fn unknown_field_help(message: &str) -> String {
@@ -172,6 +290,25 @@ impl Validator<'_> {
             );
             None
         }
+    }
+
+    /// A key the format requires but the struct keeps optional (so that a bad value in it does not
+    /// stop the parse): reported at its table when missing, as the deserializer would.
+    fn required<'r, T>(
+        &mut self,
+        v: &'r Option<Spanned<T>>,
+        table: Range<usize>,
+        key: &str,
+    ) -> Option<&'r Spanned<T>> {
+        if v.is_none() {
+            self.error(
+                Kind::MissingField,
+                table,
+                format!("missing field `{key}`"),
+                "add the missing key to this table",
+            );
+        }
+        v.as_ref()
     }
 
     fn positive(&mut self, v: &Spanned<f64>, what: &str, unit: &str) -> Option<f64> {

@@ -5,17 +5,29 @@ use super::*;
 impl Validator<'_> {
     pub(super) fn world(&mut self, raw: &RawMission) -> Option<World> {
         let w = raw.world.get_ref();
-        let bmin = self.finite3(&w.bounds.get_ref().min, "bounds.min");
-        let bmax = self.finite3(&w.bounds.get_ref().max, "bounds.max");
-        let bounds = match (bmin, bmax) {
-            (Some(min), Some(max)) => {
+        let table = raw.world.span();
+        let raw_bounds = self.required(&w.bounds, table.clone(), "bounds");
+        let (raw_min, raw_max) = match raw_bounds {
+            Some(b) => {
+                let inner = b.get_ref();
+                (
+                    self.required(&inner.min, b.span(), "min"),
+                    self.required(&inner.max, b.span(), "max"),
+                )
+            }
+            None => (None, None),
+        };
+        let bmin = raw_min.and_then(|m| self.finite3(m, "bounds.min"));
+        let bmax = raw_max.and_then(|m| self.finite3(m, "bounds.max"));
+        let bounds = match (bmin, bmax, raw_bounds) {
+            (Some(min), Some(max), Some(raw_bounds)) => {
                 let b = Aabb::new(min, max);
                 if b.is_proper() {
                     Some(b)
                 } else {
                     self.error(
                         Kind::EmptyBounds,
-                        w.bounds.span(),
+                        raw_bounds.span(),
                         "the world bounds enclose no volume",
                         "every component of bounds.min must be below the same component of bounds.max",
                     );
@@ -24,21 +36,22 @@ impl Validator<'_> {
             }
             _ => None,
         };
-        let resolution = self.positive(&w.resolution, "resolution", "metres");
-        if let (Some(b), Some(r)) = (bounds, resolution) {
+        let raw_resolution = self.required(&w.resolution, table, "resolution");
+        let resolution = raw_resolution.and_then(|r| self.positive(r, "resolution", "metres"));
+        if let (Some(b), Some(r), Some(raw_resolution)) = (bounds, resolution, raw_resolution) {
             let longest = b.extents().max();
             let depth = (longest / r).log2().ceil().max(0.0) as u32;
             if r > b.extents().min() {
                 self.error(
                     Kind::InvalidValue,
-                    w.resolution.span(),
+                    raw_resolution.span(),
                     format!("resolution {r} m is coarser than the world's smallest extent"),
                     "choose a resolution below the smallest side of the bounds",
                 );
             } else if depth > MAX_OCTREE_DEPTH {
                 self.error(
                     Kind::InvalidValue,
-                    w.resolution.span(),
+                    raw_resolution.span(),
                     format!("resolution {r} m needs an octree {depth} levels deep (at most {MAX_OCTREE_DEPTH})"),
                     format!("use a resolution of at least {:.3e} m", longest / f64::from(1u32 << MAX_OCTREE_DEPTH)),
                 );

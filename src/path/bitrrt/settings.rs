@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 use crate::settings::{SettingsProblem, positive};
 
 /// `[planner.bitrrt]`: the low-level path planner (Devaurs, Siméon, Cortés 2013).
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct BitrrtSettings {
     /// Steering step, m; default 3.5 % of the world's diagonal (OMPL's choice).
@@ -53,7 +53,7 @@ impl Default for BitrrtSettings {
 }
 
 /// The acceptance rule of T-RRT's transition test for a cost increase Δc at temperature T.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum TransitionRule {
     /// Accept with probability exp(−Δc/T), as in the T-RRT and BiTRRT papers (Jaillet et al. 2010,
