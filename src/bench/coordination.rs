@@ -257,8 +257,9 @@ pub fn fleet_hall_drawn(n: usize, draw: u64) -> GeneratedMission {
 
 /// The hall of `n` agents named `name`, agent a patrolling the regions `tasks(a)`.
 fn hall(name: String, n: usize, tasks: impl Fn(usize) -> (usize, usize)) -> GeneratedMission {
+    // The schema line of the shipped missions (`missions/fleet_hall_{8,16}.toml` are these).
     let mut text = format!(
-        "schema_version = 1\nname = \"{name}\"\ndescription = \"{n} agents patrolling two regions \
+        "#:schema ../schema/mission.schema.json\nschema_version = 1\nname = \"{name}\"\ndescription = \"{n} agents patrolling two regions \
          each in a 20 m x 20 m hall with a grid of 16 pillars.\"\n\n[world]\nbounds = {{ min = \
          [0.0, 0.0, 0.0], max = [20.0, 20.0, 3.0] }}\nresolution = 0.2\n"
     );

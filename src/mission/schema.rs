@@ -145,8 +145,9 @@ pub struct RawMission {
 #[serde(deny_unknown_fields)]
 #[schemars(rename = "World")]
 pub struct RawWorld {
-    /// `[world.bounds]`: the box the agents fly in. (Required: an option here so that a bad value
-    /// in it does not stop the parse; the validator reports it missing.)
+    // Required, but optional here so that a bad value in it does not stop the parse: the
+    // validator reports it missing (as for `resolution` and the bounds' corners).
+    /// `[world.bounds]`: the box the agents fly in.
     #[schemars(required)]
     pub bounds: Option<Spanned<RawBounds>>,
     /// Smallest octree cell, m: the finest the partition splits around obstacles and regions.
