@@ -512,7 +512,23 @@ fn the_metrics_table_has_a_row_per_agent_per_tick_and_the_reports_minima() {
         let name = a["name"].as_str().expect("name");
         assert!(
             c.recording_entities
-                .contains(&format!("/metrics/{name}/separation"))
+                .contains(&format!("/metrics/separation/{name}"))
+        );
+        assert!(
+            c.recording_entities
+                .contains(&format!("/metrics/speed/{name}"))
+        );
+        assert!(
+            c.recording_entities
+                .contains(&format!("/metrics/phase/{name}"))
         );
     }
+    // The two swap through one gap: they come within the pair range, so their pair is recorded.
+    assert!(
+        c.recording_entities
+            .iter()
+            .any(|e| e.starts_with("/metrics/pairs/")),
+        "{:?}",
+        c.recording_entities
+    );
 }

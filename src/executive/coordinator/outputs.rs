@@ -124,10 +124,23 @@ pub(super) fn blueprint(mission: &Mission) -> Blueprint {
                 "Run",
                 vec![
                     Layout::tabs("Agents", per_agent),
-                    Layout::view(
-                        ViewKind::TimeSeries,
-                        "Separation and clearance (m)",
-                        "/metrics",
+                    Layout::tabs(
+                        "Metrics",
+                        vec![
+                            Layout::view(
+                                ViewKind::TimeSeries,
+                                "Separation to the nearest (m)",
+                                "/metrics/separation",
+                            ),
+                            Layout::view(ViewKind::TimeSeries, "Close pairs (m)", "/metrics/pairs"),
+                            Layout::view(
+                                ViewKind::TimeSeries,
+                                "Clearance (m)",
+                                "/metrics/clearance",
+                            ),
+                            Layout::view(ViewKind::TimeSeries, "Speed (m/s)", "/metrics/speed"),
+                            Layout::view(ViewKind::TextLog, "Phases", "/metrics/phase"),
+                        ],
                     ),
                     Layout::view(ViewKind::TextLog, "Messages", "/messages"),
                     Layout::view(ViewKind::TextDocument, "Report", "/report"),
