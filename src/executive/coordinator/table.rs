@@ -65,7 +65,7 @@ pub(super) struct MetricsTable {
     /// Per agent the buffered (time, [separation, clearance, speed]) of the recording's series.
     series: Vec<Vec<(f64, [f64; 3])>>,
     /// Per agent its phase in the last tick it was seen, and the buffered changes.
-    phases: Vec<(Option<u32>, Vec<(f64, &'static str)>)>,
+    phases: Vec<PhaseChanges>,
     /// Per pair `(i, j)`, `i < j`, the shortest distance evaluated this tick ([`pair_index`]).
     pair_tick: Vec<f64>,
     /// Per pair whether it was in range at its last tick.
@@ -73,6 +73,10 @@ pub(super) struct MetricsTable {
     /// Per pair in range the buffered (time, distance), `None` where it left the range.
     pair_series: BTreeMap<usize, Vec<(f64, Option<f64>)>>,
 }
+
+/// An agent's phase code in the last tick it was seen, and the (time s, phase) changes since the
+/// last chunk.
+type PhaseChanges = (Option<u32>, Vec<(f64, &'static str)>);
 
 /// Index of the pair `(i, j)`, `i < j`, among the n(n−1)/2 pairs of `n` agents.
 fn pair_index(n: usize, i: usize, j: usize) -> usize {
@@ -228,7 +232,7 @@ impl MetricsTable {
     fn pair_names(&self, pair: usize) -> (&str, &str) {
         let n = self.names.len();
         let mut i = 0;
-        while pair >= pair_index(n, i, n - 1) + 1 {
+        while pair > pair_index(n, i, n - 1) {
             i += 1;
         }
         let j = pair - pair_index(n, i, i + 1) + i + 1;
