@@ -466,3 +466,211 @@ fn a_remote_agent_that_dies_or_a_coordinator_that_goes_silent_ends_the_run_on_bo
         on_a["transport_prefix"].as_str().expect("prefix"),
     );
 }
+
+/// Two hosts made real: two network namespaces joined by a veth pair, each process of a host in its
+/// own mount namespace with a private `/dev/shm`, the iceoryx2 roots apart, Zenoh over TCP between
+/// the two addresses. Made and removed by the test (both namespaces, and with them the veth pair, go
+/// on drop, also when an assertion fails).
+struct Namespaces {
+    a: String,
+    b: String,
+    veth_a: String,
+    /// Host A's address, where its Zenoh peer listens.
+    addr_a: &'static str,
+}
+
+impl Namespaces {
+    /// The pair, or why it cannot be made here (not root, no namespaces).
+    fn create() -> Result<Self, String> {
+        let id = std::process::id();
+        let ns = Namespaces {
+            a: format!("kestrel-{id}-a"),
+            b: format!("kestrel-{id}-b"),
+            veth_a: format!("kv{id}a"),
+            addr_a: "10.231.0.1",
+        };
+        let veth_b = format!("kv{id}b");
+        let (a, b, va) = (ns.a.as_str(), ns.b.as_str(), ns.veth_a.as_str());
+        let steps: Vec<Vec<&str>> = vec![
+            vec!["netns", "add", a],
+            vec!["netns", "add", b],
+            vec!["link", "add", va, "type", "veth", "peer", "name", &veth_b],
+            vec!["link", "set", va, "netns", a],
+            vec!["link", "set", &veth_b, "netns", b],
+            vec!["-n", a, "addr", "add", "10.231.0.1/30", "dev", va],
+            vec!["-n", b, "addr", "add", "10.231.0.2/30", "dev", &veth_b],
+            vec!["-n", a, "link", "set", va, "up"],
+            vec!["-n", b, "link", "set", &veth_b, "up"],
+            vec!["-n", a, "link", "set", "lo", "up"],
+            vec!["-n", b, "link", "set", "lo", "up"],
+        ];
+        for step in steps {
+            let out = Command::new("ip")
+                .args(&step)
+                .output()
+                .map_err(|e| format!("ip: {e}"))?;
+            if !out.status.success() {
+                return Err(format!(
+                    "`ip {}`: {}",
+                    step.join(" "),
+                    String::from_utf8_lossy(&out.stderr).trim()
+                ));
+            }
+        }
+        Ok(ns)
+    }
+
+    /// `command` run inside namespace `ns` with a private `/dev/shm` (its environment and arguments
+    /// kept; standard input closed, output captured).
+    fn inside(&self, ns: &str, command: &Command) -> Command {
+        let mut c = Command::new("ip");
+        c.args([
+            "netns",
+            "exec",
+            ns,
+            "unshare",
+            "--mount",
+            "--propagation",
+            "private",
+        ])
+        .args([
+            "sh",
+            "-c",
+            "mount -t tmpfs tmpfs /dev/shm && exec \"$0\" \"$@\"",
+        ])
+        .arg(command.get_program())
+        .args(command.get_args());
+        for (key, value) in command.get_envs() {
+            match value {
+                Some(v) => c.env(key, v),
+                None => c.env_remove(key),
+            };
+        }
+        c.stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        c
+    }
+
+    /// Cuts (`up` false) or restores host A's end of the link.
+    fn link(&self, up: bool) {
+        let state = if up { "up" } else { "down" };
+        let status = Command::new("ip")
+            .args(["-n", &self.a, "link", "set", &self.veth_a, state])
+            .status()
+            .expect("ip runs");
+        assert!(status.success(), "link {state}");
+    }
+}
+
+impl Drop for Namespaces {
+    fn drop(&mut self) {
+        for ns in [&self.a, &self.b] {
+            let _ = Command::new("ip").args(["netns", "del", ns]).status();
+        }
+    }
+}
+
+/// The two-host run between network namespaces: host B connects to host A's address over the veth
+/// pair. Without impairment it reports what one host does; with the link cut for half a second
+/// mid-run (paced in real time, so the cut falls inside the flight) too; cut for 3 s, longer than
+/// the heartbeat timeout, the run fails and each side says which peer went silent. Both domains are
+/// left clean every time. Skipped, saying why, where namespaces cannot be made. (No delay or loss:
+/// this kernel has no `netem` queueing discipline.)
+#[test]
+fn between_two_network_namespaces_a_short_cut_is_survived_and_a_long_one_named() {
+    let ns = match Namespaces::create() {
+        Ok(ns) => ns,
+        Err(why) => {
+            eprintln!("skipped: two network namespaces cannot be made here ({why})");
+            return;
+        }
+    };
+    let h = hosts(true);
+    let listen = format!("tcp/{}:7447", ns.addr_a);
+    std::fs::write(&h.zenoh_a, zenoh_config(&listen, "")).expect("written");
+    std::fs::write(&h.zenoh_b, zenoh_config("", &listen)).expect("written");
+    let single = h.path("single");
+    let (code, single_report, _) = run_to_end(
+        &mission("thesis_two_agents.toml"),
+        &single,
+        &["--recording-id", "netns"],
+    );
+    assert_eq!(code, 0, "{single_report:#}");
+
+    for (label, cut) in [
+        ("no impairment", None),
+        ("a 0.5 s cut", Some(500)),
+        ("a 3 s cut", Some(3000)),
+    ] {
+        let tag = cut.unwrap_or(0);
+        let (a, b) = (h.path(&format!("a-{tag}")), h.path(&format!("b-{tag}")));
+        let extra: &[&str] = if cut.is_some() {
+            &["--recording-id", "netns", "--realtime"]
+        } else {
+            &["--recording-id", "netns"]
+        };
+        let serve_command = {
+            let mut c = kestrel();
+            c.env(ROOT_VARIABLE, &h.root_b)
+                .args(["serve", &mission("thesis_two_agents.toml"), "--json", "-q"])
+                .args(["--out", b.to_str().expect("utf-8"), "--zenoh"])
+                .arg(&h.zenoh_b)
+                .args(["--wait", "120"]);
+            c
+        };
+        let served = ns
+            .inside(&ns.b, &serve_command)
+            .spawn()
+            .expect("kestrel serve starts");
+        let coordinator = ns
+            .inside(&ns.a, &h.coordinator(&a, extra))
+            .spawn()
+            .expect("kestrel run starts");
+        if let Some(ms) = cut {
+            // Into the flight (the agents take off within the first seconds), then restored.
+            std::thread::sleep(Duration::from_secs(6));
+            ns.link(false);
+            std::thread::sleep(Duration::from_millis(ms));
+            ns.link(true);
+        }
+        let run = coordinator.wait_with_output().expect("kestrel run ends");
+        let served = served.wait_with_output().expect("kestrel serve ends");
+        let report = json_of(&run, "kestrel run");
+        let outcome = json_of(&served, "kestrel serve");
+        if cut == Some(3000) {
+            // Longer than the heartbeat timeout: the run fails, naming the remote agent and why.
+            // (Item 2 of #40, a grace period that survives it, is not built yet.)
+            assert_eq!(run.status.code(), Some(1), "{label}: {report:#}");
+            assert_eq!(served.status.code(), Some(1), "{label}: {outcome:#}");
+            let said = |v: &Value, what: &str| {
+                v["failures"].as_array().is_some_and(|f| {
+                    f.iter()
+                        .any(|x| x.as_str().is_some_and(|x| x.contains(what)))
+                })
+            };
+            assert!(
+                said(
+                    &report,
+                    "agent uav2 (on another host) sent no heartbeat for 1.0 s"
+                ),
+                "{label}: {report:#}"
+            );
+            assert!(
+                said(&outcome, "the coordinator sent no heartbeat for 1.0 s"),
+                "{label}: {outcome:#}"
+            );
+            assert_both_released(&h, &report, &outcome);
+            continue;
+        }
+        assert_eq!(run.status.code(), Some(0), "{label}: {report:#}");
+        assert_eq!(served.status.code(), Some(0), "{label}: {outcome:#}");
+        assert_eq!(outcome["agents"][0]["name"], "uav2");
+        // The same report as one host's (wall-clock figures aside), the cut one included.
+        let (mut x, mut y) = (single_report.clone(), report.clone());
+        strip_wall_clock(&mut x);
+        strip_wall_clock(&mut y);
+        assert_eq!(x, y, "{label}: one host:\n{x:#}\ntwo namespaces:\n{y:#}");
+        assert_both_released(&h, &report, &outcome);
+    }
+}
