@@ -108,6 +108,11 @@ pub struct Args {
     /// Agents on other hosts must start within this long, s.
     #[arg(long = "host-join-timeout", default_value_t = 15.0)]
     host_join_timeout_s: f64,
+    /// A link between hosts that goes silent is waited for this much longer than the heartbeat
+    /// timeout before the run fails, s: the lockstep pauses and resumes where it stopped, with the
+    /// same report (wall time aside); the coordinator's recording says when and for how long.
+    #[arg(long = "link-grace", default_value_t = 5.0)]
+    link_grace_s: f64,
     /// Before the start, time this many HL round trips to each agent (reported as
     /// `hl_round_trip_us`, median and p95, per agent and overall).
     #[arg(long, default_value_t = 0)]
@@ -134,6 +139,9 @@ pub fn run(options: Args) -> Status {
     if options.host_join_timeout_s.is_nan() || options.host_join_timeout_s <= 0.0 {
         return usage_error("--host-join-timeout must be a positive number of seconds");
     }
+    if !(options.link_grace_s.is_finite() && options.link_grace_s >= 0.0) {
+        return usage_error("--link-grace must be zero or a positive number of seconds");
+    }
     let remote = match agent_indices(&mission, &options.remote, "--remote") {
         Ok(r) => r,
         Err(status) => return status,
@@ -148,6 +156,7 @@ pub fn run(options: Args) -> Status {
         heartbeat_timeout_s: options.heartbeat_timeout_s,
         host_join_timeout_s: options.host_join_timeout_s,
         start_timeout_s: options.start_timeout_s,
+        link_grace_s: options.link_grace_s,
         ping_rounds: options.ping_rounds,
         navigation: NavigatorSettings {
             yield_to_intents: !options.no_intent_yielding,

@@ -40,6 +40,13 @@ pub struct RunSettings {
     /// at its very start. Default 60.
     #[serde(default = "start_timeout")]
     pub start_timeout_s: f64,
+    /// How much longer than the heartbeat timeout the other side of a link between hosts is waited
+    /// for when it goes silent (agents of another host, or the coordinator for `kestrel serve`),
+    /// s: a link that comes back within it loses only wall time — the lockstep waits for the
+    /// silent agents' states and resumes where it stopped — and the coordinator's recording says
+    /// when and for how long. Agents of the coordinator's own host are not concerned. Default 5.
+    #[serde(default = "link_grace")]
+    pub link_grace_s: f64,
     /// How the agents' navigators coordinate (on the wire, its fields stand beside these).
     #[serde(flatten)]
     pub navigation: NavigatorSettings,
@@ -53,6 +60,10 @@ fn host_join_timeout() -> f64 {
     15.0
 }
 
+fn link_grace() -> f64 {
+    5.0
+}
+
 impl Default for RunSettings {
     fn default() -> Self {
         Self {
@@ -64,6 +75,7 @@ impl Default for RunSettings {
             ping_rounds: 0,
             host_join_timeout_s: host_join_timeout(),
             start_timeout_s: start_timeout(),
+            link_grace_s: link_grace(),
             navigation: NavigatorSettings::default(),
         }
     }

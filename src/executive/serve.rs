@@ -376,7 +376,9 @@ impl Host<'_> {
     /// Watches the agents until they have all ended and the coordinator released the host; stops
     /// them when the coordinator goes silent or a termination signal arrives.
     fn watch(&mut self, announcement: &Announcement) -> i32 {
-        let timeout = Duration::from_secs_f64(announcement.settings.heartbeat_timeout_s);
+        // The coordinator is across the link: silent within the grace, it is waited for.
+        let settings = &announcement.settings;
+        let timeout = Duration::from_secs_f64(settings.heartbeat_timeout_s + settings.link_grace_s);
         let mut last_beat = Instant::now();
         let mut released = false;
         let mut all_ended: Option<Instant> = None;

@@ -279,7 +279,17 @@ fn a_killed_host_is_detected_and_both_sides_clean_up() {
     let (a, b) = (h.path("a"), h.path("b"));
     let served = h.serve(&b, &["--wait", "120"]);
     let run = h
-        .coordinator(&a, &["--realtime", "--heartbeat-timeout", "1"])
+        // A killed host is silence, as a cut link is: detected after the timeout and the grace.
+        .coordinator(
+            &a,
+            &[
+                "--realtime",
+                "--heartbeat-timeout",
+                "1",
+                "--link-grace",
+                "1",
+            ],
+        )
         .spawn()
         .expect("kestrel run starts");
     let processes = wait_for_file(&b.join("serve.json"), Duration::from_secs(60));
@@ -572,13 +582,14 @@ impl Drop for Namespaces {
 }
 
 /// The two-host run between network namespaces: host B connects to host A's address over the veth
-/// pair. Without impairment it reports what one host does; with the link cut for half a second
-/// mid-run (paced in real time, so the cut falls inside the flight) too; cut for 3 s, longer than
-/// the heartbeat timeout, the run fails and each side says which peer went silent. Both domains are
-/// left clean every time. Skipped, saying why, where namespaces cannot be made. (No delay or loss:
-/// this kernel has no `netem` queueing discipline.)
+/// pair. Without impairment it reports what one host does; with the link cut mid-run (paced in real
+/// time, so the cut falls inside the flight) for 0.5 s, or for 3 s — past the heartbeat timeout,
+/// within the default link grace, the silence said with its length — too; with a grace of 1 s the
+/// 3 s cut fails the run and each side says which peer went silent. Both domains are left clean
+/// every time. Skipped, saying why, where namespaces cannot be made. (No delay or loss: this
+/// kernel has no `netem` queueing discipline.)
 #[test]
-fn between_two_network_namespaces_a_short_cut_is_survived_and_a_long_one_named() {
+fn between_two_network_namespaces_a_cut_within_the_grace_is_survived_and_a_longer_one_named() {
     let ns = match Namespaces::create() {
         Ok(ns) => ns,
         Err(why) => {
@@ -598,18 +609,20 @@ fn between_two_network_namespaces_a_short_cut_is_survived_and_a_long_one_named()
     );
     assert_eq!(code, 0, "{single_report:#}");
 
-    for (label, cut) in [
-        ("no impairment", None),
-        ("a 0.5 s cut", Some(500)),
-        ("a 3 s cut", Some(3000)),
-    ] {
-        let tag = cut.unwrap_or(0);
+    // (label, link cut for ms, link grace s)
+    let cases = [
+        ("no impairment", None, "5"),
+        ("a 0.5 s cut", Some(500), "5"),
+        ("a 3 s cut within the default grace", Some(3000), "5"),
+        ("a 3 s cut past a 1 s grace", Some(3000), "1"),
+    ];
+    for (label, cut, grace) in cases {
+        let tag = format!("{}-{grace}", cut.unwrap_or(0));
         let (a, b) = (h.path(&format!("a-{tag}")), h.path(&format!("b-{tag}")));
-        let extra: &[&str] = if cut.is_some() {
-            &["--recording-id", "netns", "--realtime"]
-        } else {
-            &["--recording-id", "netns"]
-        };
+        let mut extra = vec!["--recording-id", "netns", "--link-grace", grace];
+        if cut.is_some() {
+            extra.push("--realtime");
+        }
         let serve_command = {
             let mut c = kestrel();
             c.env(ROOT_VARIABLE, &h.root_b)
@@ -624,7 +637,7 @@ fn between_two_network_namespaces_a_short_cut_is_survived_and_a_long_one_named()
             .spawn()
             .expect("kestrel serve starts");
         let coordinator = ns
-            .inside(&ns.a, &h.coordinator(&a, extra))
+            .inside(&ns.a, &h.coordinator(&a, &extra))
             .spawn()
             .expect("kestrel run starts");
         if let Some(ms) = cut {
@@ -638,9 +651,9 @@ fn between_two_network_namespaces_a_short_cut_is_survived_and_a_long_one_named()
         let served = served.wait_with_output().expect("kestrel serve ends");
         let report = json_of(&run, "kestrel run");
         let outcome = json_of(&served, "kestrel serve");
-        if cut == Some(3000) {
-            // Longer than the heartbeat timeout: the run fails, naming the remote agent and why.
-            // (Item 2 of #40, a grace period that survives it, is not built yet.)
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        if grace == "1" {
+            // Longer than the timeout and the grace: the run fails, naming the silent peer.
             assert_eq!(run.status.code(), Some(1), "{label}: {report:#}");
             assert_eq!(served.status.code(), Some(1), "{label}: {outcome:#}");
             let said = |v: &Value, what: &str| {
@@ -652,18 +665,29 @@ fn between_two_network_namespaces_a_short_cut_is_survived_and_a_long_one_named()
             assert!(
                 said(
                     &report,
-                    "agent uav2 (on another host) sent no heartbeat for 1.0 s"
+                    "agent uav2 (on another host) sent no heartbeat for 2."
                 ),
                 "{label}: {report:#}"
             );
             assert!(
-                said(&outcome, "the coordinator sent no heartbeat for 1.0 s"),
+                said(&outcome, "the coordinator sent no heartbeat for 2."),
                 "{label}: {outcome:#}"
             );
             assert_both_released(&h, &report, &outcome);
             continue;
         }
         assert_eq!(run.status.code(), Some(0), "{label}: {report:#}");
+        // A silence past the heartbeat timeout is said, and its end with its length.
+        if cut == Some(3000) {
+            assert!(
+                stderr.contains("link to uav2's host silent for 1.0 s"),
+                "{label}: {stderr}"
+            );
+            assert!(
+                stderr.contains("link to uav2's host back after"),
+                "{label}: {stderr}"
+            );
+        }
         assert_eq!(served.status.code(), Some(0), "{label}: {outcome:#}");
         assert_eq!(outcome["agents"][0]["name"], "uav2");
         // The same report as one host's (wall-clock figures aside), the cut one included.

@@ -140,6 +140,8 @@ struct AgentProcess {
     summary: Option<AgentSummary>,
     /// The HL round trip to this agent (median, p95), µs.
     round_trip_us: Option<[f64; 2]>,
+    /// Since when the link to its host (an agent of another host) has been silent, if it is.
+    outage: Option<Instant>,
 }
 
 impl AgentProcess {
@@ -155,6 +157,7 @@ impl AgentProcess {
             sent: [0; 3],
             summary: None,
             round_trip_us: None,
+            outage: None,
         }
     }
 

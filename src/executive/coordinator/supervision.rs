@@ -34,6 +34,8 @@ impl Coordinator<'_> {
         }
         let settings = &self.args.settings;
         let timeout = Duration::from_secs_f64(settings.heartbeat_timeout_s);
+        let grace = Duration::from_secs_f64(settings.link_grace_s);
+        let mut outages = Vec::new();
         for (i, a) in self.agents.iter_mut().enumerate() {
             if a.exit.is_none()
                 && let Some(child) = a.child.as_mut()
@@ -51,7 +53,23 @@ impl Coordinator<'_> {
             } else {
                 settings.host_join_timeout_s
             });
-            match a.watchdog.silence(now, timeout, start_timeout) {
+            // An agent across a link: silent past the timeout, its host is waited for.
+            if !local && a.watchdog.started() {
+                let silent = a.watchdog.silence(now, timeout, Duration::MAX).is_some();
+                match (silent, a.outage) {
+                    (true, None) => {
+                        a.outage = Some(now);
+                        outages.push((i, None));
+                    }
+                    (false, Some(since)) => {
+                        a.outage = None;
+                        outages.push((i, Some(now.saturating_duration_since(since))));
+                    }
+                    _ => {}
+                }
+            }
+            let limit = if local { timeout } else { timeout + grace };
+            match a.watchdog.silence(now, limit, start_timeout) {
                 Some(Silence::Stopped { seconds }) => {
                     return Err(Fault::Silent { agent: i, seconds });
                 }
@@ -64,7 +82,38 @@ impl Coordinator<'_> {
                 None => {}
             }
         }
+        for (i, back_after) in outages {
+            self.record_outage(i, back_after);
+        }
         Ok(())
+    }
+
+    /// Says in the recording (`messages/hl`, at the current tick) that the link to agent `i`'s
+    /// host went silent, or came back after `back_after` of silence (wall time).
+    fn record_outage(&mut self, i: usize, back_after: Option<Duration>) {
+        let settings = &self.args.settings;
+        let name = &self.agents[i].name;
+        let (line, level) = match back_after {
+            None => (
+                format!(
+                    "link to {name}'s host silent for {:.1} s: the lockstep waits for it up to                      {:.1} s more (--link-grace)",
+                    settings.heartbeat_timeout_s, settings.link_grace_s
+                ),
+                "WARN",
+            ),
+            Some(d) => (
+                format!(
+                    "link to {name}'s host back after {:.1} s of silence: the lockstep goes on",
+                    d.as_secs_f64()
+                ),
+                "INFO",
+            ),
+        };
+        eprintln!("{line}");
+        let t = self.tick as f64 * settings.tick_s;
+        let _ = self
+            .rec
+            .log_sim("messages/hl", t, &TextLog::new(line).with_level(level));
     }
 
     /// Stops every agent (politely, then by force) and removes what dead ones left in shared memory.
