@@ -680,7 +680,10 @@ fn between_two_network_namespaces_a_cut_within_the_grace_is_survived_and_a_longe
         // A silence past the heartbeat timeout is said, and its end with its length.
         if cut == Some(3000) {
             assert!(
-                stderr.contains("link to uav2's host silent for 1.0 s"),
+                stderr.contains(
+                    "link to uav2's host silent for 1.0 s: the lockstep waits for it up to 5.0 s \
+                     more (--link-grace)"
+                ),
                 "{label}: {stderr}"
             );
             assert!(

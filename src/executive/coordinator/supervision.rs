@@ -96,7 +96,8 @@ impl Coordinator<'_> {
         let (line, level) = match back_after {
             None => (
                 format!(
-                    "link to {name}'s host silent for {:.1} s: the lockstep waits for it up to                      {:.1} s more (--link-grace)",
+                    "link to {name}'s host silent for {:.1} s: the lockstep waits for it up to \
+                     {:.1} s more (--link-grace)",
                     settings.heartbeat_timeout_s, settings.link_grace_s
                 ),
                 "WARN",
