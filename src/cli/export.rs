@@ -9,6 +9,7 @@ use kestrel::export::ros2_bag;
 use kestrel::trajectory::polynomial::FitTolerance;
 
 use super::input::load_mission;
+use super::output::emit;
 use super::status::{Status, failure, usage_error};
 
 /// Export a run for real vehicles and robotics tools: Crazyswarm2 trajectories, or a ROS 2 bag.
@@ -105,17 +106,7 @@ pub fn run(args: Args) -> Status {
                 },
             };
             match crazyswarm2::export(&mission, &args.run_dir, &args.output, &settings) {
-                Ok(fleet) => {
-                    if args.json {
-                        println!(
-                            "{}",
-                            serde_json::to_string_pretty(&fleet).unwrap_or_default()
-                        );
-                    } else {
-                        print_fleet(&fleet, &args.output);
-                    }
-                    Status::SUCCESS
-                }
+                Ok(fleet) => emit(&fleet, args.json, || print_fleet(&fleet, &args.output)),
                 Err(e) => failure(e),
             }
         }
@@ -127,24 +118,16 @@ pub fn run(args: Args) -> Status {
                 ));
             }
             match ros2_bag::export(&mission, &args.run_dir, &args.output) {
-                Ok(summary) => {
-                    if args.json {
-                        println!(
-                            "{}",
-                            serde_json::to_string_pretty(&summary).unwrap_or_default()
-                        );
-                    } else {
-                        for (topic, n) in &summary.topics {
-                            println!("{topic:<28} {n:>7} messages");
-                        }
-                        println!(
-                            "wrote {} ({:.1} s of simulated time); open it in Foxglove or with `ros2 bag info`",
-                            args.output.display(),
-                            summary.duration_s
-                        );
+                Ok(summary) => emit(&summary, args.json, || {
+                    for (topic, n) in &summary.topics {
+                        println!("{topic:<28} {n:>7} messages");
                     }
-                    Status::SUCCESS
-                }
+                    println!(
+                        "wrote {} ({:.1} s of simulated time); open it in Foxglove or with `ros2 bag info`",
+                        args.output.display(),
+                        summary.duration_s
+                    );
+                }),
                 Err(e) => failure(e),
             }
         }

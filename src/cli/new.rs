@@ -184,7 +184,7 @@ pub fn run(args: Args) -> Status {
 /// Writes the mission schema at `path`, unless a file there is not one of kestrel's (a schema kestrel
 /// wrote is replaced by the current one); says why not.
 fn write_schema(path: &std::path::Path) -> Result<&std::path::Path, String> {
-    let text = super::schema::schema_text();
+    let text = kestrel::mission::schema::json_schema_text();
     if let Ok(old) = std::fs::read_to_string(path) {
         if old == text {
             return Ok(path);

@@ -19,7 +19,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Status {
-    let text = schema_text();
+    let text = kestrel::mission::schema::json_schema_text();
     match args.output {
         None => {
             print!("{text}");
@@ -33,9 +33,4 @@ pub fn run(args: Args) -> Status {
             Err(e) => usage_error(format!("cannot write {}: {e}", path.display())),
         },
     }
-}
-
-/// The schema as the repository holds it.
-pub fn schema_text() -> String {
-    kestrel::mission::schema::json_schema_text()
 }

@@ -13,6 +13,10 @@ use super::settings::PlannerSettings;
 
 pub type Vec3 = [f64; 3];
 
+/// What a name of the mission looks like (a world object, an agent, an action, the mission): a
+/// plain identifier of the task language without dots, as the validator checks it.
+const NAME_PATTERN: &str = "^[a-z_][a-zA-Z0-9_]*$";
+
 /// The mission format as a JSON Schema (draft-07, which editors' TOML support reads: taplo, VS Code's
 /// Even Better TOML, Helix), generated from the structs the loader deserializes: their doc comments are
 /// the descriptions, a table that denies unknown keys has `additionalProperties: false`, and every
@@ -127,7 +131,7 @@ pub struct RawMission {
     #[schemars(extend("const" = 1))]
     pub schema_version: Spanned<i64>,
     /// Short name; defaults to the file stem.
-    #[schemars(extend("pattern" = "^[a-z_][a-zA-Z0-9_]*$"))]
+    #[schemars(extend("pattern" = NAME_PATTERN))]
     pub name: Option<Spanned<String>>,
     /// What the mission is, in a sentence or two.
     pub description: Option<String>,
@@ -180,7 +184,7 @@ pub struct RawWorld {
 #[schemars(rename = "Floor")]
 pub struct RawFloor {
     /// Its name, unique among the world's objects (or the agents): `[a-z_][a-zA-Z0-9_]*`.
-    #[schemars(extend("pattern" = "^[a-z_][a-zA-Z0-9_]*$"))]
+    #[schemars(extend("pattern" = NAME_PATTERN))]
     pub name: Spanned<String>,
     /// Height of the floor's surface, m.
     pub level: Spanned<f64>,
@@ -195,7 +199,7 @@ pub struct RawFloor {
 #[schemars(rename = "Passage")]
 pub struct RawPassage {
     /// Its name, unique among the world's objects (or the agents): `[a-z_][a-zA-Z0-9_]*`.
-    #[schemars(extend("pattern" = "^[a-z_][a-zA-Z0-9_]*$"))]
+    #[schemars(extend("pattern" = NAME_PATTERN))]
     pub name: Spanned<String>,
     /// Centre in the horizontal plane, m.
     pub center: Spanned<[f64; 2]>,
@@ -212,7 +216,7 @@ pub struct RawPassage {
 #[schemars(rename = "Cue")]
 pub struct RawCue {
     /// Its name, unique among the world's objects (or the agents): `[a-z_][a-zA-Z0-9_]*`.
-    #[schemars(extend("pattern" = "^[a-z_][a-zA-Z0-9_]*$"))]
+    #[schemars(extend("pattern" = NAME_PATTERN))]
     pub name: Spanned<String>,
     /// Where it is, m.
     pub position: Spanned<Vec3>,
@@ -227,7 +231,7 @@ pub struct RawCue {
 #[schemars(rename = "Corridor")]
 pub struct RawCorridor {
     /// Its name, unique among the world's objects (or the agents): `[a-z_][a-zA-Z0-9_]*`.
-    #[schemars(extend("pattern" = "^[a-z_][a-zA-Z0-9_]*$"))]
+    #[schemars(extend("pattern" = NAME_PATTERN))]
     pub name: Spanned<String>,
     /// Start of the axis, m.
     pub entry: Spanned<Vec3>,
@@ -263,7 +267,7 @@ pub struct RawBounds {
 #[schemars(rename = "Shape", transform = shape_fields)]
 pub struct RawShape {
     /// Its name, unique among the world's objects (or the agents): `[a-z_][a-zA-Z0-9_]*`.
-    #[schemars(extend("pattern" = "^[a-z_][a-zA-Z0-9_]*$"))]
+    #[schemars(extend("pattern" = NAME_PATTERN))]
     pub name: Spanned<String>,
     /// `"box"` (by `min` and `max`), `"sphere"` (`center`, `radius`) or, for obstacles,
     /// `"cylinder"` (`center` of its base, `radius`, `height`; its axis along world z).
@@ -290,7 +294,7 @@ pub struct RawShape {
 #[schemars(rename = "Agent")]
 pub struct RawAgent {
     /// Its name, unique among the world's objects (or the agents): `[a-z_][a-zA-Z0-9_]*`.
-    #[schemars(extend("pattern" = "^[a-z_][a-zA-Z0-9_]*$"))]
+    #[schemars(extend("pattern" = NAME_PATTERN))]
     pub name: Spanned<String>,
     /// Where it takes off, m.
     pub start: Spanned<Vec3>,
@@ -366,7 +370,7 @@ pub struct RawBug2 {
 #[schemars(rename = "Action")]
 pub struct RawAction {
     /// The action's name, an atomic proposition of the agent's task.
-    #[schemars(extend("pattern" = "^[a-z_][a-zA-Z0-9_]*$"))]
+    #[schemars(extend("pattern" = NAME_PATTERN))]
     pub name: Spanned<String>,
     /// Regions where the action may be performed.
     pub regions: Spanned<Vec<Spanned<String>>>,

@@ -213,6 +213,8 @@ pub struct Item {
     pub extent: Range<usize>,
     /// Its `name = "…"`, if it has one.
     pub name: Option<String>,
+    /// The key of the array it is an element of (`agents`, `obstacles`, `actions`).
+    pub array: String,
 }
 
 /// The entry that holds `span` (a value, or a part of one), anywhere in the document.
@@ -243,6 +245,7 @@ fn owner_in(
                     let element = Item {
                         ranges: element_ranges(text, element),
                         extent: extent_of(element),
+                        array: k.get_ref().to_string(),
                         name: t
                             .iter()
                             .find(|(k, _)| k.get_ref() == "name")
@@ -282,15 +285,18 @@ fn extent_of(value: &toml::Spanned<toml::de::DeValue<'_>>) -> Range<usize> {
     }
 }
 
+/// A table's own span is empty where it has no text of its own (the document, a dotted key's
+/// table): then its extent is its entries'.
 fn extent_of_table(table: &toml::de::DeTable<'_>, own: Range<usize>) -> Range<usize> {
-    table.iter().fold(own, |a, (k, v)| {
-        let a = if a.is_empty() && a.start == 0 {
-            k.span()
-        } else {
-            a
-        };
-        hull(&hull(&a, &k.span()), &extent_of(v))
-    })
+    let entries = table
+        .iter()
+        .map(|(k, v)| hull(&k.span(), &extent_of(v)))
+        .reduce(|a, b| hull(&a, &b));
+    match entries {
+        Some(e) if !own.is_empty() => hull(&own, &e),
+        Some(e) => e,
+        None => own,
+    }
 }
 
 fn hull(a: &Range<usize>, b: &Range<usize>) -> Range<usize> {
@@ -433,6 +439,7 @@ mod tests {
         assert_eq!(owner.name, "duration");
         let item = owner.item.expect("in an action");
         assert_eq!(item.name.as_deref(), Some("p"));
+        assert_eq!(item.array, "actions");
         let without = blanked(text, &item.ranges);
         assert!(toml::de::DeTable::parse(&without).is_ok(), "{without:?}");
         assert!(

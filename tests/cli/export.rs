@@ -488,26 +488,23 @@ fn a_run_exports_to_a_ros2_bag_of_its_poses_plans_transforms_and_report() {
 fn a_run_folder_that_is_not_one_or_a_bad_tolerance_is_refused_with_what_to_do() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("out");
-    let res = run(&[
-        "export",
-        dir.path().to_str().expect("utf-8"),
-        "--format",
-        "crazyswarm2",
-        "-o",
-        out.to_str().expect("utf-8"),
-    ]);
+    let export = |extra: &[&str]| {
+        let mut args = vec![
+            "export",
+            dir.path().to_str().expect("utf-8"),
+            "--format",
+            "crazyswarm2",
+            "-o",
+            out.to_str().expect("utf-8"),
+        ];
+        args.extend(extra);
+        run(&args)
+    };
+    let res = export(&[]);
     assert_eq!(res.status.code(), Some(2));
     let err = String::from_utf8_lossy(&res.stderr);
     assert!(err.contains("mission.toml"), "{err}");
-    let res = run(&[
-        "export",
-        dir.path().to_str().expect("utf-8"),
-        "--format",
-        "crazyswarm2",
-        "-o",
-        out.to_str().expect("utf-8"),
-        "--tolerance=-1",
-    ]);
+    let res = export(&["--tolerance=-1"]);
     assert_eq!(res.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&res.stderr).contains("positive number of metres"));
     assert!(!out.exists(), "nothing is written on a refusal");

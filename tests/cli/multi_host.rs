@@ -92,17 +92,23 @@ impl Hosts {
         c
     }
 
-    /// `kestrel serve` on host B.
-    fn serve(&self, out: &Path, extra: &[&str]) -> Child {
-        kestrel()
-            .env(ROOT_VARIABLE, &self.root_b)
+    /// `kestrel serve` on host B, to start.
+    fn serve_command(&self, out: &Path, extra: &[&str]) -> Command {
+        let mut c = kestrel();
+        c.env(ROOT_VARIABLE, &self.root_b)
             .args(["serve", &mission("thesis_two_agents.toml"), "--json", "-q"])
             .args(["--out", out.to_str().expect("utf-8"), "--zenoh"])
             .arg(&self.zenoh_b)
             .args(extra)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
+            .stderr(Stdio::piped());
+        c
+    }
+
+    /// `kestrel serve` on host B, started.
+    fn serve(&self, out: &Path, extra: &[&str]) -> Child {
+        self.serve_command(out, extra)
             .spawn()
             .expect("kestrel serve starts")
     }
@@ -623,15 +629,7 @@ fn between_two_network_namespaces_a_cut_within_the_grace_is_survived_and_a_longe
         if cut.is_some() {
             extra.push("--realtime");
         }
-        let serve_command = {
-            let mut c = kestrel();
-            c.env(ROOT_VARIABLE, &h.root_b)
-                .args(["serve", &mission("thesis_two_agents.toml"), "--json", "-q"])
-                .args(["--out", b.to_str().expect("utf-8"), "--zenoh"])
-                .arg(&h.zenoh_b)
-                .args(["--wait", "120"]);
-            c
-        };
+        let serve_command = h.serve_command(&b, &["--wait", "120"]);
         let served = ns
             .inside(&ns.b, &serve_command)
             .spawn()

@@ -457,6 +457,11 @@ impl<'a> Coordinator<'a> {
         }
     }
 
+    /// Simulated time of the current tick, s.
+    fn sim_time(&self) -> f64 {
+        self.tick as f64 * self.args.settings.tick_s
+    }
+
     fn describe(&self, fault: &Fault) -> String {
         let name = |i: usize| self.agents.get(i).map_or("?", |a| a.name.as_str());
         let pid = |i: usize| {

@@ -211,7 +211,7 @@ impl Coordinator<'_> {
             }
         }
         failures.dedup();
-        let sim_time = self.tick as f64 * self.args.settings.tick_s;
+        let sim_time = self.sim_time();
         let wall = wall_start.elapsed().as_secs_f64();
         let report = Report {
             ok: failures.is_empty(),

@@ -58,7 +58,7 @@ impl Coordinator<'_> {
             .map(|(h, points, end)| (h.agent, h.segment, h.intent, points, end))
             .collect();
         published.sort_by_key(|p| (p.0, p.1, p.2));
-        let t = self.tick as f64 * self.args.settings.tick_s;
+        let t = self.sim_time();
         for (agent, segment, intent, points, end) in published {
             let name = self.agent_name(agent as usize);
             let what = if intent == 1 {

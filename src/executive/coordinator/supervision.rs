@@ -111,7 +111,7 @@ impl Coordinator<'_> {
             ),
         };
         eprintln!("{line}");
-        let t = self.tick as f64 * settings.tick_s;
+        let t = self.sim_time();
         let _ = self
             .rec
             .log_sim("messages/hl", t, &TextLog::new(line).with_level(level));

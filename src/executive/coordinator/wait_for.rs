@@ -50,7 +50,7 @@ impl Coordinator<'_> {
             .chain(cycle.first())
             .map(|&i| self.agent_name(i))
             .collect();
-        let t = self.tick as f64 * self.args.settings.tick_s;
+        let t = self.sim_time();
         let text = format!(
             "cycle of waits {} at t = {t:.2} s: {} moves aside",
             names.join(" → "),

@@ -165,11 +165,7 @@ fn parse_recovering(source: &SourceFile) -> (Option<RawMission>, Vec<Diagnostic>
                 match required {
                     // The bad value's key is required: its element goes, already reported.
                     Some(o) => o.item.map(|item| {
-                        recovered.agent_dropped |= item
-                            .ranges
-                            .first()
-                            .and_then(|r| text.get(r.clone()))
-                            .is_some_and(|header| header.starts_with("[[agents]]"));
+                        recovered.agent_dropped |= item.array == "agents";
                         item.ranges
                     }),
                     None => {
