@@ -33,6 +33,7 @@
 //! | [`record`] | Rerun recordings: writer, blueprints, scene, plans, flights | the algorithms' results |
 //! | [`export`] | a run for other tools: Crazyswarm2 trajectories (fitted septic pieces, `crazyflies.yaml`, `fly.py`) | `mission`, `record`, `trajectory`, `dynamics` |
 //! | [`executive`] | the coordinator, the agent shell around a navigator, `kestrel serve` (agents for a coordinator on another host), the deployment, the protocol, the report | everything above |
+//! | [`fly`] | `kestrel fly` (the flight itself with the feature `crazyflie`): the exported trajectories flown on Crazyflies over crazyflie-lib — checks, uploads, one start, the watch that lands the fleet, the measured flight recorded and judged; stand-in Crazyflies for rehearsals and tests | `export`, `record`, `navigate`, `executive` (the run's report) |
 //! | [`bench`] | the measurements behind `kestrel bench <suite>` | everything above |
 //!
 //! The algorithm modules (`geometry`, `ltl`, `world`, `plan`, `path`, `trajectory`, `optim`,
@@ -48,6 +49,7 @@ pub mod dmoc;
 pub mod dynamics;
 pub mod executive;
 pub mod export;
+pub mod fly;
 pub mod geometry;
 pub mod leg;
 pub mod ltl;

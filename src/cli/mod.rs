@@ -11,6 +11,7 @@ pub mod clean;
 pub mod completions;
 pub mod dmoc;
 pub mod export;
+pub mod fly;
 pub mod input;
 pub mod ltl;
 pub mod new;

@@ -47,6 +47,10 @@ pub struct AgentSummary {
     /// when it never was.
     #[serde(default)]
     pub done_s: Option<f64>,
+    /// The actions and suffix cycles of the monitor's trace, on simulated time: what reads a
+    /// measured flight of this plan (`kestrel fly`) as the run's was read.
+    #[serde(default)]
+    pub trace: crate::navigate::monitor::TraceMarks,
 }
 
 impl AgentSummary {
@@ -77,6 +81,7 @@ impl AgentSummary {
             failure: None,
             pid,
             done_s: None,
+            trace: Default::default(),
         }
     }
 }

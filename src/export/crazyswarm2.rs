@@ -485,6 +485,17 @@ pub fn export(
     out_dir: &Path,
     settings: &ExportSettings,
 ) -> Result<FleetExport, ExportError> {
+    export_trajectories(mission, run_dir, out_dir, settings).map(|(fleet, _)| fleet)
+}
+
+/// As [`export`], and the fitted trajectories themselves, per agent in the mission's order (what
+/// `kestrel fly` uploads).
+pub fn export_trajectories(
+    mission: &Mission,
+    run_dir: &Path,
+    out_dir: &Path,
+    settings: &ExportSettings,
+) -> Result<(FleetExport, Vec<Piecewise>), ExportError> {
     let flights = flights(mission, run_dir)?;
     let mut fitted = flights
         .iter()
@@ -615,13 +626,17 @@ pub fn export(
     let duration = agents.iter().map(|a| a.duration_s).fold(0.0, f64::max);
     write(&out_dir.join("crazyflies.yaml"), &crazyflies_yaml(mission))?;
     write(&out_dir.join("fly.py"), &fly_py(mission, &agents, duration))?;
-    Ok(FleetExport {
+    let fleet = FleetExport {
         agents,
         min_separation_m: distance,
         required_separation_m: required,
         min_clearance_m: clearance,
         required_clearance_m: mission.agents.get(c).map_or(0.0, |a| a.safety_radius),
-    })
+    };
+    Ok((
+        fleet,
+        fitted.into_iter().map(|f| f.fit.trajectory).collect(),
+    ))
 }
 
 /// Largest thrust the trajectory needs, m |a + g e₃|, over `max_thrust` N, and when.

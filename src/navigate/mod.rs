@@ -185,6 +185,8 @@ pub struct Tally {
     pub lost_s: f64,
     /// Why the navigator failed, if it did.
     pub failure: Option<Failure>,
+    /// The actions and cycles the monitor's trace held, on simulated time.
+    pub trace: monitor::TraceMarks,
 }
 
 /// An agent's decisions, run by the agent shell: `start` once, then per lockstep tick `tick` after

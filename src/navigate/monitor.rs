@@ -40,6 +40,92 @@ impl Verdict {
     }
 }
 
+/// What the monitor's trace held besides the regions flown through, on simulated time: the actions
+/// performed and the flights of the suffix cycle. With them a measured flight of the same plan is
+/// read by the same monitor ([`replay`]), as the simulated one was.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TraceMarks {
+    /// Actions performed, in order.
+    pub actions: Vec<ActionSpan>,
+    /// Flights of the suffix cycle, in order.
+    pub cycles: Vec<CycleSpan>,
+    /// When the monitor stopped reading (the way home began, or the task was done), s.
+    pub monitored_until_s: Option<f64>,
+}
+
+/// An action performed: its proposition holds from `start_s` until `end_s`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ActionSpan {
+    pub action: String,
+    /// s.
+    pub start_s: f64,
+    /// s; absent when the run ended during it.
+    pub end_s: Option<f64>,
+}
+
+/// One flight of the suffix cycle: the letters read from `start_s` until `end_s`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CycleSpan {
+    /// s.
+    pub start_s: f64,
+    /// s; absent when the cycle was not completed.
+    pub end_s: Option<f64>,
+}
+
+/// Reads a trace of positions (time s, the propositions true there) through `automaton` with the
+/// actions and cycles of `marks` at their times, as the agent's monitor read its simulated flight:
+/// at each sample the marks up to its time apply first (a cycle ends, the next begins), then the
+/// letter is read, with the actions in progress. Samples after `monitored_until_s` are not read.
+pub fn replay(
+    automaton: BuchiAutomaton,
+    formula: &Formula,
+    marks: &TraceMarks,
+    trace: impl IntoIterator<Item = (f64, Vec<String>)>,
+) -> Verdict {
+    #[derive(Clone, Copy)]
+    enum Mark {
+        Begin,
+        End,
+    }
+    let mut edges: Vec<(f64, u8, Mark)> = Vec::new();
+    for c in &marks.cycles {
+        edges.push((c.start_s, 1, Mark::Begin));
+        if let Some(end) = c.end_s {
+            edges.push((end, 0, Mark::End));
+        }
+    }
+    // At one time a cycle ends before the next begins.
+    edges.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let mut monitor = Monitor::new(automaton);
+    let mut next = 0;
+    let until = marks.monitored_until_s.unwrap_or(f64::INFINITY);
+    for (t, mut props) in trace {
+        while let Some(&(at, _, mark)) = edges.get(next) {
+            if at > t + 1e-9 {
+                break;
+            }
+            match mark {
+                Mark::Begin => monitor.begin_cycle(),
+                Mark::End => monitor.end_cycle(),
+            }
+            next += 1;
+        }
+        if t >= until - 1e-9 {
+            break;
+        }
+        props.extend(
+            marks
+                .actions
+                .iter()
+                .filter(|a| a.start_s <= t + 1e-9 && a.end_s.is_none_or(|e| t < e - 1e-9))
+                .map(|a| a.action.clone()),
+        );
+        monitor.observe(&props);
+    }
+    // A trace that ends before a cycle's end (an aborted flight) has not flown that cycle.
+    monitor.verdict(formula)
+}
+
 /// The monitor of one agent.
 pub struct Monitor {
     automaton: BuchiAutomaton,
@@ -215,5 +301,68 @@ mod tests {
         assert!(!m.violated());
         let change = m.observe(&["restricted".to_string()]).expect("new letter");
         assert!(change.states.is_empty() && m.violated());
+    }
+
+    /// A sampled trace read with its marks gives the monitor's verdict on the same letters read by
+    /// hand; a trace that ends inside the cycle has flown no cycle, and one without its actions
+    /// does not satisfy a task that needs them.
+    #[test]
+    fn a_replayed_trace_is_read_with_its_actions_and_cycles_at_their_times() {
+        let f = parse("G F grasp & F r0").expect("parses").formula;
+        let a = translate(&f, TranslateOptions::default()).expect("translates");
+        // r0 from 1 s to 2 s, then r1 from 3 s on; grasping 4–5 s and 7–8 s; cycles 3.5–6.5 and
+        // 6.5–9.5, the monitor reading until 9.5 s.
+        let at = |t: f64| -> Vec<String> {
+            let r = if (1.0..2.0).contains(&t) {
+                Some("r0")
+            } else if t >= 3.0 {
+                Some("r1")
+            } else {
+                None
+            };
+            r.into_iter().map(String::from).collect()
+        };
+        let trace = |until: f64| {
+            (0..)
+                .map(|k| k as f64 * 0.02)
+                .take_while(move |t| *t <= until)
+                .map(move |t| (t, at(t)))
+        };
+        let span = |action: &str, start_s, end_s| ActionSpan {
+            action: action.into(),
+            start_s,
+            end_s: Some(end_s),
+        };
+        let marks = TraceMarks {
+            actions: vec![span("grasp", 4.0, 5.0), span("grasp", 7.0, 8.0)],
+            cycles: vec![
+                CycleSpan {
+                    start_s: 3.5,
+                    end_s: Some(6.5),
+                },
+                CycleSpan {
+                    start_s: 6.5,
+                    end_s: Some(9.5),
+                },
+            ],
+            monitored_until_s: Some(9.5),
+        };
+        let v = replay(a.clone(), &f, &marks, trace(12.0));
+        assert!(v.satisfied(), "{v:?}");
+        assert_eq!(v.cycles, 2);
+        // The letters by hand: {}, {r0}, {}, {r1}, {r1, grasp}, {r1}, {r1, grasp}, {r1}.
+        assert_eq!(v.letters, 8);
+        // Ended at 8 s: inside the second cycle, which is not flown.
+        let short = replay(a.clone(), &f, &marks, trace(8.0));
+        assert_eq!(short.cycles, 1);
+        // Without the actions, G F grasp fails on the same positions.
+        let bare = TraceMarks {
+            actions: Vec::new(),
+            ..marks.clone()
+        };
+        assert!(!replay(a.clone(), &f, &bare, trace(12.0)).satisfied());
+        // Without r0, F r0 fails.
+        let no_r0 = trace(12.0).map(|(t, l)| (t, l.into_iter().filter(|p| p != "r0").collect()));
+        assert!(!replay(a, &f, &marks, no_r0).satisfied());
     }
 }

@@ -28,9 +28,21 @@ pub struct FlightRecorder {
     agent: String,
     trail: Vec<[f32; 3]>,
     last_trail_point: f64,
-    rows: Vec<(Sample, Vector3<f64>)>,
+    rows: Vec<Row>,
     /// Rows recorded before the buffered ones.
     written: usize,
+    /// Whether rows carry rotor speeds (a simulated vehicle's) or not (a measured one's).
+    rotors: bool,
+}
+
+/// One recorded pose with the reference position at its time.
+#[derive(Debug, Clone, Copy)]
+struct Row {
+    time: f64,
+    position: Vector3<f64>,
+    world_from_body: nalgebra::Matrix3<f64>,
+    rotor_speeds: nalgebra::Vector4<f64>,
+    reference: Vector3<f64>,
 }
 
 impl FlightRecorder {
@@ -41,6 +53,27 @@ impl FlightRecorder {
         reference_path: &[Vector3<f64>],
         color: [u8; 4],
     ) -> Result<Self, RecordError> {
+        Self::with_rotors(rec, agent, reference_path, color, true)
+    }
+
+    /// As [`FlightRecorder::new`] for a vehicle whose poses are measured (a real flight): no
+    /// rotor speeds, rows given by [`FlightRecorder::record_pose`].
+    pub fn measured<W: std::io::Write>(
+        rec: &mut RrdWriter<W>,
+        agent: &str,
+        reference_path: &[Vector3<f64>],
+        color: [u8; 4],
+    ) -> Result<Self, RecordError> {
+        Self::with_rotors(rec, agent, reference_path, color, false)
+    }
+
+    fn with_rotors<W: std::io::Write>(
+        rec: &mut RrdWriter<W>,
+        agent: &str,
+        reference_path: &[Vector3<f64>],
+        color: [u8; 4],
+        rotors: bool,
+    ) -> Result<Self, RecordError> {
         if !reference_path.is_empty() {
             rec.log_static(
                 format!("agents/{agent}/reference_path"),
@@ -49,7 +82,7 @@ impl FlightRecorder {
                     .with_radii([0.01]),
             )?;
         }
-        for i in 1..=4 {
+        for i in (1..=4).filter(|_| rotors) {
             rec.log_static(
                 format!("agents/{agent}/rotors/{i}"),
                 &SeriesLines::new().with_names([format!("rotor {i} (rpm)")]),
@@ -73,6 +106,7 @@ impl FlightRecorder {
             last_trail_point: f64::NEG_INFINITY,
             rows: Vec::with_capacity(BATCH),
             written: 0,
+            rotors,
         })
     }
 
@@ -83,7 +117,45 @@ impl FlightRecorder {
         sample: &Sample,
         reference: &Vector3<f64>,
     ) -> Result<(), RecordError> {
-        self.rows.push((*sample, *reference));
+        self.push(
+            rec,
+            Row {
+                time: sample.time,
+                position: sample.state.position,
+                world_from_body: sample.state.world_from_body,
+                rotor_speeds: sample.rotor_speeds,
+                reference: *reference,
+            },
+        )
+    }
+
+    /// Records one measured pose at `time` s with the reference position at that time.
+    pub fn record_pose<W: std::io::Write>(
+        &mut self,
+        rec: &mut RrdWriter<W>,
+        time: f64,
+        position: &Vector3<f64>,
+        world_from_body: &nalgebra::Matrix3<f64>,
+        reference: &Vector3<f64>,
+    ) -> Result<(), RecordError> {
+        self.push(
+            rec,
+            Row {
+                time,
+                position: *position,
+                world_from_body: *world_from_body,
+                rotor_speeds: nalgebra::Vector4::zeros(),
+                reference: *reference,
+            },
+        )
+    }
+
+    fn push<W: std::io::Write>(
+        &mut self,
+        rec: &mut RrdWriter<W>,
+        row: Row,
+    ) -> Result<(), RecordError> {
+        self.rows.push(row);
         if self.rows.len() >= BATCH {
             self.flush(rec)?;
         }
@@ -99,8 +171,7 @@ impl FlightRecorder {
         let rows = std::mem::take(&mut self.rows);
         let bodies: Vec<Transform3D> = rows
             .iter()
-            .map(|(sample, _)| {
-                let s = &sample.state;
+            .map(|s| {
                 let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
                     s.world_from_body,
                 ));
@@ -110,7 +181,7 @@ impl FlightRecorder {
                 )
             })
             .collect();
-        let times: Vec<f64> = rows.iter().map(|(s, _)| s.time).collect();
+        let times: Vec<f64> = rows.iter().map(|s| s.time).collect();
         fn batch<'v>(
             times: &[f64],
             values: &[&'v dyn rerun::AsComponents],
@@ -121,18 +192,18 @@ impl FlightRecorder {
         rec.log_sim_batch(format!("agents/{a}/body"), &batch(&times, &refs))?;
         let references: Vec<Points3D> = rows
             .iter()
-            .map(|(_, r)| {
-                Points3D::new([v3(r)])
+            .map(|r| {
+                Points3D::new([v3(&r.reference)])
                     .with_radii([0.03])
                     .with_colors([rgba([250, 250, 250, 255])])
             })
             .collect();
         let refs: Vec<&dyn rerun::AsComponents> = references.iter().map(|b| b as _).collect();
         rec.log_sim_batch(format!("agents/{a}/reference"), &batch(&times, &refs))?;
-        for i in 0..4 {
+        for i in (0..4).filter(|_| self.rotors) {
             let speeds: Vec<Scalars> = rows
                 .iter()
-                .map(|(s, _)| Scalars::single(s.rotor_speeds[i]))
+                .map(|s| Scalars::single(s.rotor_speeds[i]))
                 .collect();
             let refs: Vec<&dyn rerun::AsComponents> = speeds.iter().map(|b| b as _).collect();
             rec.log_sim_batch(
@@ -142,22 +213,19 @@ impl FlightRecorder {
         }
         let errors: Vec<Scalars> = rows
             .iter()
-            .map(|(s, r)| Scalars::single((s.state.position - r).norm()))
+            .map(|s| Scalars::single((s.position - s.reference).norm()))
             .collect();
         let refs: Vec<&dyn rerun::AsComponents> = errors.iter().map(|b| b as _).collect();
         rec.log_sim_batch(format!("agents/{a}/tracking_error"), &batch(&times, &refs))?;
-        let altitudes: Vec<Scalars> = rows
-            .iter()
-            .map(|(s, _)| Scalars::single(s.state.position.z))
-            .collect();
+        let altitudes: Vec<Scalars> = rows.iter().map(|s| Scalars::single(s.position.z)).collect();
         let refs: Vec<&dyn rerun::AsComponents> = altitudes.iter().map(|b| b as _).collect();
         rec.log_sim_batch(format!("agents/{a}/altitude"), &batch(&times, &refs))?;
         // The trail as it stands every TRAIL_EVERY rows and at the last row, in one chunk.
         let mut trails = Vec::new();
-        for (k, (s, _)) in rows.iter().enumerate() {
+        for (k, s) in rows.iter().enumerate() {
             if s.time - self.last_trail_point >= TRAIL_SPACING - 1e-9 {
                 self.last_trail_point = s.time;
-                self.trail.push(v3(&s.state.position));
+                self.trail.push(v3(&s.position));
             }
             if (self.written + k + 1).is_multiple_of(TRAIL_EVERY) || k + 1 == rows.len() {
                 trails.push((

@@ -9,6 +9,7 @@ mod corridor_flight;
 mod dmoc_reference;
 mod documented_commands;
 mod export;
+mod fly;
 mod fuzz_inputs;
 mod ltl_semantics;
 mod module_layers;

@@ -455,6 +455,7 @@ impl Shell<'_> {
         self.summary.yields = tally.yields;
         self.summary.lost_s = tally.lost_s;
         self.summary.failure = tally.failure.as_ref().map(ToString::to_string);
+        self.summary.trace = tally.trace.clone();
         let path = run_dir.join(format!("{}.json", self.agent.name));
         let text = serde_json::to_string_pretty(&self.summary).unwrap_or_default();
         // The coordinator may be on another host: it reads the summary from the bus.

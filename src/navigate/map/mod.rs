@@ -11,7 +11,7 @@ use nalgebra::Vector3;
 use super::detour::{DetourRequest, LeafGraph, detour};
 use super::failure::Failure;
 use super::itinerary::{Goal, Itinerary, Slot, itinerary, label_at, resettle};
-use super::monitor::Monitor;
+use super::monitor::{ActionSpan, CycleSpan, Monitor};
 use super::parking::{IDLE_YIELD_SLACK_M, outranks, parking_spot, passes_within};
 use super::settings::NavigatorSettings;
 use super::vocabulary::{HlKind, Phase, PlanPart};
@@ -231,6 +231,9 @@ impl<'m> MapNavigator<'m> {
         }) = self.schedule.get(self.next)
         {
             self.monitor.end_cycle();
+            if let Some(c) = self.tally.trace.cycles.last_mut() {
+                c.end_s = Some(t);
+            }
             self.tally.cycles += 1;
             let states = format!("{:?}", self.monitor.states());
             events.push(Event::Announce {
@@ -246,14 +249,20 @@ impl<'m> MapNavigator<'m> {
         match self.schedule.get(self.next) {
             Some(s) => {
                 match s.part {
-                    Part::Cycle { first: true, .. } => self.monitor.begin_cycle(),
-                    Part::Home => self.monitoring = false,
+                    Part::Cycle { first: true, .. } => {
+                        self.monitor.begin_cycle();
+                        self.tally.trace.cycles.push(CycleSpan {
+                            start_s: t,
+                            end_s: None,
+                        });
+                    }
+                    Part::Home => self.stop_monitoring(t),
                     _ => {}
                 }
                 self.state = State::NeedPlan;
             }
             None => {
-                self.monitoring = false;
+                self.stop_monitoring(t);
                 self.state = State::Done;
                 let verdict = self.monitor.verdict(&self.agent.task.formula);
                 let text = format!(
@@ -268,6 +277,14 @@ impl<'m> MapNavigator<'m> {
                 self.announce(events, HlKind::Done, None, self.hold, text);
             }
         }
+    }
+
+    /// The monitor reads no more letters from `t` on (the way home, or done).
+    fn stop_monitoring(&mut self, t: f64) {
+        if self.monitoring {
+            self.tally.trace.monitored_until_s = Some(t);
+        }
+        self.monitoring = false;
     }
 
     fn update_state(&mut self, own: &OwnState, events: &mut Vec<Event>) {
@@ -309,6 +326,11 @@ impl<'m> MapNavigator<'m> {
                                 position,
                                 a.clone(),
                             );
+                            self.tally.trace.actions.push(ActionSpan {
+                                action: a.clone(),
+                                start_s: t,
+                                end_s: None,
+                            });
                             self.state = State::Acting { until: t + d };
                         }
                         None => self.advance(t, events),
@@ -326,6 +348,9 @@ impl<'m> MapNavigator<'m> {
                 if let Some(s) = self.schedule.get(self.next).cloned() {
                     let name = s.goal.action.clone().map(|(a, _)| a).unwrap_or_default();
                     self.announce(events, HlKind::ActionEnd, Some(&s), position, name);
+                }
+                if let Some(a) = self.tally.trace.actions.last_mut() {
+                    a.end_s = Some(own.time);
                 }
                 self.advance(t, events);
             }
@@ -432,6 +457,10 @@ impl Navigator for MapNavigator<'_> {
         }) = self.schedule.first()
         {
             self.monitor.begin_cycle();
+            self.tally.trace.cycles.push(CycleSpan {
+                start_s: 0.0,
+                end_s: None,
+            });
         }
         announce_plan(&it, events);
         Ok(())
