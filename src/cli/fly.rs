@@ -9,7 +9,7 @@ use super::status::Status;
 
 /// Fly a finished run on real Crazyflies (or rehearse it with stand-ins).
 ///
-/// The trajectories are those `kestrel export --format crazyswarm2` fits and checks (written into
+/// The trajectories are those `kestrel export` fits and checks for Crazyswarm2 (written into
 /// `--out` too). Each vehicle is connected at its agent's `[agents.crazyflie]` uri and checked before
 /// anything flies: battery at least `--min-battery`, its position estimate converged, standing on
 /// the ground within 0.3 m of below its start. Its pieces are written into its trajectory memory
