@@ -3,9 +3,9 @@
 
 use std::path::PathBuf;
 
-use kestrel::executive::RunSettings;
 use kestrel::executive::coordinator::{self, RunArgs};
 use kestrel::executive::deployment::Deployment;
+use kestrel::executive::{AgentLoss, RunSettings};
 use kestrel::navigate::NavigatorSettings;
 
 use super::input::{agent_indices, mission_or_thesis};
@@ -113,6 +113,11 @@ pub struct Args {
     /// same report (wall time aside); the coordinator's recording says when and for how long.
     #[arg(long = "link-grace", default_value_t = 5.0)]
     link_grace_s: f64,
+    /// When a flying agent is lost (its process dies or falls silent): `fail` ends the run;
+    /// `continue` lets the others fly on around its last trajectory, its task not satisfied and
+    /// the loss in the report.
+    #[arg(long, value_enum, default_value_t = OnAgentLoss::Fail)]
+    on_agent_loss: OnAgentLoss,
     /// Before the start, time this many HL round trips to each agent (reported as
     /// `hl_round_trip_us`, median and p95, per agent and overall).
     #[arg(long, default_value_t = 0)]
@@ -123,6 +128,14 @@ pub struct Args {
     /// No progress display and no summary.
     #[arg(long, short)]
     quiet: bool,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum OnAgentLoss {
+    /// The run fails at once, naming the agent.
+    Fail,
+    /// The others fly on.
+    Continue,
 }
 
 pub fn run(options: Args) -> Status {
@@ -157,6 +170,10 @@ pub fn run(options: Args) -> Status {
         host_join_timeout_s: options.host_join_timeout_s,
         start_timeout_s: options.start_timeout_s,
         link_grace_s: options.link_grace_s,
+        on_agent_loss: match options.on_agent_loss {
+            OnAgentLoss::Fail => AgentLoss::Fail,
+            OnAgentLoss::Continue => AgentLoss::Continue,
+        },
         ping_rounds: options.ping_rounds,
         navigation: NavigatorSettings {
             yield_to_intents: !options.no_intent_yielding,

@@ -47,9 +47,25 @@ pub struct RunSettings {
     /// when and for how long. Agents of the coordinator's own host are not concerned. Default 5.
     #[serde(default = "link_grace")]
     pub link_grace_s: f64,
+    /// What the run does when a flying agent is lost (its process dies, or falls silent past the
+    /// heartbeat timeout). Default [`AgentLoss::Fail`].
+    #[serde(default)]
+    pub on_agent_loss: AgentLoss,
     /// How the agents' navigators coordinate (on the wire, its fields stand beside these).
     #[serde(flatten)]
     pub navigation: NavigatorSettings,
+}
+
+/// What a run does when one of its flying agents is lost.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AgentLoss {
+    /// The run fails at once, naming the agent (the default).
+    #[default]
+    Fail,
+    /// The others fly on: the lost agent's last published trajectory stays occupied space for
+    /// them, its task counts as not satisfied, and the report says when and how it was lost.
+    Continue,
 }
 
 fn start_timeout() -> f64 {
@@ -76,6 +92,7 @@ impl Default for RunSettings {
             host_join_timeout_s: host_join_timeout(),
             start_timeout_s: start_timeout(),
             link_grace_s: link_grace(),
+            on_agent_loss: AgentLoss::Fail,
             navigation: NavigatorSettings::default(),
         }
     }

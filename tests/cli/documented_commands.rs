@@ -24,11 +24,6 @@ const NOT_RUN: &[(&str, &str)] = &[
         "kestrel bench coordination",
         "300 missions and the fleet halls: about an hour",
     ),
-    (
-        "kestrel fly runs/two_rooms --out flights/two_rooms",
-        "real Crazyflies, and a build with the feature `crazyflie`; tests/cli/fly.rs rehearses \
-         two_rooms with stand-ins under that feature",
-    ),
     ("kestrel bench bug2", "1 800 searches: about 80 s here"),
     (
         "kestrel bench pbvs",

@@ -287,6 +287,84 @@ fn a_killed_agent_is_detected_reported_and_cleaned_up() {
     );
 }
 
+/// With `--on-agent-loss continue`, a SIGKILLed agent no longer ends the run: the other flies its
+/// task to the end, and the report says whom it lost, when and how.
+#[test]
+fn with_on_agent_loss_continue_the_others_fly_on_after_an_agent_is_killed() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("continued");
+    let child = kestrel()
+        .args([
+            "run",
+            &mission("thesis_two_agents.toml"),
+            "--out",
+            out.to_str().expect("utf-8"),
+        ])
+        .args(["--json", "-q", "--realtime", "--heartbeat-timeout", "1"])
+        .args(["--on-agent-loss", "continue"])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("kestrel runs");
+    let processes = wait_for_processes(&out);
+    std::thread::sleep(Duration::from_secs(2));
+    let victim = processes["agents"][1]["pid"].as_u64().expect("pid");
+    signal(victim, "-KILL");
+    let (code, report) = report_of(child);
+    assert_eq!(code, 1, "a task was not satisfied: {report:#}");
+    assert_eq!(report["ok"], false);
+    let failures: Vec<String> = report["failures"]
+        .as_array()
+        .expect("failures")
+        .iter()
+        .map(|f| f.as_str().unwrap_or_default().to_string())
+        .collect();
+    let lost = failures
+        .iter()
+        .find(|f| {
+            f.starts_with(&format!(
+                "agent uav2 (pid {victim}) died: killed by signal 9 at t = "
+            ))
+        })
+        .unwrap_or_else(|| panic!("the loss is reported: {failures:?}"));
+    assert!(
+        lost.ends_with("the others fly on (--on-agent-loss continue) around its last trajectory"),
+        "{lost}"
+    );
+    let at: f64 = lost
+        .split("at t = ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|t| t.parse().ok())
+        .expect("the time of the loss");
+    assert!((1.0..4.0).contains(&at), "lost at {at} s");
+    // The survivor flew its whole task, past the loss, and kept its separation from where the lost
+    // one was.
+    let survivor = &report["agents"][0];
+    assert_eq!(survivor["satisfied"], true, "{survivor:#}");
+    assert_eq!(survivor["exit"], "exit 0");
+    assert!(
+        survivor["done_s"].as_f64().expect("done") > at + 10.0,
+        "{survivor:#}"
+    );
+    assert!(survivor["min_separation_m"].as_f64() >= survivor["required_separation_m"].as_f64());
+    assert!(report["sim_time_s"].as_f64().expect("s") > at + 10.0);
+    let lost_agent = &report["agents"][1];
+    assert_eq!(lost_agent["exit"], "killed by signal 9");
+    assert_eq!(lost_agent["satisfied"], false);
+    assert!(
+        failures
+            .iter()
+            .any(|f| f == "uav2: task not satisfied by the executed trace"),
+        "{failures:?}"
+    );
+    assert_released(&report);
+    for name in ["coordinator.rrd", "uav1.rrd"] {
+        read_rrd(&out.join(name));
+    }
+}
+
 #[test]
 fn a_killed_coordinator_leaves_what_kestrel_clean_releases_and_refinalizes() {
     let dir = tempfile::tempdir().expect("tempdir");

@@ -44,11 +44,14 @@ impl Coordinator<'_> {
                     && a.child.is_none()
                 {
                     // Its host saw the process end before the run did.
-                    a.exit = Some(r.text.as_str().to_string());
-                    return Err(Fault::Died {
-                        agent: r.agent as usize,
-                        status: r.text.as_str().to_string(),
-                    });
+                    if !a.lost {
+                        a.exit = Some(r.text.as_str().to_string());
+                        self.lose(Fault::Died {
+                            agent: r.agent as usize,
+                            status: r.text.as_str().to_string(),
+                        })?;
+                    }
+                    continue;
                 }
                 if ReplyKind::from_code(r.kind) == Some(ReplyKind::Failed) {
                     return Err(Fault::AgentFailed {
@@ -122,11 +125,19 @@ impl Coordinator<'_> {
                     }
                     Ok(())
                 },
-                |_| stepped.iter().position(|s| !s.get()),
+                |c| {
+                    stepped
+                        .iter()
+                        .zip(&c.agents)
+                        .position(|(s, a)| !s.get() && !a.lost)
+                },
             )?;
             self.drain_messages();
             self.break_wait_cycle()?;
             for i in (0..n).filter(|&i| wants[i].get()) {
+                if self.agents[i].lost {
+                    continue;
+                }
                 self.send(CommandKind::Plan, i, "");
                 let planned = Cell::new(false);
                 self.collect(
@@ -141,13 +152,13 @@ impl Coordinator<'_> {
                         }
                         Ok(())
                     },
-                    |_| (!planned.get()).then_some(i),
+                    |c| (!planned.get() && !c.agents[i].lost).then_some(i),
                 )?;
                 self.drain_messages();
             }
             self.update_progress(sim_time);
             self.tick += 1;
-            if self.agents.iter().all(|a| a.done) {
+            if self.agents.iter().all(|a| a.done || a.lost) {
                 return Ok(());
             }
             if self.args.settings.realtime {

@@ -14,11 +14,11 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use nalgebra::Vector3;
 use rerun::{TextDocument, TextLog};
 
-use super::RunSettings;
 use super::deployment::{Announcement, Deployment, mission_digest};
 use super::protocol::{CommandKind, HlKind, Phase, PlanPart, ReplyKind, WireCode};
 use super::report::{AgentReport, AgentSummary, Report, strip_wall_clock};
 use super::watchdog::{Silence, Watchdog};
+use super::{AgentLoss, RunSettings};
 use crate::comm::messages::{Command, HlMessage, Reply, Text, VehicleState};
 use crate::comm::services::{self, CommError, CoordinatorBus, Limits};
 use crate::mission::Mission;
@@ -142,6 +142,8 @@ struct AgentProcess {
     round_trip_us: Option<[f64; 2]>,
     /// Since when the link to its host (an agent of another host) has been silent, if it is.
     outage: Option<Instant>,
+    /// Lost while flying, with `--on-agent-loss continue`: the lockstep no longer waits for it.
+    lost: bool,
 }
 
 impl AgentProcess {
@@ -158,6 +160,7 @@ impl AgentProcess {
             summary: None,
             round_trip_us: None,
             outage: None,
+            lost: false,
         }
     }
 

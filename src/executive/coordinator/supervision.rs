@@ -36,16 +36,21 @@ impl Coordinator<'_> {
         let timeout = Duration::from_secs_f64(settings.heartbeat_timeout_s);
         let grace = Duration::from_secs_f64(settings.link_grace_s);
         let mut outages = Vec::new();
+        let mut faults = Vec::new();
         for (i, a) in self.agents.iter_mut().enumerate() {
+            if a.lost {
+                continue;
+            }
             if a.exit.is_none()
                 && let Some(child) = a.child.as_mut()
                 && let Ok(Some(status)) = child.try_wait()
             {
                 a.exit = Some(exit_text(&status));
-                return Err(Fault::Died {
+                faults.push(Fault::Died {
                     agent: i,
                     status: exit_text(&status),
                 });
+                continue;
             }
             let local = a.child.is_some();
             let start_timeout = Duration::from_secs_f64(if local {
@@ -71,7 +76,7 @@ impl Coordinator<'_> {
             let limit = if local { timeout } else { timeout + grace };
             match a.watchdog.silence(now, limit, start_timeout) {
                 Some(Silence::Stopped { seconds }) => {
-                    return Err(Fault::Silent { agent: i, seconds });
+                    faults.push(Fault::Silent { agent: i, seconds });
                 }
                 Some(Silence::NeverStarted { seconds }) if local => {
                     return Err(Fault::NotStarted { agent: i, seconds });
@@ -85,6 +90,54 @@ impl Coordinator<'_> {
         for (i, back_after) in outages {
             self.record_outage(i, back_after);
         }
+        for fault in faults {
+            self.lose(fault)?;
+        }
+        Ok(())
+    }
+
+    /// A flying agent is gone (`fault`: it died or fell silent). With `--on-agent-loss continue`
+    /// the others fly on — the lockstep no longer waits for it, its last published trajectory
+    /// stays in their tables — and the loss is recorded and reported; otherwise the run fails.
+    pub(super) fn lose(&mut self, fault: Fault) -> Result<(), Fault> {
+        let agent = match &fault {
+            Fault::Died { agent, .. } | Fault::Silent { agent, .. } => *agent,
+            _ => return Err(fault),
+        };
+        let flying = self.first_tick.is_some();
+        if self.args.settings.on_agent_loss != AgentLoss::Continue || !flying {
+            return Err(fault);
+        }
+        let Some(a) = self.agents.get_mut(agent) else {
+            return Err(fault);
+        };
+        if a.lost {
+            return Ok(());
+        }
+        a.lost = true;
+        // It waits for no one any more: no cycle of waits can go through it.
+        if let Some(w) = self.waits_for.get_mut(agent) {
+            *w = None;
+        }
+        if a.exit.is_none() {
+            a.exit = Some(match &fault {
+                Fault::Died { status, .. } => status.clone(),
+                _ => "lost: no heartbeat".into(),
+            });
+        }
+        let t = self.sim_time();
+        let line = format!(
+            "{} at t = {t:.2} s; the others fly on (--on-agent-loss continue) around its last \
+             trajectory",
+            self.describe(&fault)
+        );
+        eprintln!("{line}");
+        let _ = self.rec.log_sim(
+            "messages/hl",
+            t,
+            &TextLog::new(line.clone()).with_level("ERROR"),
+        );
+        self.failures.push(line);
         Ok(())
     }
 

@@ -83,7 +83,7 @@ impl Coordinator<'_> {
                 }
                 Ok(())
             },
-            |_| (!moved.get()).then_some(last),
+            |c| (!moved.get() && !c.agents[last].lost).then_some(last),
         );
         self.drain_messages();
         collected
