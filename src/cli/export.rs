@@ -8,7 +8,7 @@ use kestrel::export::crazyswarm2::{
 use kestrel::export::ros2_bag;
 use kestrel::trajectory::polynomial::FitTolerance;
 
-use super::input::load_mission;
+use super::input::run_mission;
 use super::output::emit;
 use super::status::{Status, failure, usage_error};
 
@@ -82,18 +82,8 @@ pub fn run(args: Args) -> Status {
             args.acceleration_tolerance
         ));
     }
-    if !args.run_dir.is_dir() {
-        return usage_error(format!(
-            "{} is not a run folder: give the folder `kestrel run` wrote (its --out)",
-            args.run_dir.display()
-        ));
-    }
-    let mission_path = args
-        .mission
-        .clone()
-        .unwrap_or_else(|| args.run_dir.join("mission.toml"));
-    let mission = match load_mission(&mission_path) {
-        Ok(m) => m,
+    let mission = match run_mission(&args.run_dir, args.mission.as_deref()) {
+        Ok((m, _)) => m,
         Err(status) => return status,
     };
     match args.format {

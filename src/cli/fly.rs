@@ -84,7 +84,7 @@ mod live {
     use kestrel::fly::{Abort, Flight, FlySettings, fly_fleet};
     use kestrel::trajectory::polynomial::FitTolerance;
 
-    use super::super::input::load_mission;
+    use super::super::input::run_mission;
     use super::super::output::emit;
     use super::super::status::{Status, failure, usage_error};
     use super::Args;
@@ -105,18 +105,8 @@ mod live {
             };
             return usage_error(format!("{flag} {problem}"));
         }
-        if !args.run_dir.is_dir() {
-            return usage_error(format!(
-                "{} is not a run folder: give the folder `kestrel run` wrote (its --out)",
-                args.run_dir.display()
-            ));
-        }
-        let mission_path = args
-            .mission
-            .clone()
-            .unwrap_or_else(|| args.run_dir.join("mission.toml"));
-        let mission = match load_mission(&mission_path) {
-            Ok(m) => m,
+        let (mission, mission_path) = match run_mission(&args.run_dir, args.mission.as_deref()) {
+            Ok(x) => x,
             Err(status) => return status,
         };
         if !args.rehearse {

@@ -22,6 +22,22 @@ pub fn print_diagnostics(diagnostics: &[Diagnostic]) {
 }
 
 /// Loads a mission, printing its diagnostics; `Err` carries the exit status (1 invalid, 2 unreadable).
+/// The mission a finished run flew — `mission`, or the copy in `run_dir` — and its path; a usage
+/// error when `run_dir` is not a run folder.
+pub fn run_mission(
+    run_dir: &Path,
+    mission: Option<&Path>,
+) -> Result<(Mission, std::path::PathBuf), Status> {
+    if !run_dir.is_dir() {
+        return Err(super::status::usage_error(format!(
+            "{} is not a run folder: give the folder `kestrel run` wrote (its --out)",
+            run_dir.display()
+        )));
+    }
+    let path = mission.map_or_else(|| run_dir.join("mission.toml"), Path::to_path_buf);
+    load_mission(&path).map(|m| (m, path))
+}
+
 pub fn load_mission(path: &Path) -> Result<Mission, Status> {
     match mission::check_file(path) {
         Ok(Checked {

@@ -197,6 +197,15 @@ fn assert_landed_after(r: &FakeRecord, name: &str, abort_at: f64) {
     );
 }
 
+/// Every vehicle landed and stopped after the abort at `at` s into the trajectories.
+fn assert_fleet_landed_after(flights: &[Flight], fakes: &[FakeCrazyflie], at: f64) {
+    for (f, fake) in flights.iter().zip(fakes) {
+        let r = fake.record();
+        let start = when(&r, |c| matches!(c, HlCommand::Start { .. })).expect("started");
+        assert_landed_after(&r, &f.name, start + at);
+    }
+}
+
 #[test]
 fn a_flight_to_the_end_uploads_the_pieces_starts_the_fleet_at_once_and_lands() {
     let flights = flights();
@@ -385,11 +394,7 @@ fn every_abort_lands_the_fleet_and_says_why() {
     let (at, why) = log.abort.clone().expect("interrupted");
     assert_eq!(why, Abort::Interrupted);
     assert!((2.0..2.05).contains(&at), "{at}");
-    for (f, fake) in flights.iter().zip(&fakes_i) {
-        let r = fake.record();
-        let start = when(&r, |c| matches!(c, HlCommand::Start { .. })).expect("started");
-        assert_landed_after(&r, &f.name, start + at);
-    }
+    assert_fleet_landed_after(&flights, &fakes_i, at);
     let flight = report(&mission(), Path::new("run"), &flights, &log, &marks(), true);
     assert!(!flight.agents[0].satisfied, "a was stopped before the goal");
     assert!(!flight.ok);
@@ -441,11 +446,7 @@ fn every_abort_lands_the_fleet_and_says_why() {
         "{why:?}"
     );
     assert!((1.3..1.4).contains(&at), "{at}");
-    for (f, fake) in flights.iter().zip(&fakes_d) {
-        let r = fake.record();
-        let start = when(&r, |c| matches!(c, HlCommand::Start { .. })).expect("started");
-        assert_landed_after(&r, &f.name, start + at);
-    }
+    assert_fleet_landed_after(&flights, &fakes_d, at);
 
     // The same drift with a loose deviation limit: b leaves the world (y > 4 m + 0.3 m).
     let loose = FlySettings {
@@ -466,11 +467,7 @@ fn every_abort_lands_the_fleet_and_says_why() {
         "{why:?}"
     );
     assert!((2.3..2.4).contains(&at), "{at}");
-    for (f, fake) in flights.iter().zip(&fakes_g) {
-        let r = fake.record();
-        let start = when(&r, |c| matches!(c, HlCommand::Start { .. })).expect("started");
-        assert_landed_after(&r, &f.name, start + at);
-    }
+    assert_fleet_landed_after(&flights, &fakes_g, at);
 }
 
 /// A vehicle not ready keeps the whole fleet on the ground, and the error says which and why.
