@@ -178,13 +178,7 @@ pub async fn fly_fleet(
         let (name, settings) = (f.name.clone(), *settings);
         connecting.spawn(async move { (k, Vehicle::connect(&name, link, &settings).await) });
     }
-    let mut connected: Vec<Option<Result<Vehicle, FlyError>>> =
-        (0..flights.len()).map(|_| None).collect();
-    while let Some(joined) = connecting.join_next().await {
-        if let Ok((k, result)) = joined {
-            connected[k] = Some(result);
-        }
-    }
+    let connected = in_order(connecting, flights.len()).await;
     let mut vehicles = Vec::with_capacity(flights.len());
     let mut ready = Ok(());
     for (f, c) in flights.iter().zip(connected) {
@@ -276,11 +270,25 @@ fn signed_secs(at: Instant, reference: Instant) -> f64 {
     }
 }
 
-async fn disconnect(vehicles: Vec<Arc<Vehicle>>) {
-    for v in vehicles {
-        if let Ok(v) = Arc::try_unwrap(v) {
-            v.disconnect().await;
+/// The results of tasks that each return their index, by index (None: the task panicked).
+async fn in_order<T: 'static>(
+    mut tasks: tokio::task::JoinSet<(usize, T)>,
+    count: usize,
+) -> Vec<Option<T>> {
+    let mut out: Vec<Option<T>> = (0..count).map(|_| None).collect();
+    while let Some(joined) = tasks.join_next().await {
+        if let Ok((k, result)) = joined
+            && let Some(slot) = out.get_mut(k)
+        {
+            *slot = Some(result);
         }
+    }
+    out
+}
+
+async fn disconnect(vehicles: Vec<Arc<Vehicle>>) {
+    for v in &vehicles {
+        v.disconnect().await;
     }
 }
 
@@ -305,12 +313,7 @@ async fn prepare(
             (k, result.await)
         });
     }
-    let mut results: Vec<Option<Result<(), FlyError>>> = (0..flights.len()).map(|_| None).collect();
-    while let Some(joined) = checks.join_next().await {
-        if let Ok((k, result)) = joined {
-            results[k] = Some(result);
-        }
-    }
+    let results = in_order(checks, flights.len()).await;
     // The first vehicle (in the mission's order) that is not ready says why.
     for (f, r) in flights.iter().zip(results) {
         match r {
@@ -343,6 +346,10 @@ impl Watch<'_> {
     /// Take-off, approach, the trajectories; the first reason to land, with the flight's time.
     async fn fly(&mut self) -> Option<(f64, Abort)> {
         let s = self.settings;
+        // Ctrl-C while the vehicles were being checked and loaded: nothing takes off.
+        if self.interrupt.load(Ordering::SeqCst) {
+            return Some((0.0, Abort::Interrupted));
+        }
         let now = Instant::now();
         (self.progress)("taking off");
         for (f, v) in self.flights.iter().zip(self.vehicles) {

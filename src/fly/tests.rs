@@ -436,7 +436,7 @@ fn every_abort_lands_the_fleet_and_says_why() {
         after: Duration::from_secs(1),
         velocity: Vector3::new(0.0, 1.0, 0.0),
     };
-    let fakes_d = fakes(&flights, vec![vec![], vec![drift]]);
+    let fakes_d = fakes(&flights, vec![vec![], vec![drift.clone()]]);
     let log = runtime()
         .block_on(fly(&flights, &fakes_d, &settings, Arc::default()))
         .expect("flies");
@@ -452,10 +452,6 @@ fn every_abort_lands_the_fleet_and_says_why() {
     let loose = FlySettings {
         max_deviation_m: 100.0,
         ..settings
-    };
-    let drift = Fault::DriftAfterStart {
-        after: Duration::from_secs(1),
-        velocity: Vector3::new(0.0, 1.0, 0.0),
     };
     let fakes_g = fakes(&flights, vec![vec![], vec![drift]]);
     let log = runtime()
@@ -515,5 +511,33 @@ fn a_vehicle_not_ready_keeps_the_fleet_on_the_ground() {
                 r.commands
             );
         }
+    }
+}
+
+/// Ctrl-C while the vehicles are checked and loaded: none takes off.
+#[test]
+fn ctrl_c_before_take_off_keeps_the_fleet_on_the_ground() {
+    let flights = flights();
+    let fakes = fakes(&flights, vec![vec![], vec![]]);
+    let log = runtime()
+        .block_on(fly(
+            &flights,
+            &fakes,
+            &FlySettings::default(),
+            Arc::new(AtomicBool::new(true)),
+        ))
+        .expect("flies");
+    assert_eq!(log.abort, Some((0.0, Abort::Interrupted)));
+    assert!(!log.started);
+    for f in &fakes {
+        let r = f.record();
+        assert!(
+            !r.commands
+                .iter()
+                .any(|(_, c)| matches!(c, HlCommand::TakeOff { .. } | HlCommand::Start { .. })),
+            "{:?}",
+            r.commands
+        );
+        assert!(f.position().z.abs() < 1e-9);
     }
 }

@@ -50,7 +50,7 @@ pub struct Vehicle {
     memory: tokio::sync::Mutex<Option<TrajectoryMemory>>,
     /// Every estimate received, in order.
     pub estimates: Arc<Mutex<Vec<Estimate>>>,
-    log_task: Option<JoinHandle<()>>,
+    log_task: JoinHandle<()>,
 }
 
 fn f64_of(v: Option<&Value>) -> f64 {
@@ -67,7 +67,7 @@ fn command(name: &str, what: &str) -> impl FnOnce(crazyflie_lib::Error) -> FlyEr
 }
 
 impl Vehicle {
-    /// Connects over `link` and starts logging the state estimate every `period_ms`.
+    /// Connects over `link` and starts logging the state estimate every `settings.log_period_ms`.
     pub async fn connect(
         name: &str,
         link: Connection,
@@ -125,7 +125,7 @@ impl Vehicle {
             cf,
             memory: tokio::sync::Mutex::new(None),
             estimates,
-            log_task: Some(log_task),
+            log_task,
         })
     }
 
@@ -245,31 +245,10 @@ impl Vehicle {
         first_piece: usize,
         pieces: &[Poly4Piece],
     ) -> Result<(), FlyError> {
-        let mut memory = self.memory.lock().await;
-        if memory.is_none() {
-            let device = self
-                .cf
-                .memory
-                .get_memories(Some(MemoryType::Trajectory))
-                .first()
-                .map(|d| (*d).clone())
-                .ok_or_else(|| FlyError::Preflight {
-                    agent: self.name.clone(),
-                    what: "it has no trajectory memory: update its firmware (2023 or later)".into(),
-                })?;
-            let opened = self.cf.memory.open_memory::<TrajectoryMemory>(device).await;
-            *memory = Some(
-                opened
-                    .ok_or_else(|| FlyError::Command {
-                        agent: self.name.clone(),
-                        what: "open the trajectory memory".into(),
-                        message: "it is in use".into(),
-                    })?
-                    .map_err(command(&self.name, "open the trajectory memory"))?,
-            );
-        }
-        let Some(memory) = memory.as_ref() else {
-            unreachable!("opened above")
+        let mut opened = self.memory.lock().await;
+        let memory = match &mut *opened {
+            Some(memory) => memory,
+            slot @ None => slot.insert(self.open_trajectory_memory().await?),
         };
         let offset = first_piece * crate::export::crazyswarm2::PIECE_BYTES;
         let segments: Vec<Poly4D> = pieces.iter().map(poly4d).collect();
@@ -282,6 +261,30 @@ impl Vehicle {
             .define_trajectory(id, offset as u32, pieces.len() as u8, None)
             .await
             .map_err(command(&self.name, "define the trajectory"))
+    }
+
+    /// The vehicle's trajectory memory, opened for writing.
+    async fn open_trajectory_memory(&self) -> Result<TrajectoryMemory, FlyError> {
+        let device = self
+            .cf
+            .memory
+            .get_memories(Some(MemoryType::Trajectory))
+            .first()
+            .map(|d| (*d).clone())
+            .ok_or_else(|| FlyError::Preflight {
+                agent: self.name.clone(),
+                what: "it has no trajectory memory: update its firmware (2023 or later)".into(),
+            })?;
+        self.cf
+            .memory
+            .open_memory::<TrajectoryMemory>(device)
+            .await
+            .ok_or_else(|| FlyError::Command {
+                agent: self.name.clone(),
+                what: "open the trajectory memory".into(),
+                message: "it is in use".into(),
+            })?
+            .map_err(command(&self.name, "open the trajectory memory"))
     }
 
     pub async fn arm(&self) -> Result<(), FlyError> {
@@ -341,11 +344,9 @@ impl Vehicle {
             .map_err(command(&self.name, "stop its motors"))
     }
 
-    /// Ends the log and the link.
-    pub async fn disconnect(mut self) {
-        if let Some(task) = self.log_task.take() {
-            task.abort();
-        }
+    /// Ends the log and the link (a task that still holds the vehicle then meets a closed link).
+    pub async fn disconnect(&self) {
+        self.log_task.abort();
         let _ = tokio::time::timeout(Duration::from_secs(2), self.cf.disconnect()).await;
     }
 }
