@@ -15,7 +15,7 @@
 //! | [`plan`] | the product with the automaton and its optimal lasso (prefix + β·suffix) | `ltl`, `world` |
 //! | [`path`] | BiTRRT in an agent's configuration space, and its settings | `geometry`, `world` |
 //! | [`trajectory`] | timed paths (minimum-jerk pieces, DMOC node motions, holds), space-time occupancy, septic piecewise polynomials fitted to a flight | — |
-//! | [`optim`] | QPs behind one interface (Clarabel), the sparse SQP, collocation | — |
+//! | [`optim`] | QPs behind one interface (Clarabel), the SQP — one globalization for any step, the Euclidean step with Clarabel QPs — collocation | — |
 //! | [`dynamics`] | the quadrotor model, the LGVI, the geometric and PID controllers, the simulator | `geometry` |
 //! | [`vision`] | the corridor navigator's synthetic camera: projection, edge pixels, robust guidelines, V and Mp | `world` |
 //! | [`sensing`] | the MF-BUG2 navigator's simulated laser (exact 2-D ray casts, noise, dropouts), cue sensor and UWB fix | `geometry`, `world` |

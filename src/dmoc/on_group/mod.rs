@@ -11,9 +11,10 @@
 //! 2008, ch. 6), so convergence is quadratic near the solution. It is indefinite in places; the Riccati
 //! recursion detects when it is not positive definite on the null space of the dynamics and the step
 //! is then regularized by δI, grown until the recursion succeeds (IPOPT's inertia correction). The
-//! first multipliers are IPOPT's least-squares estimate. The globalization is an ℓ1-merit
-//! backtracking line search along the retraction with a second-order correction (Nocedal & Wright,
-//! Numerical Optimization, §18.3–18.4), full steps judged against the last few merits (nonmonotone).
+//! first multipliers are IPOPT's least-squares estimate. The step (`sqp::GroupStep`) is globalized
+//! by [`crate::optim::sqp::globalization`] with its exact-Hessian rules: an ℓ1-merit backtracking
+//! line search along the retraction with a second-order correction (Nocedal & Wright, Numerical
+//! Optimization, §18.3–18.4), full steps judged against the last few merits (nonmonotone).
 //!
 //! The functions every iteration runs (linearization, residuals, Hessian, QP assembly, multiplier
 //! recovery) are compiled a second time for AVX2 + FMA and chosen at run time (`multiversion`), as
@@ -225,6 +226,24 @@ impl Multipliers {
             m = m.max(z.abs());
         }
         m
+    }
+
+    /// self + α (target − self), entry by entry.
+    fn blend(&mut self, target: &Multipliers, alpha: f64) {
+        let mix = |o: &mut f64, v: f64| *o += alpha * (v - *o);
+        for (o, v) in self.steps.iter_mut().zip(&target.steps) {
+            o.zip_apply(v, mix);
+        }
+        self.terminal.zip_apply(&target.terminal, mix);
+        for (o, v) in self.obstacles.iter_mut().zip(&target.obstacles) {
+            mix(o, *v);
+        }
+        for (o, v) in self.lower.iter_mut().zip(&target.lower) {
+            o.zip_apply(v, mix);
+        }
+        for (o, v) in self.upper.iter_mut().zip(&target.upper) {
+            o.zip_apply(v, mix);
+        }
     }
 
     fn mean_magnitude(&self) -> f64 {

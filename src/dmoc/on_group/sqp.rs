@@ -2,6 +2,9 @@
 //! search, second-order correction and elastic mode, from a guess.
 
 use super::*;
+use crate::optim::sqp::globalization::{
+    self, Correction, Globalization, Linearized, QpFailure, QpMode, QpOutcome, QpStep, SqpStep,
+};
 
 /// Solves `problem` from the initial guess `initial` (which need not satisfy any constraint) by
 /// `settings.method`. With the interior point and its SQP fallback, the iterations of both are
@@ -56,253 +59,33 @@ pub(super) fn is_feasible(
 /// The largest violation of a guess that [`solve`] treats as feasible.
 pub(super) const FEASIBLE_GUESS_TOLERANCE: f64 = 1e-6;
 
-/// [`solve`] by sequential quadratic programming.
+/// [`solve`] by sequential quadratic programming: the on-group step ([`GroupStep`]) under the
+/// exact-Hessian globalization ([`Globalization::exact`]).
 pub(super) fn solve_sqp(
     problem: &So3xr3Problem,
     objective: Objective,
     initial: &DiscreteTrajectory,
     settings: &GroupSqpSettings,
 ) -> GroupSqpResult {
-    let n = problem.phases;
     let c = Constants::of(problem, settings.transcription);
-    let mut x = start_of(&c, initial);
-    let rows = obstacle_rows(problem, &x).len();
-    let mut y = least_squares_multipliers(problem, &c, &x, objective, &settings.qp)
-        .unwrap_or_else(|| Multipliers::zeros(n, rows));
-    let mut penalty = 1.0f64;
-    let mut last_delta = 0.0f64;
-    // δ of the retry when the exact Hessian's step is too short (see below).
-    let mut proximal = 1e-4f64;
-    let mut iterations = Vec::new();
-    let mut qp_solves = 0u32;
-    let mut qp_iterations = 0u32;
-    let mut status = SqpStatus::MaxIterations;
-    let mut kkt = f64::INFINITY;
-    let mut history = std::collections::VecDeque::new();
-    let mut qp_error = None;
-    // The violations θ of the consecutive elastic iterations up to now.
-    let mut elastic_thetas: Vec<f64> = Vec::new();
-    // The elastic weight, kept from one elastic QP to the next (raised only when a step leaves the
-    // rows' linearized violation almost as it was): letting it follow the multipliers, which sit at
-    // the weight in elastic mode, made it grow fivefold per iteration.
-    let mut elastic_weight: Option<f64> = None;
-    'major: for _ in 0..settings.max_iterations {
-        let lin = linearize(problem, &c, &x);
-        let gradient = objective_gradient(objective, c.h, &x);
-        let KktResidual {
-            total: residual,
-            primal,
-            ..
-        } = kkt_residual(problem, &c, &x, &lin, &y, &gradient);
-        kkt = residual;
-        let f = problem.objective(&x, objective);
-        if kkt <= settings.tolerance
-            && primal <= settings.feasibility_tolerance.min(settings.tolerance)
-        {
-            status = SqpStatus::Solved;
-            break;
-        }
-        let hess = hessian(problem, &c, objective, &x, &y, &lin.obstacles);
-        let offsets = Offsets {
-            initial: initial_residual(problem, &x),
-            steps: lin.steps.iter().map(|s| s.residual).collect(),
-            terminal: lin.terminal,
-            obstacles: lin.obstacles.iter().map(|r| r.value).collect(),
-        };
-        let theta = offsets.l1_violation();
-        // The exact Hessian first; if its step is cut below a tenth by the line search — a QP
-        // convex only through the barrier terms, whose step is poor — once more regularized.
-        let mut first = 0.0;
-        // Elastic mode (SL1QP, Fletcher): when the linearized obstacle and corridor rows cannot all
-        // hold with the bounds and the fixed final state, they may be violated at the cost of the
-        // merit's penalty per unit (at least 100), so the QP models the ℓ1 merit and its step still
-        // reduces it.
-        let mut elastic: Option<f64> = None;
-        // The penalty may fall back towards what the multipliers need (halving per iteration): one
-        // inflated by a transient multiplier spike would otherwise let the line search accept only
-        // tiny steps for the rest of the solve.
-        penalty = (0.5 * penalty).max(1.0);
-        let (sol, delta, accepted, alpha, soc, y_qp) = loop {
-            let solved = solve_regularized(
-                problem,
-                &c,
-                &x,
-                &lin,
-                &hess,
-                &offsets,
-                &gradient,
-                (first, last_delta),
-                elastic,
-                &settings.qp,
-            );
-            qp_solves += 1;
-            let (sol, e_inv, delta) = match solved {
-                Ok(s) => s,
-                Err(RiccatiError::NotConverged { .. } | RiccatiError::Unreachable)
-                    if elastic.is_none() && !lin.obstacles.is_empty() =>
-                {
-                    elastic = Some(*elastic_weight.get_or_insert(penalty.max(100.0)));
-                    continue;
-                }
-                Err(e) => {
-                    status = SqpStatus::QpFailed;
-                    qp_error = Some(e);
-                    break 'major;
-                }
-            };
-            qp_iterations += sol.iterations;
-            last_delta = delta;
-            let (d, y_qp) = recover(problem, &lin, &hess, &e_inv, &sol);
-            penalty = penalty.max(1.1 * y_qp.largest() + 1e-3);
-            // Merit φ = f + ν θ and its directional derivative along d (which satisfies the
-            // linearization, the elastic rows up to their t).
-            let merit = f + penalty * theta;
-            // Nonmonotone reference for full steps (Grippo, Lampariello & Lucidi 1986): the largest merit
-            // of the last few iterates, so a full step hit by the Maratos effect is not cut back.
-            let reference = history
-                .iter()
-                .map(|(fh, th): &(f64, f64)| fh + penalty * th)
-                .fold(merit, f64::max);
-            // In elastic mode the linearized rows keep a violation of at most Σ t.
-            let kept: f64 = sol.elastic_slacks.iter().flatten().sum();
-            if let Some(nu) = elastic {
-                let rows: f64 = offsets.obstacles.iter().map(|g| (-g).max(0.0)).sum();
-                if kept > 0.9 * rows {
-                    elastic_weight = Some((nu * 10.0).min(1e8));
-                }
-            }
-            let mut slope = -penalty * (theta - kept);
-            for (g, dx) in gradient.0.iter().zip(&d.x) {
-                slope += g.dot(dx);
-            }
-            for (g, du) in gradient.1.iter().zip(&d.u) {
-                slope += g.dot(du);
-            }
-            let merit_of = |t: &DiscreteTrajectory, at: &Offsets| {
-                problem.objective(t, objective) + penalty * at.l1_violation()
-            };
-            let merit_at = |t: &DiscreteTrajectory| merit_of(t, &residuals(problem, &c, t));
-            // Decreases below the merit's rounding error count as decreases: at a solution the step and
-            // the predicted decrease are at the level of rounding.
-            let noise = 1e-13 * merit.abs().max(1.0);
-            let mut alpha = 1.0;
-            let mut accepted: Option<DiscreteTrajectory> = None;
-            let mut soc = false;
-            let trial = retract(&x, &d, 1.0);
-            let at_trial = residuals(problem, &c, &trial);
-            if merit_of(&trial, &at_trial) <= reference + settings.armijo * slope + noise {
-                accepted = Some(trial);
-            } else {
-                // Second-order correction: the constraints at x ⊕ d minus their linear prediction.
-                let corr = Offsets {
-                    initial: at_trial.initial - d.x[0],
-                    steps: (0..n)
-                        .map(|k| {
-                            let s = &lin.steps[k];
-                            at_trial.steps[k] - s.a * d.x[k] - s.b * d.u[k] - s.e * d.x[k + 1]
-                        })
-                        .collect(),
-                    terminal: at_trial.terminal - lin.terminal_jacobian * d.x[n],
-                    obstacles: lin
-                        .obstacles
-                        .iter()
-                        .zip(&at_trial.obstacles)
-                        .map(|(row, g)| g - row.gradient.dot(&block3(&d.x[row.node], POS)))
-                        .collect(),
-                };
-                let corrected = solve_regularized(
-                    problem,
-                    &c,
-                    &x,
-                    &lin,
-                    &hess,
-                    &corr,
-                    &gradient,
-                    (delta, delta),
-                    elastic,
-                    &settings.qp,
-                );
-                qp_solves += 1;
-                if let Ok((sol2, _, _)) = corrected {
-                    qp_iterations += sol2.iterations;
-                    let d2 = Direction {
-                        x: sol2.x,
-                        u: sol2.u,
-                    };
-                    let trial2 = retract(&x, &d2, 1.0);
-                    if merit_at(&trial2) <= reference + settings.armijo * slope + noise {
-                        accepted = Some(trial2);
-                        soc = true;
-                    }
-                }
-                if accepted.is_none() {
-                    alpha = 0.5;
-                    while alpha >= settings.min_step {
-                        let t = retract(&x, &d, alpha);
-                        if merit_at(&t) <= merit + settings.armijo * alpha * slope + noise {
-                            accepted = Some(t);
-                            break;
-                        }
-                        alpha *= 0.5;
-                    }
-                }
-            }
-            if delta == 0.0 && first == 0.0 && accepted.as_ref().is_none_or(|_| alpha < 0.1) {
-                first = proximal.max(last_delta);
-                continue;
-            }
-            if first > 0.0 {
-                // Levenberg–Marquardt-like: a proximal δ that gave a full step is relaxed, one that
-                // did not is stiffened, so degenerate problems (controls without cost) still
-                // converge fast once near the solution.
-                proximal = if accepted.is_some() && alpha >= 1.0 {
-                    (first / 3.0).max(1e-10)
-                } else {
-                    first * 8.0
-                };
-            }
-            break (sol, delta, accepted, alpha, soc, y_qp);
-        };
-        iterations.push(SqpIteration {
-            objective: f,
-            constraint_violation: primal,
-            kkt_residual: kkt,
-            step: if accepted.is_some() { alpha } else { 0.0 },
-            qp_iterations: sol.iterations,
-            second_order_correction: soc,
-            elastic: elastic.is_some(),
-            regularization: delta,
-            interior_point: false,
-        });
-        let Some(next) = accepted else {
-            // In elastic mode a step the merit refuses means the violation cannot fall further here.
-            status = if elastic.is_some() {
-                SqpStatus::Infeasible
-            } else {
-                SqpStatus::LineSearchFailed
-            };
-            break;
-        };
-        // Locally infeasible: elastic for the last six iterations and the violation no longer falls.
-        if elastic.is_some() {
-            elastic_thetas.push(theta);
-        } else {
-            elastic_thetas.clear();
-        }
-        let recent = &elastic_thetas[elastic_thetas.len().saturating_sub(6)..];
-        if recent.len() == 6 && recent[5] >= 0.999 * recent[0] {
-            status = SqpStatus::Infeasible;
-            x = next;
-            break;
-        }
-        history.push_back((f, theta));
-        if history.len() > settings.nonmonotone_memory {
-            history.pop_front();
-        }
-        x = next;
-        // The QP's multipliers in full: they do not depend on the step length along d.
-        y = y_qp;
-    }
+    let rules = Globalization {
+        feasibility_tolerance: settings.feasibility_tolerance,
+        armijo: settings.armijo,
+        min_step: settings.min_step,
+        nonmonotone_memory: settings.nonmonotone_memory,
+        ..Globalization::exact(settings.tolerance, settings.max_iterations)
+    };
+    let x0 = start_of(&c, initial);
+    let mut step = GroupStep {
+        problem,
+        c,
+        objective,
+        qp: &settings.qp,
+        at: None,
+        trial: None,
+    };
+    let run = globalization::solve(&mut step, x0, &rules);
+    let (x, y, c) = (run.x, run.y, step.c);
     let (constraint_violation, x) = match c.form {
         GroupTranscription::So3xr3 => (flat_violation(problem, &x), x),
         GroupTranscription::Thesis { .. } => {
@@ -313,14 +96,190 @@ pub(super) fn solve_sqp(
         }
     };
     GroupSqpResult {
-        status,
+        status: run.status,
         objective: problem.objective(&x, objective),
         constraint_violation,
-        kkt_residual: kkt,
+        kkt_residual: run.kkt,
         trajectory: x,
-        iterations,
-        qp_solves,
-        qp_iterations,
-        qp_error,
+        iterations: run.iterations,
+        qp_solves: run.qp_solves,
+        qp_iterations: run.qp_iterations,
+        qp_error: run.qp_error,
+    }
+}
+
+/// The program on the group at the current iterate.
+struct GroupAt {
+    x: DiscreteTrajectory,
+    y: Multipliers,
+    lin: Linearization,
+    gradient: (Vec<StateVector>, Vec<ControlVector>),
+    offsets: Offsets,
+    /// The exact Hessian of the Lagrangian, computed at the first QP.
+    hess: Option<Hessian>,
+}
+
+/// The on-group SQP step: the stage-wise QP of the exact Hessian pulled back through the
+/// retraction, solved by the Riccati interior point with inertia correction ([`solve_regularized`]);
+/// in elastic mode the obstacle and corridor rows may be violated at the weight per unit (the
+/// bounds and the fixed final state stay hard), so the QP models the ℓ1 merit.
+struct GroupStep<'a> {
+    problem: &'a So3xr3Problem,
+    c: Constants,
+    objective: Objective,
+    qp: &'a IpmSettings,
+    at: Option<GroupAt>,
+    /// The residuals at the last trial point.
+    trial: Option<Offsets>,
+}
+
+impl SqpStep for GroupStep<'_> {
+    type Point = DiscreteTrajectory;
+    type Direction = Direction;
+    type Duals = Multipliers;
+    type Error = RiccatiError;
+
+    fn initial_duals(&mut self, x0: &DiscreteTrajectory) -> Multipliers {
+        let rows = obstacle_rows(self.problem, x0).len();
+        least_squares_multipliers(self.problem, &self.c, x0, self.objective, self.qp)
+            .unwrap_or_else(|| Multipliers::zeros(self.problem.phases, rows))
+    }
+
+    fn linearize(&mut self, x: &DiscreteTrajectory, y: &Multipliers) -> Linearized {
+        let (problem, c) = (self.problem, &self.c);
+        let lin = linearize(problem, c, x);
+        let gradient = objective_gradient(self.objective, c.h, x);
+        let KktResidual { total, primal, .. } = kkt_residual(problem, c, x, &lin, y, &gradient);
+        let offsets = Offsets {
+            initial: initial_residual(problem, x),
+            steps: lin.steps.iter().map(|s| s.residual).collect(),
+            terminal: lin.terminal,
+            obstacles: lin.obstacles.iter().map(|r| r.value).collect(),
+        };
+        let at = Linearized {
+            objective: problem.objective(x, self.objective),
+            kkt: total,
+            primal,
+            violation: offsets.l1_violation(),
+            elastic_violation: offsets.obstacles.iter().map(|g| (-g).max(0.0)).sum(),
+        };
+        self.at = Some(GroupAt {
+            x: x.clone(),
+            y: y.clone(),
+            lin,
+            gradient,
+            offsets,
+            hess: None,
+        });
+        at
+    }
+
+    fn solve_qp(&mut self, mode: QpMode) -> QpOutcome<Self> {
+        let (problem, c) = (self.problem, &self.c);
+        let Some(at) = self.at.as_mut() else {
+            return Err(QpFailure::Failed(RiccatiError::Unreachable));
+        };
+        let hess = at.hess.get_or_insert_with(|| {
+            hessian(problem, c, self.objective, &at.x, &at.y, &at.lin.obstacles)
+        });
+        let solved = solve_regularized(
+            problem,
+            c,
+            &at.x,
+            &at.lin,
+            hess,
+            &at.offsets,
+            &at.gradient,
+            (mode.regularization, mode.last_regularization),
+            mode.elastic,
+            self.qp,
+        );
+        match solved {
+            Ok((sol, e_inv, delta)) => {
+                let (d, y_qp) = recover(problem, &at.lin, hess, &e_inv, &sol);
+                Ok(QpStep {
+                    largest_multiplier: y_qp.largest(),
+                    kept_violation: sol.elastic_slacks.iter().flatten().sum(),
+                    direction: d,
+                    duals: y_qp,
+                    regularization: delta,
+                    iterations: sol.iterations,
+                })
+            }
+            // Rows that cannot all hold with the bounds and the fixed final state.
+            Err(e @ (RiccatiError::NotConverged { .. } | RiccatiError::Unreachable))
+                if !at.lin.obstacles.is_empty() =>
+            {
+                Err(QpFailure::Inconsistent(e))
+            }
+            Err(e) => Err(QpFailure::Failed(e)),
+        }
+    }
+
+    fn objective_slope(&self, d: &Direction, start: f64) -> f64 {
+        let mut slope = start;
+        if let Some(at) = &self.at {
+            for (g, dx) in at.gradient.0.iter().zip(&d.x) {
+                slope += g.dot(dx);
+            }
+            for (g, du) in at.gradient.1.iter().zip(&d.u) {
+                slope += g.dot(du);
+            }
+        }
+        slope
+    }
+
+    fn retract(&self, x: &DiscreteTrajectory, d: &Direction, alpha: f64) -> DiscreteTrajectory {
+        retract(x, d, alpha)
+    }
+
+    fn merit_terms(&mut self, x: &DiscreteTrajectory) -> (f64, f64) {
+        let r = residuals(self.problem, &self.c, x);
+        let theta = r.l1_violation();
+        self.trial = Some(r);
+        (self.problem.objective(x, self.objective), theta)
+    }
+
+    fn correction(&mut self, d: &Direction, mode: QpMode) -> Option<Correction<Self>> {
+        let (problem, c) = (self.problem, &self.c);
+        let at = self.at.as_ref()?;
+        let hess = at.hess.as_ref()?;
+        let at_trial = self.trial.as_ref()?;
+        let n = problem.phases;
+        let lin = &at.lin;
+        // The constraints at x ⊕ d minus their linear prediction.
+        let corr = Offsets {
+            initial: at_trial.initial - d.x[0],
+            steps: (0..n)
+                .map(|k| {
+                    let s = &lin.steps[k];
+                    at_trial.steps[k] - s.a * d.x[k] - s.b * d.u[k] - s.e * d.x[k + 1]
+                })
+                .collect(),
+            terminal: at_trial.terminal - lin.terminal_jacobian * d.x[n],
+            obstacles: lin
+                .obstacles
+                .iter()
+                .zip(&at_trial.obstacles)
+                .map(|(row, g)| g - row.gradient.dot(&block3(&d.x[row.node], POS)))
+                .collect(),
+        };
+        let corrected = solve_regularized(
+            problem,
+            c,
+            &at.x,
+            lin,
+            hess,
+            &corr,
+            &at.gradient,
+            (mode.regularization, mode.last_regularization),
+            mode.elastic,
+            self.qp,
+        );
+        Some(corrected.map(|(sol, _, _)| (Direction { x: sol.x, u: sol.u }, sol.iterations)))
+    }
+
+    fn blend_duals(&self, y: &mut Multipliers, target: &Multipliers, alpha: f64) {
+        y.blend(target, alpha);
     }
 }

@@ -1,4 +1,4 @@
-//! Sequential quadratic programming for smooth nonlinear programs
+//! The Euclidean SQP step for smooth nonlinear programs
 //!
 //!   min f(x)  s.t.  c(x) = 0,  g(x) ≥ 0,  lb ≤ x ≤ ub,
 //!
@@ -10,9 +10,9 @@
 //! curvature, so convergence is linear, not superlinear, when that curvature matters at the solution
 //! (it does on the DMOC benchmark; see the notes of issue #7). Exact alternatives tried and rejected:
 //! the exact Hessian (Clarabel fails: P is indefinite) and the exact Hessian plus ρAᵀA (positive
-//! semi-definite only for ρ ≳ 1e5, where Clarabel fails numerically). The step is globalized by an ℓ1-merit backtracking line search with a
-//! second-order correction (against the Maratos effect); an infeasible QP is re-solved in elastic mode
-//! (ℓ1-penalized slacks on every linearized constraint). The QP solver is set up once: the sparsity of
+//! semi-definite only for ρ ≳ 1e5, where Clarabel fails numerically). The step is globalized by
+//! [`super::globalization`] with [`Globalization::clipped`]'s rules; in elastic mode every
+//! linearized constraint gets ℓ1-penalized slacks. The QP solver is set up once: the sparsity of
 //! the Hessian blocks and Jacobians is fixed, so later iterations only update Clarabel's values
 //! (presolve off). Termination is on the KKT residual (Nocedal & Wright, Numerical Optimization,
 //! ch. 18).
@@ -20,6 +20,11 @@
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use nalgebra::{DMatrix, SymmetricEigen};
+
+use super::globalization::{
+    self, Correction, Globalization, Linearized, QpFailure, QpMode, QpOutcome, QpStep, SqpStep,
+};
+use super::{SqpIteration, SqpStatus};
 
 /// A dense symmetric block of the Lagrangian Hessian over the variables `vars` (distinct indices).
 #[derive(Debug, Clone, PartialEq)]
@@ -70,37 +75,6 @@ impl Default for SqpSettings {
             min_step: 1e-10,
         }
     }
-}
-
-/// How the solve ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum SqpStatus {
-    Solved,
-    MaxIterations,
-    LineSearchFailed,
-    QpFailed,
-    /// Locally infeasible: the elastic QPs stopped reducing the constraint violation (the
-    /// constraints cannot all hold near this point).
-    Infeasible,
-}
-
-/// One major iteration, for convergence plots.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct SqpIteration {
-    pub objective: f64,
-    pub constraint_violation: f64,
-    pub kkt_residual: f64,
-    pub step: f64,
-    pub qp_iterations: u32,
-    pub second_order_correction: bool,
-    pub elastic: bool,
-    /// δ added to the Hessian's diagonal so the QP is convex on the dynamics' null space (0: none).
-    pub regularization: f64,
-    /// An iteration of the interior point on the program itself (one Newton step, no QP), not of
-    /// the SQP; `qp_iterations` then counts its factorizations (inertia-correction retries
-    /// included).
-    pub interior_point: bool,
 }
 
 /// The result of a solve.
@@ -174,7 +148,7 @@ struct QpData {
     upper: usize,
 }
 
-struct QpStep {
+struct QpSolution {
     d: Vec<f64>,
     y: Vec<f64>,
     z: Vec<f64>,
@@ -196,237 +170,350 @@ fn qp_settings() -> DefaultSettings<f64> {
     }
 }
 
-/// Solves `nlp` from `x0` (clipped into the bounds).
+/// Solves `nlp` from `x0` (clipped into the bounds) with the clipped-Hessian globalization
+/// ([`Globalization::clipped`]).
 pub fn solve(nlp: &dyn Nlp, x0: &[f64], settings: &SqpSettings) -> SqpResult {
-    let n = nlp.variables();
-    let (m_eq, m_in) = (nlp.equalities(), nlp.inequalities());
-    let (lb, ub) = nlp.bounds();
-    let upper: Vec<usize> = (0..n).filter(|&i| ub[i].is_finite()).collect();
-    let lower: Vec<usize> = (0..n).filter(|&i| lb[i].is_finite()).collect();
-    let mut x: Vec<f64> = x0
+    let rules = Globalization {
+        armijo: settings.armijo,
+        min_step: settings.min_step,
+        ..Globalization::clipped(settings.tolerance, settings.max_iterations)
+    };
+    solve_with(nlp, x0, &rules)
+}
+
+/// [`solve`] with any globalization rules.
+pub fn solve_with(nlp: &dyn Nlp, x0: &[f64], rules: &Globalization) -> SqpResult {
+    let mut step = ClarabelStep::new(nlp);
+    let x0: Vec<f64> = x0
         .iter()
         .enumerate()
-        .map(|(i, v)| v.clamp(lb[i], ub[i]))
+        .map(|(i, v)| v.clamp(step.lb[i], step.ub[i]))
         .collect();
-    let mut y = vec![0.0; m_eq];
-    let mut z = vec![0.0; m_in];
-    let mut z_upper = vec![0.0; upper.len()];
-    let mut z_lower = vec![0.0; lower.len()];
-    let mut penalty = 1.0f64;
+    let run = globalization::solve(&mut step, x0, rules);
+    let (x, duals) = (run.x, run.y);
+    let c = nlp.equality_values(&x);
+    let g = nlp.inequality_values(&x);
+    let kkt = step.kkt(&x, &duals, &nlp.gradient(&x), &c, &g);
+    SqpResult {
+        status: run.status,
+        objective: nlp.objective(&x),
+        constraint_violation: violation(&c, &g),
+        kkt_residual: kkt,
+        x,
+        y: duals.y,
+        z: duals.z,
+        iterations: run.iterations,
+        qp_solves: run.qp_solves,
+    }
+}
 
-    let mut iterations = Vec::new();
-    let mut qp_solves = 0u32;
-    let rows = m_eq + m_in + upper.len() + lower.len();
-    let cones = {
-        let mut c = Vec::new();
+/// The multipliers of c (y), g (z) and the finite upper and lower bounds.
+#[derive(Debug, Clone)]
+pub struct ClarabelDuals {
+    y: Vec<f64>,
+    z: Vec<f64>,
+    z_upper: Vec<f64>,
+    z_lower: Vec<f64>,
+}
+
+/// The program at the current linearization point.
+struct At {
+    x: Vec<f64>,
+    grad: Vec<f64>,
+    c: Vec<f64>,
+    g: Vec<f64>,
+    jac_c: Vec<(usize, usize, f64)>,
+    jac_g: Vec<(usize, usize, f64)>,
+    duals: ClarabelDuals,
+    /// The QP, assembled at its first solve.
+    qp: Option<QpData>,
+}
+
+/// The Euclidean SQP step: the QP of the clipped Hessian blocks and the linearized constraints,
+/// solved by Clarabel (set up once, later iterations update its values).
+pub struct ClarabelStep<'a> {
+    nlp: &'a dyn Nlp,
+    n: usize,
+    m_eq: usize,
+    m_in: usize,
+    lb: Vec<f64>,
+    ub: Vec<f64>,
+    upper: Vec<usize>,
+    lower: Vec<usize>,
+    rows: usize,
+    cones: Vec<SupportedConeT<f64>>,
+    solver: Option<(DefaultSolver<f64>, Assembly, Assembly)>,
+    at: Option<At>,
+    /// c and g at the last trial point (for the second-order correction).
+    trial: (Vec<f64>, Vec<f64>),
+}
+
+impl<'a> ClarabelStep<'a> {
+    pub fn new(nlp: &'a dyn Nlp) -> Self {
+        let n = nlp.variables();
+        let (m_eq, m_in) = (nlp.equalities(), nlp.inequalities());
+        let (lb, ub) = nlp.bounds();
+        let upper: Vec<usize> = (0..n).filter(|&i| ub[i].is_finite()).collect();
+        let lower: Vec<usize> = (0..n).filter(|&i| lb[i].is_finite()).collect();
+        let rows = m_eq + m_in + upper.len() + lower.len();
+        let mut cones = Vec::new();
         if m_eq > 0 {
-            c.push(SupportedConeT::ZeroConeT(m_eq));
+            cones.push(SupportedConeT::ZeroConeT(m_eq));
         }
         if rows > m_eq {
-            c.push(SupportedConeT::NonnegativeConeT(rows - m_eq));
+            cones.push(SupportedConeT::NonnegativeConeT(rows - m_eq));
         }
-        c
-    };
-    let mut solver: Option<(DefaultSolver<f64>, Assembly, Assembly)> = None;
-    let mut status = SqpStatus::MaxIterations;
-
-    let violation = |c: &[f64], g: &[f64]| {
-        c.iter()
-            .map(|v| v.abs())
-            .chain(g.iter().map(|v| (-v).max(0.0)))
-            .fold(0.0, f64::max)
-    };
-    let l1 = |c: &[f64], g: &[f64]| {
-        c.iter().map(|v| v.abs()).sum::<f64>() + g.iter().map(|v| (-v).max(0.0)).sum::<f64>()
-    };
-
-    for _ in 0..settings.max_iterations {
-        let f = nlp.objective(&x);
-        let grad = nlp.gradient(&x);
-        let c = nlp.equality_values(&x);
-        let g = nlp.inequality_values(&x);
-        let jac_c = nlp.equality_jacobian(&x);
-        let jac_g = nlp.inequality_jacobian(&x);
-        let kkt = kkt_residual(
+        Self {
+            nlp,
             n,
+            m_eq,
+            m_in,
+            lb,
+            ub,
+            upper,
+            lower,
+            rows,
+            cones,
+            solver: None,
+            at: None,
+            trial: (Vec::new(), Vec::new()),
+        }
+    }
+
+    /// The KKT residual ([`kkt_residual`]) with the constraint violation.
+    fn kkt(&self, x: &[f64], d: &ClarabelDuals, grad: &[f64], c: &[f64], g: &[f64]) -> f64 {
+        kkt_residual(
+            self.n,
+            grad,
+            &self.nlp.equality_jacobian(x),
+            &self.nlp.inequality_jacobian(x),
+            &d.y,
+            &d.z,
+            (&self.upper, &d.z_upper),
+            (&self.lower, &d.z_lower),
+            x,
+            &self.lb,
+            &self.ub,
+            g,
+        )
+        .max(violation(c, g))
+    }
+
+    /// The QP of the current linearization: ½ dᵀPd + qᵀd, A d = −c, −G d ≤ g, d ≤ ub − x,
+    /// −d ≤ x − lb.
+    fn assemble(&self, at: &At) -> QpData {
+        let (m_eq, m_in) = (self.m_eq, self.m_in);
+        let x = &at.x;
+        let blocks = self.nlp.hessian_blocks(x, &at.duals.y, &at.duals.z);
+        let mut a = at.jac_c.clone();
+        a.extend(at.jac_g.iter().map(|(r, col, v)| (r + m_eq, *col, -v)));
+        for (k, &i) in self.upper.iter().enumerate() {
+            a.push((m_eq + m_in + k, i, 1.0));
+        }
+        for (k, &i) in self.lower.iter().enumerate() {
+            a.push((m_eq + m_in + self.upper.len() + k, i, -1.0));
+        }
+        let mut b: Vec<f64> = at.c.iter().map(|v| -v).collect();
+        b.extend(&at.g);
+        b.extend(self.upper.iter().map(|&i| self.ub[i] - x[i]));
+        b.extend(self.lower.iter().map(|&i| x[i] - self.lb[i]));
+        QpData {
+            p: block_triplets(&blocks, true),
+            q: at.grad.clone(),
+            a,
+            b,
+            upper: self.upper.len(),
+        }
+    }
+}
+
+/// A Clarabel solve that gave no step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ClarabelFailure;
+
+impl SqpStep for ClarabelStep<'_> {
+    type Point = Vec<f64>;
+    type Direction = Vec<f64>;
+    type Duals = ClarabelDuals;
+    type Error = ClarabelFailure;
+
+    fn initial_duals(&mut self, _: &Vec<f64>) -> ClarabelDuals {
+        ClarabelDuals {
+            y: vec![0.0; self.m_eq],
+            z: vec![0.0; self.m_in],
+            z_upper: vec![0.0; self.upper.len()],
+            z_lower: vec![0.0; self.lower.len()],
+        }
+    }
+
+    fn linearize(&mut self, x: &Vec<f64>, y: &ClarabelDuals) -> Linearized {
+        let nlp = self.nlp;
+        let f = nlp.objective(x);
+        let grad = nlp.gradient(x);
+        let c = nlp.equality_values(x);
+        let g = nlp.inequality_values(x);
+        let jac_c = nlp.equality_jacobian(x);
+        let jac_g = nlp.inequality_jacobian(x);
+        let kkt = kkt_residual(
+            self.n,
             &grad,
             &jac_c,
             &jac_g,
-            &y,
-            &z,
-            (&upper, &z_upper),
-            (&lower, &z_lower),
-            &x,
-            &lb,
-            &ub,
+            &y.y,
+            &y.z,
+            (&self.upper, &y.z_upper),
+            (&self.lower, &y.z_lower),
+            x,
+            &self.lb,
+            &self.ub,
             &g,
         )
         .max(violation(&c, &g));
-        if kkt <= settings.tolerance {
-            status = SqpStatus::Solved;
-            break;
+        let theta = l1(&c, &g);
+        let primal = violation(&c, &g);
+        self.at = Some(At {
+            x: x.clone(),
+            grad,
+            c,
+            g,
+            jac_c,
+            jac_g,
+            duals: y.clone(),
+            qp: None,
+        });
+        Linearized {
+            objective: f,
+            kkt,
+            primal,
+            violation: theta,
+            // Elastic mode relaxes every linearized constraint.
+            elastic_violation: theta,
         }
+    }
 
-        // The QP: ½ dᵀPd + qᵀd, A d = −c, −G d ≤ g, d ≤ ub − x, −d ≤ x − lb.
-        let blocks = nlp.hessian_blocks(&x, &y, &z);
-        let mut a = jac_c.clone();
-        a.extend(jac_g.iter().map(|(r, col, v)| (r + m_eq, *col, -v)));
-        for (k, &i) in upper.iter().enumerate() {
-            a.push((m_eq + m_in + k, i, 1.0));
+    fn solve_qp(&mut self, mode: QpMode) -> QpOutcome<Self> {
+        let Some(mut at) = self.at.take() else {
+            return Err(QpFailure::Failed(ClarabelFailure));
+        };
+        let data = match at.qp.take() {
+            Some(d) => d,
+            None => self.assemble(&at),
+        };
+        let (n, rows, m_eq, m_in) = (self.n, self.rows, self.m_eq, self.m_in);
+        let found = match mode.elastic {
+            None => solve_qp(&mut self.solver, n, rows, &self.cones, &data, m_eq, m_in)
+                .map(|s| (s, 0.0)),
+            Some(weight) => solve_elastic(n, &data, m_eq, m_in, rows, weight),
+        };
+        at.qp = Some(data);
+        self.at = Some(at);
+        let Some((s, kept)) = found else {
+            return Err(if mode.elastic.is_none() {
+                QpFailure::Inconsistent(ClarabelFailure)
+            } else {
+                QpFailure::Failed(ClarabelFailure)
+            });
+        };
+        let largest = s.y.iter().chain(&s.z).map(|v| v.abs()).fold(0.0, f64::max);
+        Ok(QpStep {
+            direction: s.d,
+            duals: ClarabelDuals {
+                y: s.y,
+                z: s.z,
+                z_upper: s.z_upper,
+                z_lower: s.z_lower,
+            },
+            largest_multiplier: largest,
+            kept_violation: kept,
+            regularization: 0.0,
+            iterations: s.iterations,
+        })
+    }
+
+    fn objective_slope(&self, d: &Vec<f64>, start: f64) -> f64 {
+        let grad = self.at.as_ref().map_or(&[][..], |at| &at.grad[..]);
+        start + dot(grad, d)
+    }
+
+    fn retract(&self, x: &Vec<f64>, d: &Vec<f64>, alpha: f64) -> Vec<f64> {
+        x.iter()
+            .zip(d)
+            .enumerate()
+            .map(|(i, (xi, di))| (xi + alpha * di).clamp(self.lb[i], self.ub[i]))
+            .collect()
+    }
+
+    fn merit_terms(&mut self, x: &Vec<f64>) -> (f64, f64) {
+        let c = self.nlp.equality_values(x);
+        let g = self.nlp.inequality_values(x);
+        let theta = l1(&c, &g);
+        self.trial = (c, g);
+        (self.nlp.objective(x), theta)
+    }
+
+    fn correction(&mut self, d: &Vec<f64>, _: QpMode) -> Option<Correction<Self>> {
+        // Only with the QP solver still set up (not after an elastic step).
+        self.solver.as_ref()?;
+        let at = self.at.as_ref()?;
+        let data = at.qp.as_ref()?;
+        let (m_eq, m_in) = (self.m_eq, self.m_in);
+        let (c1, g1) = &self.trial;
+        let ad = mul(&at.jac_c, d, m_eq);
+        let gd = mul(&at.jac_g, d, m_in);
+        let mut b = data.b.clone();
+        for i in 0..m_eq {
+            b[i] = ad[i] - c1[i];
         }
-        for (k, &i) in lower.iter().enumerate() {
-            a.push((m_eq + m_in + upper.len() + k, i, -1.0));
+        for j in 0..m_in {
+            b[m_eq + j] = g1[j] - gd[j];
         }
-        let mut b: Vec<f64> = c.iter().map(|v| -v).collect();
-        b.extend(&g);
-        b.extend(upper.iter().map(|&i| ub[i] - x[i]));
-        b.extend(lower.iter().map(|&i| x[i] - lb[i]));
-        let data = QpData {
-            p: block_triplets(&blocks, true),
-            q: grad.clone(),
-            a,
+        let corrected = QpData {
+            p: data.p.clone(),
+            q: data.q.clone(),
+            a: data.a.clone(),
             b,
-            upper: upper.len(),
+            upper: data.upper,
         };
-        qp_solves += 1;
-        let found = solve_qp(&mut solver, n, rows, &cones, &data, m_eq, m_in);
-        let (step, elastic) = match found {
-            Some(s) => (s, false),
-            None => {
-                qp_solves += 1;
-                match solve_elastic(n, &data, m_eq, m_in, rows, penalty.max(10.0)) {
-                    Some(s) => (s, true),
-                    None => {
-                        status = SqpStatus::QpFailed;
-                        break;
-                    }
-                }
-            }
-        };
-        let qp_iterations = step.iterations;
-        let d = &step.d;
+        let (n, rows) = (self.n, self.rows);
+        Some(
+            solve_qp(
+                &mut self.solver,
+                n,
+                rows,
+                &self.cones,
+                &corrected,
+                m_eq,
+                m_in,
+            )
+            .map(|s| (s.d, s.iterations))
+            .ok_or(ClarabelFailure),
+        )
+    }
 
-        // ℓ1 merit line search with a second-order correction.
-        let largest = step
-            .y
-            .iter()
-            .chain(&step.z)
-            .map(|v| v.abs())
-            .fold(0.0, f64::max);
-        penalty = penalty.max(1.5 * largest + 1e-3);
-        let merit = |xv: &[f64]| {
-            nlp.objective(xv) + penalty * l1(&nlp.equality_values(xv), &nlp.inequality_values(xv))
-        };
-        let phi0 = f + penalty * l1(&c, &g);
-        let slope = dot(&grad, d) - penalty * l1(&c, &g);
-        let trial = |alpha: f64, dir: &[f64]| -> Vec<f64> {
-            x.iter()
-                .zip(dir)
-                .enumerate()
-                .map(|(i, (xi, di))| (xi + alpha * di).clamp(lb[i], ub[i]))
-                .collect()
-        };
-        let mut alpha = 1.0;
-        let mut accepted: Option<Vec<f64>> = None;
-        let mut soc = false;
-        let full = trial(1.0, d);
-        if merit(&full) <= phi0 + settings.armijo * slope {
-            accepted = Some(full);
-        } else if solver.is_some() {
-            // Second-order correction: the same QP with the constraints' values at x + d.
-            let c1 = nlp.equality_values(&full);
-            let g1 = nlp.inequality_values(&full);
-            let ad = mul(&jac_c, d, m_eq);
-            let gd = mul(&jac_g, d, m_in);
-            let mut b = data.b.clone();
-            for i in 0..m_eq {
-                b[i] = ad[i] - c1[i];
-            }
-            for j in 0..m_in {
-                b[m_eq + j] = g1[j] - gd[j];
-            }
-            let corrected = QpData {
-                p: data.p.clone(),
-                q: data.q.clone(),
-                a: data.a.clone(),
-                b,
-                upper: data.upper,
-            };
-            qp_solves += 1;
-            if let Some(s) = solve_qp(&mut solver, n, rows, &cones, &corrected, m_eq, m_in) {
-                let x_soc = trial(1.0, &s.d);
-                if merit(&x_soc) <= phi0 + settings.armijo * slope {
-                    accepted = Some(x_soc);
-                    soc = true;
-                }
-            }
-        }
-        if accepted.is_none() {
-            alpha = 0.5;
-            while alpha >= settings.min_step {
-                let xt = trial(alpha, d);
-                if merit(&xt) <= phi0 + settings.armijo * alpha * slope {
-                    accepted = Some(xt);
-                    break;
-                }
-                alpha *= 0.5;
-            }
-        }
-        let Some(x_new) = accepted else {
-            status = SqpStatus::LineSearchFailed;
-            break;
-        };
-        x = x_new;
+    fn blend_duals(&self, y: &mut ClarabelDuals, target: &ClarabelDuals, alpha: f64) {
         let mix = |old: &mut Vec<f64>, new: &[f64]| {
             for (o, v) in old.iter_mut().zip(new) {
                 *o += alpha * (v - *o);
             }
         };
-        mix(&mut y, &step.y);
-        mix(&mut z, &step.z);
-        mix(&mut z_upper, &step.z_upper);
-        mix(&mut z_lower, &step.z_lower);
-        iterations.push(SqpIteration {
-            objective: nlp.objective(&x),
-            constraint_violation: violation(&nlp.equality_values(&x), &nlp.inequality_values(&x)),
-            kkt_residual: kkt,
-            step: alpha,
-            qp_iterations,
-            second_order_correction: soc,
-            elastic,
-            regularization: 0.0,
-            interior_point: false,
-        });
+        mix(&mut y.y, &target.y);
+        mix(&mut y.z, &target.z);
+        mix(&mut y.z_upper, &target.z_upper);
+        mix(&mut y.z_lower, &target.z_lower);
     }
+}
 
-    let c = nlp.equality_values(&x);
-    let g = nlp.inequality_values(&x);
-    let kkt = kkt_residual(
-        n,
-        &nlp.gradient(&x),
-        &nlp.equality_jacobian(&x),
-        &nlp.inequality_jacobian(&x),
-        &y,
-        &z,
-        (&upper, &z_upper),
-        (&lower, &z_lower),
-        &x,
-        &lb,
-        &ub,
-        &g,
-    )
-    .max(violation(&c, &g));
-    SqpResult {
-        status,
-        objective: nlp.objective(&x),
-        constraint_violation: violation(&c, &g),
-        kkt_residual: kkt,
-        x,
-        y,
-        z,
-        iterations,
-        qp_solves,
-    }
+/// max(|c|∞, max(0, −g)∞).
+fn violation(c: &[f64], g: &[f64]) -> f64 {
+    c.iter()
+        .map(|v| v.abs())
+        .chain(g.iter().map(|v| (-v).max(0.0)))
+        .fold(0.0, f64::max)
+}
+
+/// The ℓ1 norm of the violation: Σ|c| + Σ max(0, −g).
+fn l1(c: &[f64], g: &[f64]) -> f64 {
+    c.iter().map(|v| v.abs()).sum::<f64>() + g.iter().map(|v| (-v).max(0.0)).sum::<f64>()
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -537,7 +624,7 @@ fn solve_qp(
     data: &QpData,
     m_eq: usize,
     m_in: usize,
-) -> Option<QpStep> {
+) -> Option<QpSolution> {
     match solver {
         Some((s, pa, aa)) => {
             let pv = pa.values(&data.p);
@@ -595,9 +682,9 @@ fn split(
     rows: usize,
     iterations: u32,
     data: &QpData,
-) -> QpStep {
+) -> QpSolution {
     let upper_count = data.upper;
-    QpStep {
+    QpSolution {
         d,
         y: zs[..m_eq].to_vec(),
         z: zs[m_eq..m_eq + m_in].to_vec(),
@@ -608,7 +695,8 @@ fn split(
 }
 
 /// Elastic mode: every linearized constraint gets nonnegative slacks penalized by `penalty` in ℓ1,
-/// so the QP is always feasible; the slacks vanish when the true QP is feasible.
+/// so the QP is always feasible; the slacks vanish when the true QP is feasible. Returns the step and
+/// the slacks' sum (the violation the step keeps).
 fn solve_elastic(
     n: usize,
     data: &QpData,
@@ -616,7 +704,7 @@ fn solve_elastic(
     m_in: usize,
     rows: usize,
     penalty: f64,
-) -> Option<QpStep> {
+) -> Option<(QpSolution, f64)> {
     // Variables: d (n), s⁺ (m_eq), s⁻ (m_eq), t (m_in).
     let nv = n + 2 * m_eq + m_in;
     let mut q = data.q.clone();
@@ -647,14 +735,17 @@ fn solve_elastic(
     s.solve();
     let sol = &s.solution;
     match sol.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => Some(split(
-            sol.x[..n].to_vec(),
-            &sol.z,
-            m_eq,
-            m_in,
-            rows,
-            sol.iterations,
-            data,
+        SolverStatus::Solved | SolverStatus::AlmostSolved => Some((
+            split(
+                sol.x[..n].to_vec(),
+                &sol.z,
+                m_eq,
+                m_in,
+                rows,
+                sol.iterations,
+                data,
+            ),
+            sol.x[n..].iter().sum(),
         )),
         _ => None,
     }
@@ -739,5 +830,84 @@ mod tests {
             (r.x[1] - 0.9).abs() < 1e-9 && (r.x[0] - 0.19f64.sqrt()).abs() < 1e-9,
             "{r:?}"
         );
+    }
+
+    #[test]
+    fn the_exact_hessian_rules_drive_the_same_step_to_the_same_optima() {
+        // The globalization is the step's: the on-group rules (nonmonotone, decaying penalty,
+        // proximal retry, multipliers in full) on the Clarabel step reach the analytic optima too.
+        let rules = Globalization::exact(1e-8, 200);
+        let r = solve_with(&TOWARDS_2_1, &[-0.5, -0.5], &rules);
+        assert_eq!(r.status, SqpStatus::Solved, "{r:?}");
+        let s5 = 5f64.sqrt();
+        assert!((r.x[0] - 2.0 / s5).abs() < 1e-9 && (r.x[1] - 1.0 / s5).abs() < 1e-9);
+        assert!((r.y[0] - (s5 - 1.0)).abs() < 1e-7, "{:?}", r.y);
+        let pulled = Circle {
+            target: [-1.0, 3.0],
+        };
+        let r = solve_with(&pulled, &[0.5, 0.5], &rules);
+        assert_eq!(r.status, SqpStatus::Solved, "{r:?}");
+        assert!((r.x[1] - 0.9).abs() < 1e-9 && (r.x[0] - 0.19f64.sqrt()).abs() < 1e-9);
+    }
+
+    /// min |x|²  s.t.  x0 + x1 = 1 and x0 + x1 = 3: no point satisfies both; the least ℓ1
+    /// violation is 2, on the whole band 1 ≤ x0 + x1 ≤ 3.
+    struct Contradiction;
+
+    impl Nlp for Contradiction {
+        fn variables(&self) -> usize {
+            2
+        }
+        fn equalities(&self) -> usize {
+            2
+        }
+        fn inequalities(&self) -> usize {
+            0
+        }
+        fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+            (vec![f64::NEG_INFINITY; 2], vec![f64::INFINITY; 2])
+        }
+        fn objective(&self, x: &[f64]) -> f64 {
+            x[0] * x[0] + x[1] * x[1]
+        }
+        fn gradient(&self, x: &[f64]) -> Vec<f64> {
+            vec![2.0 * x[0], 2.0 * x[1]]
+        }
+        fn equality_values(&self, x: &[f64]) -> Vec<f64> {
+            vec![x[0] + x[1] - 1.0, x[0] + x[1] - 3.0]
+        }
+        fn equality_jacobian(&self, _: &[f64]) -> Vec<(usize, usize, f64)> {
+            vec![(0, 0, 1.0), (0, 1, 1.0), (1, 0, 1.0), (1, 1, 1.0)]
+        }
+        fn inequality_values(&self, _: &[f64]) -> Vec<f64> {
+            Vec::new()
+        }
+        fn inequality_jacobian(&self, _: &[f64]) -> Vec<(usize, usize, f64)> {
+            Vec::new()
+        }
+        fn hessian_blocks(&self, _: &[f64], _: &[f64], _: &[f64]) -> Vec<HessianBlock> {
+            vec![HessianBlock {
+                vars: vec![0, 1],
+                matrix: DMatrix::from_diagonal_element(2, 2, 2.0),
+            }]
+        }
+    }
+
+    #[test]
+    fn inconsistent_constraints_go_elastic_and_end_locally_infeasible() {
+        for rules in [
+            Globalization::clipped(1e-8, 200),
+            Globalization::exact(1e-8, 200),
+        ] {
+            let r = solve_with(&Contradiction, &[4.0, -7.0], &rules);
+            assert_eq!(r.status, SqpStatus::Infeasible, "{rules:?}: {r:?}");
+            assert!(r.iterations.iter().all(|i| i.elastic), "{r:?}");
+            // Stopped after the window of elastic iterations, not at the iteration limit, at a
+            // point of least violation (on the band), symmetric as the objective is.
+            assert!(r.iterations.len() < 20, "{}", r.iterations.len());
+            let sum = r.x[0] + r.x[1];
+            assert!((1.0 - 1e-6..=3.0 + 1e-6).contains(&sum), "{:?}", r.x);
+            assert!((r.x[0] - r.x[1]).abs() < 1e-6, "{:?}", r.x);
+        }
     }
 }
