@@ -78,11 +78,9 @@ mod live {
     use std::sync::Arc;
     use std::sync::atomic::{AtomicBool, Ordering};
 
-    use kestrel::export::crazyswarm2::{self, ExportSettings};
-    use kestrel::fly::fake::FakeCrazyflie;
+    use kestrel::fly::fleet::{self, VehicleProblem};
     use kestrel::fly::report::{FlightReport, record, report, run_marks};
-    use kestrel::fly::{Abort, Flight, FlySettings, fly_fleet};
-    use kestrel::trajectory::polynomial::FitTolerance;
+    use kestrel::fly::{Abort, FlySettings, fly_fleet};
 
     use super::super::input::run_mission;
     use super::super::output::emit;
@@ -109,60 +107,22 @@ mod live {
             Ok(x) => x,
             Err(status) => return status,
         };
-        if !args.rehearse {
-            let missing: Vec<&str> = mission
-                .agents
-                .iter()
-                .filter(|a| a.crazyflie.is_none())
-                .map(|a| a.name.as_str())
-                .collect();
-            if !missing.is_empty() {
-                return usage_error(format!(
-                    "{} {} no [agents.crazyflie] uri: give each agent its vehicle's address in {}, or \
-                     --rehearse to fly stand-ins",
-                    and_list(&missing),
-                    if missing.len() == 1 { "has" } else { "have" },
-                    mission_path.display()
-                ));
-            }
-            let mut seen: Vec<(&str, &str)> = Vec::new();
-            for a in &mission.agents {
-                let uri = a.crazyflie.as_ref().map_or("", |c| c.uri.as_str());
-                if let Some((other, _)) = seen.iter().find(|(_, u)| *u == uri) {
-                    return usage_error(format!(
-                        "{other} and {} both fly the vehicle at {uri}: give each agent its own in {}",
-                        a.name,
-                        mission_path.display()
-                    ));
-                }
-                seen.push((&a.name, uri));
-            }
+        if !args.rehearse
+            && let Err(problem) = fleet::check_vehicles(&mission)
+        {
+            let what = match problem {
+                VehicleProblem::NoUri { .. } => "give each agent its vehicle's address",
+                VehicleProblem::SharedUri { .. } => "give each agent its own",
+            };
+            return usage_error(format!(
+                "{problem}: {what} in {}, or --rehearse to fly stand-ins",
+                mission_path.display()
+            ));
         }
-        let exported = crazyswarm2::export_trajectories(
-            &mission,
-            &args.run_dir,
-            &args.out,
-            &ExportSettings {
-                tolerance: FitTolerance::default(),
-            },
-        );
-        let (fleet, trajectories) = match exported {
-            Ok(x) => x,
+        let flights = match fleet::flights(&mission, &args.run_dir, &args.out) {
+            Ok(f) => f,
             Err(e) => return failure(e),
         };
-        let flights: Vec<Flight> = mission
-            .agents
-            .iter()
-            .zip(fleet.agents)
-            .zip(trajectories)
-            .map(|((agent, exported), trajectory)| Flight {
-                name: agent.name.clone(),
-                start: agent.start,
-                yaw: agent.yaw,
-                trajectory,
-                parts: exported.parts,
-            })
-            .collect();
         let runtime = {
             let mut b = tokio::runtime::Builder::new_current_thread();
             b.enable_all();
@@ -183,29 +143,7 @@ mod live {
                     flag.store(true, Ordering::SeqCst);
                 }
             });
-            let links = if args.rehearse {
-                mission
-                    .agents
-                    .iter()
-                    .map(|a| FakeCrazyflie::new(a.start, a.yaw, Vec::new()).connection())
-                    .collect()
-            } else {
-                let context = kestrel::fly::radio_context()?;
-                let mut links = Vec::new();
-                for a in &mission.agents {
-                    let uri = a.crazyflie.as_ref().map_or("", |c| c.uri.as_str());
-                    match context.open_link(uri).await {
-                        Ok(l) => links.push(l),
-                        Err(e) => {
-                            return Err(kestrel::fly::FlyError::Connect {
-                                agent: a.name.clone(),
-                                message: format!("cannot open {uri}: {e}"),
-                            });
-                        }
-                    }
-                }
-                links
-            };
+            let links = fleet::open_links(&mission, args.rehearse).await?;
             fly_fleet(
                 &mission,
                 &flights,
@@ -246,15 +184,6 @@ mod live {
             Some(a) if a.reason == Abort::Interrupted => Status(130),
             _ if flight.ok => Status::SUCCESS,
             _ => Status::FAILURE,
-        }
-    }
-
-    /// "a", "a and b", "a, b and c".
-    fn and_list(names: &[&str]) -> String {
-        match names {
-            [] => String::new(),
-            [one] => one.to_string(),
-            [rest @ .., last] => format!("{} and {last}", rest.join(", ")),
         }
     }
 

@@ -18,6 +18,8 @@ pub use settings::FlySettings;
 #[cfg(feature = "crazyflie")]
 pub mod fake;
 #[cfg(feature = "crazyflie")]
+pub mod fleet;
+#[cfg(feature = "crazyflie")]
 mod flight;
 #[cfg(feature = "crazyflie")]
 pub mod report;
