@@ -7,4 +7,4 @@ pub mod product;
 pub mod search;
 
 pub use product::{Product, Step};
-pub use search::{Plan, PlanOutcome, plan};
+pub use search::{Plan, PlanOutcome, plan, plan_from};

@@ -317,13 +317,29 @@ pub fn plan(
     automaton: &BuchiAutomaton,
     suffix_weight: f64,
 ) -> PlanOutcome {
-    if automaton.is_empty() {
+    plan_from(fts, start, None, automaton, suffix_weight)
+}
+
+/// The optimal accepting lasso from the product states (`start`, q) for q in `buchi` — where a
+/// run already under way is, its progress through the task kept (revision: Guo, Johansson &
+/// Dimarogonas, ICRA 2013) — or with `None` from the start of the task (the states reached by
+/// reading `start`'s label from the initial state). The states in `buchi` have read `start`'s
+/// label already, as a runtime monitor's have read the current letter.
+pub fn plan_from(
+    fts: &Fts,
+    start: usize,
+    buchi: Option<&[usize]>,
+    automaton: &BuchiAutomaton,
+    suffix_weight: f64,
+) -> PlanOutcome {
+    if automaton.is_empty() || buchi.is_some_and(|b| b.is_empty()) {
         return PlanOutcome::Unsatisfiable;
     }
     let product = Product::new(fts, automaton);
     let targets = cyclic_accepting(&product);
     let bounds = Bounds::new(&product, &targets);
     let q = automaton.states.len();
+    let q_count = q;
     let mut is_target = vec![false; q];
     for &t in &targets {
         is_target[t] = true;
@@ -344,7 +360,15 @@ pub fn plan(
     prefix.reset();
     let mut cycle_table = Table::new(product.size());
     let mut heap = Frontier::new();
-    for s in product.initial_states(start) {
+    let initial = match buchi {
+        None => product.initial_states(start),
+        Some(states) => states
+            .iter()
+            .filter(|&&q| q < q_count)
+            .map(|&q| product.id(start, q))
+            .collect(),
+    };
+    for s in initial {
         prefix.relax(s, 0.0, StateId::MAX);
         heap.push(0.0, s);
     }

@@ -200,6 +200,39 @@ impl Fts {
         self.nodes.len()
     }
 
+    /// The same system with no edge into a node for which `closed` holds (a region closed to
+    /// traffic): the nodes stay, so node ids and labels are unchanged, but a run can no longer
+    /// enter them. Edges out of them stay, so an agent inside one can leave it.
+    pub fn without_entering(&self, closed: impl Fn(usize) -> bool) -> Fts {
+        let mut offsets = Vec::with_capacity(self.offsets.len());
+        let mut targets = Vec::with_capacity(self.targets.len());
+        let mut weights = Vec::with_capacity(self.weights.len());
+        offsets.push(0);
+        for n in 0..self.len() {
+            for (t, w) in self.successors(n) {
+                if !closed(t) {
+                    targets.push(t as u32);
+                    weights.push(w);
+                }
+            }
+            offsets.push(targets.len() as u32);
+        }
+        let (in_offsets, sources, in_weights) = transpose(&offsets, &targets, &weights);
+        Fts {
+            nodes: self.nodes.clone(),
+            positions: self.positions.clone(),
+            labels: self.labels.clone(),
+            props: self.props.clone(),
+            actions: self.actions.clone(),
+            offsets,
+            targets,
+            weights,
+            in_offsets,
+            sources,
+            in_weights,
+        }
+    }
+
     pub fn is_empty(&self) -> bool {
         self.nodes.is_empty()
     }

@@ -11,7 +11,8 @@ use rand_chacha::ChaCha8Rng;
 use kestrel::geometry::{Aabb, Shape};
 use kestrel::ltl::lasso::Lasso;
 use kestrel::ltl::{TranslateOptions, parse, translate};
-use kestrel::plan::{PlanOutcome, Product, plan};
+use kestrel::navigate::monitor::Monitor;
+use kestrel::plan::{PlanOutcome, Product, plan, plan_from};
 use kestrel::world::fts::{ActionSpec, Fts};
 use kestrel::world::octree::Octree;
 use kestrel::world::{Obstacle, Region, World};
@@ -77,6 +78,11 @@ const TASKS: [&str; 12] = [
 /// reachable accepting state (plain binary-heap Dijkstras over dense tables, nothing shared with the
 /// planner but the product's successor function).
 fn naive_optimum(product: &Product, start: usize, beta: f64) -> Option<f64> {
+    naive_optimum_from(product, product.initial_states(start), beta)
+}
+
+/// [`naive_optimum`] from the product states `initial`.
+fn naive_optimum_from(product: &Product, initial: Vec<u64>, beta: f64) -> Option<f64> {
     let size = product.size() as usize;
     let mut dist = vec![f64::INFINITY; size];
     let mut touched: Vec<u64> = Vec::new();
@@ -110,11 +116,7 @@ fn naive_optimum(product: &Product, start: usize, beta: f64) -> Option<f64> {
             }
         }
     };
-    let initial: Vec<(u64, f64)> = product
-        .initial_states(start)
-        .into_iter()
-        .map(|s| (s, 0.0))
-        .collect();
+    let initial: Vec<(u64, f64)> = initial.into_iter().map(|s| (s, 0.0)).collect();
     dijkstra(&initial, &mut dist);
     let prefix: Vec<(u64, f64)> = (0..size as u64)
         .filter(|&s| dist[s as usize].is_finite() && product.is_accepting(s))
@@ -224,6 +226,116 @@ fn plans_satisfy_their_tasks_and_are_optimal_on_random_worlds() {
     assert!(
         found >= 36,
         "only {found} plans found: the test would be vacuous"
+    );
+}
+
+/// Revision: a run stopped part-way along its prefix, in a world where region `b` was then closed,
+/// is planned again from where it is — its node and the Büchi states the monitor reached on the
+/// letters flown — and the new lasso is the naive optimum from those product states over the
+/// closed world, never enters `b`, and with the letters already flown satisfies the task.
+#[test]
+fn plans_revised_from_a_product_state_keep_progress_and_avoid_closed_regions() {
+    let mut rng = ChaCha8Rng::seed_from_u64(0x7265766973);
+    let (mut revised, mut blocked) = (0, 0);
+    for round in 0..72 {
+        let world = random_world(&mut rng);
+        let tree = Octree::build(&world, 0.0);
+        let actions = [ActionSpec {
+            name: "act".into(),
+            regions: vec![0],
+            duration: 0.7,
+        }];
+        let fts = Fts::build(&world, &tree, &actions, 0.0);
+        let Some(start) =
+            (0..fts.len()).find(|&n| fts.nodes[n].action.is_none() && fts.labels[n].is_empty())
+        else {
+            continue;
+        };
+        let text = TASKS[round % TASKS.len()];
+        let formula = parse(text).expect("parses").formula;
+        let automaton = translate(&formula, TranslateOptions::default()).expect("translates");
+        let beta = [1.0, 0.5][round % 2];
+        let PlanOutcome::Found(first) = plan(&fts, start, &automaton, beta) else {
+            continue;
+        };
+        // Flown up to step k of the prefix (or of the first cycle, when the prefix is one step).
+        let flown: Vec<usize> = first
+            .prefix
+            .iter()
+            .chain(&first.suffix)
+            .map(|s| s.node)
+            .collect();
+        let k = rng.random_range(0..flown.len());
+        let here = flown[k];
+        let mut monitor = Monitor::new(automaton.clone());
+        let letter = |n: usize| -> Vec<String> {
+            fts.label_names(n).into_iter().map(str::to_string).collect()
+        };
+        // The monitor reads the letters as the navigator's does: a new one when the label changes.
+        let mut word: Vec<Vec<String>> = Vec::new();
+        for &n in &flown[..=k] {
+            let l = letter(n);
+            if monitor.observe(&l).is_some() {
+                word.push(l);
+            }
+        }
+        let states = monitor.states().to_vec();
+        let b = fts.props.iter().position(|p| p == "b").map(|i| i as u16);
+        let in_b = |n: usize| b.is_some_and(|b| fts.labels[n].contains(&b));
+        let closed = fts.without_entering(in_b);
+        let product = Product::new(&closed, &automaton);
+        let initial: Vec<u64> = states.iter().map(|&q| product.id(here, q)).collect();
+        let naive = naive_optimum_from(&product, initial, beta);
+        match plan_from(&closed, here, Some(&states), &automaton, beta) {
+            PlanOutcome::Found(p) => {
+                revised += 1;
+                let naive = naive.expect("the naive method finds a lasso too");
+                assert!(
+                    (p.total_cost - naive).abs() < 1e-6 * (1.0 + naive),
+                    "{text}: {} vs naive {naive}",
+                    p.total_cost
+                );
+                assert_eq!(p.prefix[0].node, here);
+                assert!(
+                    p.prefix[1..].iter().chain(&p.suffix).all(|s| !in_b(s.node)),
+                    "{text}: the revised plan enters the closed region"
+                );
+                // The word flown, then the new lasso's, satisfies the task.
+                let mut prefix: Vec<Vec<String>> = word.clone();
+                prefix.extend(p.prefix[1..].iter().map(|s| letter(s.node)));
+                let last = prefix.pop().expect("non-empty");
+                let mut cycle = vec![last];
+                cycle.extend(
+                    p.suffix[..p.suffix.len() - 1]
+                        .iter()
+                        .map(|s| letter(s.node)),
+                );
+                fn as_str(w: &[Vec<String>]) -> Vec<Vec<&str>> {
+                    w.iter()
+                        .map(|l| l.iter().map(String::as_str).collect())
+                        .collect()
+                }
+                let lasso = Lasso {
+                    prefix: as_str(&prefix),
+                    cycle: as_str(&cycle),
+                };
+                assert!(
+                    lasso.satisfies(&formula),
+                    "{text}: the flown word and the revised plan violate the task"
+                );
+            }
+            other => {
+                blocked += 1;
+                assert!(
+                    naive.is_none(),
+                    "{text}: planner says {other:?} but the naive method finds {naive:?}"
+                );
+            }
+        }
+    }
+    assert!(
+        revised >= 30 && blocked >= 3,
+        "{revised} revised, {blocked} unsatisfiable once b closed: the test would be vacuous"
     );
 }
 
