@@ -31,6 +31,12 @@ pub struct AgentSummary {
     /// Simulated time lost to the others (waits and start delays), s.
     #[serde(default)]
     pub lost_s: f64,
+    /// Plans searched again after the mission's events (a region closed or opened), and the wall
+    /// time of those searches, s.
+    #[serde(default)]
+    pub revisions: u32,
+    #[serde(default)]
+    pub revision_s: f64,
     /// Corridor stretches flown by the camera alone, and their simulated time, s.
     #[serde(default)]
     pub camera_legs: u32,
@@ -74,6 +80,8 @@ impl AgentSummary {
             waits: 0,
             yields: 0,
             lost_s: 0.0,
+            revisions: 0,
+            revision_s: 0.0,
             camera_legs: 0,
             camera_s: 0.0,
             camera_max_deviation_m: 0.0,
@@ -247,6 +255,7 @@ pub fn strip_wall_clock(v: &mut serde_json::Value) {
             "hl_planning_s",
             "ll_planning_s",
             "dmoc_s",
+            "revision_s",
             "pid",
             "run_dir",
             "exit",

@@ -29,6 +29,37 @@ pub struct Mission {
     pub world: World,
     pub agents: Vec<Agent>,
     pub planner: PlannerSettings,
+    /// What changes while the mission is flown (`[[events]]`), in time order.
+    pub events: Vec<MissionEvent>,
+}
+
+/// A change to the world at a simulated time (`[[events]]`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MissionEvent {
+    /// Simulated time, s.
+    pub at_s: f64,
+    pub change: WorldChange,
+}
+
+/// What an event changes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum WorldChange {
+    /// No agent may enter the region (by index into the world's regions) from then on.
+    Close { region: usize },
+    /// The region may be entered again.
+    Open { region: usize },
+}
+
+impl MissionEvent {
+    /// "`gate` closed at t = 6.00 s", for messages.
+    pub fn describe(&self, world: &World) -> String {
+        let (region, what) = match self.change {
+            WorldChange::Close { region } => (region, "closed"),
+            WorldChange::Open { region } => (region, "opened"),
+        };
+        let name = world.regions.get(region).map_or("?", |r| r.name.as_str());
+        format!("`{name}` {what} at t = {:.2} s", self.at_s)
+    }
 }
 
 /// One quadrotor and its task.

@@ -143,6 +143,27 @@ pub struct RawMission {
     /// `[planner]`: how every agent plans; every key optional.
     #[serde(default)]
     pub planner: Option<Spanned<PlannerSettings>>,
+    /// `[[events]]`: what changes while the mission is flown, each at a simulated time.
+    #[serde(default)]
+    pub events: Vec<Spanned<RawEvent>>,
+}
+
+/// One change to the world during a run: a region closed to every agent, or opened again.
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+#[schemars(rename = "Event")]
+pub struct RawEvent {
+    /// When it happens: simulated time from the start of the run, s.
+    #[schemars(extend("minimum" = 0))]
+    pub at: Spanned<f64>,
+    /// `"close"`: no agent may enter the region from then on (those that need it plan again from
+    /// where they are, or say that their task can no longer be satisfied); `"open"`: it may be
+    /// entered again.
+    #[schemars(extend("enum" = ["close", "open"]))]
+    pub kind: Spanned<String>,
+    /// The region it closes or opens.
+    #[schemars(extend("pattern" = NAME_PATTERN))]
+    pub region: Spanned<String>,
 }
 
 #[derive(Debug, Deserialize, JsonSchema)]

@@ -45,6 +45,9 @@ pub enum Failure {
     /// An MF-BUG2 search that ended without meeting its task, at simulated time `t`.
     #[error("{}", search_text(*t, outcome))]
     SearchEnded { t: f64, outcome: Outcome },
+    /// After an event (a region closed), no plan satisfies what remains of the task.
+    #[error("after {event} no plan satisfies the rest of the task: {reason}")]
+    Revision { event: String, reason: String },
     /// Stopped from outside the navigator: the agent's shell says why (the simulator failed, the
     /// run was interrupted, …).
     #[error("{why}")]

@@ -187,6 +187,9 @@ pub struct Tally {
     pub failure: Option<Failure>,
     /// The actions and cycles the monitor's trace held, on simulated time.
     pub trace: monitor::TraceMarks,
+    /// Plans searched again after an event, and their wall time, s.
+    pub revisions: u32,
+    pub revision_s: f64,
 }
 
 /// An agent's decisions, run by the agent shell: `start` once, then per lockstep tick `tick` after

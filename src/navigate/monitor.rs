@@ -193,6 +193,12 @@ impl Monitor {
         self.cycle_start = Some(self.letters.len());
     }
 
+    /// The cycle begun by [`Monitor::begin_cycle`] was broken off (the plan was revised): it is not
+    /// a cycle flown.
+    pub fn abandon_cycle(&mut self) {
+        self.cycle_start = None;
+    }
+
     /// The cycle begun by [`Monitor::begin_cycle`] is complete.
     pub fn end_cycle(&mut self) {
         if let Some(s) = self.cycle_start.take() {

@@ -12,7 +12,7 @@ use crate::dmoc::so3xr3::{ShapeObstacle, So3xr3Problem, SphereObstacle};
 use crate::geometry::shapes::Shape;
 use crate::ltl::{BuchiAutomaton, TranslateError, TranslateOptions, translate};
 use crate::mission::{Agent, Mission};
-use crate::plan::{PlanOutcome, Step, plan};
+use crate::plan::{PlanOutcome, Step, plan, plan_from};
 use crate::world::World;
 use crate::world::fts::{ActionSpec, Fts};
 use crate::world::octree::{MAX_REGIONS, Octree};
@@ -185,6 +185,30 @@ pub fn prepare_agent_in(
 }
 
 impl AgentPlan {
+    /// The optimal lasso from where a run under way is — the node at `position` and the Büchi
+    /// states `buchi` its monitor holds there — in the world with `closed` shapes (each with its
+    /// margin, m) no longer entered: no edge into a node whose centre lies within the margin of
+    /// one. Node ids are those of [`AgentPlan::fts`], so [`AgentPlan::lasso`] reads the result
+    /// once stored in `outcome`.
+    pub fn revise(
+        &self,
+        position: &Vector3<f64>,
+        buchi: &[usize],
+        closed: &[(Shape, f64)],
+        suffix_weight: f64,
+    ) -> PlanOutcome {
+        let Some(node) = self.fts.node_at(&self.tree, position) else {
+            return PlanOutcome::StartBlocked;
+        };
+        let fts = &self.fts;
+        let open = fts.without_entering(|n| {
+            closed
+                .iter()
+                .any(|(shape, margin)| shape.signed_distance(&fts.positions[n]) < *margin)
+        });
+        plan_from(&open, node, Some(buchi), &self.automaton, suffix_weight)
+    }
+
     /// Searches the product for the optimal lasso with suffix weight β.
     pub fn solve(&mut self, suffix_weight: f64) {
         self.outcome = match self.start_node {

@@ -350,6 +350,20 @@ fn the_mission_format_example_is_a_valid_mission() {
     );
     let m = checked.mission.expect("valid");
     assert_eq!(m.agents.len(), 3);
+    assert_eq!(
+        m.events,
+        vec![mission::MissionEvent {
+            at_s: 40.0,
+            change: mission::WorldChange::Close {
+                region: m
+                    .world
+                    .regions
+                    .iter()
+                    .position(|r| r.name == "r4")
+                    .expect("r4"),
+            },
+        }]
+    );
     assert_eq!(m.agents[1].vehicle.mass, 0.5);
     let scout = m.agents[2].bug2().expect("an MF-BUG2 scout");
     assert_eq!(scout.goals.len(), 2);

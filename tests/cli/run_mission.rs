@@ -610,3 +610,63 @@ fn the_metrics_table_has_a_row_per_agent_per_tick_and_the_reports_minima() {
         c.recording_entities
     );
 }
+
+/// A region closed mid-patrol, with real processes: `missions/revision_dock_closed.toml` closes
+/// dock_a at 8 s while both agents are on their way to it. Both stop, plan again from where they
+/// are (progress kept), share dock_b for the rest of their cycles, never enter dock_a again, keep
+/// their separation, and satisfy their tasks; the event is on stderr and in each agent's recording.
+#[test]
+fn a_dock_closed_mid_patrol_is_flown_around_by_both_agents_planning_again() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("run");
+    let output = kestrel()
+        .args(["run", &mission("revision_dock_closed.toml"), "--out"])
+        .arg(&out)
+        .arg("--json")
+        .stdin(Stdio::null())
+        .output()
+        .expect("kestrel runs");
+    let report: Value = serde_json::from_slice(&output.stdout).expect("a JSON report");
+    assert_eq!(output.status.code(), Some(0), "{report:#}");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("event: `dock_a` closed at t = 8.00 s"),
+        "{stderr}"
+    );
+    let dock = |x: f64, y: f64, z: f64, cy: f64| {
+        ((x - 5.0).powi(2) + (y - cy).powi(2) + (z - 1.0).powi(2)).sqrt() < 0.3 + 0.1
+    };
+    let text = std::fs::read_to_string(out.join("metrics.csv")).expect("metrics.csv");
+    for a in report["agents"].as_array().expect("agents") {
+        let name = a["name"].as_str().expect("name");
+        assert_eq!(a["satisfied"], true, "{a:#}");
+        assert_eq!(a["cycles"], 2, "{a:#}");
+        assert_eq!(a["revisions"], 1, "{a:#}");
+        assert!(a["min_separation_m"].as_f64() >= a["required_separation_m"].as_f64());
+        let (mut in_a_after, mut in_b_after) = (0, 0);
+        for row in text
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').collect::<Vec<_>>())
+        {
+            if row[1] != name {
+                continue;
+            }
+            let v: Vec<f64> = row[..5].iter().filter_map(|s| s.parse().ok()).collect();
+            let (t, x, y, z) = (v[0], v[1], v[2], v[3]);
+            if t > 8.0 {
+                in_a_after += usize::from(dock(x, y, z, 1.2));
+                in_b_after += usize::from(dock(x, y, z, 3.2));
+            }
+        }
+        assert_eq!(in_a_after, 0, "{name} entered dock_a after it closed");
+        assert!(in_b_after > 0, "{name} never used dock_b");
+        let rrd = read_rrd(&out.join(format!("{name}.rrd")));
+        assert!(
+            rrd.recording_entities
+                .contains(&format!("/agents/{name}/events")),
+            "{:?}",
+            rrd.recording_entities
+        );
+    }
+}

@@ -454,6 +454,8 @@ impl Shell<'_> {
         self.summary.waits = tally.waits;
         self.summary.yields = tally.yields;
         self.summary.lost_s = tally.lost_s;
+        self.summary.revisions = tally.revisions;
+        self.summary.revision_s = tally.revision_s;
         self.summary.failure = tally.failure.as_ref().map(ToString::to_string);
         self.summary.trace = tally.trace.clone();
         let path = run_dir.join(format!("{}.json", self.agent.name));

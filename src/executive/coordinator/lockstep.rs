@@ -156,6 +156,7 @@ impl Coordinator<'_> {
                 )?;
                 self.drain_messages();
             }
+            self.record_events(sim_time - dt, sim_time);
             self.update_progress(sim_time);
             self.tick += 1;
             if self.agents.iter().all(|a| a.done || a.lost) {

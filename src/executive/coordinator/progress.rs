@@ -77,6 +77,23 @@ impl Coordinator<'_> {
         }
     }
 
+    /// The mission's events the agents applied in the tick (`after`, `until`] of simulated time
+    /// (from the first tick, those at 0 too), on the timeline (`messages/hl`) and on stderr.
+    pub(super) fn record_events(&mut self, after: f64, until: f64) {
+        let mission = &self.args.mission;
+        for e in &mission.events {
+            let due = e.at_s <= until + 1e-9 && (self.tick == 0 || e.at_s > after + 1e-9);
+            if !due {
+                continue;
+            }
+            let line = format!("event: {}", e.describe(&mission.world));
+            eprintln!("{line}");
+            let _ = self
+                .rec
+                .log_sim("messages/hl", until, &TextLog::new(line).with_level("WARN"));
+        }
+    }
+
     pub(super) fn log_hl(&mut self, m: &HlMessage) {
         let name = self.agent_name(m.agent as usize);
         if let Some(slot) = self.waits_for.get_mut(m.agent as usize) {

@@ -25,6 +25,7 @@ use crate::world::{Obstacle, Region, World};
 
 mod agent;
 mod building;
+mod events;
 mod navigation;
 mod task;
 mod vehicle;
@@ -374,12 +375,14 @@ impl Validator<'_> {
             None => PlannerSettings::default(),
         };
         let agents = self.agents(&raw.agents, world.as_ref(), base, read_file);
+        let events = self.events(&raw.events, world.as_ref());
         Some(Mission {
             name,
             description: raw.description.clone(),
             world: world?,
             agents: agents?,
             planner,
+            events: events?,
         })
     }
 }

@@ -28,6 +28,7 @@ use crate::trajectory::spacetime::Conflict;
 use crate::trajectory::{NodeMotion, Occupancy, TimingLimits, Trajectory, first_conflict};
 
 mod deconfliction;
+mod revision;
 mod route;
 #[cfg(test)]
 mod tests;
@@ -132,6 +133,12 @@ pub struct MapNavigator<'m> {
     /// point and the goal.
     no_detour: Option<(u64, Vector3<f64>, Vector3<f64>)>,
     tally: Tally,
+    /// Regions closed by the mission's events so far (indices into the world's regions).
+    closed: Vec<usize>,
+    /// The first of the mission's events not applied yet.
+    next_event: usize,
+    /// An event touched the plan: search it again at the next planning turn.
+    revise_pending: bool,
     /// Wall-clock seconds since some origin, for the report's planning times only.
     clock: Box<dyn Fn() -> f64 + 'm>,
 }
@@ -171,6 +178,9 @@ impl<'m> MapNavigator<'m> {
             leaf_graph: None,
             no_detour: None,
             tally: Tally::default(),
+            closed: Vec::new(),
+            next_event: 0,
+            revise_pending: false,
             clock,
         })
     }
@@ -479,6 +489,7 @@ impl Navigator for MapNavigator<'_> {
     }
 
     fn tick(&mut self, own: &OwnState, others: &Others, events: &mut Vec<Event>) {
+        self.apply_events(own, events);
         self.update_state(own, events);
         self.observe(own, events);
         self.consider_yielding(own, others, events);
@@ -489,6 +500,12 @@ impl Navigator for MapNavigator<'_> {
     fn plan_turn(&mut self, own: &OwnState, others: &Others, events: &mut Vec<Event>) {
         if self.state != State::NeedPlan {
             return;
+        }
+        if self.revise_pending {
+            self.revise(own, events);
+            if self.state != State::NeedPlan {
+                return;
+            }
         }
         // A done agent that moves aside has no goal left: its errand counts as part of going home
         // (the schedule's last entry).

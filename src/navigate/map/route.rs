@@ -294,10 +294,12 @@ impl MapNavigator<'_> {
             max_iterations: settings.max_iterations.min(KEPT_OUT_ITERATIONS),
             ..settings.clone()
         };
+        // Closed regions are kept out of by every attempt.
+        let closed = self.closed_kept_out();
         let attempts = [
-            [&regions[..], resting].concat(),
-            regions.clone(),
-            Vec::new(),
+            [&regions[..], resting, &closed].concat(),
+            [&regions[..], &closed].concat(),
+            closed.clone(),
         ];
         let mut outcome = BitrrtOutcome::InvalidEndpoint {
             which: Endpoint::Start,

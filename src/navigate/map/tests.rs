@@ -491,3 +491,239 @@ fn a_goal_not_reached_in_time_fails_the_navigator() {
         }
     )));
 }
+
+/// A patrol between `a` and either dock, `b1` (the nearer) or `b2`; `events` appended as written.
+fn patrol(task: &str, events: &str) -> Mission {
+    let text = format!(
+        r#"
+schema_version = 1
+name = "docks"
+
+[world]
+bounds = {{ min = [0.0, 0.0, 0.0], max = [6.0, 3.0, 2.0] }}
+resolution = 0.25
+
+[[world.regions]]
+name = "a"
+shape = "sphere"
+center = [1.0, 1.5, 1.0]
+radius = 0.3
+
+[[world.regions]]
+name = "b1"
+shape = "sphere"
+center = [5.0, 1.2, 1.0]
+radius = 0.3
+
+[[world.regions]]
+name = "b2"
+shape = "sphere"
+center = [5.0, 2.5, 1.0]
+radius = 0.3
+
+[planner]
+cycles = 2
+
+[[agents]]
+name = "uav1"
+start = [3.0, 1.5, 1.0]
+vehicle = "crazyflie"
+task = '{task}'
+safety_radius = 0.1
+{events}
+"#
+    );
+    Mission::from_text("docks", &text, std::path::Path::new(".")).expect("valid mission")
+}
+
+/// The first time at or after `from` the flown path is within the safety radius of region `name`.
+fn first_inside(
+    nav: &MapNavigator,
+    path: &[(f64, Vector3<f64>)],
+    name: &str,
+    from: f64,
+) -> Option<f64> {
+    let region = nav.mission.world.region(name).expect("region");
+    path.iter()
+        .find(|(t, p)| *t >= from && region.shape.signed_distance(p) < nav.agent.safety_radius)
+        .map(|(t, _)| *t)
+}
+
+/// [`fly`] alone, returning the events and the path flown (the position at every tick).
+fn fly_keeping(nav: &mut MapNavigator, until: f64) -> (Vec<Event>, Vec<(f64, Vector3<f64>)>) {
+    let others = Others::new(1);
+    let tick = nav.tick_s;
+    let mut events = Vec::new();
+    let mut path = Vec::new();
+    let mut k = 0u64;
+    while (k as f64) * tick < until {
+        k += 1;
+        let t = k as f64 * tick;
+        let own = OwnState {
+            time: t,
+            position: nav.trajectory().at(t).position,
+        };
+        path.push((t, own.position));
+        nav.tick(&own, &others, &mut events);
+        if nav.phase() == Phase::NeedPlan {
+            nav.plan_turn(&own, &others, &mut events);
+        }
+        if matches!(nav.phase(), Phase::Done | Phase::Failed) {
+            break;
+        }
+    }
+    (events, path)
+}
+
+#[test]
+fn a_dock_closed_mid_patrol_is_replaced_by_the_other_and_the_task_still_holds() {
+    let task = "G F a && G F (b1 || b2)";
+    // Without the event, the patrol uses the nearer dock, b1, throughout.
+    let open = patrol(task, "");
+    let mut nav = navigator(&open, NavigatorSettings::default());
+    let (_, flown) = fly_keeping(&mut nav, 300.0);
+    assert_eq!(nav.phase(), Phase::Done);
+    let first_b1 = first_inside(&nav, &flown, "b1", 0.0).expect("b1 is the dock used");
+    assert!(
+        first_inside(&nav, &flown, "b2", 0.0).is_none(),
+        "b2 unused while b1 is open"
+    );
+    // Closed a second after the agent left b1 the first time (on its way back to a).
+    let b1 = open.world.region("b1").expect("b1").shape;
+    let left = flown
+        .iter()
+        .find(|(t, p)| *t > first_b1 && b1.signed_distance(p) >= nav.agent.safety_radius)
+        .map(|(t, _)| *t)
+        .expect("b1 left");
+    let at = ((left + 1.0) * 100.0).round() / 100.0;
+    let closed = patrol(
+        task,
+        &format!("[[events]]\nat = {at}\nkind = \"close\"\nregion = \"b1\""),
+    );
+    let mut nav = navigator(&closed, NavigatorSettings::default());
+    let (events, flown) = fly_keeping(&mut nav, 300.0);
+    assert_eq!(
+        nav.phase(),
+        Phase::Done,
+        "{:?}",
+        announced(&events, HlKind::Failed)
+    );
+    let verdict = nav.tally().verdict.clone().expect("a verdict");
+    assert!(verdict.satisfied(), "{verdict:?}");
+    assert_eq!(
+        verdict.cycles, 2,
+        "both cycles flown, after the revision too"
+    );
+    assert_eq!(nav.tally().revisions, 1);
+    assert!(
+        first_inside(&nav, &flown, "b1", at).is_none(),
+        "b1 entered after it closed"
+    );
+    assert!(
+        first_inside(&nav, &flown, "b2", at).is_some(),
+        "b2 serves instead"
+    );
+    // Progress kept: the revised plan starts from the Büchi states reached, not from scratch.
+    let revised = announced(&events, HlKind::Progress);
+    assert!(
+        revised
+            .iter()
+            .any(|t| t.contains("b1` closed at") && t.contains("planned again from Büchi states")),
+        "{revised:?}"
+    );
+}
+
+#[test]
+fn a_dock_closed_while_flown_to_stops_the_flight_and_the_other_serves() {
+    let task = "G F a && G F (b1 || b2)";
+    let open = patrol(task, "");
+    let mut nav = navigator(&open, NavigatorSettings::default());
+    let (_, flown) = fly_keeping(&mut nav, 300.0);
+    let first_b1 = first_inside(&nav, &flown, "b1", 0.0).expect("b1 is the dock used");
+    // A second before the agent would have reached b1: it is on its way there.
+    let at = ((first_b1 - 1.0) * 100.0).round() / 100.0;
+    let mission = patrol(
+        task,
+        &format!("[[events]]\nat = {at}\nkind = \"close\"\nregion = \"b1\""),
+    );
+    let mut nav = navigator(&mission, NavigatorSettings::default());
+    let (events, flown) = fly_keeping(&mut nav, 300.0);
+    assert_eq!(
+        nav.phase(),
+        Phase::Done,
+        "{:?}",
+        announced(&events, HlKind::Failed)
+    );
+    assert!(nav.tally().verdict.as_ref().is_some_and(|v| v.satisfied()));
+    assert!(
+        first_inside(&nav, &flown, "b1", 0.0).is_none(),
+        "never in b1"
+    );
+    assert!(first_inside(&nav, &flown, "b2", at).is_some());
+    let logged = events.iter().any(|e| {
+        matches!(e, Event::Log { entity, text, .. }
+            if entity == "events" && text.contains("the agent stops and plans again"))
+    });
+    assert!(logged, "the stop is recorded");
+}
+
+#[test]
+fn closing_a_region_the_task_needs_fails_saying_which_and_why() {
+    let mission = patrol(
+        "G F a && G F b1",
+        "[[events]]\nat = 1.0\nkind = \"close\"\nregion = \"b1\"",
+    );
+    let mut nav = navigator(&mission, NavigatorSettings::default());
+    let (events, _) = fly_keeping(&mut nav, 300.0);
+    assert_eq!(nav.phase(), Phase::Failed);
+    let failure = nav.tally().failure.clone().expect("a failure");
+    assert!(matches!(failure, Failure::Revision { .. }), "{failure:?}");
+    assert_eq!(
+        failure.to_string(),
+        "after `b1` closed at t = 1.00 s no plan satisfies the rest of the task: region b1 can \
+         no longer be reached"
+    );
+    assert!(announced(&events, HlKind::Failed).contains(&failure.to_string()));
+}
+
+#[test]
+fn a_region_closed_off_the_plan_leaves_it_untouched_and_one_opened_again_is_used_again() {
+    // b2 is never on the plan: closing it changes nothing.
+    let untouched = patrol(
+        "G F a && G F (b1 || b2)",
+        "[[events]]\nat = 1.0\nkind = \"close\"\nregion = \"b2\"",
+    );
+    let mut nav = navigator(&untouched, NavigatorSettings::default());
+    let (events, _) = fly_keeping(&mut nav, 300.0);
+    assert_eq!(nav.phase(), Phase::Done);
+    assert_eq!(nav.tally().revisions, 0);
+    let logged: Vec<&String> = events
+        .iter()
+        .filter_map(|e| match e {
+            Event::Log { entity, text, .. } if entity == "events" => Some(text),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(logged.len(), 1, "{logged:?}");
+    assert!(logged[0].contains("untouched"), "{logged:?}");
+    // b1 closed at once and opened again later: the plan goes to b2, then back to b1.
+    let reopened = patrol(
+        "G F a && G F (b1 || b2)",
+        "[[events]]\nat = 0.5\nkind = \"close\"\nregion = \"b1\"\n\n[[events]]\nat = 15.0\nkind = \"open\"\nregion = \"b1\"",
+    );
+    let mut nav = navigator(&reopened, NavigatorSettings::default());
+    let (events, flown) = fly_keeping(&mut nav, 300.0);
+    assert_eq!(
+        nav.phase(),
+        Phase::Done,
+        "{:?}",
+        announced(&events, HlKind::Failed)
+    );
+    assert!(nav.tally().verdict.as_ref().is_some_and(|v| v.satisfied()));
+    assert_eq!(nav.tally().revisions, 2, "once closed, once opened");
+    assert!(
+        first_inside(&nav, &flown, "b1", 0.5 + TICK_S).is_some_and(|t| t >= 15.0),
+        "b1 kept out of while closed, used again once open"
+    );
+    assert!(first_inside(&nav, &flown, "b2", 0.0).is_some_and(|t| t < 15.0));
+}

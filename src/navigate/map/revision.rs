@@ -1,0 +1,248 @@
+//! Revision (Guo, Johansson & Dimarogonas, ICRA 2013): the mission's events applied as the run
+//! reaches them — a closed region kept out of from then on — and the plan searched again, where an
+//! event touches it, from the product state the agent is in: its position's leaf and the Büchi
+//! states its monitor reached, so progress already made is kept.
+
+use super::{MapNavigator, Part, State, schedule};
+use crate::geometry::shapes::Shape;
+use crate::mission::WorldChange;
+use crate::navigate::failure::Failure;
+use crate::navigate::itinerary::{Slot, itinerary, label_at};
+use crate::navigate::monitor::CycleSpan;
+use crate::navigate::{Event, HlKind, Level, OwnState};
+use crate::plan::PlanOutcome;
+use crate::trajectory::Trajectory;
+
+/// Spacing of the samples of the current trajectory checked against a region closed, s.
+const TOUCH_SAMPLE_S: f64 = 0.05;
+
+impl MapNavigator<'_> {
+    /// The closed regions, each with the agent's safety radius: no part of its body enters them.
+    pub(super) fn closed_shapes(&self) -> Vec<(Shape, f64)> {
+        let regions = &self.mission.world.regions;
+        self.closed
+            .iter()
+            .filter_map(|&r| regions.get(r))
+            .map(|r| (r.shape, self.agent.safety_radius))
+            .collect()
+    }
+
+    /// The closed regions a segment from the hover point keeps out of: all but one the agent is
+    /// in (or at) already, which it may leave.
+    pub(super) fn closed_kept_out(&self) -> Vec<(Shape, f64)> {
+        self.closed_shapes()
+            .into_iter()
+            .filter(|(shape, margin)| shape.signed_distance(&self.hold) > *margin)
+            .collect()
+    }
+
+    /// Applies the events due by `own.time`, in order.
+    pub(super) fn apply_events(&mut self, own: &OwnState, events: &mut Vec<Event>) {
+        while let Some(e) = self.mission.events.get(self.next_event) {
+            if e.at_s > own.time + 1e-9 {
+                break;
+            }
+            self.next_event += 1;
+            let what = e.describe(&self.mission.world);
+            let effect = match e.change {
+                WorldChange::Close { region } => {
+                    if !self.closed.contains(&region) {
+                        self.closed.push(region);
+                    }
+                    self.region_closed(region, own, events)
+                }
+                WorldChange::Open { region } => {
+                    self.closed.retain(|&r| r != region);
+                    // A plan that went around it may now go through.
+                    if self.tally.revisions > 0 && self.revisable() {
+                        self.revise_pending = true;
+                        "the plan is searched again"
+                    } else {
+                        "the plan is untouched"
+                    }
+                }
+            };
+            events.push(Event::Log {
+                entity: "events".into(),
+                level: Some(Level::Info),
+                text: format!("{what}: {effect}"),
+            });
+        }
+    }
+
+    /// Whether the task is still being flown (not home-bound, done or failed).
+    fn revisable(&self) -> bool {
+        self.monitoring
+            && matches!(
+                self.state,
+                State::NeedPlan
+                    | State::Flying { .. }
+                    | State::Acting { .. }
+                    | State::Waiting { .. }
+            )
+            && self
+                .schedule
+                .get(self.next)
+                .is_some_and(|s| !matches!(s.part, Part::Home))
+    }
+
+    /// Region `region` has just closed: a flight through it stops where it is, and a plan with a
+    /// goal in it is revised at the next planning turn.
+    fn region_closed(
+        &mut self,
+        region: usize,
+        own: &OwnState,
+        events: &mut Vec<Event>,
+    ) -> &'static str {
+        let Some(shape) = self.mission.world.regions.get(region).map(|r| r.shape) else {
+            return "no such region";
+        };
+        let margin = self.agent.safety_radius;
+        let inside = |p: &nalgebra::Vector3<f64>| shape.signed_distance(p) < margin;
+        let already_in = inside(&own.position);
+        let flies_through = matches!(self.state, State::Flying { .. })
+            && !already_in
+            && self
+                .trajectory
+                .sample(TOUCH_SAMPLE_S)
+                .iter()
+                .any(|(t, p)| *t >= own.time && inside(p));
+        let goal_in = self
+            .schedule
+            .get(self.next..)
+            .unwrap_or_default()
+            .iter()
+            .any(|s| !matches!(s.part, Part::Home) && inside(&s.goal.position));
+        if flies_through {
+            // Stop and hover here; the next turn plans around it.
+            self.trajectory = Trajectory::hold(own.position, own.time, 0.0);
+            self.windows.clear();
+            self.hold = own.position;
+            self.parking = None;
+            self.state = State::NeedPlan;
+            events.push(Event::Commit);
+        }
+        if (flies_through || goal_in) && self.revisable() {
+            self.revise_pending = true;
+            if flies_through {
+                "the agent stops and plans again from where it is"
+            } else {
+                "the plan is searched again at the next goal"
+            }
+        } else if flies_through {
+            "the agent stops and flies around it"
+        } else {
+            "the plan is untouched (kept out of it)"
+        }
+    }
+
+    /// Plans again from the product state the agent is in, in the world as it now is; fails, saying
+    /// why, when nothing satisfies the rest of the task any more.
+    pub(super) fn revise(&mut self, own: &OwnState, events: &mut Vec<Event>) {
+        self.revise_pending = false;
+        if !self.revisable() {
+            return;
+        }
+        let states = self.monitor.states().to_vec();
+        let closed = self.closed_shapes();
+        let started = (self.clock)();
+        let outcome = self.plan.revise(
+            &own.position,
+            &states,
+            &closed,
+            self.mission.planner.suffix_weight,
+        );
+        self.tally.revision_s += (self.clock)() - started;
+        let event = self
+            .mission
+            .events
+            .get(self.next_event.saturating_sub(1))
+            .map(|e| e.describe(&self.mission.world))
+            .unwrap_or_else(|| "the world changed".into());
+        if !matches!(outcome, PlanOutcome::Found(_)) {
+            let reason = match &outcome {
+                PlanOutcome::Unreachable { region } => {
+                    format!("region {region} can no longer be reached")
+                }
+                PlanOutcome::StartBlocked => "its position is not in free space".into(),
+                PlanOutcome::Unsatisfiable => "no automaton state reads the trace flown".into(),
+                _ => "no run of the world as it is now satisfies what remains of it".into(),
+            };
+            self.fail(own, Failure::Revision { event, reason }, events);
+            return;
+        }
+        self.plan.outcome = outcome;
+        let Some((prefix, suffix)) = self.plan.lasso() else {
+            return;
+        };
+        let agents = &self.mission.agents;
+        let it = itinerary(
+            &self.mission.world,
+            &self.plan.tree,
+            &own.position,
+            &prefix,
+            &suffix,
+            &self.agent.actions,
+            Slot {
+                index: self.index,
+                count: agents.len(),
+                separation: 2.0 * agents.iter().map(|a| a.safety_radius).fold(0.0, f64::max)
+                    + self.settings.separation_margin_m
+                    + 0.02,
+            },
+        );
+        // A cycle broken off is not a cycle flown: what remains is the cycles not flown yet.
+        if matches!(
+            self.schedule.get(self.next).map(|s| s.part),
+            Some(Part::Cycle { .. })
+        ) {
+            self.monitor.abandon_cycle();
+            if self
+                .tally
+                .trace
+                .cycles
+                .last()
+                .is_some_and(|c| c.end_s.is_none())
+            {
+                self.tally.trace.cycles.pop();
+            }
+        }
+        let cycles = self.mission.planner.cycles;
+        let remaining = if cycles == 0 {
+            0
+        } else {
+            cycles.saturating_sub(self.tally.cycles).max(1)
+        };
+        self.schedule = schedule(&it, remaining, self.agent);
+        if let Some(home) = self.schedule.last_mut()
+            && matches!(home.part, Part::Home)
+        {
+            (home.goal.regions, home.goal.label) = label_at(&self.mission.world, &self.agent.start);
+        }
+        self.next = 0;
+        if let Some(first) = self.schedule.first()
+            && matches!(first.part, Part::Cycle { first: true, .. })
+        {
+            self.monitor.begin_cycle();
+            self.tally.trace.cycles.push(CycleSpan {
+                start_s: own.time,
+                end_s: None,
+            });
+        }
+        self.path_cache = None;
+        self.no_detour = None;
+        self.tally.revisions += 1;
+        let text = format!(
+            "after {event}: planned again from Büchi states {states:?}: {} goals, then a cycle of {}",
+            it.prefix.len(),
+            it.cycle.len()
+        );
+        self.announce(events, HlKind::Progress, None, own.position, text.clone());
+        events.push(Event::Log {
+            entity: "events".into(),
+            level: Some(Level::Info),
+            text,
+        });
+        super::announce_plan(&it, events);
+    }
+}
