@@ -12,7 +12,7 @@
 //! | [`geometry`] | SO(3)/SE(3) (exp, log, Cayley, dexp/dcay), shapes and closed-form distances | — |
 //! | [`ltl`] | LTL syntax, parser, NNF, translation to Büchi automata, reductions, HOA, lasso semantics | — |
 //! | [`world`] | the world's shapes and regions, the octree, the finite transition system | `geometry` |
-//! | [`plan`] | the product with the automaton and its optimal lasso (prefix + β·suffix) | `ltl`, `world` |
+//! | [`plan`] | the product with the automaton and its optimal lasso (prefix + β·suffix), from the start or from product states a run reached (revision) | `ltl`, `world` |
 //! | [`path`] | BiTRRT in an agent's configuration space, and its settings | `geometry`, `world` |
 //! | [`trajectory`] | timed paths (minimum-jerk pieces, DMOC node motions, holds), space-time occupancy, septic piecewise polynomials fitted to a flight | — |
 //! | [`optim`] | QPs behind one interface (Clarabel), the SQP — one globalization for any step, the Euclidean step with Clarabel QPs — collocation | — |
@@ -28,7 +28,7 @@
 //! | [`mission`] | the file format (spans), validation and diagnostics; composes the algorithms' settings | the algorithm modules |
 //! | [`movingai`] | MovingAI MAPF benchmark maps and scenarios read, and the missions they make | — |
 //! | [`scenario`] | mission → octree, transition system, automaton, plan; mission → DMOC problem, and the solve `kestrel dmoc` asks for | `mission` and the algorithms |
-//! | [`navigate`] | navigators behind the [`navigate::Navigator`] seam: pure state machines of an agent's decisions; their vocabulary (phases, plan parts, announcements) and [`navigate::NavigatorSettings`] | `scenario`, `mission`, the algorithms |
+//! | [`navigate`] | navigators behind the [`navigate::Navigator`] seam: pure state machines of an agent's decisions, revising their plans on the mission's events; their vocabulary (phases, plan parts, announcements) and [`navigate::NavigatorSettings`] | `scenario`, `mission`, the algorithms |
 //! | [`comm`] | iceoryx2 services, message layouts (kinds as `u32` codes, which [`executive::protocol`] defines), role-typed buses, documents in chunks; with `multi-host`, the link to other hosts (iceoryx2's link over Zenoh) | — |
 //! | [`record`] | Rerun recordings: writer, blueprints, scene, plans, flights | the algorithms' results |
 //! | [`export`] | a run for other tools: Crazyswarm2 trajectories (fitted septic pieces, `crazyflies.yaml`, `fly.py`) | `mission`, `record`, `trajectory`, `dynamics` |

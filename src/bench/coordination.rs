@@ -411,7 +411,7 @@ fn solo(generated: &GeneratedMission, agent: usize) -> Option<GeneratedMission> 
 }
 
 /// The median of `v` (the upper one of an even count), its smallest and its largest; NaN when empty.
-fn median_and_range(mut v: Vec<f64>) -> (f64, f64, f64) {
+pub(crate) fn median_and_range(mut v: Vec<f64>) -> (f64, f64, f64) {
     v.sort_by(f64::total_cmp);
     match (v.first(), v.last()) {
         (Some(&lo), Some(&hi)) => (v[v.len() / 2], lo, hi),
@@ -433,7 +433,7 @@ fn solo_makespan(generated: &GeneratedMission, base: &Path) -> Result<f64, Strin
 
 /// Writes `generated` under `base`, flies it there (the agents load it from the file, as in any run)
 /// and returns its report; with `save`, the mission file is kept in that folder too.
-fn fly(
+pub(crate) fn fly(
     generated: &GeneratedMission,
     base: &Path,
     save: Option<&Path>,

@@ -12,4 +12,5 @@ pub mod lgvi;
 pub mod ltl;
 pub mod pbvs;
 pub mod plan;
+pub mod revision;
 pub mod run;

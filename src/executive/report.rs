@@ -31,12 +31,14 @@ pub struct AgentSummary {
     /// Simulated time lost to the others (waits and start delays), s.
     #[serde(default)]
     pub lost_s: f64,
-    /// Plans searched again after the mission's events (a region closed or opened), and the wall
-    /// time of those searches, s.
+    /// Plans searched again after the mission's events (a region closed or opened); the wall time
+    /// of those searches and of the first segment planned after each (BiTRRT and DMOC), s.
     #[serde(default)]
     pub revisions: u32,
     #[serde(default)]
     pub revision_s: f64,
+    #[serde(default)]
+    pub revision_ll_s: f64,
     /// Corridor stretches flown by the camera alone, and their simulated time, s.
     #[serde(default)]
     pub camera_legs: u32,
@@ -82,6 +84,7 @@ impl AgentSummary {
             lost_s: 0.0,
             revisions: 0,
             revision_s: 0.0,
+            revision_ll_s: 0.0,
             camera_legs: 0,
             camera_s: 0.0,
             camera_max_deviation_m: 0.0,
@@ -101,6 +104,13 @@ pub struct VerdictSummary {
     pub automaton_accepts: bool,
     pub formula_holds: bool,
     pub letters: usize,
+    /// False when an event left no plan that satisfies the rest of the task.
+    #[serde(default = "realizable_by_default")]
+    pub realizable: bool,
+}
+
+fn realizable_by_default() -> bool {
+    true
 }
 
 impl From<&crate::navigate::monitor::Verdict> for VerdictSummary {
@@ -110,6 +120,7 @@ impl From<&crate::navigate::monitor::Verdict> for VerdictSummary {
             automaton_accepts: v.automaton_accepts,
             formula_holds: v.formula_holds,
             letters: v.letters,
+            realizable: v.realizable,
         }
     }
 }
@@ -256,6 +267,7 @@ pub fn strip_wall_clock(v: &mut serde_json::Value) {
             "ll_planning_s",
             "dmoc_s",
             "revision_s",
+            "revision_ll_s",
             "pid",
             "run_dir",
             "exit",

@@ -48,16 +48,21 @@ pub enum WorldChange {
     Close { region: usize },
     /// The region may be entered again.
     Open { region: usize },
+    /// The agent (by index) is lost: its process is killed, as a crash would end it.
+    Lost { agent: usize },
 }
 
 impl MissionEvent {
-    /// "`gate` closed at t = 6.00 s", for messages.
-    pub fn describe(&self, world: &World) -> String {
-        let (region, what) = match self.change {
-            WorldChange::Close { region } => (region, "closed"),
-            WorldChange::Open { region } => (region, "opened"),
+    /// "`gate` closed at t = 6.00 s", "`uav2` lost at t = 3.00 s", for messages.
+    pub fn describe(&self, world: &World, agents: &[Agent]) -> String {
+        let region = |r: usize| world.regions.get(r).map_or("?", |r| r.name.as_str());
+        let (name, what) = match self.change {
+            WorldChange::Close { region: r } => (region(r), "closed"),
+            WorldChange::Open { region: r } => (region(r), "opened"),
+            WorldChange::Lost { agent } => {
+                (agents.get(agent).map_or("?", |a| a.name.as_str()), "lost")
+            }
         };
-        let name = world.regions.get(region).map_or("?", |r| r.name.as_str());
         format!("`{name}` {what} at t = {:.2} s", self.at_s)
     }
 }

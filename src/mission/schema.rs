@@ -148,7 +148,7 @@ pub struct RawMission {
     pub events: Vec<Spanned<RawEvent>>,
 }
 
-/// One change to the world during a run: a region closed to every agent, or opened again.
+/// One change during a run: a region closed to every agent or opened again, or an agent lost.
 #[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 #[schemars(rename = "Event")]
@@ -156,14 +156,17 @@ pub struct RawEvent {
     /// When it happens: simulated time from the start of the run, s.
     #[schemars(extend("minimum" = 0))]
     pub at: Spanned<f64>,
-    /// `"close"`: no agent may enter the region from then on (those that need it plan again from
+    /// `"close"`: no agent may enter `region` from then on (those that need it plan again from
     /// where they are, or say that their task can no longer be satisfied); `"open"`: it may be
-    /// entered again.
-    #[schemars(extend("enum" = ["close", "open"]))]
+    /// entered again; `"lost"`: `agent`'s process is killed, as a crash would end it.
+    #[schemars(extend("enum" = ["close", "open", "lost"]))]
     pub kind: Spanned<String>,
-    /// The region it closes or opens.
+    /// The region it closes or opens (`close`, `open`).
     #[schemars(extend("pattern" = NAME_PATTERN))]
-    pub region: Spanned<String>,
+    pub region: Option<Spanned<String>>,
+    /// The agent it loses (`lost`).
+    #[schemars(extend("pattern" = NAME_PATTERN))]
+    pub agent: Option<Spanned<String>>,
 }
 
 #[derive(Debug, Deserialize, JsonSchema)]

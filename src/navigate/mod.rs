@@ -187,9 +187,11 @@ pub struct Tally {
     pub failure: Option<Failure>,
     /// The actions and cycles the monitor's trace held, on simulated time.
     pub trace: monitor::TraceMarks,
-    /// Plans searched again after an event, and their wall time, s.
+    /// Plans searched again after an event; the wall time of those searches and of the first
+    /// segment planned after each (BiTRRT and DMOC), s.
     pub revisions: u32,
     pub revision_s: f64,
+    pub revision_ll_s: f64,
 }
 
 /// An agent's decisions, run by the agent shell: `start` once, then per lockstep tick `tick` after

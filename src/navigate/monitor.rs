@@ -31,12 +31,16 @@ pub struct Verdict {
     pub formula_holds: bool,
     /// Letters read.
     pub letters: usize,
+    /// Whether the flown lasso can still be flown on: false when an event left no plan that
+    /// satisfies the rest of the task (the cycle cannot be repeated in the world as it is now).
+    pub realizable: bool,
 }
 
 impl Verdict {
-    /// Satisfied: the trace is a prefix of an accepting run and the flown lasso satisfies the task.
+    /// Satisfied: the trace is a prefix of an accepting run, the flown lasso satisfies the task,
+    /// and the world still lets it be flown on.
     pub fn satisfied(&self) -> bool {
-        self.prefix_ok && self.automaton_accepts && self.formula_holds
+        self.prefix_ok && self.automaton_accepts && self.formula_holds && self.realizable
     }
 }
 
@@ -214,6 +218,7 @@ impl Monitor {
             automaton_accepts: false,
             formula_holds: false,
             letters: self.letters.len(),
+            realizable: true,
         };
         let Some(&(start, end)) = self.cycles.last() else {
             return verdict;

@@ -12,7 +12,7 @@ use crate::dmoc::so3xr3::{ShapeObstacle, So3xr3Problem, SphereObstacle};
 use crate::geometry::shapes::Shape;
 use crate::ltl::{BuchiAutomaton, TranslateError, TranslateOptions, translate};
 use crate::mission::{Agent, Mission};
-use crate::plan::{PlanOutcome, Step, plan, plan_from};
+use crate::plan::{PlanOutcome, Product, Step, plan, plan_from};
 use crate::world::World;
 use crate::world::fts::{ActionSpec, Fts};
 use crate::world::octree::{MAX_REGIONS, Octree};
@@ -201,12 +201,61 @@ impl AgentPlan {
             return PlanOutcome::StartBlocked;
         };
         let fts = &self.fts;
-        let open = fts.without_entering(|n| {
+        let is_closed = |n: usize| {
             closed
                 .iter()
                 .any(|(shape, margin)| shape.signed_distance(&fts.positions[n]) < *margin)
-        });
-        plan_from(&open, node, Some(buchi), &self.automaton, suffix_weight)
+        };
+        let open = fts.without_entering(is_closed);
+        if !is_closed(node) {
+            return plan_from(&open, node, Some(buchi), &self.automaton, suffix_weight);
+        }
+        // Inside a closed region (or within its margin): the cheapest way out through it first,
+        // read by the automaton as it is flown, then the plan from where it leaves.
+        let Some((way, cost)) = way_out(fts, node, &is_closed) else {
+            return plan_from(&open, node, Some(buchi), &self.automaton, suffix_weight);
+        };
+        let product = Product::new(fts, &self.automaton);
+        let mut states = buchi.to_vec();
+        let mut steps = Vec::with_capacity(way.len());
+        let mut out = Vec::new();
+        for (k, &n) in way.iter().enumerate() {
+            if k > 0 {
+                let from = way[k - 1];
+                let mut next = Vec::new();
+                for &q in &states {
+                    product.successors(product.id(from, q), &mut out);
+                    next.extend(
+                        out.iter()
+                            .map(|&(t, _)| product.split(t))
+                            .filter(|s| s.node == n)
+                            .map(|s| s.buchi),
+                    );
+                }
+                next.sort_unstable();
+                next.dedup();
+                states = next;
+            }
+            let Some(&first) = states.first() else {
+                return PlanOutcome::Unsatisfiable;
+            };
+            steps.push(Step {
+                node: n,
+                buchi: first,
+            });
+        }
+        let exit = way[way.len() - 1];
+        match plan_from(&open, exit, Some(&states), &self.automaton, suffix_weight) {
+            PlanOutcome::Found(mut p) => {
+                steps.pop();
+                steps.append(&mut p.prefix);
+                p.prefix = steps;
+                p.prefix_cost += cost;
+                p.total_cost += cost;
+                PlanOutcome::Found(p)
+            }
+            other => other,
+        }
     }
 
     /// Searches the product for the optimal lasso with suffix weight β.
@@ -216,6 +265,45 @@ impl AgentPlan {
             None => PlanOutcome::StartBlocked,
         };
     }
+}
+
+/// The cheapest path from `start` through nodes for which `closed` holds to the first node for
+/// which it does not (Dijkstra over the transition system), with its cost; `None` when the closed
+/// nodes around `start` lead nowhere else.
+fn way_out(fts: &Fts, start: usize, closed: &dyn Fn(usize) -> bool) -> Option<(Vec<usize>, f64)> {
+    use std::cmp::Reverse;
+    use std::collections::BinaryHeap;
+    let mut cost = vec![f64::INFINITY; fts.len()];
+    let mut parent = vec![usize::MAX; fts.len()];
+    let mut heap = BinaryHeap::new();
+    cost[start] = 0.0;
+    // Non-negative costs order like their bits.
+    heap.push(Reverse((0.0f64.to_bits(), start)));
+    while let Some(Reverse((bits, n))) = heap.pop() {
+        let c = f64::from_bits(bits);
+        if c > cost[n] {
+            continue;
+        }
+        if !closed(n) {
+            let mut path = vec![n];
+            while let Some(&p) = path.last().map(|&m| &parent[m]) {
+                if p == usize::MAX {
+                    break;
+                }
+                path.push(p);
+            }
+            path.reverse();
+            return Some((path, c));
+        }
+        for (t, w) in fts.successors(n) {
+            if c + w < cost[t] {
+                cost[t] = c + w;
+                parent[t] = n;
+                heap.push(Reverse(((c + w).to_bits(), t)));
+            }
+        }
+    }
+    None
 }
 
 /// One configuration-space octree per distinct (safety radius, [`plan_regions`]) among `agents`,

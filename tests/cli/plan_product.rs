@@ -568,3 +568,71 @@ fn kestrel_bitrrt_records_both_trees_and_the_paths() {
     ]);
     assert_eq!(missing.status.code(), Some(2));
 }
+
+/// An agent inside a region when it closes may leave it: the revised plan's way out runs through
+/// the region's nodes only until its first node outside, and never enters it again.
+#[test]
+fn a_plan_revised_inside_a_closed_region_leaves_it_first_and_never_returns() {
+    let text = r#"
+schema_version = 1
+name = "inside"
+
+[world]
+bounds = { min = [0.0, 0.0, 0.0], max = [6.0, 3.0, 2.0] }
+resolution = 0.25
+
+[[world.regions]]
+name = "a"
+shape = "sphere"
+center = [1.0, 1.5, 1.0]
+radius = 0.4
+
+[[world.regions]]
+name = "b1"
+shape = "sphere"
+center = [5.0, 1.0, 1.0]
+radius = 0.6
+
+[[world.regions]]
+name = "b2"
+shape = "sphere"
+center = [5.0, 2.4, 1.0]
+radius = 0.4
+
+[[agents]]
+name = "uav1"
+start = [3.0, 1.5, 1.0]
+vehicle = "crazyflie"
+task = 'G F a && G F (b1 || b2)'
+safety_radius = 0.1
+"#;
+    let mission = kestrel::mission::Mission::from_text("inside", text, std::path::Path::new("."))
+        .expect("valid");
+    let plan = kestrel::scenario::plan_agent(&mission, &mission.agents[0]).expect("plans");
+    let b1 = mission.world.region("b1").expect("b1").shape;
+    // At b1's centre, having read its letter: the monitor's states after start → b1.
+    let at = Vector3::new(5.0, 1.0, 1.0);
+    let mut monitor = Monitor::new(plan.automaton.clone());
+    monitor.observe(&[]);
+    monitor.observe(&["b1".to_string()]);
+    let margin = 0.1;
+    let PlanOutcome::Found(p) = plan.revise(&at, monitor.states(), &[(b1, margin)], 10.0) else {
+        panic!("a plan out of b1");
+    };
+    let closed = |n: usize| b1.signed_distance(&plan.fts.positions[n]) < margin;
+    let nodes: Vec<usize> = p.prefix.iter().chain(&p.suffix).map(|s| s.node).collect();
+    assert!(closed(nodes[0]), "it starts inside");
+    let out = nodes.iter().position(|&n| !closed(n)).expect("it leaves");
+    assert!(
+        nodes[out..].iter().all(|&n| !closed(n)),
+        "it never enters b1 again"
+    );
+    // And the rest patrols a and b2.
+    let visits = |name: &str| {
+        let r = mission.world.region(name).expect("region").shape;
+        nodes[out..]
+            .iter()
+            .any(|&n| r.signed_distance(&plan.fts.positions[n]) < 0.0)
+    };
+    assert!(visits("a") && visits("b2"));
+}

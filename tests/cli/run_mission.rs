@@ -670,3 +670,41 @@ fn a_dock_closed_mid_patrol_is_flown_around_by_both_agents_planning_again() {
         );
     }
 }
+
+/// A `lost` event kills the agent's process at its time, as a crash would: with
+/// `--on-agent-loss continue` the other flies its task to the end and the report says whom the run
+/// lost and when; by default the run fails at once, saying so.
+#[test]
+fn a_lost_event_kills_the_agent_and_the_loss_policy_decides_the_rest() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let text = std::fs::read_to_string(mission("thesis_two_agents.toml")).expect("mission");
+    let file = dir.path().join("lost.toml");
+    std::fs::write(
+        &file,
+        format!("{text}\n[[events]]\nat = 3.0\nkind = \"lost\"\nagent = \"uav2\"\n"),
+    )
+    .expect("written");
+    let file = file.to_str().expect("utf-8");
+    let (code, report, _) = run_to_end(
+        file,
+        &dir.path().join("continued"),
+        &["--on-agent-loss", "continue"],
+    );
+    assert_eq!(code, 1, "a task was not satisfied: {report:#}");
+    let failures = report["failures"].as_array().expect("failures");
+    assert!(
+        failures.iter().any(|f| {
+            let f = f.as_str().unwrap_or_default();
+            f.contains("uav2") && f.contains("killed by signal 9 at t = 3.0")
+        }),
+        "{failures:?}"
+    );
+    assert_eq!(report["agents"][0]["satisfied"], true, "{report:#}");
+    assert!(report["sim_time_s"].as_f64().expect("s") > 13.0);
+    let (code, report, _) = run_to_end(file, &dir.path().join("failed"), &[]);
+    assert_eq!(code, 1);
+    assert!(
+        report["sim_time_s"].as_f64().expect("s") < 3.5,
+        "the run ends at the loss: {report:#}"
+    );
+}

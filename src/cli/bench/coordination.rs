@@ -149,3 +149,57 @@ pub(super) fn movingai(args: &Args, json: bool) -> Status {
         }
     })
 }
+
+pub(super) fn revision(args: &Args) -> Status {
+    let bench = match kestrel::bench::revision::run(args.missions, args.first_seed) {
+        Ok(bench) => bench,
+        Err(e) => return usage_error(e),
+    };
+    emit(&bench, args.json, || {
+        for r in &bench.runs {
+            let event = match r.opened_at_s {
+                Some(o) => format!("{} closed {:.2}–{o:.2} s", r.region, r.closed_at_s),
+                None => format!("{} closed at {:.2} s", r.region, r.closed_at_s),
+            };
+            match &r.error {
+                Some(e) => println!("{:>12}: {event}: NOT FLOWN: {e}", r.name),
+                None => println!(
+                    "{:>12}: {event}: {}/{} satisfied ({} satisfiable), {} revisions, {} unsatisfiable after it, makespan {:.1} s ({} the oracle's {:.1} s), separation {:.3} m (needs {:.3})",
+                    r.name,
+                    r.satisfied,
+                    r.agents,
+                    r.satisfiable,
+                    r.revisions,
+                    r.revision_failures,
+                    r.makespan_s,
+                    if r.makespan_ratio.is_finite() {
+                        format!("{:.2}×", r.makespan_ratio)
+                    } else {
+                        "not comparable with".to_string()
+                    },
+                    r.oracle_makespan_s,
+                    r.min_separation_m,
+                    r.required_separation_m
+                ),
+            }
+        }
+        println!(
+            "{} missions ({} not flown), {} agents: {}/{} satisfiable tasks satisfied, {} said unsatisfiable after the event, {} revisions, {} separation violations; revision latency {:.1} ms median, {:.1} ms p95; where both satisfied every task ({} missions), makespan {:.2}× the oracle's (median), {:.2}× p95, {:.2}× worst; {:.0} s",
+            bench.missions,
+            bench.errors,
+            bench.agents,
+            bench.satisfiable_satisfied,
+            bench.satisfiable,
+            bench.revision_failures,
+            bench.revisions,
+            bench.separation_violations,
+            bench.latency_median_s * 1e3,
+            bench.latency_p95_s * 1e3,
+            bench.comparable,
+            bench.makespan_ratio_median,
+            bench.makespan_ratio_p95,
+            bench.makespan_ratio_max,
+            bench.wall_s
+        );
+    })
+}

@@ -29,6 +29,8 @@ pub enum Suite {
     Collocation,
     /// Seeded random multi-agent missions flown end to end: deadlocks, yields, waits, separation.
     Coordination,
+    /// The random missions with a region closed mid-run: revision from the product state.
+    Revision,
     /// The executive on the thesis mission, with HL round trips.
     Run,
     /// The corridor navigator flown by the camera from a grid of starts and pixel noises.
@@ -104,6 +106,16 @@ pub enum Suite {
 /// time, speed, time to the first tick, separation and clearance violations (`tests/data/movingai/`
 /// has two maps).
 ///
+/// `kestrel bench revision [--json] [--missions N] [--first-seed S]`: the random missions of
+/// `coordination` (default 200), each with a random event — one of its regions closed at a random
+/// time while the agents fly (15–70 % of the event-free makespan), and in half of them opened again
+/// later — flown end to end three times: without the event, with it, and with the region closed
+/// from the start (the oracle that knew it in advance): runs that could not be flown, agents whose
+/// task remained satisfiable (satisfied by the oracle or the run) and were satisfied, agents that
+/// said no plan satisfies the rest of their task, revisions, separation violations, revision
+/// latency per revising agent (the product search from its product state and the first segment
+/// after it: median and p95), and the makespan over the oracle's (median, p95, worst).
+///
 /// `kestrel bench collocation [--json] [--reps N]`: The thesis's chapter-2 sliding block (ẍ = u,
 /// rest to rest over 1 s, min ∫u²) by trapezoidal collocation on N = 5…640 intervals: the cost and
 /// its error against the optimum 12, the largest control errors against u = 6 − 12t at the interior
@@ -149,14 +161,14 @@ pub struct Args {
     /// Repetitions per case (the median is reported).
     #[arg(long, default_value_t = 5)]
     reps: usize,
-    /// `coordination`: how many random missions, and the seed of the first.
+    /// `coordination` and `revision`: how many random missions.
     #[arg(long, default_value_t = 200)]
     missions: usize,
     /// `coordination`: how many crowded missions (smaller rooms and regions, agents at home in
     /// regions, long actions) after them, from the same first seed.
     #[arg(long, default_value_t = 100)]
     crowded: usize,
-    /// `coordination` and `dmoc --random`: the seed of the first mission or problem.
+    /// `coordination`, `revision` and `dmoc --random`: the seed of the first mission or problem.
     #[arg(long, default_value_t = 0)]
     first_seed: u64,
     /// `dmoc`: instead of the chapter-3 problem, this many seeded random flights past spheres.
@@ -214,6 +226,7 @@ pub fn run(args: Args) -> Status {
         Suite::Run => run::run(&args),
         Suite::Coordination if args.movingai.is_some() => coordination::movingai(&args, args.json),
         Suite::Coordination => coordination::coordination(&args),
+        Suite::Revision => coordination::revision(&args),
         Suite::Collocation => dmoc::collocation(&args),
         Suite::Dmoc if args.random.is_some() => dmoc::dmoc_random(&args),
         Suite::Dmoc => dmoc::dmoc(&args),

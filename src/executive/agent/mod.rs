@@ -456,6 +456,7 @@ impl Shell<'_> {
         self.summary.lost_s = tally.lost_s;
         self.summary.revisions = tally.revisions;
         self.summary.revision_s = tally.revision_s;
+        self.summary.revision_ll_s = tally.revision_ll_s;
         self.summary.failure = tally.failure.as_ref().map(ToString::to_string);
         self.summary.trace = tally.trace.clone();
         let path = run_dir.join(format!("{}.json", self.agent.name));

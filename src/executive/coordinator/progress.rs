@@ -78,7 +78,8 @@ impl Coordinator<'_> {
     }
 
     /// The mission's events the agents applied in the tick (`after`, `until`] of simulated time
-    /// (from the first tick, those at 0 too), on the timeline (`messages/hl`) and on stderr.
+    /// (from the first tick, those at 0 too), on the timeline (`messages/hl`) and, with the progress
+    /// display, on stderr.
     pub(super) fn record_events(&mut self, after: f64, until: f64) {
         let mission = &self.args.mission;
         for e in &mission.events {
@@ -86,11 +87,32 @@ impl Coordinator<'_> {
             if !due {
                 continue;
             }
-            let line = format!("event: {}", e.describe(&mission.world));
-            eprintln!("{line}");
+            let mut line = format!("event: {}", e.describe(&mission.world, &mission.agents));
+            if let WorldChange::Lost { agent } = e.change {
+                line.push_str(&self.end_agent(agent));
+            }
+            if self.args.progress {
+                eprintln!("{line}");
+            }
             let _ = self
                 .rec
                 .log_sim("messages/hl", until, &TextLog::new(line).with_level("WARN"));
+        }
+    }
+
+    /// Kills agent `agent`'s process for a `lost` event, as a crash would end it; what happened,
+    /// for the event's line.
+    fn end_agent(&mut self, agent: usize) -> String {
+        let Some(a) = self.agents.get_mut(agent) else {
+            return String::new();
+        };
+        match a.child.as_mut() {
+            Some(child) => match child.kill() {
+                Ok(()) => format!(": its process ({}) killed", a.pid()),
+                Err(e) => format!(": its process ({}) could not be killed: {e}", a.pid()),
+            },
+            None => ": it runs on another host, which this coordinator cannot end; it flies on"
+                .to_string(),
         }
     }
 

@@ -375,7 +375,7 @@ impl Validator<'_> {
             None => PlannerSettings::default(),
         };
         let agents = self.agents(&raw.agents, world.as_ref(), base, read_file);
-        let events = self.events(&raw.events, world.as_ref());
+        let events = self.events(&raw.events, world.as_ref(), agents.as_deref());
         Some(Mission {
             name,
             description: raw.description.clone(),

@@ -139,6 +139,9 @@ pub struct MapNavigator<'m> {
     next_event: usize,
     /// An event touched the plan: search it again at the next planning turn.
     revise_pending: bool,
+    /// A flight through a region just closed stops at this time (where hovering is clear of the
+    /// others' motions).
+    stop_at: Option<f64>,
     /// Wall-clock seconds since some origin, for the report's planning times only.
     clock: Box<dyn Fn() -> f64 + 'm>,
 }
@@ -181,6 +184,7 @@ impl<'m> MapNavigator<'m> {
             closed: Vec::new(),
             next_event: 0,
             revise_pending: false,
+            stop_at: None,
             clock,
         })
     }
@@ -221,6 +225,7 @@ impl<'m> MapNavigator<'m> {
             return;
         }
         self.state = State::Failed;
+        self.stop_at = None;
         let text = why.to_string();
         self.announce(events, HlKind::Failed, None, self.hold, text.clone());
         events.push(Event::Log {
@@ -231,6 +236,8 @@ impl<'m> MapNavigator<'m> {
         self.tally.failure = Some(why);
         self.trajectory = Trajectory::hold(own.position, own.time, 0.0);
         self.windows.clear();
+        // The others plan around where it hovers now, not around the flight it gave up.
+        events.push(Event::Commit);
     }
 
     /// The current goal is complete: bookkeeping of cycles, then the next goal or done.
@@ -489,7 +496,12 @@ impl Navigator for MapNavigator<'_> {
     }
 
     fn tick(&mut self, own: &OwnState, others: &Others, events: &mut Vec<Event>) {
-        self.apply_events(own, events);
+        self.apply_events(own, others, events);
+        if self.stop_at.is_some_and(|t| own.time >= t - 1e-9)
+            && matches!(self.state, State::Flying { .. })
+        {
+            self.stop_here(own, events);
+        }
         self.update_state(own, events);
         self.observe(own, events);
         self.consider_yielding(own, others, events);
@@ -501,7 +513,8 @@ impl Navigator for MapNavigator<'_> {
         if self.state != State::NeedPlan {
             return;
         }
-        if self.revise_pending {
+        let revised = self.revise_pending;
+        if revised {
             self.revise(own, events);
             if self.state != State::NeedPlan {
                 return;
@@ -560,6 +573,10 @@ impl Navigator for MapNavigator<'_> {
         let started = (self.clock)();
         let planned = self.plan_segment(&s, others, &published, now, events);
         self.tally.ll_planning_s += (self.clock)() - started;
+        if revised {
+            // The revision's latency includes its first segment (BiTRRT and DMOC).
+            self.tally.revision_ll_s += (self.clock)() - started;
+        }
         let (dmoc, deconflicted) = match planned {
             Ok(found) => found,
             Err(why) => {
@@ -661,7 +678,10 @@ impl Navigator for MapNavigator<'_> {
             });
         }
         if self.tally.verdict.is_none() {
-            self.tally.verdict = Some(self.monitor.verdict(&self.agent.task.formula));
+            let mut verdict = self.monitor.verdict(&self.agent.task.formula);
+            // Cycles flown before an event made the rest impossible cannot be flown on.
+            verdict.realizable = !matches!(self.tally.failure, Some(Failure::Revision { .. }));
+            self.tally.verdict = Some(verdict);
         }
     }
 

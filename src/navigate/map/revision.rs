@@ -9,9 +9,9 @@ use crate::mission::WorldChange;
 use crate::navigate::failure::Failure;
 use crate::navigate::itinerary::{Slot, itinerary, label_at};
 use crate::navigate::monitor::CycleSpan;
-use crate::navigate::{Event, HlKind, Level, OwnState};
+use crate::navigate::{Event, HlKind, Level, Others, OwnState};
 use crate::plan::PlanOutcome;
-use crate::trajectory::Trajectory;
+use crate::trajectory::{Occupancy, Trajectory, first_conflict};
 
 /// Spacing of the samples of the current trajectory checked against a region closed, s.
 const TOUCH_SAMPLE_S: f64 = 0.05;
@@ -37,20 +37,28 @@ impl MapNavigator<'_> {
     }
 
     /// Applies the events due by `own.time`, in order.
-    pub(super) fn apply_events(&mut self, own: &OwnState, events: &mut Vec<Event>) {
+    pub(super) fn apply_events(
+        &mut self,
+        own: &OwnState,
+        others: &Others,
+        events: &mut Vec<Event>,
+    ) {
         while let Some(e) = self.mission.events.get(self.next_event) {
             if e.at_s > own.time + 1e-9 {
                 break;
             }
             self.next_event += 1;
-            let what = e.describe(&self.mission.world);
+            let what = e.describe(&self.mission.world, &self.mission.agents);
             let effect = match e.change {
                 WorldChange::Close { region } => {
                     if !self.closed.contains(&region) {
                         self.closed.push(region);
                     }
-                    self.region_closed(region, own, events)
+                    self.region_closed(region, own, others, events)
                 }
+                WorldChange::Lost { agent } if agent == self.index => "this agent is lost",
+                // Its last trajectory stays in the others' tables as occupied space.
+                WorldChange::Lost { .. } => "the plan is untouched",
                 WorldChange::Open { region } => {
                     self.closed.retain(|&r| r != region);
                     // A plan that went around it may now go through.
@@ -92,6 +100,7 @@ impl MapNavigator<'_> {
         &mut self,
         region: usize,
         own: &OwnState,
+        others: &Others,
         events: &mut Vec<Event>,
     ) -> &'static str {
         let Some(shape) = self.mission.world.regions.get(region).map(|r| r.shape) else {
@@ -114,13 +123,48 @@ impl MapNavigator<'_> {
             .iter()
             .any(|s| !matches!(s.part, Part::Home) && inside(&s.goal.position));
         if flies_through {
-            // Stop and hover here; the next turn plans around it.
-            self.trajectory = Trajectory::hold(own.position, own.time, 0.0);
-            self.windows.clear();
-            self.hold = own.position;
-            self.parking = None;
-            self.state = State::NeedPlan;
-            events.push(Event::Commit);
+            // Stop where hovering from then on is clear of every motion the others committed to
+            // (they planned around this flight, not around a stop): the first such point of the
+            // flight before it enters the region, or here if none is.
+            let published: Vec<Occupancy> = others
+                .published()
+                .filter(|o| o.agent != self.index)
+                .cloned()
+                .collect();
+            let samples = self.trajectory.sample(self.tick_s);
+            let clear = |t: f64, p: &nalgebra::Vector3<f64>| {
+                first_conflict(
+                    &Trajectory::hold(*p, t, 0.0),
+                    self.agent.safety_radius,
+                    &published,
+                    self.settings.separation_margin_m,
+                    self.tick_s,
+                )
+                .is_none()
+            };
+            let ahead = || samples.iter().filter(|(t, _)| *t >= own.time - 1e-9);
+            let before = ahead()
+                .take_while(|(_, p)| !inside(p))
+                .find(|(t, p)| clear(*t, p));
+            // Separation comes first: with no clear point before the region, the first one in it.
+            let stop = before.or_else(|| {
+                let late = ahead().find(|(t, p)| clear(*t, p));
+                if late.is_some() {
+                    self.warn(
+                        events,
+                        format!(
+                            "no point before the closed region where hovering is clear of the \
+                             others: the flight stops inside it, then leaves it"
+                        ),
+                    );
+                }
+                late
+            });
+            let stop = stop.map(|(t, _)| *t);
+            match stop {
+                Some(t) if t > own.time + 1e-9 => self.stop_at = Some(t),
+                _ => self.stop_here(own, events),
+            }
         }
         if (flies_through || goal_in) && self.revisable() {
             self.revise_pending = true;
@@ -134,6 +178,18 @@ impl MapNavigator<'_> {
         } else {
             "the plan is untouched (kept out of it)"
         }
+    }
+
+    /// Stops the flight where the vehicle is and hovers there; the next turn plans around the
+    /// closed region.
+    pub(super) fn stop_here(&mut self, own: &OwnState, events: &mut Vec<Event>) {
+        self.stop_at = None;
+        self.trajectory = Trajectory::hold(own.position, own.time, 0.0);
+        self.windows.clear();
+        self.hold = own.position;
+        self.parking = None;
+        self.state = State::NeedPlan;
+        events.push(Event::Commit);
     }
 
     /// Plans again from the product state the agent is in, in the world as it now is; fails, saying
@@ -157,7 +213,7 @@ impl MapNavigator<'_> {
             .mission
             .events
             .get(self.next_event.saturating_sub(1))
-            .map(|e| e.describe(&self.mission.world))
+            .map(|e| e.describe(&self.mission.world, &self.mission.agents))
             .unwrap_or_else(|| "the world changed".into());
         if !matches!(outcome, PlanOutcome::Found(_)) {
             let reason = match &outcome {

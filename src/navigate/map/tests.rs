@@ -684,6 +684,28 @@ fn closing_a_region_the_task_needs_fails_saying_which_and_why() {
          no longer be reached"
     );
     assert!(announced(&events, HlKind::Failed).contains(&failure.to_string()));
+    // Closed after a cycle was flown: that cycle's lasso is accepted, but it cannot be flown on,
+    // so the task is not satisfied.
+    let open = patrol("G F a && G F b1", "");
+    let mut nav = navigator(&open, NavigatorSettings::default());
+    let (_, path) = fly_keeping(&mut nav, 300.0);
+    let end = path.last().map_or(0.0, |(t, _)| *t);
+    let at = (end * 0.75 * 100.0).round() / 100.0;
+    let late = patrol(
+        "G F a && G F b1",
+        &format!("[[events]]\nat = {at}\nkind = \"close\"\nregion = \"b1\""),
+    );
+    let mut nav = navigator(&late, NavigatorSettings::default());
+    fly_keeping(&mut nav, 300.0);
+    nav.finish(None);
+    assert_eq!(nav.phase(), Phase::Failed);
+    assert!(nav.tally().cycles >= 1, "a cycle flown before the closure");
+    let verdict = nav.tally().verdict.clone().expect("a verdict");
+    assert!(
+        verdict.automaton_accepts && verdict.formula_holds,
+        "{verdict:?}"
+    );
+    assert!(!verdict.realizable && !verdict.satisfied(), "{verdict:?}");
 }
 
 #[test]
@@ -726,4 +748,43 @@ fn a_region_closed_off_the_plan_leaves_it_untouched_and_one_opened_again_is_used
         "b1 kept out of while closed, used again once open"
     );
     assert!(first_inside(&nav, &flown, "b2", 0.0).is_some_and(|t| t < 15.0));
+}
+
+#[test]
+fn another_agent_lost_leaves_the_plan_untouched_and_is_logged() {
+    let mut mission = patrol(
+        "G F a && G F (b1 || b2)",
+        "[[events]]\nat = 2.0\nkind = \"lost\"\nagent = \"uav1\"",
+    );
+    // The event names this navigator's agent; as another agent's, it changes nothing here.
+    let mut other = mission.agents[0].clone();
+    other.name = "uav2".into();
+    other.start = Vector3::new(3.0, 0.5, 1.0);
+    mission.agents.push(other);
+    let plan = plan_agent(&mission, &mission.agents[1]).expect("plans");
+    let mut nav = MapNavigator::new(
+        &mission,
+        1,
+        plan,
+        NavigatorSettings::default(),
+        TICK_S,
+        Box::new(|| 0.0),
+    )
+    .expect("agent 1");
+    nav.start(&mut Vec::new()).expect("a plan");
+    let (events, _) = fly_keeping(&mut nav, 300.0);
+    assert_eq!(nav.phase(), Phase::Done);
+    assert_eq!(nav.tally().revisions, 0);
+    let logged: Vec<&String> = events
+        .iter()
+        .filter_map(|e| match e {
+            Event::Log { entity, text, .. } if entity == "events" => Some(text),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(
+        logged,
+        vec!["`uav1` lost at t = 2.00 s: the plan is untouched"],
+        "{logged:?}"
+    );
 }
