@@ -152,10 +152,9 @@ impl MapNavigator<'_> {
                 if late.is_some() {
                     self.warn(
                         events,
-                        format!(
-                            "no point before the closed region where hovering is clear of the \
-                             others: the flight stops inside it, then leaves it"
-                        ),
+                        "no point before the closed region where hovering is clear of the \
+                         others: the flight stops inside it, then leaves it"
+                            .to_string(),
                     );
                 }
                 late
