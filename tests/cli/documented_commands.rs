@@ -26,6 +26,10 @@ const NOT_RUN: &[(&str, &str)] = &[
     ),
     ("kestrel bench bug2", "1 800 searches: about 80 s here"),
     (
+        "kestrel bench revision",
+        "600 runs of 200 missions: about 6.5 min here",
+    ),
+    (
         "kestrel bench pbvs",
         "2 400 corridor flights: about 19 s here",
     ),
