@@ -677,7 +677,10 @@ fn a_dock_closed_mid_patrol_is_flown_around_by_both_agents_planning_again() {
 #[test]
 fn a_lost_event_kills_the_agent_and_the_loss_policy_decides_the_rest() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let text = std::fs::read_to_string(mission("thesis_two_agents.toml")).expect("mission");
+    // The thesis mission's task files, found from the scratch folder.
+    let text = std::fs::read_to_string(mission("thesis_two_agents.toml"))
+        .expect("mission")
+        .replace("../specs/", &format!("{}/specs/", repo().display()));
     let file = dir.path().join("lost.toml");
     std::fs::write(
         &file,

@@ -126,10 +126,26 @@ impl MapNavigator<'_> {
             // Stop where hovering from then on is clear of every motion the others committed to
             // (they planned around this flight, not around a stop): the first such point of the
             // flight before it enters the region, or here if none is.
+            // Another agent whose flight also runs into the region stops too, this tick, on its
+            // way there: its flight beyond is void; it is taken as hovering where it is now.
             let published: Vec<Occupancy> = others
                 .published()
                 .filter(|o| o.agent != self.index)
-                .cloned()
+                .map(|o| {
+                    let enters = o
+                        .samples
+                        .iter()
+                        .any(|(t, p)| *t >= own.time && shape.signed_distance(p) < o.radius);
+                    if enters {
+                        Occupancy {
+                            agent: o.agent,
+                            radius: o.radius,
+                            samples: vec![(own.time, o.position_at(own.time))],
+                        }
+                    } else {
+                        o.clone()
+                    }
+                })
                 .collect();
             let samples = self.trajectory.sample(self.tick_s);
             let clear = |t: f64, p: &nalgebra::Vector3<f64>| {
