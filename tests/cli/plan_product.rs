@@ -137,6 +137,40 @@ fn naive_optimum_from(product: &Product, initial: Vec<u64>, beta: f64) -> Option
     best
 }
 
+/// A random world's transition system (with one action, `act`, in its first region), a start node
+/// with no label, and task `round` of [`TASKS`] translated.
+struct RandomCase {
+    fts: Fts,
+    start: usize,
+    text: &'static str,
+    formula: kestrel::ltl::Formula,
+    automaton: kestrel::ltl::BuchiAutomaton,
+}
+
+/// The case of `round` drawn from `rng`; `None` when the world has no unlabelled free node.
+fn random_case(rng: &mut ChaCha8Rng, round: usize) -> Option<RandomCase> {
+    let world = random_world(rng);
+    let tree = Octree::build(&world, 0.0);
+    let actions = [ActionSpec {
+        name: "act".into(),
+        regions: vec![0],
+        duration: 0.7,
+    }];
+    let fts = Fts::build(&world, &tree, &actions, 0.0);
+    let start =
+        (0..fts.len()).find(|&n| fts.nodes[n].action.is_none() && fts.labels[n].is_empty())?;
+    let text = TASKS[round % TASKS.len()];
+    let formula = parse(text).expect("parses").formula;
+    let automaton = translate(&formula, TranslateOptions::default()).expect("translates");
+    Some(RandomCase {
+        fts,
+        start,
+        text,
+        formula,
+        automaton,
+    })
+}
+
 /// Non-negative costs order like their IEEE bits.
 fn ordered(c: f64) -> u64 {
     c.to_bits()
@@ -147,22 +181,16 @@ fn plans_satisfy_their_tasks_and_are_optimal_on_random_worlds() {
     let mut rng = ChaCha8Rng::seed_from_u64(0x706c616e);
     let mut found = 0;
     for round in 0..72 {
-        let world = random_world(&mut rng);
-        let tree = Octree::build(&world, 0.0);
-        let actions = [ActionSpec {
-            name: "act".into(),
-            regions: vec![0],
-            duration: 0.7,
-        }];
-        let fts = Fts::build(&world, &tree, &actions, 0.0);
-        let Some(start) =
-            (0..fts.len()).find(|&n| fts.nodes[n].action.is_none() && fts.labels[n].is_empty())
+        let Some(RandomCase {
+            fts,
+            start,
+            text,
+            formula,
+            automaton,
+        }) = random_case(&mut rng, round)
         else {
             continue;
         };
-        let text = TASKS[round % TASKS.len()];
-        let formula = parse(text).expect("parses").formula;
-        let automaton = translate(&formula, TranslateOptions::default()).expect("translates");
         let beta = [10.0, 1.0, 0.5, 0.0][(round / TASKS.len()) % 4];
         let product = Product::new(&fts, &automaton);
         let naive = naive_optimum(&product, start, beta);
@@ -238,22 +266,16 @@ fn plans_revised_from_a_product_state_keep_progress_and_avoid_closed_regions() {
     let mut rng = ChaCha8Rng::seed_from_u64(0x7265766973);
     let (mut revised, mut blocked) = (0, 0);
     for round in 0..72 {
-        let world = random_world(&mut rng);
-        let tree = Octree::build(&world, 0.0);
-        let actions = [ActionSpec {
-            name: "act".into(),
-            regions: vec![0],
-            duration: 0.7,
-        }];
-        let fts = Fts::build(&world, &tree, &actions, 0.0);
-        let Some(start) =
-            (0..fts.len()).find(|&n| fts.nodes[n].action.is_none() && fts.labels[n].is_empty())
+        let Some(RandomCase {
+            fts,
+            start,
+            text,
+            formula,
+            automaton,
+        }) = random_case(&mut rng, round)
         else {
             continue;
         };
-        let text = TASKS[round % TASKS.len()];
-        let formula = parse(text).expect("parses").formula;
-        let automaton = translate(&formula, TranslateOptions::default()).expect("translates");
         let beta = [1.0, 0.5][round % 2];
         let PlanOutcome::Found(first) = plan(&fts, start, &automaton, beta) else {
             continue;

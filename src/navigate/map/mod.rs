@@ -21,7 +21,7 @@ use crate::geometry::shapes::Shape;
 use crate::leg::{self, MotionSettings};
 use crate::mission::{Agent, AtEnd, Mission};
 use crate::path::bitrrt::{self, BitrrtOutcome, Endpoint, Space};
-use crate::scenario::AgentPlan;
+use crate::scenario::{AgentPlan, PlanStep};
 use crate::seed::derive_seed;
 use crate::servo::{CameraWindow, HeadingPlan, camera_windows, splice_corridors};
 use crate::trajectory::spacetime::Conflict;
@@ -424,6 +424,57 @@ impl<'m> MapNavigator<'m> {
     }
 }
 
+impl MapNavigator<'_> {
+    /// The goals of the lasso (`prefix`, `suffix`) flown from `from`: its itinerary, returned, and
+    /// as the schedule its prefix, `cycles` flights of its cycle and home (labelled as the start
+    /// is), from the first entry on; a schedule that begins with the cycle begins one of the
+    /// monitor's at `t`.
+    fn lay_out(
+        &mut self,
+        from: &Vector3<f64>,
+        prefix: &[PlanStep],
+        suffix: &[PlanStep],
+        cycles: u32,
+        t: f64,
+    ) -> Itinerary {
+        let agents = &self.mission.agents;
+        let it = itinerary(
+            &self.mission.world,
+            &self.plan.tree,
+            from,
+            prefix,
+            suffix,
+            &self.agent.actions,
+            Slot {
+                index: self.index,
+                count: agents.len(),
+                separation: 2.0 * agents.iter().map(|a| a.safety_radius).fold(0.0, f64::max)
+                    + self.settings.separation_margin_m
+                    + 0.02,
+            },
+        );
+        self.schedule = schedule(&it, cycles, self.agent);
+        if let Some(home) = self.schedule.last_mut()
+            && matches!(home.part, Part::Home)
+        {
+            (home.goal.regions, home.goal.label) = label_at(&self.mission.world, &self.agent.start);
+        }
+        self.next = 0;
+        if let Some(Scheduled {
+            part: Part::Cycle { first: true, .. },
+            ..
+        }) = self.schedule.first()
+        {
+            self.monitor.begin_cycle();
+            self.tally.trace.cycles.push(CycleSpan {
+                start_s: t,
+                end_s: None,
+            });
+        }
+        it
+    }
+}
+
 impl Navigator for MapNavigator<'_> {
     fn start(&mut self, events: &mut Vec<Event>) -> Result<(), Failure> {
         if self.mission.planner.dmoc.free_final_time {
@@ -446,39 +497,8 @@ impl Navigator for MapNavigator<'_> {
             self.announce(events, HlKind::Failed, None, self.hold, why.to_string());
             return Err(why);
         };
-        let agents = &self.mission.agents;
-        let it = itinerary(
-            &self.mission.world,
-            &self.plan.tree,
-            &self.agent.start,
-            &prefix,
-            &suffix,
-            &self.agent.actions,
-            Slot {
-                index: self.index,
-                count: agents.len(),
-                separation: 2.0 * agents.iter().map(|a| a.safety_radius).fold(0.0, f64::max)
-                    + self.settings.separation_margin_m
-                    + 0.02,
-            },
-        );
-        self.schedule = schedule(&it, self.mission.planner.cycles, self.agent);
-        if let Some(home) = self.schedule.last_mut()
-            && matches!(home.part, Part::Home)
-        {
-            (home.goal.regions, home.goal.label) = label_at(&self.mission.world, &self.agent.start);
-        }
-        if let Some(Scheduled {
-            part: Part::Cycle { first: true, .. },
-            ..
-        }) = self.schedule.first()
-        {
-            self.monitor.begin_cycle();
-            self.tally.trace.cycles.push(CycleSpan {
-                start_s: 0.0,
-                end_s: None,
-            });
-        }
+        let start = self.agent.start;
+        let it = self.lay_out(&start, &prefix, &suffix, self.mission.planner.cycles, 0.0);
         announce_plan(&it, events);
         Ok(())
     }

@@ -3,12 +3,10 @@
 //! event touches it, from the product state the agent is in: its position's leaf and the Büchi
 //! states its monitor reached, so progress already made is kept.
 
-use super::{MapNavigator, Part, State, schedule};
+use super::{MapNavigator, Part, State};
 use crate::geometry::shapes::Shape;
 use crate::mission::WorldChange;
 use crate::navigate::failure::Failure;
-use crate::navigate::itinerary::{Slot, itinerary, label_at};
-use crate::navigate::monitor::CycleSpan;
 use crate::navigate::{Event, HlKind, Level, Others, OwnState};
 use crate::plan::PlanOutcome;
 use crate::trajectory::{Occupancy, Trajectory, first_conflict};
@@ -246,22 +244,6 @@ impl MapNavigator<'_> {
         let Some((prefix, suffix)) = self.plan.lasso() else {
             return;
         };
-        let agents = &self.mission.agents;
-        let it = itinerary(
-            &self.mission.world,
-            &self.plan.tree,
-            &own.position,
-            &prefix,
-            &suffix,
-            &self.agent.actions,
-            Slot {
-                index: self.index,
-                count: agents.len(),
-                separation: 2.0 * agents.iter().map(|a| a.safety_radius).fold(0.0, f64::max)
-                    + self.settings.separation_margin_m
-                    + 0.02,
-            },
-        );
         // A cycle broken off is not a cycle flown: what remains is the cycles not flown yet.
         if matches!(
             self.schedule.get(self.next).map(|s| s.part),
@@ -284,22 +266,7 @@ impl MapNavigator<'_> {
         } else {
             cycles.saturating_sub(self.tally.cycles).max(1)
         };
-        self.schedule = schedule(&it, remaining, self.agent);
-        if let Some(home) = self.schedule.last_mut()
-            && matches!(home.part, Part::Home)
-        {
-            (home.goal.regions, home.goal.label) = label_at(&self.mission.world, &self.agent.start);
-        }
-        self.next = 0;
-        if let Some(first) = self.schedule.first()
-            && matches!(first.part, Part::Cycle { first: true, .. })
-        {
-            self.monitor.begin_cycle();
-            self.tally.trace.cycles.push(CycleSpan {
-                start_s: own.time,
-                end_s: None,
-            });
-        }
+        let it = self.lay_out(&own.position, &prefix, &suffix, remaining, own.time);
         self.path_cache = None;
         self.no_detour = None;
         self.tally.revisions += 1;
