@@ -82,6 +82,10 @@ pub struct Args {
     /// Pace the simulation at wall-clock speed (for demonstrations).
     #[arg(long)]
     realtime: bool,
+    /// Pace the simulation at this many simulated seconds per wall-clock second (`--speed 1` is
+    /// `--realtime`).
+    #[arg(long, value_name = "X")]
+    speed: Option<f64>,
     /// Declare an agent dead after this long without a heartbeat, s.
     #[arg(long = "heartbeat-timeout", default_value_t = 1.0)]
     heartbeat_timeout_s: f64,
@@ -113,10 +117,12 @@ pub struct Args {
     /// same report (wall time aside); the coordinator's recording says when and for how long.
     #[arg(long = "link-grace", default_value_t = 5.0)]
     link_grace_s: f64,
-    /// When a flying agent is lost (its process dies or falls silent): `fail` ends the run;
-    /// `continue` lets the others fly on around its last trajectory, its task not satisfied and
-    /// the loss in the report.
-    #[arg(long, value_enum, default_value_t = OnAgentLoss::Fail)]
+    /// When a flying agent is lost (its process dies or falls silent): `reassign` lets the others
+    /// fly on around its last trajectory and hands what remains of its task — its automaton in
+    /// the states its flown trace reached — to the survivor that bids the cheapest plan of its
+    /// own task and that remainder together (each offer, its bids and the outcome in the report);
+    /// `continue` lets the others fly on, its task not satisfied; `fail` ends the run.
+    #[arg(long, value_enum, default_value_t = OnAgentLoss::Reassign)]
     on_agent_loss: OnAgentLoss,
     /// Before the start, time this many HL round trips to each agent (reported as
     /// `hl_round_trip_us`, median and p95, per agent and overall).
@@ -136,6 +142,8 @@ enum OnAgentLoss {
     Fail,
     /// The others fly on.
     Continue,
+    /// The others fly on, and a survivor takes over what remains of its task.
+    Reassign,
 }
 
 pub fn run(options: Args) -> Status {
@@ -143,6 +151,9 @@ pub fn run(options: Args) -> Status {
         Ok(m) => m,
         Err(status) => return status,
     };
+    if options.speed.is_some_and(|x| !(x.is_finite() && x > 0.0)) {
+        return usage_error("--speed must be a positive number (simulated seconds per second)");
+    }
     if options.heartbeat_timeout_s.is_nan() || options.heartbeat_timeout_s <= 0.0 {
         return usage_error("--heartbeat-timeout must be a positive number of seconds");
     }
@@ -165,7 +176,8 @@ pub fn run(options: Args) -> Status {
         );
     }
     let settings = RunSettings {
-        realtime: options.realtime,
+        realtime: options.realtime || options.speed.is_some(),
+        realtime_speed: options.speed.unwrap_or(1.0),
         heartbeat_timeout_s: options.heartbeat_timeout_s,
         host_join_timeout_s: options.host_join_timeout_s,
         start_timeout_s: options.start_timeout_s,
@@ -173,6 +185,7 @@ pub fn run(options: Args) -> Status {
         on_agent_loss: match options.on_agent_loss {
             OnAgentLoss::Fail => AgentLoss::Fail,
             OnAgentLoss::Continue => AgentLoss::Continue,
+            OnAgentLoss::Reassign => AgentLoss::Reassign,
         },
         ping_rounds: options.ping_rounds,
         navigation: NavigatorSettings {

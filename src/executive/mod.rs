@@ -19,6 +19,9 @@ pub struct RunSettings {
     pub tick_s: f64,
     /// Pace the run at wall-clock speed. Default false (as fast as possible).
     pub realtime: bool,
+    /// Paced, simulated seconds per wall-clock second. Default 1.
+    #[serde(default = "realtime_speed")]
+    pub realtime_speed: f64,
     /// An agent that sends no heartbeat for this long (wall time) is declared dead, s. Default 1.
     pub heartbeat_timeout_s: f64,
     /// The run fails when simulated time passes this, s. Default 900.
@@ -48,7 +51,7 @@ pub struct RunSettings {
     #[serde(default = "link_grace")]
     pub link_grace_s: f64,
     /// What the run does when a flying agent is lost (its process dies, or falls silent past the
-    /// heartbeat timeout). Default [`AgentLoss::Fail`].
+    /// heartbeat timeout). Default [`AgentLoss::Reassign`].
     #[serde(default)]
     pub on_agent_loss: AgentLoss,
     /// How the agents' navigators coordinate (on the wire, its fields stand beside these).
@@ -60,12 +63,21 @@ pub struct RunSettings {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum AgentLoss {
-    /// The run fails at once, naming the agent (the default).
-    #[default]
+    /// The run fails at once, naming the agent.
     Fail,
     /// The others fly on: the lost agent's last published trajectory stays occupied space for
     /// them, its task counts as not satisfied, and the report says when and how it was lost.
     Continue,
+    /// As `continue`, and what remains of its task — the lost agent's automaton in the states
+    /// its flown trace reached — goes to the survivor whose bid (the cost of its own task and
+    /// the remainder conjoined) is least, or the report says why nobody could take it. The
+    /// default.
+    #[default]
+    Reassign,
+}
+
+fn realtime_speed() -> f64 {
+    1.0
 }
 
 fn start_timeout() -> f64 {
@@ -85,6 +97,7 @@ impl Default for RunSettings {
         Self {
             tick_s: 0.02,
             realtime: false,
+            realtime_speed: realtime_speed(),
             heartbeat_timeout_s: 1.0,
             max_sim_time_s: 900.0,
             spin_us: 50,
@@ -92,7 +105,7 @@ impl Default for RunSettings {
             host_join_timeout_s: host_join_timeout(),
             start_timeout_s: start_timeout(),
             link_grace_s: link_grace(),
-            on_agent_loss: AgentLoss::Fail,
+            on_agent_loss: AgentLoss::Reassign,
             navigation: NavigatorSettings::default(),
         }
     }

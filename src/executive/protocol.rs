@@ -34,6 +34,14 @@ codes! {
         Yield = 6,
         /// The run is over and its report written: hosts serving agents may end.
         Release = 7,
+        /// Bid for what remains of a lost agent's task: the order numbered `tick`, which the
+        /// order service carries (every agent that can fly answers).
+        Bid = 8,
+        /// Agent `agent` takes over the task of the order numbered `tick`.
+        TakeOver = 9,
+        /// Agent `agent`'s process is gone: its vehicle is down where it was last seen (`text`:
+        /// x y z, m), at the time of tick `tick`'s end; everyone answers `Noted`.
+        Down = 10,
     }
 }
 
@@ -58,6 +66,13 @@ codes! {
         Exited = 8,
         /// The agent has moved aside (its new trajectory, if any, is published).
         Yielded = 9,
+        /// The agent's bid for order `tick`: `text` is `cost <f64>`, or `cannot: <why>`.
+        Bid = 10,
+        /// The agent took over the task of order `tick` (`text` empty), or could not (`cannot:
+        /// <why>`).
+        TookOver = 11,
+        /// The agent took note of a `Down` (and published its trajectory if it changed it).
+        Noted = 12,
     }
 }
 
@@ -95,6 +110,7 @@ wire_codes! {
         Warning = 9,
         Waiting = 10,
         Yielding = 11,
+        CycleBegin = 12,
     }
 }
 

@@ -39,6 +39,9 @@ pub struct AgentSummary {
     pub revision_s: f64,
     #[serde(default)]
     pub revision_ll_s: f64,
+    /// Wall time of its bids for lost agents' tasks (the joint plan searched for each), s.
+    #[serde(default)]
+    pub bid_s: f64,
     /// Corridor stretches flown by the camera alone, and their simulated time, s.
     #[serde(default)]
     pub camera_legs: u32,
@@ -59,6 +62,24 @@ pub struct AgentSummary {
     /// measured flight of this plan (`kestrel fly`) as the run's was read.
     #[serde(default)]
     pub trace: crate::navigate::monitor::TraceMarks,
+    /// Tasks it took over from lost agents, each with the monitor's verdict on the whole word
+    /// (the lost holders' trace, then this agent's).
+    #[serde(default)]
+    pub taken_over: Vec<TakenOverSummary>,
+}
+
+/// A task an agent took over from a lost one.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TakenOverSummary {
+    /// Whose task it is.
+    pub task_of: String,
+    pub task: String,
+    /// The agent it was taken from.
+    pub from: String,
+    /// When, s of simulated time.
+    pub at_s: f64,
+    pub satisfied: bool,
+    pub verdict: Option<VerdictSummary>,
 }
 
 impl AgentSummary {
@@ -85,6 +106,7 @@ impl AgentSummary {
             revisions: 0,
             revision_s: 0.0,
             revision_ll_s: 0.0,
+            bid_s: 0.0,
             camera_legs: 0,
             camera_s: 0.0,
             camera_max_deviation_m: 0.0,
@@ -93,6 +115,7 @@ impl AgentSummary {
             pid,
             done_s: None,
             trace: Default::default(),
+            taken_over: Vec::new(),
         }
     }
 }
@@ -143,6 +166,45 @@ pub struct AgentReport {
     pub hl_round_trip_us: Option<[f64; 2]>,
     /// How the process ended ("exit 0", "signal 9", …).
     pub exit: String,
+    /// Who held its task last: itself, or the agent that took it over when it was lost.
+    #[serde(default)]
+    pub task_held_by: String,
+    /// Whether its task was satisfied, by whoever held it last (its own `satisfied` is whether
+    /// it satisfied it itself).
+    #[serde(default)]
+    pub task_satisfied: bool,
+}
+
+/// A lost agent's task offered to the survivors.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct TakeOverReport {
+    /// Whose task it is, and the task.
+    pub task_of: String,
+    pub task: String,
+    /// The agent that held it when it was lost.
+    pub from: String,
+    /// When it was offered (the end of the tick the loss was noticed in), s of simulated time.
+    pub at_s: f64,
+    /// Letters of the trace flown so far that the new holder's monitor read first.
+    pub letters: usize,
+    /// Who took it over, if anyone.
+    pub by: Option<String>,
+    /// Every survivor's answer.
+    pub bids: Vec<Bid>,
+    /// What happened, in words.
+    pub outcome: String,
+    /// Whether the task was satisfied in the end (by the agent that took it over, or by whoever
+    /// took it from that one); absent when nobody took it over.
+    pub satisfied: Option<bool>,
+}
+
+/// A survivor's answer to an offer: the cost of the cheapest lasso of its own task and the
+/// remainder conjoined (the thesis's β-weighted plan cost), or why it cannot.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Bid {
+    pub agent: String,
+    pub cost: Option<f64>,
+    pub cannot: Option<String>,
 }
 
 /// The whole run.
@@ -172,6 +234,13 @@ pub struct Report {
     /// Cycles of waits the coordinator found and broke (by telling one agent to move aside).
     #[serde(default)]
     pub deadlocks: Vec<String>,
+    /// Agents lost while flying, when the run went on without them (`--on-agent-loss continue`
+    /// or `reassign`): whom, when and how.
+    #[serde(default)]
+    pub losses: Vec<String>,
+    /// The lost agents' tasks offered to the survivors (`--on-agent-loss reassign`).
+    #[serde(default)]
+    pub take_overs: Vec<TakeOverReport>,
     pub agents: Vec<AgentReport>,
 }
 
@@ -244,6 +313,20 @@ impl Report {
         for d in &self.deadlocks {
             s.push_str(&format!("  deadlock broken: {d}\n"));
         }
+        for l in &self.losses {
+            s.push_str(&format!("  lost: {l}\n"));
+        }
+        for t in &self.take_overs {
+            let end = match t.satisfied {
+                Some(true) => "; satisfied",
+                Some(false) => "; NOT satisfied",
+                None => "",
+            };
+            s.push_str(&format!(
+                "  take-over: {}'s task ({}), lost with {} at t = {:.2} s: {}{end}\n",
+                t.task_of, t.task, t.from, t.at_s, t.outcome
+            ));
+        }
         for f in &self.failures {
             s.push_str(&format!("  failure: {f}\n"));
         }
@@ -268,6 +351,7 @@ pub fn strip_wall_clock(v: &mut serde_json::Value) {
             "dmoc_s",
             "revision_s",
             "revision_ll_s",
+            "bid_s",
             "pid",
             "run_dir",
             "exit",

@@ -5,6 +5,7 @@
 pub mod automaton;
 mod classes;
 mod components;
+pub mod conjunction;
 mod containment;
 pub mod cube;
 pub mod hoa;

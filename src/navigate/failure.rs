@@ -27,6 +27,17 @@ pub enum Failure {
     /// The run-time monitor: no run of the task's automaton reads what was flown.
     #[error("task violated at t = {t:.2} s: no run of the automaton reads {{{}}}", letter.join(", "))]
     TaskViolated { t: f64, letter: Vec<String> },
+    /// The monitor of a task taken over from `owner`: no run of its automaton reads what was
+    /// flown (the lost holders' trace, then this agent's).
+    #[error(
+        "{owner}'s task, taken over, violated at t = {t:.2} s: no run of its automaton reads {{{}}}",
+        letter.join(", ")
+    )]
+    TakenTaskViolated {
+        owner: String,
+        t: f64,
+        letter: Vec<String>,
+    },
     /// No start delay, detour or yield cleared the segment for longer than `max_wait_s`.
     #[error("no conflict-free segment to goal {goal} for {waited_s:.0} s: blocked by {blocker}")]
     Blocked {

@@ -23,6 +23,7 @@ pub mod map;
 pub mod monitor;
 pub mod parking;
 pub mod settings;
+pub mod take_over;
 pub mod vocabulary;
 
 use nalgebra::Vector3;
@@ -36,6 +37,7 @@ use crate::trajectory::{Occupancy, Trajectory};
 
 pub use map::MapNavigator;
 pub use monitor::Verdict;
+pub use take_over::{Remainder, TakenOver};
 
 /// A navigator's own vehicle after a tick of the simulator.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -57,6 +59,9 @@ pub struct Others {
     /// s of simulated time, beside each intent.
     pub blocked_since: Vec<Option<f64>>,
     pub version: u64,
+    /// Agents known to be down: their occupancy is where they came down, for ever; nothing they
+    /// published before arriving late replaces it.
+    pub down: Vec<bool>,
 }
 
 impl Others {
@@ -67,11 +72,37 @@ impl Others {
             intents: vec![None; agents],
             blocked_since: vec![None; agents],
             version: 0,
+            down: vec![false; agents],
+        }
+    }
+
+    /// Agent `agent` is down: it occupies `at` (its radius `radius`, m) from `t` (s) on.
+    pub fn set_down(&mut self, agent: usize, at: Vector3<f64>, t: f64, radius: f64) {
+        let Some(flag) = self.down.get_mut(agent) else {
+            return;
+        };
+        *flag = true;
+        if let Some(intent) = self.intents.get_mut(agent) {
+            *intent = None;
+        }
+        if let Some(since) = self.blocked_since.get_mut(agent) {
+            *since = None;
+        }
+        if let Some(slot) = self.occupancy.get_mut(agent) {
+            *slot = Some(Occupancy {
+                agent,
+                radius,
+                samples: vec![(t, at)],
+            });
+            self.version += 1;
         }
     }
 
     /// Records agent `agent`'s newly committed motion (which ends its intent).
     pub fn publish(&mut self, occupancy: Occupancy) {
+        if self.down.get(occupancy.agent).copied().unwrap_or(false) {
+            return;
+        }
         if let Some(intent) = self.intents.get_mut(occupancy.agent) {
             *intent = None;
         }
@@ -86,6 +117,9 @@ impl Others {
 
     /// Records the motion agent `agent` waits to fly, blocked since `blocked_since` (s).
     pub fn publish_intent(&mut self, intent: Occupancy, blocked_since: f64) {
+        if self.down.get(intent.agent).copied().unwrap_or(false) {
+            return;
+        }
         if let Some(since) = self.blocked_since.get_mut(intent.agent) {
             *since = Some(blocked_since);
         }
@@ -192,6 +226,10 @@ pub struct Tally {
     pub revisions: u32,
     pub revision_s: f64,
     pub revision_ll_s: f64,
+    /// Tasks taken over from lost agents, in the order taken.
+    pub taken: Vec<TakenOver>,
+    /// Wall time of its bids (each a search of the joint plan), s.
+    pub bid_s: f64,
 }
 
 /// An agent's decisions, run by the agent shell: `start` once, then per lockstep tick `tick` after
@@ -241,6 +279,35 @@ pub trait Navigator {
     /// Moves aside now, if it is waiting or done: the coordinator found it in a cycle of waits.
     /// Returns whether it does.
     fn yield_now(&mut self, own: &OwnState, others: &Others, events: &mut Vec<Event>) -> bool;
+
+    /// What flying `remainder` besides what remains of its own task would cost this agent, from
+    /// where it is: the cost of the cheapest lasso of the two automata conjoined. `Err` says why
+    /// it cannot take it over.
+    fn bid(&mut self, _own: &OwnState, _remainder: &Remainder) -> Result<f64, String> {
+        Err("it navigates without a map and plans no task".into())
+    }
+
+    /// Takes `remainder` over: from its next planning turn it flies its own task and this one
+    /// together, and monitors both. `Err` says why it cannot.
+    fn take_over(
+        &mut self,
+        _own: &OwnState,
+        _remainder: &Remainder,
+        _events: &mut Vec<Event>,
+    ) -> Result<(), String> {
+        Err("it navigates without a map and plans no task".into())
+    }
+
+    /// Agent `agent` is down where `others` now holds it: a flight that would run into it stops
+    /// short, and plans around it at its next turn.
+    fn other_down(
+        &mut self,
+        _own: &OwnState,
+        _others: &Others,
+        _agent: usize,
+        _events: &mut Vec<Event>,
+    ) {
+    }
 
     /// Stops the navigator for a reason outside it (the simulator failed): it fails and hovers.
     fn abort(&mut self, own: &OwnState, why: String, events: &mut Vec<Event>);

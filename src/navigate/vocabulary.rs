@@ -24,6 +24,9 @@ pub enum HlKind {
     Waiting,
     /// Moving aside for another agent whose way it blocks.
     Yielding,
+    /// A flight of the suffix cycle begins: the monitor's next letter is its first (`part`:
+    /// cycle; `index`: cycles flown so far).
+    CycleBegin,
 }
 
 /// What an agent is doing, published with its vehicle state.

@@ -197,6 +197,19 @@ impl AgentPlan {
         closed: &[(Shape, f64)],
         suffix_weight: f64,
     ) -> PlanOutcome {
+        self.revise_with(&self.automaton, position, buchi, closed, suffix_weight)
+    }
+
+    /// [`AgentPlan::revise`] for another automaton over the same transition system: the
+    /// conjunction of tasks an agent flies once it took one over ([`crate::ltl::conjunction`]).
+    pub fn revise_with(
+        &self,
+        automaton: &BuchiAutomaton,
+        position: &Vector3<f64>,
+        buchi: &[usize],
+        closed: &[(Shape, f64)],
+        suffix_weight: f64,
+    ) -> PlanOutcome {
         let Some(node) = self.fts.node_at(&self.tree, position) else {
             return PlanOutcome::StartBlocked;
         };
@@ -208,14 +221,14 @@ impl AgentPlan {
         };
         let open = fts.without_entering(is_closed);
         if !is_closed(node) {
-            return plan_from(&open, node, Some(buchi), &self.automaton, suffix_weight);
+            return plan_from(&open, node, Some(buchi), automaton, suffix_weight);
         }
         // Inside a closed region (or within its margin): the cheapest way out through it first,
         // read by the automaton as it is flown, then the plan from where it leaves.
         let Some((way, cost)) = way_out(fts, node, &is_closed) else {
-            return plan_from(&open, node, Some(buchi), &self.automaton, suffix_weight);
+            return plan_from(&open, node, Some(buchi), automaton, suffix_weight);
         };
-        let product = Product::new(fts, &self.automaton);
+        let product = Product::new(fts, automaton);
         let mut states = buchi.to_vec();
         let mut steps = Vec::with_capacity(way.len());
         let mut out = Vec::new();
@@ -245,7 +258,7 @@ impl AgentPlan {
             });
         }
         let exit = way[way.len() - 1];
-        match plan_from(&open, exit, Some(&states), &self.automaton, suffix_weight) {
+        match plan_from(&open, exit, Some(&states), automaton, suffix_weight) {
             PlanOutcome::Found(mut p) => {
                 steps.pop();
                 steps.append(&mut p.prefix);

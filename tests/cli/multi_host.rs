@@ -294,6 +294,8 @@ fn a_killed_host_is_detected_and_both_sides_clean_up() {
                 "1",
                 "--link-grace",
                 "1",
+                "--on-agent-loss",
+                "fail",
             ],
         )
         .spawn()
@@ -413,7 +415,7 @@ fn a_remote_agent_that_dies_or_a_coordinator_that_goes_silent_ends_the_run_on_bo
     let (a, b) = (h.path("a"), h.path("b"));
     let served = h.serve(&b, &["--wait", "120"]);
     let run = h
-        .coordinator(&a, &["--realtime"])
+        .coordinator(&a, &["--realtime", "--on-agent-loss", "fail"])
         .spawn()
         .expect("kestrel run starts");
     let processes = wait_for_file(&b.join("serve.json"), Duration::from_secs(60));
@@ -625,7 +627,16 @@ fn between_two_network_namespaces_a_cut_within_the_grace_is_survived_and_a_longe
     for (label, cut, grace) in cases {
         let tag = format!("{}-{grace}", cut.unwrap_or(0));
         let (a, b) = (h.path(&format!("a-{tag}")), h.path(&format!("b-{tag}")));
-        let mut extra = vec!["--recording-id", "netns", "--link-grace", grace];
+        // A link cut past the grace is a lost agent; the run is to fail on it, as it did before
+        // losses were survived.
+        let mut extra = vec![
+            "--recording-id",
+            "netns",
+            "--link-grace",
+            grace,
+            "--on-agent-loss",
+            "fail",
+        ];
         if cut.is_some() {
             extra.push("--realtime");
         }

@@ -187,6 +187,7 @@ fn spawn_realtime(mission: &str, out: &Path) -> Child {
     kestrel()
         .args(["run", mission, "--out", out.to_str().expect("utf-8")])
         .args(["--json", "-q", "--realtime", "--heartbeat-timeout", "1"])
+        .args(["--on-agent-loss", "fail"])
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
@@ -673,7 +674,8 @@ fn a_dock_closed_mid_patrol_is_flown_around_by_both_agents_planning_again() {
 
 /// A `lost` event kills the agent's process at its time, as a crash would: with
 /// `--on-agent-loss continue` the other flies its task to the end and the report says whom the run
-/// lost and when; by default the run fails at once, saying so.
+/// lost and when; with `fail` the run fails at once, saying so; by default (`reassign`) the lost
+/// task is offered to the survivor, which here cannot perform its action and says so.
 #[test]
 fn a_lost_event_kills_the_agent_and_the_loss_policy_decides_the_rest() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -704,10 +706,141 @@ fn a_lost_event_kills_the_agent_and_the_loss_policy_decides_the_rest() {
     );
     assert_eq!(report["agents"][0]["satisfied"], true, "{report:#}");
     assert!(report["sim_time_s"].as_f64().expect("s") > 13.0);
-    let (code, report, _) = run_to_end(file, &dir.path().join("failed"), &[]);
+    let (code, report, _) = run_to_end(
+        file,
+        &dir.path().join("failed"),
+        &["--on-agent-loss", "fail"],
+    );
     assert_eq!(code, 1);
     assert!(
         report["sim_time_s"].as_f64().expect("s") < 3.5,
         "the run ends at the loss: {report:#}"
     );
+    let (code, report, _) = run_to_end(file, &dir.path().join("offered"), &[]);
+    assert_eq!(code, 1, "uav2's task was not satisfied: {report:#}");
+    let offer = &report["take_overs"][0];
+    assert_eq!(offer["task_of"], "uav2");
+    assert_eq!(offer["at_s"], 3.0);
+    assert_eq!(offer["by"], Value::Null);
+    assert_eq!(offer["outcome"], "nobody can take it over");
+    assert_eq!(
+        offer["bids"],
+        serde_json::json!([{"agent": "uav1", "cost": null, "cannot": "it cannot perform observe"}])
+    );
+    assert!(
+        report["losses"][0]
+            .as_str()
+            .is_some_and(|l| l.contains("killed by signal 9 at t = 3.00 s")),
+        "{report:#}"
+    );
+    assert_eq!(
+        report["failures"],
+        serde_json::json!([
+            "uav2: task not satisfied by the executed trace (lost with uav2 at t = 3.00 s: \
+             nobody can take it over)"
+        ])
+    );
+    assert_eq!(report["agents"][0]["satisfied"], true);
+}
+
+/// `take_over_patrol`: uav3, lost at 6 s by an event, patrols c1 after c2 and must never enter a1.
+/// uav1, whose own patrol needs a1, cannot take its task over and says why; uav2 bids, takes it
+/// over from the automaton state uav3's trace reached and satisfies both tasks: the run is OK,
+/// with the loss and the take-over in the report and on the coordinator's timeline.
+#[test]
+fn a_lost_agents_task_is_taken_over_by_the_survivor_that_bids_least() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("taken");
+    let output = kestrel()
+        .args(["run", &mission("take_over_patrol.toml"), "--out"])
+        .arg(&out)
+        .arg("--json")
+        .stdin(Stdio::null())
+        .output()
+        .expect("kestrel runs");
+    let report: Value = serde_json::from_slice(&output.stdout).expect("a JSON report");
+    assert_eq!(output.status.code(), Some(0), "{report:#}");
+    assert_eq!(report["ok"], true);
+    let offer = &report["take_overs"][0];
+    assert_eq!(offer["task_of"], "uav3");
+    assert_eq!(offer["from"], "uav3");
+    assert_eq!(offer["by"], "uav2");
+    assert_eq!(offer["satisfied"], true);
+    assert!(offer["letters"].as_u64().expect("letters") >= 1);
+    let bids = offer["bids"].as_array().expect("bids");
+    assert_eq!(bids.len(), 2, "both survivors answer: {bids:?}");
+    assert_eq!(
+        bids[0]["cannot"],
+        "no word satisfies what remains of its own task and of this one together"
+    );
+    assert!(bids[1]["cost"].as_f64().is_some_and(|c| c > 0.0));
+    let taker = &report["agents"][1];
+    let taken = &taker["taken_over"][0];
+    assert_eq!(taken["task_of"], "uav3");
+    assert_eq!(taken["satisfied"], true);
+    assert_eq!(taken["verdict"]["formula_holds"], true);
+    assert!(taker["revisions"].as_u64().expect("revisions") >= 1);
+    let lost = &report["agents"][2];
+    assert_eq!(lost["exit"], "killed by signal 9");
+    assert_eq!(lost["satisfied"], false, "uav3 did not satisfy it itself");
+    assert_eq!(lost["task_held_by"], "uav2");
+    assert_eq!(lost["task_satisfied"], true);
+    for a in report["agents"].as_array().expect("agents") {
+        assert!(
+            a["min_separation_m"].as_f64() >= a["required_separation_m"].as_f64(),
+            "{a:#}"
+        );
+    }
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("uav3's task, held by uav3 at t = 6.00 s: uav2 takes it over (bid "),
+        "{stderr}"
+    );
+    let recorded = read_rrd(&out.join("coordinator.rrd"));
+    assert!(recorded.recording_entities.contains("/messages/hl"));
+}
+
+/// A survivor takes over the `G F` obligation of an agent SIGKILLed mid-mission (a real process
+/// death, noticed by the coordinator, not an event), paced at 10× real time.
+#[test]
+fn a_sigkilled_agents_patrol_is_taken_over_and_satisfied() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("killed");
+    let child = kestrel()
+        .args([
+            "run",
+            &mission("take_over_patrol.toml"),
+            "--out",
+            out.to_str().expect("utf-8"),
+        ])
+        .args(["--json", "-q", "--speed", "10", "--heartbeat-timeout", "1"])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("kestrel runs");
+    let processes = wait_for_processes(&out);
+    // Flying: the metrics table's first block is out (a few dozen ticks in). The event would end
+    // uav3 at 6 s; it is killed before, by hand.
+    let started = Instant::now();
+    while std::fs::metadata(out.join("metrics.csv")).map_or(0, |m| m.len()) == 0 {
+        assert!(started.elapsed() < Duration::from_secs(60), "never flew");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let victim = processes["agents"][2]["pid"].as_u64().expect("pid");
+    signal(victim, "-KILL");
+    let (code, report) = report_of(child);
+    assert_eq!(code, 0, "{report:#}");
+    let offer = &report["take_overs"][0];
+    assert_eq!(offer["by"], "uav2", "{report:#}");
+    assert_eq!(offer["satisfied"], true);
+    assert!(
+        report["losses"][0]
+            .as_str()
+            .is_some_and(|l| l.starts_with(&format!(
+                "agent uav3 (pid {victim}) died: killed by signal 9"
+            ))),
+        "{report:#}"
+    );
+    assert_eq!(report["agents"][2]["task_satisfied"], true);
 }

@@ -157,14 +157,26 @@ pub(super) fn revision(args: &Args) -> Status {
     };
     emit(&bench, args.json, || {
         for r in &bench.runs {
-            let event = match r.opened_at_s {
-                Some(o) => format!("{} closed {:.2}–{o:.2} s", r.region, r.closed_at_s),
-                None => format!("{} closed at {:.2} s", r.region, r.closed_at_s),
+            let event = match (&r.lost, r.opened_at_s) {
+                (Some(lost), _) => format!(
+                    "{lost} lost at {:.2} s, its task {}",
+                    r.closed_at_s,
+                    match (&r.taken_by, r.taken_satisfied) {
+                        (Some(by), Some(true)) => format!("taken over by {by}, satisfied"),
+                        (Some(by), _) => format!("taken over by {by}, NOT satisfied"),
+                        (None, _) => format!(
+                            "not taken over: {}",
+                            r.take_over.as_deref().unwrap_or("no offer")
+                        ),
+                    }
+                ),
+                (None, Some(o)) => format!("{} closed {:.2}–{o:.2} s", r.region, r.closed_at_s),
+                (None, None) => format!("{} closed at {:.2} s", r.region, r.closed_at_s),
             };
             match &r.error {
                 Some(e) => println!("{:>12}: {event}: NOT FLOWN: {e}", r.name),
                 None => println!(
-                    "{:>12}: {event}: {}/{} satisfied ({} satisfiable), {} revisions, {} unsatisfiable after it, makespan {:.1} s ({} the oracle's {:.1} s), separation {:.3} m (needs {:.3})",
+                    "{:>12}: {event}: {}/{} satisfied ({} satisfiable), {} revisions, {} unsatisfiable after it, makespan {:.1} s ({}), separation {:.3} m (needs {:.3})",
                     r.name,
                     r.satisfied,
                     r.agents,
@@ -173,23 +185,33 @@ pub(super) fn revision(args: &Args) -> Status {
                     r.revision_failures,
                     r.makespan_s,
                     if r.makespan_ratio.is_finite() {
-                        format!("{:.2}×", r.makespan_ratio)
+                        format!(
+                            "{:.2}× the oracle's {:.1} s",
+                            r.makespan_ratio, r.oracle_makespan_s
+                        )
+                    } else if r.oracle_makespan_s.is_finite() {
+                        format!(
+                            "not comparable with the oracle's {:.1} s",
+                            r.oracle_makespan_s
+                        )
                     } else {
-                        "not comparable with".to_string()
+                        "no oracle".to_string()
                     },
-                    r.oracle_makespan_s,
                     r.min_separation_m,
                     r.required_separation_m
                 ),
             }
         }
         println!(
-            "{} missions ({} not flown), {} agents: {}/{} satisfiable tasks satisfied, {} said unsatisfiable after the event, {} revisions, {} separation violations; revision latency {:.1} ms median, {:.1} ms p95; where both satisfied every task ({} missions), makespan {:.2}× the oracle's (median), {:.2}× p95, {:.2}× worst; {:.0} s",
+            "{} missions ({} not flown), {} agents: {}/{} satisfiable tasks satisfied; {} agents lost, {} of their tasks taken over, {} of those satisfied; {} said unsatisfiable after the event, {} revisions, {} separation violations; revision latency {:.1} ms median, {:.1} ms p95; where both satisfied every task ({} missions), makespan {:.2}× the oracle's (median), {:.2}× p95, {:.2}× worst; {:.0} s",
             bench.missions,
             bench.errors,
             bench.agents,
             bench.satisfiable_satisfied,
             bench.satisfiable,
+            bench.losses,
+            bench.take_overs,
+            bench.taken_satisfied,
             bench.revision_failures,
             bench.revisions,
             bench.separation_violations,

@@ -29,7 +29,8 @@ pub enum Suite {
     Collocation,
     /// Seeded random multi-agent missions flown end to end: deadlocks, yields, waits, separation.
     Coordination,
-    /// The random missions with a region closed mid-run: revision from the product state.
+    /// The random missions with a region closed or an agent lost mid-run: revision from the
+    /// product state, lost agents' tasks taken over.
     Revision,
     /// The executive on the thesis mission, with HL round trips.
     Run,
@@ -107,14 +108,18 @@ pub enum Suite {
 /// has two maps).
 ///
 /// `kestrel bench revision [--json] [--missions N] [--first-seed S]`: the random missions of
-/// `coordination` (default 200), each with a random event — one of its regions closed at a random
-/// time while the agents fly (15–70 % of the event-free makespan), and in half of them opened again
-/// later — flown end to end three times: without the event, with it, and with the region closed
-/// from the start (the oracle that knew it in advance): runs that could not be flown, agents whose
-/// task remained satisfiable (satisfied by the oracle or the run) and were satisfied, agents that
-/// said no plan satisfies the rest of their task, revisions, separation violations, revision
-/// latency per revising agent (the product search from its product state and the first segment
-/// after it: median and p95), and the makespan over the oracle's (median, p95, worst).
+/// `coordination` (default 200), each with a random event at a random time while the agents fly
+/// (15–70 % of the event-free makespan) — in two thirds one of its regions closed (and in half of
+/// those opened again later), in one third an agent lost (its process killed) — flown end to end
+/// with `kestrel run`'s defaults three times: without the event, with it, and by the oracle that
+/// knew it in advance (the region closed from the start; for a loss, the team without the lost
+/// agent, the agent that took its task over flying both from the start, where such a team can):
+/// runs that could not be flown, agents whose task remained satisfiable and were satisfied (a lost
+/// agent's task by whoever took it over), tasks taken over and satisfied, agents that said no plan
+/// satisfies the rest of their task, revisions, separation violations, revision latency per
+/// revising agent (the product search from its product state and the first segment after it, and
+/// for a take-over its bid: median and p95), and the makespan over the oracle's (median, p95,
+/// worst).
 ///
 /// `kestrel bench collocation [--json] [--reps N]`: The thesis's chapter-2 sliding block (ẍ = u,
 /// rest to rest over 1 s, min ∫u²) by trapezoidal collocation on N = 5…640 intervals: the cost and

@@ -15,6 +15,8 @@ pub struct AgentBus {
     trajectory_pub: TrajectoryPublisher,
     trajectory_sub: TrajectorySubscriber,
     summary_pub: DocumentPublisher,
+    order_sub: DocumentSubscriber,
+    orders: RefCell<Assembler>,
     agent: u32,
     /// What this agent published, per stream (the last sequence number stamped).
     sent: Cell<Sent>,
@@ -53,6 +55,8 @@ impl AgentBus {
                 s.trajectory.subscriber_builder().create(),
             )?,
             summary_pub: port("summary publisher", s.summary.publisher_builder().create())?,
+            order_sub: port("order subscriber", s.order.subscriber_builder().create())?,
+            orders: RefCell::new(Assembler::default()),
             agent: agent as u32,
             sent: Cell::new([0; 3]),
             trajectories_seen: RefCell::new(vec![0; limits.agents]),
@@ -127,6 +131,14 @@ impl AgentBus {
             self.agent,
             "publish the summary",
             document,
+        )
+    }
+
+    /// Every order of the coordinator (JSON) completed by the chunks waiting.
+    pub fn orders(&self) -> Drained<Vec<u8>> {
+        assemble(
+            drain!("orders", self.order_sub, |s| *s.payload()),
+            &self.orders,
         )
     }
 

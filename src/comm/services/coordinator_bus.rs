@@ -18,6 +18,7 @@ pub struct CoordinatorBus {
     summary_sub: DocumentSubscriber,
     summaries: RefCell<Assembler>,
     run_pub: Option<DocumentPublisher>,
+    order_pub: DocumentPublisher,
     /// The highest sequence number received from each agent, per stream.
     seen: RefCell<Vec<Sent>>,
     beats: Cell<u64>,
@@ -58,6 +59,7 @@ impl CoordinatorBus {
                 s.summary.subscriber_builder().create(),
             )?,
             summaries: RefCell::new(Assembler::default()),
+            order_pub: port("order publisher", s.order.publisher_builder().create())?,
             run_pub: match &s.run {
                 Some(run) => Some(port(
                     "run announcement publisher",
@@ -90,6 +92,23 @@ impl CoordinatorBus {
             return Ok(());
         };
         send_document(publisher, COORDINATOR, "announce the run", document)
+    }
+
+    /// Sends the agents an order (JSON: what remains of a lost agent's task). Returns
+    /// [`CommError::Send`] when it is larger than an agent's buffer holds.
+    pub fn send_order(&self, document: &[u8]) -> Result<(), CommError> {
+        let pieces = chunks(COORDINATOR, document);
+        if pieces.len() > ORDER_CHUNKS {
+            return Err(CommError::Send {
+                what: format!(
+                    "send an order of {} bytes (at most {} fit)",
+                    document.len(),
+                    ORDER_CHUNKS * super::super::document::CHUNK_BYTES
+                ),
+                source: "too large".into(),
+            });
+        }
+        send_document(&self.order_pub, COORDINATOR, "send an order", document)
     }
 
     /// Every agent summary (JSON) completed by the chunks waiting.

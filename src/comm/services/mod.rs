@@ -131,6 +131,10 @@ pub type TrajectorySubscriber = Subscriber<Ipc, [TrajectoryPoint], TrajectoryHea
 pub type DocumentPublisher = Publisher<Ipc, DocumentChunk, ()>;
 pub type DocumentSubscriber = Subscriber<Ipc, DocumentChunk, ()>;
 
+/// Most chunks of an order (a lost agent's remainder) an agent's buffer holds: 128 KiB of JSON,
+/// thousands of letters of the trace it flew.
+pub const ORDER_CHUNKS: usize = 64;
+
 /// Most trajectory points a first loan holds (the publisher grows its memory in powers of two).
 const TRAJECTORY_POINTS: usize = 1024;
 
@@ -178,6 +182,8 @@ struct Services {
     heartbeat: PubSub<Heartbeat, ()>,
     trajectory: PubSub<[TrajectoryPoint], TrajectoryHeader>,
     summary: PubSub<DocumentChunk, ()>,
+    /// Coordinator → agents: what remains of a lost agent's task, offered for a take-over.
+    order: PubSub<DocumentChunk, ()>,
     /// Only where agents run on several hosts: the coordinator's announcement of the run.
     run: Option<PubSub<DocumentChunk, ()>>,
 }
@@ -262,6 +268,7 @@ impl Services {
             }
         };
         let summary = pubsub!(DocumentChunk, "summary", n + l, 1 + l, 8 * n + 8);
+        let order = pubsub!(DocumentChunk, "order", 1 + l, n + l, ORDER_CHUNKS);
         let run = if l > 0 {
             Some(pubsub!(DocumentChunk, "run", 1 + l, 1 + l, 8))
         } else {
@@ -277,6 +284,7 @@ impl Services {
             heartbeat,
             trajectory,
             summary,
+            order,
             run,
         })
     }

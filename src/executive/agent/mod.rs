@@ -14,7 +14,7 @@ use rerun::{TextLog, TextLogLevel};
 
 use super::RunSettings;
 use super::protocol::{CommandKind, HlKind, Phase, ReplyKind, WireCode};
-use super::report::{AgentSummary, VerdictSummary};
+use super::report::{AgentSummary, TakenOverSummary, VerdictSummary};
 use crate::comm::messages::{
     Command, Heartbeat, HlMessage, Reply, Text, TrajectoryHeader, TrajectoryPoint, VehicleState,
 };
@@ -23,7 +23,7 @@ use crate::dynamics::controller::Reference;
 use crate::dynamics::sim::{SimSettings, Vehicle};
 use crate::mission::{Agent, Mission};
 use crate::navigate::bug2_navigator::Bug2Navigator;
-use crate::navigate::{Event, Level, MapNavigator, Navigator, Others, OwnState};
+use crate::navigate::{Event, Level, MapNavigator, Navigator, Others, OwnState, Remainder};
 use crate::record::bug2::Bug2Recorder;
 use crate::record::corridor::CorridorRecorder;
 use crate::record::flight::FlightRecorder;
@@ -160,6 +160,8 @@ struct Shell<'m> {
     camera_rec: Option<CorridorRecorder>,
     /// The MF-BUG2 search's recording, from its first step on.
     bug2_rec: Option<Bug2Recorder>,
+    /// The coordinator's orders received (what remains of lost agents' tasks).
+    orders: Vec<Remainder>,
 }
 
 /// Runs agent `args.index` of the run; returns the process exit status.
@@ -276,6 +278,7 @@ fn run_beating(
         bus,
         camera: None,
         camera_rec: None,
+        orders: Vec::new(),
     };
     shell.run(&args.run_dir, parent)
 }
@@ -399,6 +402,59 @@ impl Shell<'_> {
                         self.handle(events)?;
                         self.reply(ReplyKind::Yielded, command.tick, false, false, "");
                     }
+                    Some(CommandKind::Bid) => {
+                        let text = match self.order(command.tick) {
+                            Ok(remainder) => {
+                                let own = self.own();
+                                match self.navigator.bid(&own, &remainder) {
+                                    Ok(cost) => format!("cost {cost:?}"),
+                                    Err(why) => format!("cannot: {why}"),
+                                }
+                            }
+                            Err(why) => format!("cannot: {why}"),
+                        };
+                        self.reply(ReplyKind::Bid, command.tick, false, false, &text);
+                    }
+                    Some(CommandKind::TakeOver) if command.agent as usize == self.index => {
+                        let text = match self.order(command.tick) {
+                            Ok(remainder) => {
+                                let own = self.own();
+                                let mut events = Vec::new();
+                                let taken = self.navigator.take_over(&own, &remainder, &mut events);
+                                self.handle(events)?;
+                                match taken {
+                                    Ok(()) => String::new(),
+                                    Err(why) => format!("cannot: {why}"),
+                                }
+                            }
+                            Err(why) => format!("cannot: {why}"),
+                        };
+                        self.reply(ReplyKind::TookOver, command.tick, false, false, &text);
+                    }
+                    Some(CommandKind::Down) => {
+                        let agent = command.agent as usize;
+                        let at: Vec<f64> = command
+                            .text
+                            .as_str()
+                            .split_whitespace()
+                            .filter_map(|v| v.parse().ok())
+                            .collect();
+                        if let (&[x, y, z], Some(down)) =
+                            (at.as_slice(), self.mission.agents.get(agent))
+                            && agent != self.index
+                        {
+                            let t = (command.tick + 1) as f64 * self.settings.tick_s;
+                            self.drain_trajectories(command.trajectories);
+                            let position = Vector3::new(x, y, z);
+                            self.others.set_down(agent, position, t, down.safety_radius);
+                            let own = self.own();
+                            let mut events = Vec::new();
+                            self.navigator
+                                .other_down(&own, &self.others, agent, &mut events);
+                            self.handle(events)?;
+                        }
+                        self.reply(ReplyKind::Noted, command.tick, false, false, "");
+                    }
                     Some(CommandKind::Ping) if command.agent as usize == self.index => {
                         self.reply(ReplyKind::Pong, command.tick, false, false, "")
                     }
@@ -438,6 +494,34 @@ impl Shell<'_> {
         }));
     }
 
+    /// The coordinator's order numbered `number`, waiting for it up to [`TRAJECTORY_WAIT`] (across
+    /// hosts it travels on another channel than the command that names it).
+    fn order(&mut self, number: u64) -> Result<Remainder, String> {
+        let started = Instant::now();
+        loop {
+            let (documents, error) = self.bus.orders();
+            for d in documents {
+                match serde_json::from_slice::<Remainder>(&d) {
+                    Ok(r) => self.orders.push(r),
+                    Err(e) => eprintln!("{}: an order cannot be read: {e}", self.agent.name),
+                }
+            }
+            if let Some(e) = error {
+                self.report(Err(e));
+            }
+            if let Some(r) = self.orders.iter().find(|r| r.order == number) {
+                return Ok(r.clone());
+            }
+            if started.elapsed() >= TRAJECTORY_WAIT {
+                return Err(format!(
+                    "order {number} did not arrive within {:.0} s",
+                    TRAJECTORY_WAIT.as_secs_f64()
+                ));
+            }
+            std::thread::yield_now();
+        }
+    }
+
     /// Writes the summary and finalizes the recording; returns `code`.
     fn finish(&mut self, run_dir: &Path, why: Option<&str>, code: i32) -> Result<i32, AgentError> {
         self.navigator.finish(why);
@@ -457,8 +541,30 @@ impl Shell<'_> {
         self.summary.revisions = tally.revisions;
         self.summary.revision_s = tally.revision_s;
         self.summary.revision_ll_s = tally.revision_ll_s;
+        self.summary.bid_s = tally.bid_s;
         self.summary.failure = tally.failure.as_ref().map(ToString::to_string);
         self.summary.trace = tally.trace.clone();
+        let agents = &self.mission.agents;
+        let name = |i: usize| {
+            agents
+                .get(i)
+                .map_or_else(|| "?".to_string(), |a| a.name.clone())
+        };
+        self.summary.taken_over = tally
+            .taken
+            .iter()
+            .map(|t| TakenOverSummary {
+                task_of: name(t.task_of),
+                task: agents
+                    .get(t.task_of)
+                    .map(|a| a.task.display())
+                    .unwrap_or_default(),
+                from: name(t.lost),
+                at_s: t.at_s,
+                satisfied: t.verdict.as_ref().is_some_and(|v| v.satisfied()),
+                verdict: t.verdict.as_ref().map(VerdictSummary::from),
+            })
+            .collect();
         let path = run_dir.join(format!("{}.json", self.agent.name));
         let text = serde_json::to_string_pretty(&self.summary).unwrap_or_default();
         // The coordinator may be on another host: it reads the summary from the bus.

@@ -156,14 +156,16 @@ impl Coordinator<'_> {
                 )?;
                 self.drain_messages();
             }
-            self.record_events(sim_time - dt, sim_time);
+            self.record_events(sim_time - dt, sim_time)?;
+            self.report_downs()?;
+            self.reassign()?;
             self.update_progress(sim_time);
             self.tick += 1;
             if self.agents.iter().all(|a| a.done || a.lost) {
                 return Ok(());
             }
             if self.args.settings.realtime {
-                let target = Duration::from_secs_f64(sim_time);
+                let target = Duration::from_secs_f64(sim_time / self.args.settings.realtime_speed);
                 if let Some(rest) = target.checked_sub(paced.elapsed()) {
                     std::thread::sleep(rest);
                 }

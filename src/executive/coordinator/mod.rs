@@ -32,6 +32,8 @@ mod outputs;
 mod progress;
 mod supervision;
 mod table;
+mod take_overs;
+mod traces;
 mod wait_for;
 
 use outputs::{blueprint, run_folder};
@@ -142,7 +144,8 @@ struct AgentProcess {
     round_trip_us: Option<[f64; 2]>,
     /// Since when the link to its host (an agent of another host) has been silent, if it is.
     outage: Option<Instant>,
-    /// Lost while flying, with `--on-agent-loss continue`: the lockstep no longer waits for it.
+    /// Lost while flying, with `--on-agent-loss continue` or `reassign`: the lockstep no longer
+    /// waits for it.
     lost: bool,
 }
 
@@ -213,6 +216,21 @@ struct Coordinator<'a> {
     link: Option<crate::comm::link::HostLink>,
     /// When the first tick was sent (every agent started).
     first_tick: Option<Instant>,
+    /// What each agent's flown trace read (for take-overs).
+    traces: Vec<traces::FlownTrace>,
+    /// Every task and who held it.
+    held: Vec<take_overs::Held>,
+    /// Agents lost since the end of the last tick whose tasks are to be offered.
+    pending_losses: Vec<usize>,
+    /// Agents whose process died since the end of the last tick: the others are told they are
+    /// down where they were last seen.
+    pending_downs: Vec<usize>,
+    /// Offers made of lost agents' tasks, for the report.
+    take_overs: Vec<crate::executive::report::TakeOverReport>,
+    /// Orders sent so far.
+    orders: u64,
+    /// Agents lost while the run went on without them.
+    losses: Vec<String>,
 }
 
 /// Runs the mission to the end (or the first fault) and writes the report.
@@ -457,6 +475,13 @@ impl<'a> Coordinator<'a> {
             #[cfg(feature = "multi-host")]
             link: None,
             first_tick: None,
+            traces: vec![traces::FlownTrace::default(); n],
+            held: (0..n).map(take_overs::Held::own).collect(),
+            pending_losses: Vec::new(),
+            pending_downs: Vec::new(),
+            take_overs: Vec::new(),
+            orders: 0,
+            losses: Vec::new(),
         }
     }
 

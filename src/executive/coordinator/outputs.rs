@@ -152,6 +152,8 @@ pub(super) fn blueprint(mission: &Mission) -> Blueprint {
     ))
 }
 
+use crate::ltl::{TranslateOptions, translate};
+
 impl Coordinator<'_> {
     pub(super) fn finish(
         mut self,
@@ -172,9 +174,27 @@ impl Coordinator<'_> {
                         .and_then(|t| serde_json::from_str(&t).ok())
                 });
             let pid = process.and_then(|p| p.child.as_ref()).map_or(0, Child::id);
-            let agent = summary.unwrap_or_else(|| AgentSummary {
-                failure: Some("the agent left no summary".into()),
-                ..AgentSummary::before_flight(&a.name, a.task.display(), pid)
+            let lost = process.is_some_and(|p| p.lost);
+            let agent = summary.unwrap_or_else(|| {
+                let mut s = AgentSummary {
+                    failure: Some("the agent left no summary".into()),
+                    ..AgentSummary::before_flight(&a.name, a.task.display(), pid)
+                };
+                // A lost agent is judged on the trace the coordinator kept of it, as its own
+                // monitor would have judged it.
+                if lost
+                    && let Ok(automaton) = translate(&a.task.formula, TranslateOptions::default())
+                {
+                    let verdict =
+                        self.traces[i].verdict(automaton, &a.task.formula, mission.planner.cycles);
+                    s.satisfied = verdict.satisfied();
+                    s.cycles = verdict.cycles as u32;
+                    s.verdict = Some((&verdict).into());
+                    s.failure = Some(
+                        "lost while flying: judged on the trace the coordinator kept of it".into(),
+                    );
+                }
+                s
             });
             let report = AgentReport {
                 agent,
@@ -186,14 +206,66 @@ impl Coordinator<'_> {
                     .and_then(|p| p.exit.clone())
                     .unwrap_or_else(|| "not started".into()),
                 hl_round_trip_us: process.and_then(|p| p.round_trip_us),
+                task_held_by: a.name.clone(),
+                task_satisfied: false,
             };
             agents.push(report);
         }
+        // Each task's verdict is its last holder's: its own agent's, or the one that took it
+        // over from the agent that held it when that was lost.
+        let mut take_overs = std::mem::take(&mut self.take_overs);
+        let verdict_of = |agents: &[AgentReport], task_of: &str, holder: usize, since: f64| {
+            agents.get(holder).map(|h| {
+                if h.agent.name == task_of {
+                    h.agent.satisfied
+                } else {
+                    h.agent
+                        .taken_over
+                        .iter()
+                        .rev()
+                        .find(|t| t.task_of == task_of && (t.at_s - since).abs() < 1e-9)
+                        .is_some_and(|t| t.satisfied)
+                }
+            })
+        };
+        for t in &mut take_overs {
+            let Some(by) = t.by.as_ref() else { continue };
+            let Some(holder) = agents.iter().position(|a| &a.agent.name == by) else {
+                continue;
+            };
+            // The taker's verdict on it (not satisfied when it was lost in turn: a later offer
+            // says who went on with it).
+            t.satisfied = verdict_of(&agents, &t.task_of, holder, t.at_s);
+        }
+        for held in &self.held {
+            let holder = held.holder();
+            let since = held.holders.last().map_or(0.0, |h| h.1);
+            let name = &mission.agents[held.task_of].name;
+            let satisfied = verdict_of(&agents, name, holder, since).unwrap_or(false);
+            if let Some(a) = agents.get_mut(held.task_of) {
+                a.task_held_by = mission.agents[holder].name.clone();
+                a.task_satisfied = satisfied;
+            }
+        }
         let mut failures = std::mem::take(&mut self.failures);
         for a in &agents {
-            if !a.agent.satisfied {
+            if !a.task_satisfied {
+                let offered = take_overs
+                    .iter()
+                    .rev()
+                    .find(|t| t.task_of == a.agent.name && t.by.is_none());
+                let by = match offered {
+                    _ if a.task_held_by != a.agent.name => {
+                        format!(" (taken over by {})", a.task_held_by)
+                    }
+                    Some(t) => format!(
+                        " (lost with {} at t = {:.2} s: {})",
+                        t.from, t.at_s, t.outcome
+                    ),
+                    None => String::new(),
+                };
                 failures.push(format!(
-                    "{}: task not satisfied by the executed trace",
+                    "{}: task not satisfied by the executed trace{by}",
                     a.agent.name
                 ));
             }
@@ -230,6 +302,8 @@ impl Coordinator<'_> {
             hl_round_trip_us: self.round_trip_us,
             failures,
             deadlocks: self.deadlocks.clone(),
+            losses: std::mem::take(&mut self.losses),
+            take_overs,
             agents,
         };
         if !report.ok && code == 0 {

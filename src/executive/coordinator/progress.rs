@@ -80,7 +80,7 @@ impl Coordinator<'_> {
     /// The mission's events the agents applied in the tick (`after`, `until`] of simulated time
     /// (from the first tick, those at 0 too), on the timeline (`messages/hl`) and, with the progress
     /// display, on stderr.
-    pub(super) fn record_events(&mut self, after: f64, until: f64) {
+    pub(super) fn record_events(&mut self, after: f64, until: f64) -> Result<(), Fault> {
         let mission = &self.args.mission;
         for e in &mission.events {
             let due = e.at_s <= until + 1e-9 && (self.tick == 0 || e.at_s > after + 1e-9);
@@ -88,8 +88,11 @@ impl Coordinator<'_> {
                 continue;
             }
             let mut line = format!("event: {}", e.describe(&mission.world, &mission.agents));
+            let mut died = None;
             if let WorldChange::Lost { agent } = e.change {
-                line.push_str(&self.end_agent(agent));
+                let (text, status) = self.end_agent(agent);
+                line.push_str(&text);
+                died = status.map(|status| Fault::Died { agent, status });
             }
             if self.args.progress {
                 eprintln!("{line}");
@@ -97,27 +100,57 @@ impl Coordinator<'_> {
             let _ = self
                 .rec
                 .log_sim("messages/hl", until, &TextLog::new(line).with_level("WARN"));
+            // The loss is taken in this tick, not whenever the watchdog would notice it.
+            if let Some(fault) = died {
+                self.lose_at(fault, until)?;
+            }
         }
+        Ok(())
     }
 
-    /// Kills agent `agent`'s process for a `lost` event, as a crash would end it; what happened,
-    /// for the event's line.
-    fn end_agent(&mut self, agent: usize) -> String {
+    /// Kills agent `agent`'s process for a `lost` event, as a crash would end it, and waits for
+    /// its end; what happened, for the event's line, and how it ended.
+    fn end_agent(&mut self, agent: usize) -> (String, Option<String>) {
         let Some(a) = self.agents.get_mut(agent) else {
-            return String::new();
+            return (String::new(), None);
         };
+        if a.lost || a.exit.is_some() {
+            return (": it had ended already".into(), None);
+        }
+        let pid = a.pid();
         match a.child.as_mut() {
-            Some(child) => match child.kill() {
-                Ok(()) => format!(": its process ({}) killed", a.pid()),
-                Err(e) => format!(": its process ({}) could not be killed: {e}", a.pid()),
+            Some(child) => match child.kill().and_then(|()| child.wait()) {
+                Ok(status) => {
+                    let status = exit_text(&status);
+                    a.exit = Some(status.clone());
+                    (format!(": its process ({pid}) killed"), Some(status))
+                }
+                Err(e) => (
+                    format!(": its process ({pid}) could not be killed: {e}"),
+                    None,
+                ),
             },
-            None => ": it runs on another host, which this coordinator cannot end; it flies on"
-                .to_string(),
+            None => (
+                ": it runs on another host, which this coordinator cannot end; it flies on".into(),
+                None,
+            ),
         }
     }
 
     pub(super) fn log_hl(&mut self, m: &HlMessage) {
         let name = self.agent_name(m.agent as usize);
+        if let Some(trace) = self.traces.get_mut(m.agent as usize) {
+            match HlKind::from_code(m.kind) {
+                Some(HlKind::ActionStart) => trace.action_started(m.text.as_str(), m.sim_time),
+                Some(HlKind::ActionEnd) => trace.action_ended(m.sim_time),
+                Some(HlKind::CycleBegin) => trace.cycle_began(m.sim_time),
+                Some(HlKind::Progress) if PlanPart::from_code(m.part) == Some(PlanPart::Cycle) => {
+                    trace.cycle_ended(m.sim_time)
+                }
+                Some(HlKind::Done) => trace.monitoring_stopped(m.sim_time),
+                _ => {}
+            }
+        }
         if let Some(slot) = self.waits_for.get_mut(m.agent as usize) {
             match HlKind::from_code(m.kind) {
                 Some(HlKind::Waiting) => {
@@ -165,6 +198,7 @@ impl Coordinator<'_> {
             Some(HlKind::Warning) => ("WARN", format!("{name}: {text}")),
             Some(HlKind::Waiting) => ("WARN", format!("{name}: {text}")),
             Some(HlKind::Yielding) => ("INFO", format!("{name}: {text}")),
+            Some(HlKind::CycleBegin) => ("DEBUG", format!("{name}: {text}")),
             None => (
                 "DEBUG",
                 format!("{name}: message of unknown kind {}", m.kind),
@@ -184,6 +218,8 @@ impl Coordinator<'_> {
             return;
         }
         let p = Vector3::from(s.position);
+        let regions = crate::navigate::itinerary::label_at(&mission.world, &p).1;
+        self.traces[i].observe(s.sim_time, regions);
         self.metrics.positions[i] = Some(p);
         self.metrics.phase[i] = s.phase;
         self.metrics.goal[i] = s.goal;

@@ -97,15 +97,22 @@ impl Coordinator<'_> {
     }
 
     /// A flying agent is gone (`fault`: it died or fell silent). With `--on-agent-loss continue`
-    /// the others fly on — the lockstep no longer waits for it, its last published trajectory
+    /// or `reassign` the others fly on — the lockstep no longer waits for it, its last published trajectory
     /// stays in their tables — and the loss is recorded and reported; otherwise the run fails.
     pub(super) fn lose(&mut self, fault: Fault) -> Result<(), Fault> {
+        let t = self.sim_time();
+        self.lose_at(fault, t)
+    }
+
+    /// [`Self::lose`], the loss taken at simulated time `t` (s).
+    pub(super) fn lose_at(&mut self, fault: Fault, t: f64) -> Result<(), Fault> {
         let agent = match &fault {
             Fault::Died { agent, .. } | Fault::Silent { agent, .. } => *agent,
             _ => return Err(fault),
         };
         let flying = self.first_tick.is_some();
-        if self.args.settings.on_agent_loss != AgentLoss::Continue || !flying {
+        let policy = self.args.settings.on_agent_loss;
+        if policy == AgentLoss::Fail || !flying {
             return Err(fault);
         }
         let Some(a) = self.agents.get_mut(agent) else {
@@ -125,19 +132,37 @@ impl Coordinator<'_> {
                 _ => "lost: no heartbeat".into(),
             });
         }
-        let t = self.sim_time();
-        let line = format!(
-            "{} at t = {t:.2} s; the others fly on (--on-agent-loss continue) around its last \
-             trajectory",
-            self.describe(&fault)
-        );
-        eprintln!("{line}");
+        let line = match policy {
+            AgentLoss::Reassign => format!(
+                "{} at t = {t:.2} s; the others fly on around its last trajectory, and its task \
+                 is offered to them (--on-agent-loss reassign)",
+                self.describe(&fault)
+            ),
+            _ => format!(
+                "{} at t = {t:.2} s; the others fly on (--on-agent-loss continue) around its last \
+                 trajectory",
+                self.describe(&fault)
+            ),
+        };
+        if self.args.progress {
+            eprintln!("{line}");
+        }
         let _ = self.rec.log_sim(
             "messages/hl",
             t,
             &TextLog::new(line.clone()).with_level("ERROR"),
         );
-        self.failures.push(line);
+        // A process that ended is a vehicle that is down; a silent one may fly on along its
+        // last trajectory, which the others keep.
+        if matches!(fault, Fault::Died { .. }) {
+            self.pending_downs.push(agent);
+        }
+        if policy == AgentLoss::Reassign {
+            self.pending_losses.push(agent);
+            self.losses.push(line);
+        } else {
+            self.failures.push(line);
+        }
         Ok(())
     }
 

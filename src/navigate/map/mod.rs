@@ -30,12 +30,14 @@ use crate::trajectory::{NodeMotion, Occupancy, TimingLimits, Trajectory, first_c
 mod deconfliction;
 mod revision;
 mod route;
+mod take_over;
 #[cfg(test)]
 mod tests;
 mod yielding;
 
 use deconfliction::Deconflicted;
 use route::CachedPath;
+use take_over::TakenTask;
 use yielding::Parking;
 
 /// Which part of the lasso a scheduled goal belongs to.
@@ -142,6 +144,10 @@ pub struct MapNavigator<'m> {
     /// A flight through a region just closed stops at this time (where hovering is clear of the
     /// others' motions).
     stop_at: Option<f64>,
+    /// Tasks taken over from lost agents, each with its monitor.
+    taken: Vec<TakenTask>,
+    /// A task was taken over: the next planning turn plans the conjunction.
+    take_over_pending: bool,
     /// Wall-clock seconds since some origin, for the report's planning times only.
     clock: Box<dyn Fn() -> f64 + 'm>,
 }
@@ -185,6 +191,8 @@ impl<'m> MapNavigator<'m> {
             next_event: 0,
             revise_pending: false,
             stop_at: None,
+            taken: Vec::new(),
+            take_over_pending: false,
             clock,
         })
     }
@@ -247,7 +255,7 @@ impl<'m> MapNavigator<'m> {
             ..
         }) = self.schedule.get(self.next)
         {
-            self.monitor.end_cycle();
+            self.monitors_mut().for_each(Monitor::end_cycle);
             if let Some(c) = self.tally.trace.cycles.last_mut() {
                 c.end_s = Some(t);
             }
@@ -266,31 +274,32 @@ impl<'m> MapNavigator<'m> {
         match self.schedule.get(self.next) {
             Some(s) => {
                 match s.part {
-                    Part::Cycle { first: true, .. } => {
-                        self.monitor.begin_cycle();
-                        self.tally.trace.cycles.push(CycleSpan {
-                            start_s: t,
-                            end_s: None,
-                        });
-                    }
-                    Part::Home => self.stop_monitoring(t),
+                    Part::Cycle { first: true, .. } => self.begin_cycle(t, events),
+                    // A task taken over is planned at the next turn, not flown home from.
+                    Part::Home if !self.take_over_pending => self.stop_monitoring(t),
                     _ => {}
                 }
                 self.state = State::NeedPlan;
             }
+            // A task taken over on the way home is planned once home.
+            None if self.take_over_pending => self.state = State::NeedPlan,
             None => {
                 self.stop_monitoring(t);
                 self.state = State::Done;
-                let verdict = self.monitor.verdict(&self.agent.task.formula);
-                let text = format!(
+                self.tally.verdict = Some(self.monitor.verdict(&self.agent.task.formula));
+                self.judge_taken(true);
+                let word = |ok: bool| if ok { "satisfied" } else { "NOT satisfied" };
+                let mut text = format!(
                     "done at t = {t:.2} s: task {}",
-                    if verdict.satisfied() {
-                        "satisfied"
-                    } else {
-                        "NOT satisfied"
-                    }
+                    word(self.tally.verdict.as_ref().is_some_and(|v| v.satisfied()))
                 );
-                self.tally.verdict = Some(verdict);
+                for t in &self.tally.taken {
+                    text.push_str(&format!(
+                        "; {}'s task {}",
+                        self.mission.agents[t.task_of].name,
+                        word(t.verdict.as_ref().is_some_and(|v| v.satisfied()))
+                    ));
+                }
                 self.announce(events, HlKind::Done, None, self.hold, text);
             }
         }
@@ -381,11 +390,26 @@ impl<'m> MapNavigator<'m> {
             return;
         }
         let (t, position) = (own.time, own.position);
-        let mut props = label_at(&self.mission.world, &position).1;
-        if let (State::Acting { .. }, Some(s)) = (self.state, self.schedule.get(self.next))
-            && let Some((a, _)) = &s.goal.action
-        {
-            props.push(a.clone());
+        let props = self.letter_here(own);
+        let agents = &self.mission.agents;
+        let mut violated = None;
+        for task in &mut self.taken {
+            if let Some(change) = task.monitor.observe(&props)
+                && change.states.is_empty()
+                && violated.is_none()
+            {
+                violated = Some(Failure::TakenTaskViolated {
+                    owner: agents[task.record.task_of].name.clone(),
+                    t,
+                    letter: change.letter,
+                });
+            }
+        }
+        if let Some(why) = violated {
+            self.monitoring = false;
+            self.announce(events, HlKind::Failed, None, position, why.to_string());
+            self.tally.failure = Some(why);
+            return;
         }
         let Some(change) = self.monitor.observe(&props) else {
             return;
@@ -436,6 +460,7 @@ impl MapNavigator<'_> {
         suffix: &[PlanStep],
         cycles: u32,
         t: f64,
+        events: &mut Vec<Event>,
     ) -> Itinerary {
         let agents = &self.mission.agents;
         let it = itinerary(
@@ -465,13 +490,27 @@ impl MapNavigator<'_> {
             ..
         }) = self.schedule.first()
         {
-            self.monitor.begin_cycle();
-            self.tally.trace.cycles.push(CycleSpan {
-                start_s: t,
-                end_s: None,
-            });
+            self.begin_cycle(t, events);
         }
         it
+    }
+
+    /// A flight of the suffix cycle begins at `t`: the monitors' next letter is its first, and
+    /// the coordinator hears of it (it keeps each agent's trace, to judge it should it be lost).
+    fn begin_cycle(&mut self, t: f64, events: &mut Vec<Event>) {
+        self.monitors_mut().for_each(Monitor::begin_cycle);
+        self.tally.trace.cycles.push(CycleSpan {
+            start_s: t,
+            end_s: None,
+        });
+        events.push(Event::Announce {
+            kind: HlKind::CycleBegin,
+            index: self.tally.cycles,
+            part: Some(PlanPart::Cycle),
+            position: self.hold,
+            text: format!("suffix cycle begins ({} flown so far)", self.tally.cycles),
+            other: None,
+        });
     }
 }
 
@@ -498,7 +537,14 @@ impl Navigator for MapNavigator<'_> {
             return Err(why);
         };
         let start = self.agent.start;
-        let it = self.lay_out(&start, &prefix, &suffix, self.mission.planner.cycles, 0.0);
+        let it = self.lay_out(
+            &start,
+            &prefix,
+            &suffix,
+            self.mission.planner.cycles,
+            0.0,
+            events,
+        );
         announce_plan(&it, events);
         Ok(())
     }
@@ -533,7 +579,7 @@ impl Navigator for MapNavigator<'_> {
         if self.state != State::NeedPlan {
             return;
         }
-        let revised = self.revise_pending;
+        let revised = self.revise_pending || self.take_over_pending;
         if revised {
             self.revise(own, events);
             if self.state != State::NeedPlan {
@@ -684,6 +730,33 @@ impl Navigator for MapNavigator<'_> {
             && self.move_aside(own, others, "breaking a cycle of waits", events)
     }
 
+    fn bid(
+        &mut self,
+        own: &OwnState,
+        remainder: &crate::navigate::Remainder,
+    ) -> Result<f64, String> {
+        self.bid_for(own, remainder)
+    }
+
+    fn take_over(
+        &mut self,
+        own: &OwnState,
+        remainder: &crate::navigate::Remainder,
+        events: &mut Vec<Event>,
+    ) -> Result<(), String> {
+        self.take_over_now(own, remainder, events)
+    }
+
+    fn other_down(
+        &mut self,
+        own: &OwnState,
+        others: &Others,
+        agent: usize,
+        events: &mut Vec<Event>,
+    ) {
+        self.agent_down(own, others, agent, events);
+    }
+
     fn abort(&mut self, own: &OwnState, why: String, events: &mut Vec<Event>) {
         self.fail(own, Failure::Stopped { why }, events);
     }
@@ -697,12 +770,14 @@ impl Navigator for MapNavigator<'_> {
                 why: why.to_string(),
             });
         }
+        // Cycles flown before an event made the rest impossible cannot be flown on.
+        let realizable = !matches!(self.tally.failure, Some(Failure::Revision { .. }));
         if self.tally.verdict.is_none() {
             let mut verdict = self.monitor.verdict(&self.agent.task.formula);
-            // Cycles flown before an event made the rest impossible cannot be flown on.
-            verdict.realizable = !matches!(self.tally.failure, Some(Failure::Revision { .. }));
+            verdict.realizable = realizable;
             self.tally.verdict = Some(verdict);
         }
+        self.judge_taken(realizable);
     }
 
     fn phase(&self) -> Phase {

@@ -145,39 +145,14 @@ impl MapNavigator<'_> {
                     }
                 })
                 .collect();
-            let samples = self.trajectory.sample(self.tick_s);
-            let clear = |t: f64, p: &nalgebra::Vector3<f64>| {
-                first_conflict(
-                    &Trajectory::hold(*p, t, 0.0),
-                    self.agent.safety_radius,
-                    &published,
-                    self.settings.separation_margin_m,
-                    self.tick_s,
-                )
-                .is_none()
-            };
-            let ahead = || samples.iter().filter(|(t, _)| *t >= own.time - 1e-9);
-            let before = ahead()
-                .take_while(|(_, p)| !inside(p))
-                .find(|(t, p)| clear(*t, p));
-            // Separation comes first: with no clear point before the region, the first one in it.
-            let stop = before.or_else(|| {
-                let late = ahead().find(|(t, p)| clear(*t, p));
-                if late.is_some() {
-                    self.warn(
-                        events,
-                        "no point before the closed region where hovering is clear of the \
-                         others: the flight stops inside it, then leaves it"
-                            .to_string(),
-                    );
-                }
-                late
-            });
-            let stop = stop.map(|(t, _)| *t);
-            match stop {
-                Some(t) if t > own.time + 1e-9 => self.stop_at = Some(t),
-                _ => self.stop_here(own, events),
-            }
+            self.stop_short(
+                own,
+                &published,
+                |p| inside(p),
+                "no point before the closed region where hovering is clear of the others: the \
+                 flight stops inside it, then leaves it",
+                events,
+            );
         }
         if (flies_through || goal_in) && self.revisable() {
             self.revise_pending = true;
@@ -191,6 +166,99 @@ impl MapNavigator<'_> {
         } else {
             "the plan is untouched (kept out of it)"
         }
+    }
+
+    /// Stops the current flight short of where `enters` holds: at its first point before that
+    /// where hovering is clear of every motion in `published` (they planned around this flight,
+    /// not around a stop), or — separation first, warning `late` — at the first clear point
+    /// after, or here.
+    fn stop_short(
+        &mut self,
+        own: &OwnState,
+        published: &[Occupancy],
+        enters: impl Fn(&nalgebra::Vector3<f64>) -> bool,
+        late: &str,
+        events: &mut Vec<Event>,
+    ) {
+        let samples = self.trajectory.sample(self.tick_s);
+        let clear = |t: f64, p: &nalgebra::Vector3<f64>| {
+            first_conflict(
+                &Trajectory::hold(*p, t, 0.0),
+                self.agent.safety_radius,
+                published,
+                self.settings.separation_margin_m,
+                self.tick_s,
+            )
+            .is_none()
+        };
+        let ahead = || samples.iter().filter(|(t, _)| *t >= own.time - 1e-9);
+        let before = ahead()
+            .take_while(|(_, p)| !enters(p))
+            .find(|(t, p)| clear(*t, p));
+        let stop = before.or_else(|| {
+            let after = ahead().find(|(t, p)| clear(*t, p));
+            if after.is_some() {
+                self.warn(events, late.to_string());
+            }
+            after
+        });
+        match stop.map(|(t, _)| *t) {
+            Some(t) if t > own.time + 1e-9 => self.stop_at = Some(t),
+            _ => self.stop_here(own, events),
+        }
+    }
+
+    /// Agent `agent` is down where `others` holds it: a flight that would come within the
+    /// separation of it stops short, and the next turn plans around it.
+    pub(super) fn agent_down(
+        &mut self,
+        own: &OwnState,
+        others: &Others,
+        agent: usize,
+        events: &mut Vec<Event>,
+    ) {
+        let Some(Some(down)) = others.occupancy.get(agent) else {
+            return;
+        };
+        let Some(&(_, at)) = down.samples.first() else {
+            return;
+        };
+        let reach = self.agent.safety_radius + down.radius + self.settings.separation_margin_m;
+        let enters = |p: &nalgebra::Vector3<f64>| (p - at).norm() < reach;
+        let name = self
+            .mission
+            .agents
+            .get(agent)
+            .map_or("?", |a| a.name.as_str());
+        let runs_into = matches!(self.state, State::Flying { .. })
+            && self
+                .trajectory
+                .sample(TOUCH_SAMPLE_S)
+                .iter()
+                .any(|(t, p)| *t >= own.time && enters(p));
+        let effect = if runs_into {
+            let published: Vec<Occupancy> = others
+                .published()
+                .filter(|o| o.agent != self.index)
+                .cloned()
+                .collect();
+            let late = format!(
+                "no point before {name}, which is down, where hovering is clear of the others: \
+                 the flight stops where it is clear"
+            );
+            self.stop_short(own, &published, enters, &late, events);
+            "the flight stops short of it and goes around"
+        } else {
+            "the plan is untouched (flown around it)"
+        };
+        events.push(Event::Log {
+            entity: "events".into(),
+            level: Some(Level::Info),
+            text: format!(
+                "{name} is down at ({:.2}, {:.2}, {:.2}): {effect}",
+                at.x, at.y, at.z
+            ),
+        });
     }
 
     /// Stops the flight where the vehicle is and hovers there; the next turn plans around the
@@ -209,34 +277,53 @@ impl MapNavigator<'_> {
     /// why, when nothing satisfies the rest of the task any more.
     pub(super) fn revise(&mut self, own: &OwnState, events: &mut Vec<Event>) {
         self.revise_pending = false;
-        if !self.revisable() {
+        let taking_over = std::mem::take(&mut self.take_over_pending);
+        if !self.revisable() && !taking_over {
             return;
         }
-        let states = self.monitor.states().to_vec();
+        // Its monitors read on, whatever it was doing (its own task's too: see `take_over`).
+        self.monitoring |= taking_over;
         let closed = self.closed_shapes();
         let started = (self.clock)();
-        let outcome = self.plan.revise(
+        // With tasks taken over, the conjunction of all it flies, built from its monitors' states.
+        let joint = if self.taken.is_empty() {
+            None
+        } else {
+            match self.joint(own, None) {
+                Ok(j) => Some(j),
+                Err(reason) => {
+                    let event = "taking a task over".to_string();
+                    self.fail(own, Failure::Revision { event, reason }, events);
+                    return;
+                }
+            }
+        };
+        let (automaton, states) = match &joint {
+            Some((a, s)) => (a, s.clone()),
+            None => (&self.plan.automaton, self.monitor.states().to_vec()),
+        };
+        let outcome = self.plan.revise_with(
+            automaton,
             &own.position,
             &states,
             &closed,
             self.mission.planner.suffix_weight,
         );
         self.tally.revision_s += (self.clock)() - started;
-        let event = self
-            .mission
-            .events
-            .get(self.next_event.saturating_sub(1))
-            .map(|e| e.describe(&self.mission.world, &self.mission.agents))
-            .unwrap_or_else(|| "the world changed".into());
+        let event = match (taking_over, self.taken.last()) {
+            (true, Some(t)) => format!(
+                "taking over {}'s task",
+                self.mission.agents[t.record.task_of].name
+            ),
+            _ => self
+                .mission
+                .events
+                .get(self.next_event.saturating_sub(1))
+                .map(|e| e.describe(&self.mission.world, &self.mission.agents))
+                .unwrap_or_else(|| "the world changed".into()),
+        };
         if !matches!(outcome, PlanOutcome::Found(_)) {
-            let reason = match &outcome {
-                PlanOutcome::Unreachable { region } => {
-                    format!("region {region} can no longer be reached")
-                }
-                PlanOutcome::StartBlocked => "its position is not in free space".into(),
-                PlanOutcome::Unsatisfiable => "no automaton state reads the trace flown".into(),
-                _ => "no run of the world as it is now satisfies what remains of it".into(),
-            };
+            let reason = super::take_over::why_not(&outcome);
             self.fail(own, Failure::Revision { event, reason }, events);
             return;
         }
@@ -249,7 +336,7 @@ impl MapNavigator<'_> {
             self.schedule.get(self.next).map(|s| s.part),
             Some(Part::Cycle { .. })
         ) {
-            self.monitor.abandon_cycle();
+            self.monitors_mut().for_each(|m| m.abandon_cycle());
             if self
                 .tally
                 .trace
@@ -260,13 +347,8 @@ impl MapNavigator<'_> {
                 self.tally.trace.cycles.pop();
             }
         }
-        let cycles = self.mission.planner.cycles;
-        let remaining = if cycles == 0 {
-            0
-        } else {
-            cycles.saturating_sub(self.tally.cycles).max(1)
-        };
-        let it = self.lay_out(&own.position, &prefix, &suffix, remaining, own.time);
+        let remaining = self.cycles_to_fly();
+        let it = self.lay_out(&own.position, &prefix, &suffix, remaining, own.time, events);
         self.path_cache = None;
         self.no_detour = None;
         self.tally.revisions += 1;

@@ -3,6 +3,8 @@
 use super::yielding::GOAL_SLACK_M;
 use super::*;
 use crate::navigate::parking::PARKING_SLACK_M;
+use crate::navigate::{Remainder, Verdict};
+use crate::plan::PlanOutcome;
 use crate::scenario::plan_agent;
 
 const ROOM: &str = r#"
@@ -787,4 +789,252 @@ fn another_agent_lost_leaves_the_plan_untouched_and_is_logged() {
         vec!["`uav1` lost at t = 2.00 s: the plan is untouched"],
         "{logged:?}"
     );
+}
+
+/// The patrol world with two agents: uav1 with task `own`, and uav2 (the one lost) with `lost`,
+/// which may grasp at `a`.
+fn team(own: &str, lost: &str) -> Mission {
+    let mut mission = patrol(own, "");
+    let mut other = mission.agents[0].clone();
+    other.name = "uav2".into();
+    other.start = Vector3::new(3.0, 0.5, 1.0);
+    other.task = crate::mission::Task {
+        text: lost.into(),
+        formula: crate::ltl::parse(lost).expect("a task").formula,
+        file: None,
+    };
+    other.actions = vec![crate::mission::Action {
+        name: "grasp".into(),
+        regions: vec!["a".into()],
+        duration: 1.0,
+    }];
+    mission.agents.push(other);
+    mission
+}
+
+/// What remains of uav2's task after its trace read `letters`.
+fn remainder(letters: &[&[&str]]) -> Remainder {
+    Remainder {
+        order: 1,
+        task_of: 1,
+        lost: 1,
+        at_s: 0.0,
+        letters: letters
+            .iter()
+            .map(|l| l.iter().map(|p| p.to_string()).collect())
+            .collect(),
+        cycles_flown: 0,
+    }
+}
+
+/// A survivor bids the joint lasso's cost from the state the lost trace reached — less when that
+/// trace already met an obligation — and, once it takes the task over, flies both tasks without
+/// redoing what was done, both verdicts satisfied on the whole word.
+#[test]
+fn a_lost_agents_remainder_is_taken_over_from_the_state_its_trace_reached() {
+    let mission = team("G F b1", "F a && G F b2");
+    let mut nav = navigator(&mission, NavigatorSettings::default());
+    let here = at_start(&nav);
+    let fresh = nav.bid(&here, &remainder(&[&[]])).expect("a bid");
+    let visited = remainder(&[&[], &["a"], &[]]);
+    let progressed = nav.bid(&here, &visited).expect("a bid");
+    // Having seen `a` spares the joint plan its detour there (a round trip of about 4 m).
+    assert!(progressed + 3.0 < fresh, "{progressed} vs {fresh}");
+    // Its own plan alone costs less than either: a bid is the whole joint cost.
+    let own = match &nav.plan().outcome {
+        PlanOutcome::Found(p) => p.total_cost,
+        other => panic!("{other:?}"),
+    };
+    assert!(own < progressed, "{own} vs {progressed}");
+    let mut events = Vec::new();
+    nav.take_over(&here, &visited, &mut events)
+        .expect("takes it over");
+    assert!(
+        announced(&events, HlKind::Progress)
+            .iter()
+            .any(|t| t.starts_with("takes over uav2's task from uav2")),
+        "{:?}",
+        announced(&events, HlKind::Progress)
+    );
+    let (events, flown) = fly_keeping(&mut nav, 400.0);
+    assert_eq!(
+        nav.phase(),
+        Phase::Done,
+        "{:?}",
+        announced(&events, HlKind::Failed)
+    );
+    let tally = nav.tally();
+    assert!(tally.verdict.as_ref().is_some_and(Verdict::satisfied));
+    let taken = &tally.taken[0];
+    assert_eq!((taken.task_of, taken.lost), (1, 1));
+    let verdict = taken.verdict.clone().expect("a verdict");
+    assert!(verdict.satisfied(), "{verdict:?}");
+    assert_eq!(
+        verdict.cycles, 2,
+        "the joint cycle flown the mission's twice"
+    );
+    assert!(
+        first_inside(&nav, &flown, "b2", 0.0).is_some(),
+        "b2 patrolled"
+    );
+    assert!(
+        first_inside(&nav, &flown, "a", 0.0).is_none(),
+        "`a` was met by the lost agent already"
+    );
+    assert_eq!(tally.revisions, 1, "the take-over is one revision");
+}
+
+/// An agent done with its task takes a lost one's over, flies it, and is done again with both
+/// verdicts, its own judged again on the whole word (it holds for ever, not only until done).
+#[test]
+fn an_agent_done_with_its_task_takes_over_and_flies_the_remainder() {
+    let mission = team("F b1", "G F b2 && G F a");
+    let mut nav = navigator(&mission, NavigatorSettings::default());
+    let (_, flown) = fly_keeping(&mut nav, 300.0);
+    assert_eq!(nav.phase(), Phase::Done);
+    let own = nav.tally().verdict.clone().expect("a verdict");
+    assert!(own.satisfied());
+    let (t, p) = *flown.last().expect("flown");
+    let here = OwnState {
+        time: t,
+        position: p,
+    };
+    nav.bid(&here, &remainder(&[&[]])).expect("a bid");
+    nav.take_over(&here, &remainder(&[&[]]), &mut Vec::new())
+        .expect("takes it over");
+    assert_eq!(nav.phase(), Phase::NeedPlan, "it flies again");
+    let others = Others::new(2);
+    let events = fly(&mut nav, &others, t, t + 400.0);
+    assert_eq!(
+        nav.phase(),
+        Phase::Done,
+        "{:?}",
+        announced(&events, HlKind::Failed)
+    );
+    let again = nav.tally().verdict.clone().expect("a verdict");
+    assert!(again.satisfied(), "{again:?}");
+    assert!(again.letters > own.letters, "read on after the take-over");
+    let taken = nav.tally().taken[0].verdict.clone().expect("a verdict");
+    assert!(taken.satisfied(), "{taken:?}");
+    assert!(
+        announced(&events, HlKind::Done)
+            .iter()
+            .any(|d| d.ends_with("task satisfied; uav2's task satisfied")),
+        "{:?}",
+        announced(&events, HlKind::Done)
+    );
+}
+
+/// A survivor says precisely why it cannot take a task over: an action it cannot perform, a task
+/// that contradicts its own, a trace that violated the task already.
+#[test]
+fn a_survivor_that_cannot_take_a_task_over_says_why() {
+    let mut events = Vec::new();
+    let mission = team("G F b1", "G F grasp");
+    let mut nav = navigator(&mission, NavigatorSettings::default());
+    let here = at_start(&nav);
+    assert_eq!(
+        nav.bid(&here, &remainder(&[&[]])),
+        Err("it cannot perform grasp".into())
+    );
+    assert!(
+        nav.take_over(&here, &remainder(&[&[]]), &mut events)
+            .is_err()
+    );
+    let mission = team("G F a", "G !a");
+    let mut nav = navigator(&mission, NavigatorSettings::default());
+    let here = at_start(&nav);
+    assert_eq!(
+        nav.bid(&here, &remainder(&[&[]])),
+        Err("no word satisfies what remains of its own task and of this one together".into())
+    );
+    assert_eq!(
+        nav.bid(&here, &remainder(&[&[], &["a"]])),
+        Err("uav2's trace violates the task already".into())
+    );
+    // Refused, nothing changed: it flies its own task as before.
+    assert!(
+        nav.take_over(&here, &remainder(&[&["a"]]), &mut events)
+            .is_err()
+    );
+    assert!(events.is_empty());
+    let (_, _) = fly_keeping(&mut nav, 300.0);
+    assert_eq!(nav.phase(), Phase::Done);
+    assert!(nav.tally().taken.is_empty());
+    // Done with `F b1 && G !a`, it is still never to enter `a`: no patrol of `a` for another.
+    let mission = team("F b1 && G !a", "G F a");
+    let mut nav = navigator(&mission, NavigatorSettings::default());
+    let (_, flown) = fly_keeping(&mut nav, 300.0);
+    assert_eq!(nav.phase(), Phase::Done);
+    let (t, position) = *flown.last().expect("flown");
+    assert_eq!(
+        nav.bid(&OwnState { time: t, position }, &remainder(&[&[]])),
+        Err("no word satisfies what remains of its own task and of this one together".into())
+    );
+}
+
+/// Another agent down across the flight (its process ended): the flight stops short of it, then
+/// goes around it to the goal, never within the separation of where it came down.
+#[test]
+fn an_agent_down_across_the_flight_is_stopped_short_of_and_flown_around() {
+    let mission = mission();
+    let mut nav = navigator(&mission, NavigatorSettings::default());
+    let mut others = Others::new(2);
+    let mut events = Vec::new();
+    nav.plan_turn(&at_start(&nav), &others, &mut events);
+    assert_eq!(nav.phase(), Phase::Flying);
+    // Half a second in, uav2 comes down on the straight line to `a`, ahead of uav1.
+    let t = 0.5;
+    let here = nav.trajectory().at(t).position;
+    let down = Vector3::new(2.5, 1.0, 1.0);
+    assert!(here.x < 1.5, "still short of it: {here:?}");
+    others.set_down(1, down, t, 0.1);
+    // Nothing it published before arriving late replaces where it came down.
+    others.publish(blocker(Vector3::new(4.5, 0.3, 0.3), 1.0));
+    assert_eq!(
+        others.occupancy[1].as_ref().map(|o| o.samples.clone()),
+        Some(vec![(t, down)])
+    );
+    let own = OwnState {
+        time: t,
+        position: here,
+    };
+    let mut events = Vec::new();
+    nav.other_down(&own, &others, 1, &mut events);
+    assert!(
+        events.iter().any(|e| matches!(e, Event::Log { text, .. } if text.starts_with("uav2 is down at (2.50, 1.00, 1.00): the flight stops short"))),
+        "{events:?}"
+    );
+    let margin = 0.2 + NavigatorSettings::default().separation_margin_m;
+    let mut flown = Vec::new();
+    let tick = nav.tick_s;
+    let mut k = (t / tick).round() as u64;
+    while (k as f64) * tick < 200.0 && !matches!(nav.phase(), Phase::Done | Phase::Failed) {
+        k += 1;
+        let t = k as f64 * tick;
+        let own = OwnState {
+            time: t,
+            position: nav.trajectory().at(t).position,
+        };
+        flown.push(own.position);
+        nav.tick(&own, &others, &mut events);
+        if nav.phase() == Phase::NeedPlan {
+            nav.plan_turn(&own, &others, &mut events);
+        }
+    }
+    assert_eq!(
+        nav.phase(),
+        Phase::Done,
+        "{:?}",
+        announced(&events, HlKind::Failed)
+    );
+    let closest = flown
+        .iter()
+        .map(|p| (p - down).norm())
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        closest >= margin - 1e-6,
+        "came within {closest} m of it (needs {margin})"
+    );
+    assert!(nav.tally().verdict.as_ref().is_some_and(Verdict::satisfied));
 }
