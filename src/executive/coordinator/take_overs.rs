@@ -195,17 +195,15 @@ impl Coordinator<'_> {
             },
             |c| bidders(c).into_iter().find(|&i| bids[i].borrow().is_none()),
         )?;
-        let mut best: Option<(f64, usize)> = None;
+        let mut offers: Vec<(f64, usize)> = Vec::new();
         for i in bidders(self) {
             let text = bids[i].borrow().clone().unwrap_or_default();
             let cost = text
                 .strip_prefix("cost ")
                 .and_then(|c| c.parse::<f64>().ok())
                 .filter(|c| c.is_finite());
-            if let Some(c) = cost
-                && best.is_none_or(|(b, _)| c < b)
-            {
-                best = Some((c, i));
+            if let Some(c) = cost {
+                offers.push((c, i));
             }
             report.bids.push(Bid {
                 agent: self.agents[i].name.clone(),
@@ -215,40 +213,53 @@ impl Coordinator<'_> {
                     .then(|| text.strip_prefix("cannot: ").unwrap_or(&text).to_string()),
             });
         }
-        let Some((cost, winner)) = best else {
-            report.outcome = "nobody can take it over".into();
-            self.record_take_over(report);
-            return Ok(());
-        };
-        self.command_order(CommandKind::TakeOver, winner, order);
-        let answer: std::cell::RefCell<Option<String>> = Default::default();
-        self.collect(
-            Duration::from_secs(60),
-            &format!("take over {owner}'s task"),
-            |_, r| {
-                if ReplyKind::from_code(r.kind) == Some(ReplyKind::TookOver)
-                    && r.tick == order
-                    && r.agent as usize == winner
-                {
-                    *answer.borrow_mut() = Some(r.text.as_str().to_string());
-                }
-                Ok(())
-            },
-            |c| (answer.borrow().is_none() && !c.agents[winner].lost).then_some(winner),
-        )?;
-        self.drain_messages();
-        let name = self.agents[winner].name.clone();
-        match answer.into_inner() {
-            Some(text) if text.is_empty() => {
-                self.held[k].flown_before = self.flown(k);
-                self.held[k].holders.push((winner, at_s));
-                self.held[k].cycles_base = self.metrics.cycles[winner];
-                self.agents[winner].done = false;
-                report.by = Some(name.clone());
-                report.outcome = format!("{name} takes it over (bid {cost:.2})");
+        // Cheapest first, ties to the agent listed first; a winner that refuses after all, or is
+        // lost before it answers, passes the task to the next.
+        offers.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let mut passed: Vec<String> = Vec::new();
+        for (cost, winner) in offers {
+            if self.agents[winner].lost {
+                continue;
             }
-            Some(text) => report.outcome = format!("{name} won, then refused: {text}"),
-            None => report.outcome = format!("{name} won, then was lost"),
+            self.command_order(CommandKind::TakeOver, winner, order);
+            let answer: std::cell::RefCell<Option<String>> = Default::default();
+            self.collect(
+                Duration::from_secs(60),
+                &format!("take over {owner}'s task"),
+                |_, r| {
+                    if ReplyKind::from_code(r.kind) == Some(ReplyKind::TookOver)
+                        && r.tick == order
+                        && r.agent as usize == winner
+                    {
+                        *answer.borrow_mut() = Some(r.text.as_str().to_string());
+                    }
+                    Ok(())
+                },
+                |c| (answer.borrow().is_none() && !c.agents[winner].lost).then_some(winner),
+            )?;
+            self.drain_messages();
+            let name = self.agents[winner].name.clone();
+            match answer.into_inner() {
+                Some(text) if text.is_empty() => {
+                    self.held[k].flown_before = self.flown(k);
+                    self.held[k].holders.push((winner, at_s));
+                    self.held[k].cycles_base = self.metrics.cycles[winner];
+                    self.agents[winner].done = false;
+                    report.by = Some(name.clone());
+                    passed.push(format!("{name} takes it over (bid {cost:.2})"));
+                    break;
+                }
+                Some(text) => passed.push(format!("{name} won, then refused: {text}")),
+                None => passed.push(format!("{name} won, then was lost")),
+            }
+        }
+        report.outcome = if passed.is_empty() {
+            "nobody can take it over".into()
+        } else {
+            passed.join("; ")
+        };
+        if report.by.is_none() && !passed.is_empty() {
+            report.outcome.push_str("; nobody took it over");
         }
         self.record_take_over(report);
         Ok(())
