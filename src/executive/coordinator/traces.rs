@@ -105,11 +105,16 @@ impl FlownTrace {
         times.retain(|t| *t >= first - 1e-9);
         times.sort_by(f64::total_cmp);
         times.dedup_by(|a, b| (*a - *b).abs() <= 1e-9);
-        let samples = times.into_iter().filter_map(|t| {
-            let (_, regions) = self.labels.iter().rev().find(|(s, _)| *s <= t + 1e-9)?;
-            Some((t, regions.clone()))
-        });
+        let samples = times
+            .into_iter()
+            .filter_map(|t| Some((t, self.regions_at(t)?.to_vec())));
         replay(automaton, formula, &marks, samples)
+    }
+
+    /// The region propositions at `t` (s): those of the last change at or before it.
+    fn regions_at(&self, t: f64) -> Option<&[String]> {
+        let (_, regions) = self.labels.iter().rev().find(|(s, _)| *s <= t + 1e-9)?;
+        Some(regions)
     }
 
     pub(super) fn action_ended(&mut self, t: f64) {
@@ -149,10 +154,10 @@ impl FlownTrace {
             if t > until + EPS {
                 continue;
             }
-            let Some((_, regions)) = self.labels.iter().rev().find(|(s, _)| *s <= t + EPS) else {
+            let Some(regions) = self.regions_at(t) else {
                 continue;
             };
-            let mut letter = regions.clone();
+            let mut letter = regions.to_vec();
             letter.extend(
                 self.actions
                     .iter()

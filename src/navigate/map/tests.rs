@@ -82,8 +82,19 @@ fn blocker_resting(at: Vector3<f64>, until: f64, rest: Vector3<f64>) -> Occupanc
 /// Flies the navigator as the shell would, tick by tick, on its own trajectory exactly, with a
 /// planning turn whenever it wants one; every event is returned.
 fn fly(nav: &mut MapNavigator, others: &Others, from: f64, until: f64) -> Vec<Event> {
+    fly_path(nav, others, from, until).0
+}
+
+/// [`fly`], returning the events and the path flown (the position at every tick).
+fn fly_path(
+    nav: &mut MapNavigator,
+    others: &Others,
+    from: f64,
+    until: f64,
+) -> (Vec<Event>, Vec<(f64, Vector3<f64>)>) {
     let tick = nav.tick_s;
     let mut events = Vec::new();
+    let mut path = Vec::new();
     let mut k = (from / tick).round() as u64;
     while (k as f64) * tick < until {
         k += 1;
@@ -92,6 +103,7 @@ fn fly(nav: &mut MapNavigator, others: &Others, from: f64, until: f64) -> Vec<Ev
             time: t,
             position: nav.trajectory().at(t).position,
         };
+        path.push((t, own.position));
         nav.tick(&own, others, &mut events);
         if nav.phase() == Phase::NeedPlan {
             nav.plan_turn(&own, others, &mut events);
@@ -100,7 +112,7 @@ fn fly(nav: &mut MapNavigator, others: &Others, from: f64, until: f64) -> Vec<Ev
             break;
         }
     }
-    events
+    (events, path)
 }
 
 fn at_start(nav: &MapNavigator) -> OwnState {
@@ -117,6 +129,17 @@ fn closest(trajectory: &Trajectory, other: &Occupancy) -> f64 {
         .map(|i| i as f64 * 1e-3)
         .map(|t| (trajectory.at(t).position - other.position_at(t)).norm())
         .fold(f64::INFINITY, f64::min)
+}
+
+/// The lines logged under `events` (the events applied, and what they did).
+fn logged(events: &[Event]) -> Vec<&String> {
+    events
+        .iter()
+        .filter_map(|e| match e {
+            Event::Log { entity, text, .. } if entity == "events" => Some(text),
+            _ => None,
+        })
+        .collect()
 }
 
 fn announced(events: &[Event], kind: HlKind) -> Vec<String> {
@@ -551,30 +574,9 @@ fn first_inside(
         .map(|(t, _)| *t)
 }
 
-/// [`fly`] alone, returning the events and the path flown (the position at every tick).
+/// [`fly_path`] alone, from the start.
 fn fly_keeping(nav: &mut MapNavigator, until: f64) -> (Vec<Event>, Vec<(f64, Vector3<f64>)>) {
-    let others = Others::new(1);
-    let tick = nav.tick_s;
-    let mut events = Vec::new();
-    let mut path = Vec::new();
-    let mut k = 0u64;
-    while (k as f64) * tick < until {
-        k += 1;
-        let t = k as f64 * tick;
-        let own = OwnState {
-            time: t,
-            position: nav.trajectory().at(t).position,
-        };
-        path.push((t, own.position));
-        nav.tick(&own, &others, &mut events);
-        if nav.phase() == Phase::NeedPlan {
-            nav.plan_turn(&own, &others, &mut events);
-        }
-        if matches!(nav.phase(), Phase::Done | Phase::Failed) {
-            break;
-        }
-    }
-    (events, path)
+    fly_path(nav, &Others::new(1), 0.0, until)
 }
 
 #[test]
@@ -721,13 +723,7 @@ fn a_region_closed_off_the_plan_leaves_it_untouched_and_one_opened_again_is_used
     let (events, _) = fly_keeping(&mut nav, 300.0);
     assert_eq!(nav.phase(), Phase::Done);
     assert_eq!(nav.tally().revisions, 0);
-    let logged: Vec<&String> = events
-        .iter()
-        .filter_map(|e| match e {
-            Event::Log { entity, text, .. } if entity == "events" => Some(text),
-            _ => None,
-        })
-        .collect();
+    let logged = logged(&events);
     assert_eq!(logged.len(), 1, "{logged:?}");
     assert!(logged[0].contains("untouched"), "{logged:?}");
     // b1 closed at once and opened again later: the plan goes to b2, then back to b1.
@@ -777,13 +773,7 @@ fn another_agent_lost_leaves_the_plan_untouched_and_is_logged() {
     let (events, _) = fly_keeping(&mut nav, 300.0);
     assert_eq!(nav.phase(), Phase::Done);
     assert_eq!(nav.tally().revisions, 0);
-    let logged: Vec<&String> = events
-        .iter()
-        .filter_map(|e| match e {
-            Event::Log { entity, text, .. } if entity == "events" => Some(text),
-            _ => None,
-        })
-        .collect();
+    let logged = logged(&events);
     assert_eq!(
         logged,
         vec!["`uav1` lost at t = 2.00 s: the plan is untouched"],
@@ -1006,22 +996,7 @@ fn an_agent_down_across_the_flight_is_stopped_short_of_and_flown_around() {
         "{events:?}"
     );
     let margin = 0.2 + NavigatorSettings::default().separation_margin_m;
-    let mut flown = Vec::new();
-    let tick = nav.tick_s;
-    let mut k = (t / tick).round() as u64;
-    while (k as f64) * tick < 200.0 && !matches!(nav.phase(), Phase::Done | Phase::Failed) {
-        k += 1;
-        let t = k as f64 * tick;
-        let own = OwnState {
-            time: t,
-            position: nav.trajectory().at(t).position,
-        };
-        flown.push(own.position);
-        nav.tick(&own, &others, &mut events);
-        if nav.phase() == Phase::NeedPlan {
-            nav.plan_turn(&own, &others, &mut events);
-        }
-    }
+    let (events, flown) = fly_path(&mut nav, &others, t, 200.0);
     assert_eq!(
         nav.phase(),
         Phase::Done,
@@ -1030,7 +1005,7 @@ fn an_agent_down_across_the_flight_is_stopped_short_of_and_flown_around() {
     );
     let closest = flown
         .iter()
-        .map(|p| (p - down).norm())
+        .map(|(_, p)| (p - down).norm())
         .fold(f64::INFINITY, f64::min);
     assert!(
         closest >= margin - 1e-6,
